@@ -1,0 +1,93 @@
+"""The shape every radar front end shares: synthesize, process, observe.
+
+A subclass writes the batch path once (``_synthesize_batch`` and
+``_process_batch``); the single-scene calls here are that path with a batch of
+one, never a second implementation.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from radar.detections import Detections
+from radar.scene import Scene
+from radar.validation import require_generator
+
+
+class RadarFrontEnd(ABC):
+    """Base class of FmcwDbfRadar, MfcwRadar and DualAntennaRadar."""
+
+    #: Dimensions of one frame's raw signal (without the batch axis).
+    signal_ndim: int
+
+    @property
+    @abstractmethod
+    def cycle_time_s(self) -> float:
+        """Air time of one radar cycle (the measurement's duration)."""
+
+    @abstractmethod
+    def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
+        """Raw complex64 signals of shape (batch, *frame_shape)."""
+
+    @abstractmethod
+    def _process_batch(
+        self, signals: np.ndarray, return_intermediate: bool
+    ) -> list[Detections] | tuple[list[Detections], list[Any]]:
+        """Detections per frame (and the intermediate products if asked)."""
+
+    def reset(self) -> None:
+        """Forget state kept across cycles (none by default)."""
+        return None
+
+    def synthesize(self, scene: Scene | Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
+        """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes."""
+        require_generator(rng)
+        if isinstance(scene, Scene):
+            return self._synthesize_batch([_check_scene(scene, "scene")], rng)[0]
+        scenes = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scene)]
+        return self._synthesize_batch(scenes, rng)
+
+    def process(self, signal: np.ndarray, return_intermediate: bool = False):
+        """Detections from a raw signal; a leading batch axis gives a list of them.
+
+        With ``return_intermediate=True`` the result is ``(detections,
+        intermediate)`` with the DSP's intermediate products (maps, peaks, ...).
+        """
+        arr = np.asarray(signal)
+        if arr.ndim not in (self.signal_ndim, self.signal_ndim + 1):
+            raise ValueError(
+                f"signal must have {self.signal_ndim} dimensions (or {self.signal_ndim + 1} "
+                f"with a batch axis), got shape {arr.shape}"
+            )
+        if not np.iscomplexobj(arr):
+            raise ValueError(f"signal must be complex, got dtype {arr.dtype}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("signal contains non-finite samples")
+        single = arr.ndim == self.signal_ndim
+        batch = arr[None] if single else arr
+        out = self._process_batch(batch.astype(np.complex64, copy=False), return_intermediate)
+        if return_intermediate:
+            dets, inter = out
+            return (dets[0], inter[0]) if single else (dets, inter)
+        return out[0] if single else out
+
+    def observe_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> list[Detections]:
+        """Synthesize and process many scenes in one vectorised call."""
+        scenes = list(scenes)
+        if not scenes:
+            return []
+        return self.process(self.synthesize(scenes, rng))
+
+    def observe(self, scene: Scene, rng: np.random.Generator) -> Detections:
+        """One scene: the batch path with a batch of one."""
+        return self.observe_batch([_check_scene(scene, "scene")], rng)[0]
+
+
+def _check_scene(scene: object, name: str) -> Scene:
+    if not isinstance(scene, Scene):
+        raise ValueError(f"{name} must be a radar.Scene, got {type(scene).__name__}")
+    return scene

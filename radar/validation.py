@@ -1,0 +1,89 @@
+"""Validation helpers shared by every config and scene type.
+
+Each helper raises a ValueError that names the owner, the field, the value and
+the allowed range, so a bad setting is reported at the edge instead of as a
+crash deep in numpy or a silent NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from numbers import Integral, Real
+
+import numpy as np
+
+
+def _fmt(owner: str, field: str) -> str:
+    return f"{owner}.{field}" if owner else field
+
+
+def require_real(owner: str, field: str, value: object) -> float:
+    """Return ``value`` as a finite float, or raise naming the field."""
+    if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
+        raise ValueError(f"{_fmt(owner, field)} must be a real number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ValueError(f"{_fmt(owner, field)} must be finite, got {value!r}")
+    return out
+
+
+def require_range(
+    owner: str,
+    field: str,
+    value: object,
+    lo: float = -math.inf,
+    hi: float = math.inf,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> float:
+    """Return ``value`` as a float inside [lo, hi] (or open ends), else raise."""
+    out = require_real(owner, field, value)
+    below = out <= lo if lo_open else out < lo
+    above = out >= hi if hi_open else out > hi
+    if below or above:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        raise ValueError(
+            f"{_fmt(owner, field)} must be in {left}{lo:g}, {hi:g}{right}, got {value!r}"
+        )
+    return out
+
+
+def require_positive(owner: str, field: str, value: object) -> float:
+    """A finite float strictly above zero."""
+    return require_range(owner, field, value, 0.0, math.inf, lo_open=True)
+
+
+def require_int(
+    owner: str, field: str, value: object, lo: int | None = None, hi: int | None = None
+) -> int:
+    """An integer (not a bool) inside [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, Integral | np.integer):
+        raise ValueError(f"{_fmt(owner, field)} must be an integer, got {value!r}")
+    out = int(value)
+    if (lo is not None and out < lo) or (hi is not None and out > hi):
+        lo_s = "-inf" if lo is None else str(lo)
+        hi_s = "inf" if hi is None else str(hi)
+        raise ValueError(f"{_fmt(owner, field)} must be in [{lo_s}, {hi_s}], got {value!r}")
+    return out
+
+
+def require_choice(owner: str, field: str, value: object, choices: Iterable[object]) -> object:
+    """One of ``choices``."""
+    options = tuple(choices)
+    if value not in options:
+        listed = ", ".join(repr(c) for c in options)
+        raise ValueError(f"{_fmt(owner, field)} must be one of {listed}, got {value!r}")
+    return value
+
+
+def require_generator(rng: object, field: str = "rng") -> np.random.Generator:
+    """Randomness only through a passed numpy Generator (same seed, same result)."""
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(
+            f"{field} must be a numpy.random.Generator (numpy.random.default_rng(seed)), "
+            f"got {type(rng).__name__}"
+        )
+    return rng

@@ -1,0 +1,1 @@
+"""radarbrake: train."""
