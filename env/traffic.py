@@ -1,0 +1,527 @@
+"""Other road users as agents on a straight road, and the radar's view of them.
+
+Road frame: x along the road (forward, m), y lateral (left positive, m), the ego
+lane centred on y = 0, lanes ``LANE_WIDTH_M`` wide (the left adjacent lane is
+y = +3.5, the right one y = -3.5). At t = 0 the ego's front bumper (where the
+radar sits) is at x = 0, so an agent's initial ``x_m`` is its gap to the ego.
+
+An agent's footprint spans ``[x, x + length]`` lengthwise and ``y +- width / 2``
+sideways: ``x`` is always the end nearest the ego (the rear of a car driving
+ahead, the front of an oncoming one), which is the face the radar sees.
+
+Behaviours are small frozen dataclasses that set an agent's acceleration and
+lateral motion each step; ``Traffic`` holds the mutable state of all agents
+(struct of arrays, so the ego-frame scene and the ground truth are vectorised).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from radar.scene import Scene, Target
+from radar.validation import require_choice, require_range
+
+LANE_WIDTH_M = 3.5
+G = 9.80665
+CAR_LENGTH_M = 4.5
+CAR_WIDTH_M = 1.8
+CAR_RCS_DBSM = 10.0
+POST_RCS_DBSM = -5.0
+#: Objects nearer than this to the radar are not put in the scene (Target needs 0.1 m).
+MIN_SCENE_RANGE_M = 0.2
+_STOPPED_MPS = 1e-9
+
+
+# --------------------------------------------------------------------------- behaviours
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """Base of the behaviours; ``type`` names it in YAML."""
+
+    type: ClassVar[str] = ""
+    moves: ClassVar[bool] = True
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": self.type, **{f.name: getattr(self, f.name) for f in fields(self)}}
+
+    def _check(self, bounds: dict[str, tuple[float, float, bool]]) -> None:
+        """Validate and store each field as a float: name -> (lo, hi, lo_open)."""
+        owner = type(self).__name__
+        for name, (lo, hi, lo_open) in bounds.items():
+            value = require_range(owner, name, getattr(self, name), lo, hi, lo_open=lo_open)
+            object.__setattr__(self, name, value)
+
+    def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
+        """Move ``s`` from time t to t + dt (ego front bumper at ego_x, speed ego_v)."""
+        _integrate(s, 0.0, dt)
+
+
+@dataclass(frozen=True)
+class Stationary(Behaviour):
+    """Never moves (stopped cars, parked cars, posts)."""
+
+    type: ClassVar[str] = "stationary"
+    moves: ClassVar[bool] = False
+
+
+@dataclass(frozen=True)
+class ConstantSpeed(Behaviour):
+    """Keeps its initial velocity (negative for oncoming traffic)."""
+
+    type: ClassVar[str] = "constant_speed"
+
+
+@dataclass(frozen=True)
+class Braking(Behaviour):
+    """Drives at its speed, then from ``start_s`` brakes at ``decel_mps2`` to ``until_speed_mps``.
+
+    The deceleration builds up linearly over ``ramp_s`` (0 = a step), as a real
+    brake or a Euro NCAP target robot does (the protocol allows up to 1 s).
+    """
+
+    type: ClassVar[str] = "braking"
+    start_s: float = 0.0
+    decel_mps2: float = 6.0
+    ramp_s: float = 0.0
+    until_speed_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._check({"start_s": (0.0, 600.0, False), "decel_mps2": (0.0, 15.0, True),
+                     "ramp_s": (0.0, 10.0, False), "until_speed_mps": (0.0, 70.0, False)})
+
+    def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
+        accel = _brake_accel(s.vx, t + 0.5 * dt - self.start_s, self.decel_mps2, self.ramp_s,
+                             self.until_speed_mps)
+        _integrate(s, accel, dt, floor=self.until_speed_mps if accel < 0 else None)
+
+
+@dataclass(frozen=True)
+class CutIn(Behaviour):
+    """Drives in another lane, moves into ``target_y_m`` once its time headway to the ego
+    (gap / ego speed) falls to ``headway_s``, then may brake.
+
+    The lane change follows a half-cosine lateral profile over ``lane_change_s``
+    (smooth lateral speed, peak pi/2 times the mean). Braking at
+    ``brake_decel_mps2`` (0 = none) starts ``brake_delay_s`` after the lane
+    change ends.
+    """
+
+    type: ClassVar[str] = "cut_in"
+    headway_s: float = 1.5
+    lane_change_s: float = 2.0
+    target_y_m: float = 0.0
+    brake_decel_mps2: float = 0.0
+    brake_delay_s: float = 0.0
+    brake_ramp_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._check({"headway_s": (0.0, 20.0, True), "lane_change_s": (0.0, 20.0, True),
+                     "target_y_m": (-20.0, 20.0, False), "brake_decel_mps2": (0.0, 15.0, False),
+                     "brake_delay_s": (0.0, 60.0, False), "brake_ramp_s": (0.0, 10.0, False)})
+
+    def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
+        if s.t_trigger is None:
+            gap = s.x - ego_x
+            if ego_v > 0.1 and 0.0 <= gap <= self.headway_s * ego_v:
+                s.t_trigger = t
+                s.y_start = s.y
+        accel = 0.0
+        if s.t_trigger is not None:
+            brake_from = s.t_trigger + self.lane_change_s + self.brake_delay_s
+            if self.brake_decel_mps2 > 0.0:
+                accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, self.brake_decel_mps2,
+                                     self.brake_ramp_s, 0.0)
+        _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
+        if s.t_trigger is not None:
+            _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
+
+
+@dataclass(frozen=True)
+class CutOut(Behaviour):
+    """Keeps its speed and, from ``start_s``, leaves for ``target_y_m`` (half-cosine
+    profile over ``lane_change_s``), revealing whatever was ahead of it."""
+
+    type: ClassVar[str] = "cut_out"
+    start_s: float = 1.0
+    lane_change_s: float = 2.0
+    target_y_m: float = LANE_WIDTH_M
+
+    def __post_init__(self) -> None:
+        self._check({"start_s": (0.0, 600.0, False), "lane_change_s": (0.0, 20.0, True),
+                     "target_y_m": (-20.0, 20.0, False)})
+
+    def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
+        _integrate(s, 0.0, dt)
+        if t + dt > self.start_s:
+            if s.t_trigger is None:
+                s.t_trigger = self.start_s
+                s.y_start = s.y
+            _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
+
+
+BEHAVIOURS: dict[str, type[Behaviour]] = {
+    b.type: b for b in (Stationary, ConstantSpeed, Braking, CutIn, CutOut)
+}
+
+
+def behaviour_from_dict(d: dict[str, Any]) -> Behaviour:
+    """Inverse of ``Behaviour.to_dict``."""
+    if not isinstance(d, dict) or "type" not in d:
+        raise ValueError(f"behaviour must be a mapping with a 'type', got {d!r}")
+    kind = require_choice("behaviour", "type", d["type"], BEHAVIOURS)
+    args = {k: v for k, v in d.items() if k != "type"}
+    cls = BEHAVIOURS[kind]
+    allowed = {f.name for f in fields(cls)}
+    unknown = sorted(set(args) - allowed)
+    if unknown:
+        raise ValueError(f"behaviour {kind!r} has no field(s) {unknown}; fields: {sorted(allowed)}")
+    return cls(**args)
+
+
+def _brake_accel(v: float, tau: float, decel: float, ramp: float, floor: float) -> float:
+    """Acceleration of a brake applied tau seconds ago (ramped), zero at or below ``floor``."""
+    if tau <= 0.0 or v <= floor + _STOPPED_MPS:
+        return 0.0
+    scale = 1.0 if ramp <= 0.0 else min(1.0, tau / ramp)
+    return -decel * scale
+
+
+def _integrate(s: _AgentState, accel: float, dt: float, floor: float | None = None) -> None:
+    """Constant acceleration over dt, stopping exactly at ``floor`` speed when braking."""
+    v0 = s.vx
+    v1 = v0 + accel * dt
+    if floor is not None and v1 < floor:
+        t_stop = (v0 - floor) / -accel
+        s.x += v0 * t_stop + 0.5 * accel * t_stop * t_stop + floor * (dt - t_stop)
+        s.vx = floor
+        s.ax = 0.0
+        return
+    s.x += v0 * dt + 0.5 * accel * dt * dt
+    s.vx = v1
+    s.ax = accel
+
+
+def _lane_change(s: _AgentState, tau: float, duration: float, target_y: float) -> None:
+    """Half-cosine lateral move from s.y_start to target_y, tau seconds into it."""
+    if tau >= duration:
+        s.y = target_y
+        s.vy = 0.0
+        return
+    phase = math.pi * tau / duration
+    dy = target_y - s.y_start
+    s.y = s.y_start + dy * 0.5 * (1.0 - math.cos(phase))
+    s.vy = dy * 0.5 * math.pi / duration * math.sin(phase)
+
+
+class _AgentState:
+    """Mutable kinematic state of one moving agent (plain floats: cheap to update)."""
+
+    __slots__ = ("x", "y", "vx", "vy", "ax", "t_trigger", "y_start")
+
+    def __init__(self, x: float, y: float, vx: float) -> None:
+        self.x, self.y, self.vx, self.vy, self.ax = x, y, vx, 0.0, 0.0
+        self.t_trigger: float | None = None
+        self.y_start = y
+
+
+# --------------------------------------------------------------------------- agents
+
+KINDS = ("vehicle", "post")
+
+
+@dataclass(frozen=True)
+class Agent:
+    """One road user or roadside object at t = 0 (road frame, see the module doc).
+
+    ``kind`` "vehicle" shows the radar its whole rear face (``width_m`` spread
+    over beams); "post" is a point reflector.
+    """
+
+    x_m: float
+    y_m: float = 0.0
+    speed_mps: float = 0.0
+    length_m: float = CAR_LENGTH_M
+    width_m: float = CAR_WIDTH_M
+    rcs_dbsm: float = CAR_RCS_DBSM
+    kind: str = "vehicle"
+    behaviour: Behaviour = ConstantSpeed()
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        for name, lo, hi, lo_open in (
+            ("x_m", -1000.0, 5000.0, False),
+            ("y_m", -50.0, 50.0, False),
+            ("speed_mps", -70.0, 70.0, False),
+            ("length_m", 0.0, 30.0, True),
+            ("width_m", 0.0, 5.0, True),
+            ("rcs_dbsm", -40.0, 50.0, False),
+        ):
+            value = require_range("Agent", name, getattr(self, name), lo, hi, lo_open=lo_open)
+            object.__setattr__(self, name, value)
+        require_choice("Agent", "kind", self.kind, KINDS)
+        if not isinstance(self.behaviour, Behaviour):
+            raise ValueError(f"Agent.behaviour must be a Behaviour, got {self.behaviour!r}")
+        if not isinstance(self.label, str):
+            raise ValueError(f"Agent.label must be a string, got {self.label!r}")
+        if isinstance(self.behaviour, Stationary) and self.speed_mps != 0.0:
+            raise ValueError(
+                f"Agent.speed_mps must be 0 for a stationary agent, got {self.speed_mps!r}"
+            )
+        if isinstance(self.behaviour, Braking | CutIn | CutOut) and self.speed_mps < 0.0:
+            raise ValueError(
+                f"Agent.speed_mps must be >= 0 for a {self.behaviour.type} agent, "
+                f"got {self.speed_mps!r}"
+            )
+
+    @property
+    def radar_width_m(self) -> float:
+        """Width of the face shown to the radar: the rear face for vehicles, 0 for posts."""
+        return self.width_m if self.kind == "vehicle" else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["behaviour"] = self.behaviour.to_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Agent:
+        if not isinstance(d, dict):
+            raise ValueError(f"agent must be a mapping, got {d!r}")
+        allowed = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - allowed)
+        if unknown:
+            raise ValueError(f"agent has no field(s) {unknown}; fields: {sorted(allowed)}")
+        args = dict(d)
+        if "behaviour" in args:
+            args["behaviour"] = behaviour_from_dict(args["behaviour"])
+        return cls(**args)
+
+
+def kph(v: float) -> float:
+    """km/h -> m/s."""
+    return float(v) / 3.6
+
+
+def car(
+    gap_m: float,
+    y_m: float = 0.0,
+    speed_kph: float = 0.0,
+    behaviour: Behaviour | None = None,
+    rcs_dbsm: float = CAR_RCS_DBSM,
+    label: str = "car",
+    length_m: float = CAR_LENGTH_M,
+    width_m: float = CAR_WIDTH_M,
+) -> Agent:
+    """A car whose near end is ``gap_m`` ahead of the ego's front bumper at t = 0.
+
+    No behaviour means stationary when ``speed_kph`` is 0, constant speed otherwise.
+    """
+    if behaviour is None:
+        behaviour = Stationary() if speed_kph == 0 else ConstantSpeed()
+    return Agent(gap_m, y_m, kph(speed_kph), length_m, width_m, rcs_dbsm, "vehicle", behaviour,
+                 label)
+
+
+def oncoming_car(gap_m: float, speed_kph: float, lane: int = 1, rcs_dbsm: float = CAR_RCS_DBSM,
+                 label: str = "oncoming") -> Agent:
+    """A car driving towards the ego in lane ``lane`` (+1 = left adjacent lane)."""
+    return car(gap_m, lane * LANE_WIDTH_M, -abs(speed_kph), ConstantSpeed(), rcs_dbsm, label)
+
+
+def parked_car(gap_m: float, side: int, clearance_m: float, rcs_dbsm: float = CAR_RCS_DBSM,
+               label: str = "parked") -> Agent:
+    """A parked car ``clearance_m`` from the ego lane's centre line to its near side.
+
+    ``side`` is +1 (left) or -1 (right).
+    """
+    if side not in (-1, 1):
+        raise ValueError(f"parked_car side must be +1 or -1, got {side!r}")
+    y = side * (clearance_m + CAR_WIDTH_M / 2.0)
+    return car(gap_m, y, 0.0, Stationary(), rcs_dbsm, label)
+
+
+def post_row(
+    start_m: float,
+    end_m: float,
+    spacing_m: float,
+    y_m: float,
+    rcs_dbsm: float = POST_RCS_DBSM,
+    label: str = "post",
+) -> tuple[Agent, ...]:
+    """A guardrail-like row of small posts (0.2 m square) from start_m to end_m."""
+    require_range("post_row", "spacing_m", spacing_m, 0.5, 1000.0)
+    if end_m < start_m:
+        raise ValueError(f"post_row end_m must be >= start_m, got {start_m!r}..{end_m!r}")
+    xs = np.arange(start_m, end_m + 1e-9, spacing_m)
+    return tuple(
+        Agent(float(x), y_m, 0.0, 0.2, 0.2, rcs_dbsm, "post", Stationary(), label) for x in xs
+    )
+
+
+# --------------------------------------------------------------------------- the world
+
+
+@dataclass(frozen=True)
+class LeadTruth:
+    """Ground truth about the in-path lead (the nearest agent overlapping the ego's lane
+    footprint ahead). ``index`` is -1 when there is none."""
+
+    index: int
+    gap_m: float
+    closing_speed_mps: float
+    ttc_s: float
+    lead_speed_mps: float
+    lead_accel_mps2: float
+
+    @property
+    def present(self) -> bool:
+        return self.index >= 0
+
+
+class Traffic:
+    """The agents' state over time; ``step`` advances them, ``scene`` shows them to the radar."""
+
+    def __init__(self, agents: Sequence[Agent]) -> None:
+        self.agents: tuple[Agent, ...] = tuple(agents)
+        for i, a in enumerate(self.agents):
+            if not isinstance(a, Agent):
+                raise ValueError(f"Traffic.agents[{i}] must be an Agent, got {type(a).__name__}")
+        n = len(self.agents)
+        self.length = np.array([a.length_m for a in self.agents], dtype=float).reshape(n)
+        self.width = np.array([a.width_m for a in self.agents], dtype=float).reshape(n)
+        self.rcs_dbsm = np.array([a.rcs_dbsm for a in self.agents], dtype=float).reshape(n)
+        self.radar_width = np.array([a.radar_width_m for a in self.agents], dtype=float).reshape(n)
+        self._moving = [i for i, a in enumerate(self.agents) if a.behaviour.moves]
+        self.reset()
+
+    def __len__(self) -> int:
+        return len(self.agents)
+
+    def reset(self) -> None:
+        n = len(self.agents)
+        self.time_s = 0.0
+        self.x = np.array([a.x_m for a in self.agents], dtype=float).reshape(n)
+        self.y = np.array([a.y_m for a in self.agents], dtype=float).reshape(n)
+        self.vx = np.array([a.speed_mps for a in self.agents], dtype=float).reshape(n)
+        self.vy = np.zeros(n)
+        self.ax = np.zeros(n)
+        self._states = {
+            i: _AgentState(self.agents[i].x_m, self.agents[i].y_m, self.agents[i].speed_mps)
+            for i in self._moving
+        }
+
+    def step(self, dt: float, ego_front_x: float, ego_speed_mps: float) -> None:
+        """Advance every agent by dt; the ego's state is what cut-in triggers look at."""
+        t = self.time_s
+        for i, s in self._states.items():
+            self.agents[i].behaviour.advance(s, t, dt, ego_front_x, ego_speed_mps)
+            self.x[i], self.y[i], self.vx[i], self.vy[i], self.ax[i] = s.x, s.y, s.vx, s.vy, s.ax
+        self.time_s = t + dt
+
+    # ----------------------------------------------------------------- radar's view
+
+    def scene(
+        self,
+        ego_front_x: float,
+        ego_speed_mps: float,
+        max_range_m: float,
+        fov_half_rad: float = math.radians(30.0),
+    ) -> Scene:
+        """The ego-frame Scene: agents ahead of the radar within range and field of view.
+
+        Each target is the near face (x relative to the front bumper, y of the
+        agent's centre line), velocity relative to the ego; vehicles keep their
+        width so the scatterers spread across the face, posts are points.
+        """
+        rel_x = self.x - ego_front_x
+        rng = np.hypot(rel_x, self.y)
+        visible = (
+            (rel_x > MIN_SCENE_RANGE_M)
+            & (rng <= max_range_m)
+            & (np.abs(np.arctan2(self.y, rel_x)) <= fov_half_rad)
+        )
+        targets = [
+            Target(
+                float(rel_x[i]),
+                float(self.y[i]),
+                float(self.vx[i] - ego_speed_mps),
+                float(self.vy[i]),
+                float(self.rcs_dbsm[i]),
+                float(self.radar_width[i]),
+            )
+            for i in np.flatnonzero(visible)
+        ]
+        return Scene(targets)
+
+    # ----------------------------------------------------------------- ground truth
+
+    def lateral_overlap(self, ego_width_m: float) -> np.ndarray:
+        """Agents whose footprint overlaps the ego's width (ego on y = 0)."""
+        return np.abs(self.y) < 0.5 * (self.width + ego_width_m)
+
+    def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
+             ego_width_m: float) -> LeadTruth:
+        """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
+        rear = ego_front_x - ego_length_m
+        cand = self.lateral_overlap(ego_width_m) & (self.x + self.length > rear)
+        if not cand.any():
+            return LeadTruth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
+        gaps = np.where(cand, self.x - ego_front_x, np.inf)
+        i = int(np.argmin(gaps))
+        gap = float(gaps[i])
+        closing = float(ego_speed_mps - self.vx[i])
+        if gap <= 0.0:
+            ttc = 0.0
+        else:
+            ttc = gap / closing if closing > 0.0 else math.inf
+        return LeadTruth(i, gap, closing, ttc, float(self.vx[i]), float(self.ax[i]))
+
+    def contacts(self, ego_front_x: float, ego_length_m: float, ego_width_m: float) -> np.ndarray:
+        """Indices of agents whose footprint overlaps the ego's (a collision)."""
+        rear = ego_front_x - ego_length_m
+        hit = (
+            self.lateral_overlap(ego_width_m)
+            & (self.x <= ego_front_x)
+            & (self.x + self.length >= rear)
+        )
+        return np.flatnonzero(hit)
+
+
+def require_agents(owner: str, agents: object) -> tuple[Agent, ...]:
+    """A tuple of Agents (a list is accepted), else a ValueError naming the bad entry."""
+    if isinstance(agents, Agent) or not isinstance(agents, Sequence):
+        raise ValueError(f"{owner}.agents must be a sequence of Agent, got {agents!r}")
+    out = tuple(agents)
+    for i, a in enumerate(out):
+        if not isinstance(a, Agent):
+            raise ValueError(f"{owner}.agents[{i}] must be an Agent, got {type(a).__name__}")
+    return out
+
+
+__all__ = [
+    "LANE_WIDTH_M",
+    "G",
+    "Agent",
+    "Behaviour",
+    "Stationary",
+    "ConstantSpeed",
+    "Braking",
+    "CutIn",
+    "CutOut",
+    "BEHAVIOURS",
+    "behaviour_from_dict",
+    "LeadTruth",
+    "Traffic",
+    "car",
+    "oncoming_car",
+    "parked_car",
+    "post_row",
+    "kph",
+    "require_agents",
+]
