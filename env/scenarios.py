@@ -99,7 +99,7 @@ class Scenario:
         set_(self, "noise_figure_offset_db", require_range(
             "Scenario", "noise_figure_offset_db", self.noise_figure_offset_db, -30.0, 30.0))
         set_(self, "actuator_tau_s", require_range("Scenario", "actuator_tau_s",
-                                                   self.actuator_tau_s, 0.0, 2.0))
+                                                   self.actuator_tau_s, 0.005, 2.0))
         set_(self, "dead_time_s", require_range("Scenario", "dead_time_s",
                                                 self.dead_time_s, 0.0, 1.0))
         if self.max_brake_mps2 is not None:

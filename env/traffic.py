@@ -27,7 +27,7 @@ from radar.scene import Scene, Target
 from radar.validation import require_choice, require_range
 
 LANE_WIDTH_M = 3.5
-G = 9.80665
+G = 9.81  # m/s^2, as env/vehicle.py
 CAR_LENGTH_M = 4.5
 CAR_WIDTH_M = 1.8
 CAR_RCS_DBSM = 10.0
@@ -209,7 +209,7 @@ def _integrate(s: _AgentState, accel: float, dt: float, floor: float | None = No
 
 def _lane_change(s: _AgentState, tau: float, duration: float, target_y: float) -> None:
     """Half-cosine lateral move from s.y_start to target_y, tau seconds into it."""
-    if tau >= duration:
+    if tau >= duration - 1e-9:  # (tolerates the rounding of accumulated time)
         s.y = target_y
         s.vy = 0.0
         return
