@@ -1,0 +1,58 @@
+"""Run every benchmark module (or the named ones) and save the figures.
+
+Each module in this package exposes ``run(quick: bool = False) -> dict`` that
+prints its own table. The collected figures go to ``bench_out/results.json``.
+
+    python -m benchmarks                 # all, full size
+    python -m benchmarks --quick         # all, small sizes
+    python -m benchmarks fmcw_accuracy   # one
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import pkgutil
+import time
+from pathlib import Path
+
+import benchmarks
+
+
+def available() -> list[str]:
+    return sorted(
+        m.name for m in pkgutil.iter_modules(benchmarks.__path__) if not m.name.startswith("_")
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument(
+        "names", nargs="*", help=f"benchmarks to run (default all): {', '.join(available())}"
+    )
+    parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
+    parser.add_argument("--out", default="bench_out", help="directory for results.json and plots")
+    args = parser.parse_args(argv)
+    names = args.names or available()
+    unknown = sorted(set(names) - set(available()))
+    if unknown:
+        parser.error(f"unknown benchmark(s) {', '.join(unknown)}; valid: {', '.join(available())}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, object] = {}
+    for name in names:
+        print(f"\n=== {name} ===", flush=True)
+        start = time.perf_counter()
+        results[name] = importlib.import_module(f"benchmarks.{name}").run(quick=args.quick)
+        print(f"({name}: {time.perf_counter() - start:.1f} s)", flush=True)
+    path = out / "results.json"
+    path.write_text(json.dumps(results, indent=2, default=float))
+    print(f"\nwrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
