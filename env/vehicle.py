@@ -1,0 +1,224 @@
+"""Ego longitudinal dynamics with a brake actuator built in python-control.
+
+The ego holds its set speed unless it brakes (there is no throttle model: once
+an AEB intervention has slowed it, it does not speed up again, and once it has
+stopped it stays stopped). The brake demand goes through an actuator: a
+first-order lag (time constant ``actuator_tau_s``) in series with a Pade
+approximation of the dead time (``dead_time_s``), converted to state space and
+discretised with ``control.sample_system`` (zero-order hold) at the simulation
+step. python-control is slow per call, so the discrete matrices are built once
+per (actuator settings, dt) and cached; the hot loop steps them with numpy.
+
+The achieved deceleration is the actuator output clipped to [0, limit], where
+the limit is road friction ``mu * g`` (and ``max_brake_mps2`` when that is
+lower): the tyres cannot transmit more, and a brake cannot push the car forward
+(the Pade approximation's small initial undershoot is clipped away).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import control
+import numpy as np
+
+from radar.validation import require_int, require_positive, require_range, require_real
+
+#: Standard gravity, m/s^2.
+G_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Ego vehicle and brake actuator settings.
+
+    ``max_brake_mps2`` None means the friction limit ``mu * g``; a number caps
+    the actuator below that (the friction limit still applies when it is
+    lower). ``pade_order`` is the order of the dead-time approximation (3 keeps
+    the sampled step response within 2 % of a true dead time at the defaults).
+    """
+
+    mu: float = 1.0
+    actuator_tau_s: float = 0.3
+    dead_time_s: float = 0.1
+    max_brake_mps2: float | None = None
+    pade_order: int = 3
+
+    def __post_init__(self) -> None:
+        require_range("VehicleParams", "mu", self.mu, 0.05, 1.5)
+        require_range("VehicleParams", "actuator_tau_s", self.actuator_tau_s, 0.005, 5.0)
+        require_range("VehicleParams", "dead_time_s", self.dead_time_s, 0.0, 2.0)
+        if self.max_brake_mps2 is not None:
+            require_range("VehicleParams", "max_brake_mps2", self.max_brake_mps2, 0.1, 30.0)
+        require_int("VehicleParams", "pade_order", self.pade_order, 1, 10)
+
+    @property
+    def friction_limit_mps2(self) -> float:
+        """The deceleration the road can transmit, mu * g."""
+        return float(self.mu) * G_MPS2
+
+    @property
+    def brake_limit_mps2(self) -> float:
+        """The largest deceleration the car can reach: min(max_brake, mu * g)."""
+        if self.max_brake_mps2 is None:
+            return self.friction_limit_mps2
+        return min(float(self.max_brake_mps2), self.friction_limit_mps2)
+
+
+def actuator_transfer_function(params: VehicleParams) -> control.TransferFunction:
+    """Continuous brake actuator: 1 / (tau s + 1) times a Pade dead time."""
+    lag = control.tf([1.0], [float(params.actuator_tau_s), 1.0])
+    if params.dead_time_s == 0.0:
+        return lag
+    num, den = control.pade(float(params.dead_time_s), int(params.pade_order))
+    return lag * control.tf(num, den)
+
+
+@lru_cache(maxsize=256)
+def _discrete_step_matrix(
+    tau_s: float, dead_time_s: float, pade_order: int, dt: float
+) -> np.ndarray:
+    params = VehicleParams(actuator_tau_s=tau_s, dead_time_s=dead_time_s, pade_order=pade_order)
+    sysd = control.sample_system(
+        control.tf2ss(actuator_transfer_function(params)), dt, method="zoh"
+    )
+    a, b, c, d = (
+        np.atleast_2d(np.asarray(m, dtype=float)) for m in (sysd.A, sysd.B, sysd.C, sysd.D)
+    )
+    n = a.shape[0]
+    # One matrix maps [z_k; u_k] to [z_{k+1}; y_{k+1}], with u held over the
+    # step (zero-order hold): y_{k+1} = C z_{k+1} + D u_k = C A z_k + (C B + D) u_k.
+    step = np.zeros((n + 1, n + 1))
+    step[:n, :n] = a
+    step[:n, n] = b[:, 0]
+    step[n, :n] = (c @ a)[0]
+    step[n, n] = (c @ b + d)[0, 0]
+    step.setflags(write=False)
+    return step
+
+
+def actuator_step_matrix(params: VehicleParams, dt: float) -> np.ndarray:
+    """The cached discrete actuator step matrix for ``params`` at step ``dt``.
+
+    Shape (n+1, n+1) for an n-state actuator: ``M @ [z; u] = [z_next; y_next]``.
+    """
+    dt = require_range("EgoVehicle", "dt", dt, 1e-4, 1.0)
+    return _discrete_step_matrix(
+        float(params.actuator_tau_s), float(params.dead_time_s), int(params.pade_order), dt
+    )
+
+
+class EgoVehicle:
+    """Longitudinal ego dynamics stepped at a fixed ``dt``.
+
+    ``step(brake_demand_mps2)`` holds the demand over one step (zero-order
+    hold), advances the actuator, and integrates speed and position with the
+    mean of the deceleration at the start and end of the step. The demand is a
+    deceleration magnitude (>= 0); values above the brake limit saturate.
+    """
+
+    def __init__(self, params: VehicleParams, dt: float, speed_mps: float) -> None:
+        if not isinstance(params, VehicleParams):
+            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+        self.params = params
+        self.dt = require_range("EgoVehicle", "dt", dt, 1e-4, 1.0)
+        self._step_matrix = actuator_step_matrix(params, self.dt)
+        self._limit = params.brake_limit_mps2
+        n = self._step_matrix.shape[0]
+        self._zu = np.zeros(n)  # actuator state followed by the held input
+        self._out = np.zeros(n)
+        self.reset(speed_mps)
+
+    def reset(self, speed_mps: float) -> None:
+        """Back to steady driving at ``speed_mps`` with the brake released."""
+        self.speed_mps = require_range("EgoVehicle", "speed_mps", speed_mps, 0.0, 100.0)
+        self.position_m = 0.0
+        self.accel_mps2 = 0.0
+        self.time_s = 0.0
+        self.brake_demand_mps2 = 0.0
+        self._zu[:] = 0.0
+        self._out[:] = 0.0
+
+    @property
+    def decel_mps2(self) -> float:
+        """Deceleration now, >= 0 (positive when braking)."""
+        return -self.accel_mps2
+
+    @property
+    def stopped(self) -> bool:
+        return self.speed_mps == 0.0
+
+    @property
+    def actuator_output_mps2(self) -> float:
+        """The actuator's unclipped output (before friction and standstill)."""
+        return float(self._out[-1])
+
+    def step(self, brake_demand_mps2: float) -> None:
+        """Advance one ``dt`` with the brake demand (m/s^2, >= 0) held over it."""
+        demand = require_real("EgoVehicle", "brake_demand_mps2", brake_demand_mps2)
+        if demand < 0.0:
+            raise ValueError(
+                "EgoVehicle.brake_demand_mps2 is a deceleration magnitude and must be >= 0, "
+                f"got {brake_demand_mps2!r}"
+            )
+        demand = min(demand, self._limit)
+        self.brake_demand_mps2 = demand
+        zu = self._zu
+        zu[-1] = demand
+        np.dot(self._step_matrix, zu, out=self._out)
+        zu[:-1] = self._out[:-1]
+        decel_end = min(max(self._out[-1], 0.0), self._limit)
+
+        dt = self.dt
+        self.time_s += dt
+        v = self.speed_mps
+        if v == 0.0:
+            self.accel_mps2 = 0.0
+            return
+        decel_mean = 0.5 * (-self.accel_mps2 + decel_end)
+        v_next = v - decel_mean * dt
+        if v_next <= 0.0:
+            # Stops inside this step: cover v^2 / (2 a) and stay stopped.
+            self.position_m += 0.5 * v * v / decel_mean
+            self.speed_mps = 0.0
+            self.accel_mps2 = 0.0
+            return
+        self.position_m += 0.5 * (v + v_next) * dt
+        self.speed_mps = v_next
+        self.accel_mps2 = -decel_end
+
+    def clone(self) -> EgoVehicle:
+        """An independent copy, actuator state included (for "what if" rollouts)."""
+        other = EgoVehicle.__new__(EgoVehicle)
+        other.params = self.params
+        other.dt = self.dt
+        other._step_matrix = self._step_matrix
+        other._limit = self._limit
+        other._zu = self._zu.copy()
+        other._out = self._out.copy()
+        other.speed_mps = self.speed_mps
+        other.position_m = self.position_m
+        other.accel_mps2 = self.accel_mps2
+        other.time_s = self.time_s
+        other.brake_demand_mps2 = self.brake_demand_mps2
+        return other
+
+    def stopping_distance_m(self, brake_demand_mps2: float, max_time_s: float = 60.0) -> float:
+        """Distance to standstill if ``brake_demand_mps2`` were held from now (a rollout)."""
+        max_time_s = require_positive("EgoVehicle", "max_time_s", max_time_s)
+        sim = self.clone()
+        start = sim.position_m
+        steps = int(math.ceil(max_time_s / self.dt))
+        for _ in range(steps):
+            if sim.stopped:
+                return sim.position_m - start
+            sim.step(brake_demand_mps2)
+        return math.inf if not sim.stopped else sim.position_m - start
+
+    def __repr__(self) -> str:
+        return (
+            f"EgoVehicle(speed_mps={self.speed_mps:.3f}, accel_mps2={self.accel_mps2:.3f}, "
+            f"position_m={self.position_m:.3f}, t={self.time_s:.3f})"
+        )
