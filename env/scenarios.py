@@ -87,7 +87,7 @@ class Scenario:
             raise ValueError(f"Scenario.name must be a non-empty string, got {self.name!r}")
         set_ = object.__setattr__
         set_(self, "ego_speed_kph", require_range("Scenario", "ego_speed_kph",
-                                                  self.ego_speed_kph, 0.0, 200.0))
+                                                  self.ego_speed_kph, 0.0, 200.0, lo_open=True))
         set_(self, "agents", require_agents("Scenario", self.agents))
         set_(self, "mu", require_range("Scenario", "mu", self.mu, 0.05, 1.5))
         set_(self, "duration_s", require_range("Scenario", "duration_s", self.duration_s,
@@ -656,6 +656,11 @@ def with_ego_speed(scenario: Scenario, ego_speed_kph: float) -> Scenario:
 
 # --------------------------------------------------------------------------- training distribution
 
+#: Settings lists the training distribution draws from (see ``random_scenario``).
+ACTUATOR_TAUS_S = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45)
+DEAD_TIMES_S = (0.05, 0.1, 0.15, 0.2, 0.25)
+NOISE_OFFSETS_DB = (-3.0, 0.0, 3.0, 6.0)
+
 #: Families the training distribution draws from, equally likely.
 RANDOM_FAMILIES: tuple[str, ...] = tuple(FAMILIES)
 
@@ -718,9 +723,14 @@ def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = N
     """One draw of the training distribution (all families, equally likely).
 
     Besides each family's own parameters: friction mu ~ U(0.3, 1.0), actuator
-    lag tau ~ U(0.15, 0.45) s and dead time ~ U(0.05, 0.25) s (production
+    lag tau in 0.15-0.45 s and dead time in 0.05-0.25 s (production cars
     0.05-0.5 s), the main objects' RCS ~ U(0, 20) dBsm (posts keep their own
-    draw) and the radar noise figure offset ~ U(-3, +6) dB.
+    draw) and a radar noise figure offset of -3, 0, +3 or +6 dB.
+
+    The actuator and noise settings are drawn from short lists (``ACTUATOR_TAUS_S``,
+    ``DEAD_TIMES_S``, ``NOISE_OFFSETS_DB``) rather than intervals so the
+    discretised actuators are cached and the environments of a batch share a
+    few radar instances (one per noise level) for batched synthesis.
     """
     require_generator(rng)
     pool = tuple(RANDOM_FAMILIES if families is None else families)
@@ -734,9 +744,9 @@ def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = N
     params.setdefault("rcs_dbsm", _u(rng, 0.0, 20.0))
     params.update(
         mu=_u(rng, 0.3, 1.0),
-        actuator_tau_s=_u(rng, 0.15, 0.45),
-        dead_time_s=_u(rng, 0.05, 0.25),
-        noise_figure_offset_db=_u(rng, -3.0, 6.0),
+        actuator_tau_s=float(rng.choice(ACTUATOR_TAUS_S)),
+        dead_time_s=float(rng.choice(DEAD_TIMES_S)),
+        noise_figure_offset_db=float(rng.choice(NOISE_OFFSETS_DB)),
     )
     return FAMILIES[family].make(name=f"random:{family}", **params)
 

@@ -384,19 +384,37 @@ class LeadTruth:
         return self.index >= 0
 
 
+def _trusted_target(x: float, y: float, vx: float, vy: float, rcs_dbsm: float,
+                    width_m: float) -> Target:
+    """A Target built without re-running its validation (about 35 us a target).
+
+    Everything here derives from validated Agents: finite floats, RCS within
+    Agent's [-40, 50] dBsm (inside Target's [-60, 60]), width <= 5 m (Target
+    allows 30), and ``scene`` only passes targets at least ``MIN_SCENE_RANGE_M``
+    (> Target's 0.1 m) ahead, so the result is a valid Target.
+    """
+    t = object.__new__(Target)
+    t.__dict__.update(x=x, y=y, vx=vx, vy=vy, rcs_dbsm=rcs_dbsm, width_m=width_m)
+    return t
+
+
 class Traffic:
-    """The agents' state over time; ``step`` advances them, ``scene`` shows them to the radar."""
+    """The agents' state over time; ``step`` advances them, ``scene`` shows them to the radar.
+
+    State is kept as plain lists of floats (``x``, ``y``, ``vx``, ``vy``, ``ax``,
+    one entry per agent): with a handful of agents, scalar loops cost a few
+    microseconds where numpy's per-call overhead would cost tens.
+    """
 
     def __init__(self, agents: Sequence[Agent]) -> None:
         self.agents: tuple[Agent, ...] = tuple(agents)
         for i, a in enumerate(self.agents):
             if not isinstance(a, Agent):
                 raise ValueError(f"Traffic.agents[{i}] must be an Agent, got {type(a).__name__}")
-        n = len(self.agents)
-        self.length = np.array([a.length_m for a in self.agents], dtype=float).reshape(n)
-        self.width = np.array([a.width_m for a in self.agents], dtype=float).reshape(n)
-        self.rcs_dbsm = np.array([a.rcs_dbsm for a in self.agents], dtype=float).reshape(n)
-        self.radar_width = np.array([a.radar_width_m for a in self.agents], dtype=float).reshape(n)
+        self.length = [a.length_m for a in self.agents]
+        self.width = [a.width_m for a in self.agents]
+        self.rcs_dbsm = [a.rcs_dbsm for a in self.agents]
+        self.radar_width = [a.radar_width_m for a in self.agents]
         self._moving = [i for i, a in enumerate(self.agents) if a.behaviour.moves]
         self.reset()
 
@@ -404,13 +422,12 @@ class Traffic:
         return len(self.agents)
 
     def reset(self) -> None:
-        n = len(self.agents)
         self.time_s = 0.0
-        self.x = np.array([a.x_m for a in self.agents], dtype=float).reshape(n)
-        self.y = np.array([a.y_m for a in self.agents], dtype=float).reshape(n)
-        self.vx = np.array([a.speed_mps for a in self.agents], dtype=float).reshape(n)
-        self.vy = np.zeros(n)
-        self.ax = np.zeros(n)
+        self.x = [a.x_m for a in self.agents]
+        self.y = [a.y_m for a in self.agents]
+        self.vx = [a.speed_mps for a in self.agents]
+        self.vy = [0.0] * len(self.agents)
+        self.ax = [0.0] * len(self.agents)
         self._states = {
             i: _AgentState(self.agents[i].x_m, self.agents[i].y_m, self.agents[i].speed_mps)
             for i in self._moving
@@ -437,60 +454,57 @@ class Traffic:
 
         Each target is the near face (x relative to the front bumper, y of the
         agent's centre line), velocity relative to the ego; vehicles keep their
-        width so the scatterers spread across the face, posts are points.
+        width so the scatterers spread across the face, posts are points. An
+        agent counts as in view when the nearer edge of its face is.
         """
-        rel_x = self.x - ego_front_x
-        rng = np.hypot(rel_x, self.y)
-        visible = (
-            (rel_x > MIN_SCENE_RANGE_M)
-            & (rng <= max_range_m)
-            & (np.abs(np.arctan2(self.y, rel_x)) <= fov_half_rad)
-        )
-        targets = [
-            Target(
-                float(rel_x[i]),
-                float(self.y[i]),
-                float(self.vx[i] - ego_speed_mps),
-                float(self.vy[i]),
-                float(self.rcs_dbsm[i]),
-                float(self.radar_width[i]),
-            )
-            for i in np.flatnonzero(visible)
-        ]
+        tan_fov = math.tan(fov_half_rad) if fov_half_rad < math.pi / 2 else math.inf
+        targets = []
+        for i in range(len(self.agents)):
+            rel_x = self.x[i] - ego_front_x
+            if rel_x <= MIN_SCENE_RANGE_M or rel_x > max_range_m:
+                continue
+            y = self.y[i]
+            half = 0.5 * self.radar_width[i]
+            if max(abs(y) - half, 0.0) > rel_x * tan_fov or math.hypot(rel_x, y) > max_range_m:
+                continue
+            targets.append(_trusted_target(rel_x, y, self.vx[i] - ego_speed_mps, self.vy[i],
+                                           self.rcs_dbsm[i], 2.0 * half))
         return Scene(targets)
 
     # ----------------------------------------------------------------- ground truth
 
-    def lateral_overlap(self, ego_width_m: float) -> np.ndarray:
-        """Agents whose footprint overlaps the ego's width (ego on y = 0)."""
-        return np.abs(self.y) < 0.5 * (self.width + ego_width_m)
+    def overlaps_laterally(self, i: int, ego_width_m: float) -> bool:
+        """Agent i's footprint overlaps the ego's width (ego on y = 0)."""
+        return abs(self.y[i]) < 0.5 * (self.width[i] + ego_width_m)
 
     def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
              ego_width_m: float) -> LeadTruth:
         """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
         rear = ego_front_x - ego_length_m
-        cand = self.lateral_overlap(ego_width_m) & (self.x + self.length > rear)
-        if not cand.any():
+        best, gap = -1, math.inf
+        x, length = self.x, self.length
+        for i in range(len(x)):
+            g = x[i] - ego_front_x
+            if g < gap and x[i] + length[i] > rear and self.overlaps_laterally(i, ego_width_m):
+                best, gap = i, g
+        if best < 0:
             return LeadTruth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
-        gaps = np.where(cand, self.x - ego_front_x, np.inf)
-        i = int(np.argmin(gaps))
-        gap = float(gaps[i])
-        closing = float(ego_speed_mps - self.vx[i])
+        closing = ego_speed_mps - self.vx[best]
         if gap <= 0.0:
             ttc = 0.0
         else:
             ttc = gap / closing if closing > 0.0 else math.inf
-        return LeadTruth(i, gap, closing, ttc, float(self.vx[i]), float(self.ax[i]))
+        return LeadTruth(best, gap, closing, ttc, self.vx[best], self.ax[best])
 
-    def contacts(self, ego_front_x: float, ego_length_m: float, ego_width_m: float) -> np.ndarray:
+    def contacts(self, ego_front_x: float, ego_length_m: float, ego_width_m: float) -> list[int]:
         """Indices of agents whose footprint overlaps the ego's (a collision)."""
         rear = ego_front_x - ego_length_m
-        hit = (
-            self.lateral_overlap(ego_width_m)
-            & (self.x <= ego_front_x)
-            & (self.x + self.length >= rear)
-        )
-        return np.flatnonzero(hit)
+        x, length = self.x, self.length
+        return [
+            i for i in range(len(x))
+            if x[i] <= ego_front_x and x[i] + length[i] >= rear
+            and self.overlaps_laterally(i, ego_width_m)
+        ]
 
 
 def require_agents(owner: str, agents: object) -> tuple[Agent, ...]:

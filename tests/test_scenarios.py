@@ -28,7 +28,7 @@ def no_brake_contact_time(sc: Scenario) -> float | None:
     v = sc.ego_speed_mps
     for k in range(1, int(math.ceil(sc.duration_s / DT)) + 1):
         tr.step(DT, v * (k - 1) * DT, v)
-        if tr.contacts(v * k * DT, sc.ego_length_m, sc.ego_width_m).size:
+        if tr.contacts(v * k * DT, sc.ego_length_m, sc.ego_width_m):
             return k * DT
     return None
 
@@ -206,7 +206,7 @@ def test_random_distribution_is_seeded_and_covers_its_ranges():
     assert 0.15 <= taus.min() < 0.2 and 0.4 < taus.max() <= 0.45
     assert 0.05 <= dead.min() and dead.max() <= 0.25 and np.ptp(dead) > 0.15
     noise = np.array([d.noise_figure_offset_db for d in draws])
-    assert -3.0 <= noise.min() and noise.max() <= 6.0 and np.ptp(noise) > 7.0
+    assert set(noise) == {-3.0, 0.0, 3.0, 6.0}
     rcs = np.array([d.agents[0].rcs_dbsm for d in draws if d.agents[0].kind == "vehicle"])
     assert np.ptp(rcs) > 15.0
     threat = np.array([d.threat_expected for d in draws])

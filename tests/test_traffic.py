@@ -23,6 +23,7 @@ from env.traffic import (
     parked_car,
     post_row,
 )
+from radar.scene import Target
 
 DT = 0.05
 
@@ -162,14 +163,14 @@ def test_parked_cars_and_post_rows_are_where_asked():
     assert all(p.kind == "post" and p.radar_width_m == 0.0 for p in row)
     tr = Traffic([left, right])
     assert not tr.lead(0.0, 22.0, 4.5, 1.8).present  # the ego passes between them
-    assert tr.contacts(52.0, 4.5, 1.8).size == 0
+    assert tr.contacts(52.0, 4.5, 1.8) == []
 
 
 def test_lead_truth_and_contact():
     tr = Traffic([car(20.0, 0.9, 0.0), car(40.0, 0.0, 0.0)])  # 50 % overlap, then a full one
     lead = tr.lead(0.0, 10.0, 4.5, 1.8)
     assert (lead.index, lead.gap_m, lead.closing_speed_mps, lead.ttc_s) == (0, 20.0, 10.0, 2.0)
-    assert tr.contacts(19.0, 4.5, 1.8).size == 0
+    assert tr.contacts(19.0, 4.5, 1.8) == []
     assert list(tr.contacts(20.0, 4.5, 1.8)) == [0]
     assert list(tr.contacts(26.0, 4.5, 1.8)) == [0]  # ego front past its rear: still touching
     assert tr.lead(0.0, 0.0, 4.5, 1.8).ttc_s == math.inf  # not closing
@@ -205,3 +206,21 @@ def test_bad_behaviours_name_the_field_and_dicts_round_trip():
         assert behaviour_from_dict(b.to_dict()) == b
     a = car(12, 3.5, 40, CutIn(headway_s=1.0, brake_decel_mps2=3.0), rcs_dbsm=7.0)
     assert Agent.from_dict(a.to_dict()) == a and isinstance(a.x_m, float)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=st.floats(-20.0, 200.0),
+    y=st.floats(-10.0, 10.0),
+    v=st.floats(-40.0, 40.0),
+    rcs=st.floats(-40.0, 50.0),
+    kind=st.sampled_from(["vehicle", "post"]),
+    ego_x=st.floats(0.0, 50.0),
+)
+def test_scene_targets_equal_validated_targets(x, y, v, rcs, kind, ego_x):
+    """The scene skips Target's validation for speed; each target must still be one
+    that Target's own constructor accepts and builds identically."""
+    tr = Traffic([Agent(x, y, v, 4.5, 1.8, rcs, kind, ConstantSpeed())])
+    for t in tr.scene(ego_x, 10.0, 150.0, math.radians(25)).targets:
+        assert Target(t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m) == t
+        assert all(isinstance(getattr(t, f), float) for f in ("x", "y", "vx", "vy", "rcs_dbsm"))
