@@ -1,0 +1,955 @@
+"""FMCW radar with 8-channel digital beam forming, grouping and up/down pairing (Toyota).
+
+Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of frames:
+
+1. ``synthesize``: the complex baseband beat signal of a triangular sweep,
+   shape (batch, 2 intervals, channels, samples), from geometry and the radar
+   equation, plus complex white noise at the receiver's noise floor.
+2. Window (Hann) and FFT per channel (scipy.fft, complex64).
+3. DBF: one matrix product with the 41 tapered steering vectors gives the
+   beam x beat power map of each interval, in units of the noise floor of one
+   cell (known analytically from the config, see ``noise_cell_power``).
+4. Level peaks: local maxima in beat frequency per beam above the
+   noise-referenced threshold ``-ln(pfa) x noise power`` (per-cell false-alarm
+   probability ``pfa`` for complex Gaussian noise, whose cell power is
+   exponentially distributed).
+5. Grouping: peaks of about equal beat (+- ``group_tolerance_bins``) in adjacent
+   beams (connected components over the whole batch); typical angle at the
+   highest peak, edge angles where the level has fallen ``edge_drop_db``.
+6. Refinement per group: maximum-likelihood beat frequency and angle on the
+   raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
+   from the interpolated map peak), which is what reaches the Cramer-Rao bound.
+7. Splitting: a group wider than ``max_group_width_deg`` (the patent's test),
+   or one whose snapshot a single echo does not explain (noise-referenced
+   residual test), is split: first the patent's power subtraction of the
+   standard distribution, then a coherent two-source least-squares fit on the
+   channel snapshot at the peak bin, because echoes add as fields.
+8. Pairing of up and down echoes by angle (level, then width, break ties;
+   one assignment per frame), or by beat-frequency rank for comparison;
+   leftovers are dropped as noise. Range and speed from the paired beats:
+   fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
+   v = c fd / (2 f0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+from scipy.optimize import linear_sum_assignment
+from scipy.signal import windows
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.special import gammainccinv
+
+from radar.base import RadarFrontEnd
+from radar.detections import Detections
+from radar.registry import register_radar
+from radar.scene import SCATTERER_SPACING_M, Scene
+from radar.validation import (
+    require_choice,
+    require_int,
+    require_positive,
+    require_range,
+)
+
+C_MPS = 299_792_458.0
+BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0  # k T0, the thermal noise density at 290 K
+
+INTERVALS = ("up", "down")
+# Pairing cost: angle mismatch (in units of the tolerance) and level mismatch
+# (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
+_PAIR_LEVEL_SCALE_DB = 6.0
+_PAIR_WIDTH_SCALE_DEG = 10.0
+# A split's two-source search looks this far (in beam widths) beyond the group's edges,
+# on a grid of this step before zooming in.
+_SPLIT_MARGIN_BEAMWIDTHS = 0.5
+_SPLIT_GRID_DEG = 0.2
+_INFEASIBLE = 1e9
+
+
+@dataclass(frozen=True)
+class FmcwDbfConfig:
+    """FMCW-DBF radar settings: the patent's figures as defaults, plus documented choices.
+
+    Patent figures: triangular sweep, 128 complex samples at 200 kHz in each of
+    the up and down intervals (T = 0.64 ms per interval, FFT bin 1562.5 Hz,
+    triangle frequency fm = 1 / (2 T) = 781.25 Hz), 8 receive channels,
+    41 beams from -10 to +10 deg in 0.5 deg steps, anti-alias cut at 77 kHz.
+
+    Choices (the patent's were not recoverable), checked in ``__post_init__``:
+
+    - ``f0_hz`` = 76.5 GHz (lambda = 3.92 mm): Doppler fd = 2 v f0 / c = 510 Hz per m/s.
+    - ``sweep_width_hz`` = 57.6 MHz per interval: fr = 4 df fm R / c = 600 Hz per m,
+      so fr(100 m) = 60 kHz and a bin is 2.6 m (= c / (2 df), the range
+      resolution). At 95 m and 30 m/s the beats are 57 +- 15.3 kHz, inside the
+      77 kHz cut. Complex (I/Q) sampling: negative beats (a close target
+      closing fast, fr < fd) are legal; the receiver conjugates the down
+      interval so both intervals' beats grow with range.
+    - 8 elements at ``element_spacing_wavelengths`` = 2 lambda: aperture 16
+      lambda, a 3.8 deg (-3 dB) beam after the 25 dB Taylor taper, so two cars
+      2 m apart at 50 m (2.3 deg) fall into one group and must be split.
+      Grating lobes sit at +-30 deg; the element/radome pattern is modelled
+      as flat inside ``fov_half_angle_deg`` and zero outside, so nothing
+      outside the field of view (or beyond ``max_range_m``) is seen.
+    - Link budget: ``tx_power_dbm`` 10, ``tx_gain_dbi`` 20, ``rx_gain_dbi`` 10
+      per element, ``system_loss_db`` 6, ``noise_figure_db`` 14. Noise per
+      complex sample is k T0 fs F. A 10 dBsm point at 50 m on a beam then has
+      a detection SNR (peak cell over the noise floor after FFT and beam
+      former) of 29.8 dB; ``FmcwDbfRadar.point_target_snr_db`` gives it for
+      any range and RCS. Amplitude follows the radar equation sqrt(sigma) / R^2.
+    - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
+    """
+
+    f0_hz: float = 76.5e9
+    sweep_width_hz: float = 57.6e6
+    n_samples: int = 128
+    sample_rate_hz: float = 200e3
+    n_channels: int = 8
+    element_spacing_wavelengths: float = 2.0
+    beam_min_deg: float = -10.0
+    beam_max_deg: float = 10.0
+    beam_step_deg: float = 0.5
+    fov_half_angle_deg: float = 10.0
+    anti_alias_cutoff_hz: float = 77e3
+    max_range_m: float = 110.0
+    tx_power_dbm: float = 10.0
+    tx_gain_dbi: float = 20.0
+    rx_gain_dbi: float = 10.0
+    system_loss_db: float = 6.0
+    noise_figure_db: float = 14.0
+    taper_sidelobe_db: float = 25.0
+    pfa: float = 1e-5
+    group_tolerance_bins: int = 1
+    edge_drop_db: float = 3.0
+    max_group_width_deg: float = 4.6
+    sidelobe_margin_db: float = 3.0
+    split_pfa: float = 1e-3
+    min_split_separation_deg: float = 1.0
+    pair_angle_tolerance_deg: float = 1.0
+    pairing: str = "angle"
+
+    def __post_init__(self) -> None:
+        o = "FmcwDbfConfig"
+        require_range(o, "f0_hz", self.f0_hz, 1e9, 300e9)
+        require_positive(o, "sweep_width_hz", self.sweep_width_hz)
+        require_int(o, "n_samples", self.n_samples, 16, 8192)
+        require_positive(o, "sample_rate_hz", self.sample_rate_hz)
+        require_int(o, "n_channels", self.n_channels, 2, 64)
+        require_range(o, "element_spacing_wavelengths", self.element_spacing_wavelengths, 0.1, 10.0)
+        require_range(o, "beam_min_deg", self.beam_min_deg, -60.0, 60.0)
+        require_range(o, "beam_max_deg", self.beam_max_deg, self.beam_min_deg, 60.0, lo_open=True)
+        require_range(o, "beam_step_deg", self.beam_step_deg, 0.01, 10.0)
+        require_range(o, "fov_half_angle_deg", self.fov_half_angle_deg, 0.1, 60.0)
+        require_range(
+            o, "anti_alias_cutoff_hz", self.anti_alias_cutoff_hz, 0.0, self.sample_rate_hz / 2,
+            lo_open=True,
+        )
+        require_positive(o, "max_range_m", self.max_range_m)
+        require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 50.0)
+        require_range(o, "tx_gain_dbi", self.tx_gain_dbi, -10.0, 50.0)
+        require_range(o, "rx_gain_dbi", self.rx_gain_dbi, -10.0, 50.0)
+        require_range(o, "system_loss_db", self.system_loss_db, 0.0, 60.0)
+        require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
+        require_range(o, "taper_sidelobe_db", self.taper_sidelobe_db, 13.0, 60.0)
+        require_range(o, "pfa", self.pfa, 0.0, 0.1, lo_open=True)
+        require_int(o, "group_tolerance_bins", self.group_tolerance_bins, 0, 8)
+        require_range(o, "edge_drop_db", self.edge_drop_db, 0.5, 20.0)
+        require_range(o, "max_group_width_deg", self.max_group_width_deg, 0.1, 90.0)
+        require_range(o, "sidelobe_margin_db", self.sidelobe_margin_db, 0.0, 30.0)
+        require_range(o, "split_pfa", self.split_pfa, 0.0, 0.5, lo_open=True)
+        require_range(o, "min_split_separation_deg", self.min_split_separation_deg, 0.0, 20.0)
+        require_range(o, "pair_angle_tolerance_deg", self.pair_angle_tolerance_deg, 0.0, 20.0,
+                      lo_open=True)
+        require_choice(o, "pairing", self.pairing, ("angle", "frequency_order"))
+        n_beams = round((self.beam_max_deg - self.beam_min_deg) / self.beam_step_deg) + 1
+        require_int(o, "number of beams ((beam_max_deg - beam_min_deg) / beam_step_deg + 1)",
+                    n_beams, 2, 1001)
+        # The sharpest range the sweep must map inside the anti-alias band.
+        fr_max = self.range_to_beat_hz(self.max_range_m)
+        if fr_max > self.anti_alias_cutoff_hz:
+            raise ValueError(
+                f"{o}.max_range_m = {self.max_range_m!r} gives a beat of {fr_max:.0f} Hz, above "
+                f"anti_alias_cutoff_hz = {self.anti_alias_cutoff_hz:g}; lower max_range_m or "
+                f"sweep_width_hz"
+            )
+        # No grating lobe may enter the field of view while a beam looks inside it.
+        reach = math.sin(math.radians(self.fov_half_angle_deg)) + max(
+            abs(math.sin(math.radians(self.beam_min_deg))),
+            abs(math.sin(math.radians(self.beam_max_deg))),
+        )
+        if self.element_spacing_wavelengths * reach >= 1.0:
+            raise ValueError(
+                f"{o}.element_spacing_wavelengths = {self.element_spacing_wavelengths!r} lets a "
+                f"grating lobe into the +-{self.fov_half_angle_deg:g} deg field of view; it must "
+                f"be below {1.0 / reach:.3f}"
+            )
+
+    # Derived quantities (used by the radar, the tests and the benchmarks).
+    @property
+    def interval_s(self) -> float:
+        return self.n_samples / self.sample_rate_hz
+
+    @property
+    def modulation_hz(self) -> float:
+        """fm, the triangle frequency (one up plus one down interval per period)."""
+        return 1.0 / (2.0 * self.interval_s)
+
+    @property
+    def wavelength_m(self) -> float:
+        return C_MPS / self.f0_hz
+
+    @property
+    def bin_hz(self) -> float:
+        return self.sample_rate_hz / self.n_samples
+
+    def range_to_beat_hz(self, range_m: np.ndarray | float) -> np.ndarray | float:
+        """fr = 4 df fm R / c."""
+        return 4.0 * self.sweep_width_hz * self.modulation_hz * range_m / C_MPS
+
+    def beat_to_range_m(self, fr_hz: np.ndarray | float) -> np.ndarray | float:
+        return C_MPS * fr_hz / (4.0 * self.sweep_width_hz * self.modulation_hz)
+
+    def speed_to_doppler_hz(self, closing_speed_mps: np.ndarray | float) -> np.ndarray | float:
+        """fd = 2 v f0 / c, v > 0 closing."""
+        return 2.0 * closing_speed_mps * self.f0_hz / C_MPS
+
+    def doppler_to_speed_mps(self, fd_hz: np.ndarray | float) -> np.ndarray | float:
+        return C_MPS * fd_hz / (2.0 * self.f0_hz)
+
+    @property
+    def beam_angles_deg(self) -> np.ndarray:
+        n = round((self.beam_max_deg - self.beam_min_deg) / self.beam_step_deg) + 1
+        return self.beam_min_deg + self.beam_step_deg * np.arange(n)
+
+
+@dataclass(frozen=True)
+class PeakGroup:
+    """A level-peak group of one interval (patent steps S17-S22)."""
+
+    interval: str
+    beams: np.ndarray  # beam index of each member peak
+    bins: np.ndarray  # beat bin index (into FmcwIntermediate.beat_hz) of each member
+    levels_db: np.ndarray  # member peak levels, dB over the cell noise floor
+    typical_beam: int
+    typical_angle_deg: float  # beam angle of the highest peak (the patent's typical angle)
+    left_edge_deg: float
+    right_edge_deg: float
+    width_deg: float
+    beat_hz: float  # refined beat frequency
+    angle_deg: float  # refined (ML) angle of a single echo
+    level_db: float  # detection SNR of the refined single echo
+    sidelobe: bool  # explained by a stronger group's sidelobes, dropped
+    split: bool  # split into two echoes
+    subtraction_angle_deg: float  # second typical angle after power subtraction (NaN if none)
+
+
+@dataclass(frozen=True)
+class Echo:
+    """One target candidate in one interval: a group, or one half of a split group."""
+
+    interval: str
+    group: int  # index into FmcwIntermediate.groups
+    beat_hz: float
+    angle_deg: float
+    snr_db: float
+    width_deg: float
+
+
+@dataclass(frozen=True)
+class FmcwIntermediate:
+    """The DSP's intermediate products for one frame, for plots and tests."""
+
+    beam_angles_deg: np.ndarray  # (beams,)
+    beat_hz: np.ndarray  # (bins,) beat frequency of each map column
+    power_db_up: np.ndarray  # (beams, bins) dB over the noise floor of one cell
+    power_db_down: np.ndarray
+    threshold_db: float
+    peaks_up: np.ndarray  # (n, 3): beam index, bin index, level dB
+    peaks_down: np.ndarray
+    groups: tuple[PeakGroup, ...]
+    echoes: tuple[Echo, ...]
+    pairs: tuple[tuple[int, int], ...]  # (up, down) indices into echoes, one per detection
+
+
+class FmcwDbfRadar(RadarFrontEnd):
+    """Toyota's FMCW-DBF radar: grouping in beam x beat maps and pairing by angle."""
+
+    signal_ndim = 3
+
+    def __init__(self, config: FmcwDbfConfig | None = None) -> None:
+        cfg = FmcwDbfConfig() if config is None else config
+        if not isinstance(cfg, FmcwDbfConfig):
+            raise ValueError(f"config must be an FmcwDbfConfig, got {type(cfg).__name__}")
+        self.config = cfg
+        n, k = cfg.n_samples, cfg.n_channels
+        # Element positions across the aperture (wavelengths, centred, positive left).
+        self._elem = (np.arange(k) - (k - 1) / 2.0) * cfg.element_spacing_wavelengths
+        self._time = np.arange(n) - (n - 1) / 2.0  # centred sample index
+        self.beam_angles_deg = cfg.beam_angles_deg
+        self._beam_u = np.sin(np.radians(self.beam_angles_deg))
+        self._window = windows.hann(n, sym=False)
+        self._taper = windows.taylor(k, nbar=3, sll=cfg.taper_sidelobe_db, norm=False)
+        steer = np.exp(2j * np.pi * np.outer(self._beam_u, self._elem))
+        # Beam j output = sum_k conj(taper_k a_k(u_j)) x_k.
+        self._dbf = np.conj(steer * self._taper).astype(np.complex64)
+        # Band inside the anti-alias cut, ascending beat frequency.
+        half = int(math.floor(cfg.anti_alias_cutoff_hz / cfg.bin_hz))
+        offsets = np.arange(-half, half + 1)
+        self._band = np.mod(offsets, n)
+        self.beat_hz = offsets * cfg.bin_hz
+        # Noise: complex white, variance k T0 fs F per sample; here in units of k T0 fs.
+        self.noise_power = 10.0 ** (cfg.noise_figure_db / 10.0)
+        self.noise_cell_power = self.noise_power * np.sum(self._window**2) * np.sum(self._taper**2)
+        self.processing_gain = (
+            np.sum(self._window) ** 2 / np.sum(self._window**2)
+            * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
+        )
+        self.threshold = -math.log(cfg.pfa)  # in units of the cell noise power
+        # Radar equation: received power per channel = budget * sigma / R^4 (units of k T0 fs).
+        lam = cfg.wavelength_m
+        db = cfg.tx_power_dbm - 30.0 + cfg.tx_gain_dbi + cfg.rx_gain_dbi - cfg.system_loss_db
+        self._budget = (
+            10.0 ** (db / 10.0) * lam**2 / (4.0 * math.pi) ** 3
+            / (BOLTZMANN_T0_W_PER_HZ * cfg.sample_rate_hz)
+        )
+        # Standard distribution: the tapered beam's power response to one echo
+        # against (u_beam - u_echo), normalised to 1, stored on a fine grid.
+        span = 2.0 * (abs(self._beam_u).max() + math.sin(math.radians(cfg.fov_half_angle_deg)))
+        self._std_du = np.linspace(-span, span, 4001)
+        resp = np.abs(np.exp(2j * np.pi * np.outer(self._std_du, self._elem)) @ self._taper) ** 2
+        self._std_resp = resp / resp.max()
+        centre = int(np.argmin(np.abs(self._std_du)))
+        below = np.nonzero(self._std_resp < 0.5)[0]
+        lo, hi = below[below < centre].max(), below[below > centre].min()
+        #: -3 dB width of the tapered beam on boresight.
+        self.beamwidth_deg = math.degrees(self._std_du[hi - 1] - self._std_du[lo + 1])
+        # Sidelobe envelope: the largest response at or beyond each |du|.
+        pos = self._std_du >= 0.0
+        self._env_du = self._std_du[pos]
+        self._env_resp = np.maximum.accumulate(self._std_resp[pos][::-1])[::-1]
+        self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
+        self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
+
+    # ------------------------------------------------------------------ info
+    @property
+    def cycle_time_s(self) -> float:
+        return 2.0 * self.config.interval_s
+
+    def standard_distribution(self, beam_u: np.ndarray, echo_u: float) -> np.ndarray:
+        """Normalised beam-power response to a single echo at sin(angle) ``echo_u``."""
+        return np.interp(np.asarray(beam_u) - echo_u, self._std_du, self._std_resp)
+
+    def point_target_snr_db(
+        self, range_m: float | np.ndarray, rcs_dbsm: float | np.ndarray
+    ) -> float | np.ndarray:
+        """Detection SNR of a point echo centred on a bin and a beam (no straddle loss)."""
+        sigma = 10.0 ** (np.asarray(rcs_dbsm, dtype=float) / 10.0)
+        power = self._budget * sigma / np.asarray(range_m, dtype=float) ** 4
+        return 10.0 * np.log10(power * self.processing_gain / self.noise_power)
+
+    # ------------------------------------------------------------ synthesis
+    def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
+        cfg = self.config
+        b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
+        frame, rng_m, rate, az, rcs = batch_scatterers(scenes)
+        seen = (np.abs(az) <= math.radians(cfg.fov_half_angle_deg)) & (rng_m <= cfg.max_range_m)
+        frame, rng_m, rate, az, rcs = frame[seen], rng_m[seen], rate[seen], az[seen], rcs[seen]
+
+        noise = rng.standard_normal((b, 2, k, n, 2), dtype=np.float32)
+        noise *= np.float32(math.sqrt(self.noise_power / 2.0))
+        signal = noise.view(np.complex64)[..., 0]
+        if frame.size == 0:
+            return signal
+
+        amp = np.sqrt(self._budget * rcs) / rng_m**2
+        fr = cfg.range_to_beat_hz(rng_m)
+        fd = cfg.speed_to_doppler_hz(-rate)
+        beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
+        amp_iv = amp[:, None] * (np.abs(beats) <= cfg.anti_alias_cutoff_hz)  # anti-alias filter
+        # Echo phase 4 pi f R / c at each interval's start (start frequencies
+        # f0 -+ df/2; the frame instant is the junction of the two intervals).
+        t_iv = np.array([-cfg.interval_s, 0.0])
+        f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
+        r_iv = rng_m[:, None] + rate[:, None] * t_iv
+        phase0 = np.mod(4.0 * np.pi * f_start * r_iv / C_MPS, 2.0 * np.pi)
+        # Time phasors exp(j (2 pi fb t + phase0)) built as an outer product of a
+        # coarse and a fine factor (n = 16 a + c) to save most of the exponentials.
+        nu = beats / cfg.sample_rate_hz
+        fine = 16 if n % 16 == 0 else 1
+        coarse_idx = np.arange(n // fine) * fine
+        ec = np.exp(1j * (2.0 * np.pi * nu[..., None] * coarse_idx + phase0[..., None]))
+        ef = np.exp(2j * np.pi * nu[..., None] * np.arange(fine))
+        time_ph = (ec[..., :, None] * ef[..., None, :]).reshape(len(frame), 2, n)
+        time_ph *= amp_iv[..., None]
+        space_ph = np.exp(2j * np.pi * np.outer(np.sin(az), self._elem))  # (S, K)
+        # Sum each frame's echoes: (B, K, Smax) @ (B, Smax, 2N).
+        counts = np.bincount(frame, minlength=b)
+        smax = int(counts.max())
+        order = np.argsort(frame, kind="stable")
+        slot = np.arange(frame.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        sp = np.zeros((b, smax, k), np.complex64)
+        tp = np.zeros((b, smax, 2 * n), np.complex64)
+        sp[frame[order], slot] = space_ph[order]
+        tp[frame[order], slot] = time_ph[order].reshape(-1, 2 * n)
+        echoes = np.matmul(sp.transpose(0, 2, 1), tp).reshape(b, k, 2, n).transpose(0, 2, 1, 3)
+        signal += echoes
+        return signal
+
+    # ----------------------------------------------------------- processing
+    def _maps(self, signals: np.ndarray) -> np.ndarray:
+        """Beam x beat power maps (batch, 2, beams, bins) in units of the cell noise power."""
+        spec = scipy.fft.fft(signals * self._window.astype(np.float32), axis=-1)
+        band = spec[..., self._band]
+        beams = np.matmul(self._dbf, band)
+        power = beams.real**2 + beams.imag**2
+        power *= np.float32(1.0 / self.noise_cell_power)
+        return power
+
+    def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
+        nb = signals.shape[0]
+        power = self._maps(signals)
+        peaks = self._level_peaks(power)
+        groups = self._group(power, peaks)
+        echoes = self._refine(signals, groups)
+        dets, pairs_per_frame = self._pair_and_measure(echoes, nb)
+        if not return_intermediate:
+            return dets
+        inter = [
+            self._intermediate(f, power, peaks, groups, echoes, pairs_per_frame[f])
+            for f in range(nb)
+        ]
+        return dets, inter
+
+    def _level_peaks(self, power: np.ndarray) -> dict[str, np.ndarray]:
+        """Local maxima in beat frequency per beam above the threshold (whole batch at once)."""
+        mid = power[..., 1:-1]
+        is_peak = (mid > power[..., :-2]) & (mid >= power[..., 2:]) & (mid > self.threshold)
+        f, i, j, m = np.nonzero(is_peak)
+        m = m + 1
+        return {"frame": f, "interval": i, "beam": j, "bin": m, "level": power[f, i, j, m]}
+
+    def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Connected groups of peaks with about equal beat in adjacent beams, with their stats."""
+        cfg = self.config
+        npk = pk["frame"].size
+        nbeam, nbin = power.shape[2], power.shape[3]
+        if npk == 0:
+            e, z = np.zeros(0, int), np.zeros(0)
+            return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
+                    "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
+                    "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
+                    "sidelobe": np.zeros(0, bool)}
+        idmap = np.full(power.shape, -1, np.int64)
+        ids = np.arange(npk)
+        idmap[pk["frame"], pk["interval"], pk["beam"], pk["bin"]] = ids
+        src, dst = [ids], [ids]
+        has_next = pk["beam"] + 1 < nbeam
+        for d in range(-cfg.group_tolerance_bins, cfg.group_tolerance_bins + 1):
+            mm = pk["bin"] + d
+            ok = has_next & (mm >= 0) & (mm < nbin)
+            nb = np.full(npk, -1)
+            nb[ok] = idmap[pk["frame"][ok], pk["interval"][ok], pk["beam"][ok] + 1, mm[ok]]
+            link = nb >= 0
+            src.append(ids[link])
+            dst.append(nb[link])
+        src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+        graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
+        ng, label = connected_components(graph, directed=False)
+        order = np.lexsort((-pk["level"], label))
+        first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
+        top = order[first]  # highest peak of each group (groups numbered 0..ng-1 in order)
+        jmin = np.minimum.reduceat(pk["beam"][order], first)
+        jmax = np.maximum.reduceat(pk["beam"][order], first)
+        gf, gi, gj, gm = pk["frame"][top], pk["interval"][top], pk["beam"][top], pk["bin"][top]
+        # Beam profile at the typical bin (the group's level distribution) and the
+        # beat spectrum around the typical bin at the typical beam.
+        profile = power[gf, gi, :, gm]  # (G, beams)
+        mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
+        lp_bins = power[gf[:, None], gi[:, None], gj[:, None], mm]
+        left, right = self._edges(profile, gj, jmin, jmax)
+        g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
+             "level": pk["level"][top], "jmin": jmin, "jmax": jmax, "left_deg": left,
+             "right_deg": right, "width_deg": right - left, "profile": profile,
+             "lp_bins": lp_bins}
+        g["angle0_deg"] = self._interp_angle(g)
+        g["sidelobe"] = self._sidelobe_guard(g)
+        return g
+
+    def _edges(self, profile, gj, jmin, jmax):
+        """Edge angles where the level falls edge_drop_db below the typical peak (interpolated)."""
+        cfg = self.config
+        ng, nbeam = profile.shape
+        rows = np.arange(ng)
+        jj = np.arange(nbeam)[None, :]
+        peak = profile[rows, gj]
+        floor = peak * 10.0 ** (-cfg.edge_drop_db / 10.0)
+        below = (profile < floor[:, None]) | (jj < jmin[:, None] - 1) | (jj > jmax[:, None] + 1)
+        lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
+        hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
+        ang = self.beam_angles_deg
+        lp = np.log(np.maximum(profile, 1e-30))
+        lf = np.log(floor)
+
+        def cross(out, inner):
+            valid = (out >= 0) & (out < nbeam)
+            o = np.clip(out, 0, nbeam - 1)
+            a_out, a_in = lp[rows, o], lp[rows, inner]
+            frac = np.where(valid, (a_in - lf) / np.maximum(a_in - a_out, 1e-12), 0.0)
+            frac = np.clip(frac, 0.0, 1.0)
+            return ang[inner] + frac * (ang[o] - ang[inner])
+
+        left = cross(lo, np.clip(lo + 1, 0, nbeam - 1))
+        right = cross(hi, np.clip(hi - 1, 0, nbeam - 1))
+        return left, right
+
+    def _interp_angle(self, g) -> np.ndarray:
+        """Typical angle interpolated between beams (parabola through the log levels)."""
+        nbeam = g["profile"].shape[1]
+        rows = np.arange(g["n"])
+        gj = g["beam"]
+        lb = np.log(np.maximum(g["profile"], 1e-30))
+        jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
+        inner = (gj > 0) & (gj < nbeam - 1)
+        dj = np.where(inner, _parabolic(lb[rows, jlo], lb[rows, gj], lb[rows, jhi]), 0.0)
+        return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
+
+    def _sidelobe_guard(self, g) -> np.ndarray:
+        """Groups that a stronger group at the same beat explains through its sidelobes.
+
+        A group is a sidelobe when its peak is no more than ``sidelobe_margin_db``
+        above the sidelobe envelope of the standard distribution of a stronger
+        group of the same frame, interval and beat (+- the grouping tolerance).
+        """
+        cfg = self.config
+        key = g["frame"] * 2 + g["interval"]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.searchsorted(ks, ks, side="left")
+        ends = np.searchsorted(ks, ks, side="right")
+        counts = ends - starts
+        a = np.repeat(order, counts)
+        offs = np.arange(a.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        b = order[np.repeat(starts, counts) + offs]
+        cand = (a != b) & (g["level"][b] > g["level"][a]) & (
+            np.abs(g["bin"][b] - g["bin"][a]) <= cfg.group_tolerance_bins)
+        a, b = a[cand], b[cand]
+        du = self._beam_u[g["beam"][a]] - np.sin(np.radians(g["angle0_deg"][b]))
+        env = np.interp(np.abs(du), self._env_du, self._env_resp)
+        margin = 10.0 ** (cfg.sidelobe_margin_db / 10.0)
+        explained = g["level"][a] <= g["level"][b] * env * margin
+        out = np.zeros(g["n"], bool)
+        out[a[explained]] = True
+        return out
+
+    # ---------------------------------------------------------- refinement
+    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, nu: np.ndarray, max_step: float,
+                     steps: int) -> np.ndarray:
+        """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu per row (vectorised Newton).
+
+        Steps are clipped to ``max_step``; a row whose result is worse than its
+        start, or wandered off the main lobe, keeps its start.
+        """
+        w = (2.0 * np.pi * pos).astype(np.float32)
+        deriv = np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
+        nu0 = nu.copy()
+        p_start = None
+        for _ in range(steps + 1):
+            s = (z * self._phasors(nu, pos)) @ deriv
+            s0, s1, s2 = s[:, 0].astype(complex), s[:, 1].astype(complex), s[:, 2].astype(complex)
+            if p_start is None:
+                p_start = np.abs(s0) ** 2
+                p_now = p_start
+            p_now = np.abs(s0) ** 2
+            if _ == steps:
+                break
+            d1 = 2.0 * np.real(np.conj(s0) * s1)
+            d2 = 2.0 * (np.abs(s1) ** 2 + np.real(np.conj(s0) * s2))
+            concave = d2 < 0.0
+            step = np.where(concave, -d1 / np.where(concave, d2, -1.0), np.sign(d1) * max_step)
+            nu = nu + np.clip(step, -max_step, max_step)
+        worse = (p_now < p_start) | (np.abs(nu - nu0) > 4.0 * max_step)
+        return np.where(worse, nu0, nu)
+
+    def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L); evenly spaced positions use a
+        coarse x fine outer product, which needs far fewer exponentials."""
+        if pos.size % 16 or pos.size < 32:
+            return np.exp(-2j * np.pi * np.outer(nu, pos)).astype(np.complex64)
+        step = pos[1] - pos[0]
+        coarse = pos[0] + step * 16 * np.arange(pos.size // 16)
+        ec = np.exp(-2j * np.pi * np.outer(nu, coarse)).astype(np.complex64)
+        ef = np.exp(-2j * np.pi * np.outer(nu, step * np.arange(16))).astype(np.complex64)
+        return (ec[:, :, None] * ef[:, None, :]).reshape(nu.size, pos.size)
+
+    def _refine(self, signals, g) -> dict[str, np.ndarray]:
+        """ML beat and angle per group, the split test, and splits: echoes of the batch."""
+        cfg = self.config
+        ng = g["n"]
+        g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
+        g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
+        live = np.nonzero(~g["sidelobe"])[0]
+        n, k = cfg.n_samples, cfg.n_channels
+        gf, gi, gm = g["frame"][live], g["interval"][live], g["bin"][live]
+        lp = np.log(np.maximum(g["lp_bins"][live], 1e-30))
+        dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
+        nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
+        u = np.sin(np.radians(g["angle0_deg"][live]))
+        x = signals[gf, gi]  # (G, K, N) complex64
+        t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
+        for steps in (3, 2):
+            zt = np.einsum("gkn,gk->gn", x, self._phasors(u, self._elem))
+            nu = self._newton_tone(zt, self._time, nu, t_step, steps)
+            e = self._phasors(nu, self._time)
+            y = np.einsum("gkn,gn->gk", x, e)
+            u = self._newton_tone(y, self._elem, u, u_step, steps)
+        a_conj = self._phasors(u, self._elem)
+        amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
+        snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
+        # Split test on the Hann-weighted snapshot (little leakage from other bins).
+        yh = np.einsum("gkn,gn->gk", x, e * self._window.astype(np.float32))
+        s2 = self.noise_power * np.sum(self._window**2)
+        ah = np.einsum("gk,gk->g", yh, a_conj)
+        resid = (np.sum(np.abs(yh) ** 2, axis=1) - np.abs(ah) ** 2 / k) / s2
+        wide = g["width_deg"][live] > cfg.max_group_width_deg
+        suspect = (resid > self._res_threshold) | wide
+        g_nu[live], g_u[live], g_snr[live] = nu, u, snr
+
+        keep = ~suspect
+        parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
+                  "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
+        touched = np.zeros(signals.shape[0], bool)
+        for q in np.nonzero(suspect)[0]:
+            gg = live[q]
+            touched[gf[q]] = True
+            srcs, g_sub[gg] = self._split_group(gg, g, yh[q], s2, g_u)
+            two = len(srcs) == 2
+            g_split[gg] = two
+            for su, ssnr in srcs:
+                parts.append({"group": np.array([gg]), "nu": np.array([nu[q]]),
+                              "u": np.array([su]), "snr": np.array([ssnr]),
+                              "width_deg": np.array([self.beamwidth_deg if two
+                                                     else g["width_deg"][gg]]),
+                              "split": np.array([two])})
+        e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        e_out["frame"] = g["frame"][e_out["group"]]
+        e_out["interval"] = g["interval"][e_out["group"]]
+        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub,
+                     touched=touched)
+        return e_out
+
+    def _split_group(self, gg: int, g, y: np.ndarray, s2: float, u_all: np.ndarray):
+        """Fit one or two echoes to a suspect group's snapshot: ([(u, snr), ...], sub_deg).
+
+        Other groups at about the same beat but outside this group's angular
+        window are projected out (they are separate targets); the fit is
+        restricted to the window. The patent's power subtraction of the
+        standard distribution gives the second typical angle (``sub_deg``,
+        reported in the intermediate products); the coherent two-echo
+        least-squares fit then places both echoes. An empty list means the
+        group has no echo of its own (a leak of another target).
+        """
+        cfg = self.config
+        k = cfg.n_channels
+        f, i, m = g["frame"][gg], g["interval"][gg], g["bin"][gg]
+        half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
+        lo_deg = g["left_deg"][gg] - half_bw
+        hi_deg = g["right_deg"][gg] + half_bw
+        same = ((g["frame"] == f) & (g["interval"] == i) & np.isfinite(u_all)
+                & (np.abs(g["bin"] - m) <= cfg.group_tolerance_bins + 2))
+        same[gg] = False
+        ang_all = np.degrees(np.arcsin(np.clip(np.nan_to_num(u_all), -1, 1)))
+        near = same & (ang_all >= lo_deg) & (ang_all <= hi_deg)
+        far = same & ~near
+        if np.any(near):
+            lo_deg = min(lo_deg, g["left_deg"][near].min() - half_bw)
+            hi_deg = max(hi_deg, g["right_deg"][near].max() + half_bw)
+        fov = cfg.fov_half_angle_deg
+        lo_deg, hi_deg = max(lo_deg, -fov), min(hi_deg, fov)
+        # Patent step S21: subtract the standard distribution at the typical angle.
+        prof = g["profile"][gg].copy()
+        beams = np.arange(prof.size)
+        prof[(beams < g["jmin"][gg]) | (beams > g["jmax"][gg])] = 0.0
+        jt = g["beam"][gg]
+        remainder = prof - prof[jt] * self.standard_distribution(self._beam_u, self._beam_u[jt])
+        jr = int(np.argmax(remainder))
+        sub_deg = float(self.beam_angles_deg[jr]) if remainder[jr] > self.threshold else math.nan
+
+        proj = np.eye(k, dtype=complex)
+        if np.any(far):
+            b = np.exp(2j * np.pi * np.outer(self._elem, u_all[far]))
+            proj = proj - b @ np.linalg.pinv(b)
+        yp = proj @ y.astype(complex)
+        grid = np.sin(np.radians(np.arange(lo_deg, hi_deg + 1e-9, _SPLIT_GRID_DEG)))
+        if grid.size < 2:
+            return [], sub_deg
+        a = proj @ np.exp(2j * np.pi * np.outer(self._elem, grid))  # (K, U)
+        j1, u1 = _best_single(a, yp, grid)
+        wsum2 = np.sum(self._window) ** 2
+        gain = self.processing_gain / self.noise_power
+
+        def snr_of(amp):
+            return np.abs(amp) ** 2 / wsum2 * gain
+
+        pair = _best_pair(self._elem, proj, yp, grid, math.radians(cfg.min_split_separation_deg))
+        if pair is not None:
+            j2, us = pair
+            snrs = snr_of(_ls_amplitudes(self._elem, proj, yp, us))
+            significant = (j2 - j1) / s2 > self._glrt_threshold
+            wide = g["width_deg"][gg] > cfg.max_group_width_deg
+            if (significant or wide) and np.all(snrs > self.threshold):
+                return [(float(us[0]), float(snrs[0])), (float(us[1]), float(snrs[1]))], sub_deg
+        snr1 = float(snr_of(_ls_amplitudes(self._elem, proj, yp, np.array([u1])))[0])
+        if snr1 <= self.threshold:
+            return [], sub_deg  # nothing of its own: a sidelobe or a leak
+        return [(u1, snr1)], sub_deg
+
+    # ------------------------------------------------------------- pairing
+    def _pair_and_measure(self, e, nb: int):
+        """Pair up and down echoes per frame, then range and speed from the paired beats."""
+        cfg = self.config
+        beat = e["nu"] * cfg.sample_rate_hz
+        ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
+        level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
+        alive = np.ones(beat.size, bool)
+        for f in np.nonzero(e["touched"])[0]:
+            idx = np.nonzero(e["frame"] == f)[0]
+            alive[idx] = False
+            alive[self._dedupe(idx, e["interval"], beat, ang, e["snr"])] = True
+        up = np.nonzero(alive & (e["interval"] == 0))[0]
+        dn = np.nonzero(alive & (e["interval"] == 1))[0]
+        up = up[np.argsort(e["frame"][up], kind="stable")]
+        dn = dn[np.argsort(e["frame"][dn], kind="stable")]
+        fu, fdn = e["frame"][up], e["frame"][dn]
+        cu = np.bincount(fu, minlength=nb)
+        cd = np.bincount(fdn, minlength=nb)
+        su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
+        # All up x down candidates within each frame.
+        per_up = cd[fu]
+        ci = np.repeat(np.arange(up.size), per_up)
+        offs = np.arange(ci.size) - np.repeat(np.cumsum(per_up) - per_up, per_up)
+        cj = sd[fu[ci]] + offs
+        a, b = up[ci], dn[cj]
+        rr = cfg.beat_to_range_m((beat[a] + beat[b]) / 2.0)
+        r_max = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
+        ok = (rr >= 0.0) & (rr <= r_max)
+        if cfg.pairing == "angle":
+            dang = np.abs(ang[a] - ang[b])
+            ok &= dang <= cfg.pair_angle_tolerance_deg
+            cost = (dang / cfg.pair_angle_tolerance_deg
+                    + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
+                    + np.abs(e["width_deg"][a] - e["width_deg"][b]) / _PAIR_WIDTH_SCALE_DEG)
+            ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
+            # Unambiguous candidates (their up and their down echo have no other) pair at once.
+            nu_c = np.bincount(ci, minlength=up.size)
+            nd_c = np.bincount(cj, minlength=dn.size)
+            sure = (nu_c[ci] == 1) & (nd_c[cj] == 1)
+            chosen = [np.nonzero(sure)[0]]
+            amb = ~sure
+            for f in np.unique(fu[ci[amb]]):
+                sel = np.nonzero(amb & (fu[ci] == f))[0]
+                ri, rj = ci[sel] - su[f], cj[sel] - sd[f]
+                mat = np.full((cu[f], cd[f]), _INFEASIBLE)
+                mat[ri, rj] = cost[sel]
+                rows, cols = linear_sum_assignment(mat)
+                good = mat[rows, cols] < _INFEASIBLE
+                lut = {(int(r), int(c)): int(s) for r, c, s in zip(ri, rj, sel, strict=True)}
+                chosen.append(np.array([lut[(int(r), int(c))]
+                                        for r, c in zip(rows[good], cols[good], strict=True)],
+                                       dtype=int))
+            pick = np.concatenate(chosen)
+        else:
+            # Beat-frequency rank within the frame, up against down.
+            ru = np.empty(up.size, int)
+            ou = np.lexsort((beat[up], fu))
+            ru[ou] = np.arange(up.size) - su[fu[ou]]
+            rd = np.empty(dn.size, int)
+            od = np.lexsort((beat[dn], fdn))
+            rd[od] = np.arange(dn.size) - sd[fdn[od]]
+            pick = np.nonzero(ok & (ru[ci] == rd[cj]))[0]
+        pa, pb = a[pick], b[pick]
+        pf = e["frame"][pa]
+        o = np.argsort(pf, kind="stable")
+        pa, pb, pf = pa[o], pb[o], pf[o]
+        fr = (beat[pa] + beat[pb]) / 2.0
+        fdop = (beat[pb] - beat[pa]) / 2.0
+        wu, wd = e["snr"][pa], e["snr"][pb]
+        az = np.arcsin(np.clip((e["u"][pa] * wu + e["u"][pb] * wd) / (wu + wd), -1.0, 1.0))
+        rng_m = cfg.beat_to_range_m(fr)
+        rate = -cfg.doppler_to_speed_mps(fdop)
+        snr_db = 10.0 * np.log10((wu + wd) / 2.0)
+        split = e["split"][pa] | e["split"][pb]
+        cuts = np.searchsorted(pf, np.arange(nb + 1))
+        dets, pairs = [], []
+        for f in range(nb):
+            s = slice(cuts[f], cuts[f + 1])
+            dets.append(Detections(rng_m[s], rate[s], az[s], snr_db[s],
+                                   {"beat_up_hz": beat[pa[s]], "beat_down_hz": beat[pb[s]],
+                                    "split": split[s]}))
+            pairs.append(list(zip(pa[s].tolist(), pb[s].tolist(), strict=True)))
+        return dets, pairs
+
+    def _dedupe(self, idx, interval, beat, ang, snr):
+        """Drop an echo that repeats a stronger one of the same interval (same beat and angle)."""
+        cfg = self.config
+        idx = idx[np.argsort(-snr[idx], kind="stable")]
+        tol_hz = (cfg.group_tolerance_bins + 0.5) * cfg.bin_hz
+        tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
+        kept: list[int] = []
+        for q in idx:
+            if not any(interval[p] == interval[q] and abs(beat[p] - beat[q]) <= tol_hz
+                       and abs(ang[p] - ang[q]) <= tol_deg for p in kept):
+                kept.append(int(q))
+        return np.array(sorted(kept), dtype=int)
+
+    # -------------------------------------------------------- intermediate
+    def _intermediate(self, f, power, pk, g, e, pairs) -> FmcwIntermediate:
+        cfg = self.config
+        to_db = 10.0 * np.log10(np.maximum(power[f], 1e-30))
+        peaks = []
+        for i in range(2):
+            sel = (pk["frame"] == f) & (pk["interval"] == i)
+            peaks.append(np.column_stack([pk["beam"][sel], pk["bin"][sel],
+                                          10.0 * np.log10(pk["level"][sel])]))
+        gids = np.nonzero(g["frame"] == f)[0]
+        gmap = {int(q): p for p, q in enumerate(gids)}
+
+        def deg(u):
+            return float(np.degrees(np.arcsin(u))) if np.isfinite(u) else math.nan
+
+        def db(p):
+            return float(10.0 * np.log10(p)) if np.isfinite(p) and p > 0 else math.nan
+
+        groups = []
+        for q in gids:
+            sel = g["label"] == q
+            groups.append(PeakGroup(
+                interval=INTERVALS[g["interval"][q]],
+                beams=pk["beam"][sel], bins=pk["bin"][sel],
+                levels_db=10.0 * np.log10(pk["level"][sel]),
+                typical_beam=int(g["beam"][q]),
+                typical_angle_deg=float(self.beam_angles_deg[g["beam"][q]]),
+                left_edge_deg=float(g["left_deg"][q]), right_edge_deg=float(g["right_deg"][q]),
+                width_deg=float(g["width_deg"][q]),
+                beat_hz=float(e["g_nu"][q] * cfg.sample_rate_hz),
+                angle_deg=deg(e["g_u"][q]),
+                level_db=db(e["g_snr"][q]),
+                sidelobe=bool(g["sidelobe"][q]),
+                split=bool(e["g_split"][q]),
+                subtraction_angle_deg=float(e["g_sub_deg"][q]),
+            ))
+        eids = np.nonzero(e["frame"] == f)[0]
+        emap = {int(q): p for p, q in enumerate(eids)}
+        echoes = tuple(
+            Echo(
+                interval=INTERVALS[e["interval"][q]], group=gmap[int(e["group"][q])],
+                beat_hz=float(e["nu"][q] * cfg.sample_rate_hz),
+                angle_deg=deg(e["u"][q]), snr_db=db(e["snr"][q]),
+                width_deg=float(e["width_deg"][q]),
+            )
+            for q in eids
+        )
+        return FmcwIntermediate(
+            beam_angles_deg=self.beam_angles_deg.copy(), beat_hz=self.beat_hz.copy(),
+            power_db_up=to_db[0], power_db_down=to_db[1],
+            threshold_db=10.0 * math.log10(self.threshold),
+            peaks_up=peaks[0], peaks_down=peaks[1], groups=tuple(groups), echoes=echoes,
+            pairs=tuple((emap[a], emap[b]) for a, b in pairs),
+        )
+
+
+def batch_scatterers(scenes: Sequence[Scene]):
+    """Point scatterers of many scenes at once: (frame, range, range rate, azimuth, rcs_m2).
+
+    The same scatterers as ``Scene.scatterers()`` (a wide target is points
+    0.5 m apart across its rear face, RCS shared equally), computed for the
+    whole batch in a few array operations instead of per target.
+    """
+    rows = [(i, t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m)
+            for i, sc in enumerate(scenes) for t in sc.targets]
+    if not rows:
+        z = np.zeros(0)
+        return np.zeros(0, int), z, z, z, z
+    a = np.array(rows, dtype=float)
+    width = a[:, 6]
+    count = np.where(width > 0.0, np.ceil(width / SCATTERER_SPACING_M) + 1, 1).astype(int)
+    rep = np.repeat(np.arange(a.shape[0]), count)
+    q = np.arange(rep.size) - np.repeat(np.cumsum(count) - count, count)
+    span = np.where(count > 1, width / np.maximum(count - 1, 1), 0.0)
+    offset = -width[rep] / 2.0 + q * span[rep]
+    x0, y0 = a[rep, 1], a[rep, 2]
+    az0 = np.arctan2(y0, x0)
+    x = x0 - offset * np.sin(az0)
+    y = y0 + offset * np.cos(az0)
+    vx, vy = a[rep, 3], a[rep, 4]
+    r = np.hypot(x, y)
+    rcs = 10.0 ** (a[rep, 5] / 10.0) / count[rep]
+    return a[rep, 0].astype(int), r, (x * vx + y * vy) / r, np.arctan2(y, x), rcs
+
+
+def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Vertex offset (in samples, within +-0.5) of the parabola through (-1, a), (0, b), (1, c)."""
+    den = a - 2.0 * b + c
+    off = np.where(den < 0.0, 0.5 * (a - c) / np.where(den < 0.0, den, -1.0), 0.0)
+    return np.clip(off, -0.5, 0.5)
+
+
+def _best_single(a: np.ndarray, y: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
+    """Best single echo on a grid of steering columns a (K, U): (explained power, u)."""
+    num = np.abs(a.conj().T @ y) ** 2
+    den = np.maximum(np.sum(np.abs(a) ** 2, axis=0), 1e-12)
+    j = num / den
+    q = int(np.argmax(j))
+    return float(j[q]), float(grid[q])
+
+
+def _pair_power(elem, proj, y, u1, u2):
+    """Power of y explained by two echoes at u1, u2 (arrays), with the nuisance projection."""
+    a1 = proj @ np.exp(2j * np.pi * np.outer(elem, u1))
+    a2 = proj @ np.exp(2j * np.pi * np.outer(elem, u2))
+    g11 = np.sum(np.abs(a1) ** 2, axis=0)
+    g22 = np.sum(np.abs(a2) ** 2, axis=0)
+    g12 = np.sum(a1.conj() * a2, axis=0)
+    c1 = a1.conj().T @ y
+    c2 = a2.conj().T @ y
+    det = np.maximum(g11 * g22 - np.abs(g12) ** 2, 1e-12)
+    return (g22 * np.abs(c1) ** 2 + g11 * np.abs(c2) ** 2
+            - 2.0 * np.real(np.conj(c1) * g12 * c2)) / det
+
+
+def _best_pair(elem, proj, y, grid, min_sep_rad):
+    """Two-echo least-squares fit: grid search over pairs, then two zooms around the best."""
+    q1, q2 = np.triu_indices(grid.size, k=1)
+    ang = np.arcsin(grid)
+    sep = ang[q2] - ang[q1] >= min_sep_rad
+    if not np.any(sep):
+        return None
+    q1, q2 = q1[sep], q2[sep]
+    j = _pair_power(elem, proj, y, grid[q1], grid[q2])
+    best = int(np.argmax(j))
+    u1, u2, jbest = grid[q1[best]], grid[q2[best]], j[best]
+    step = float(np.median(np.diff(grid)))
+    for _ in range(3):
+        d = np.linspace(-step, step, 11)
+        c1, c2 = np.meshgrid(u1 + d, u2 + d, indexing="ij")
+        c1, c2 = c1.ravel(), c2.ravel()
+        ok = np.arcsin(np.clip(c2, -1, 1)) - np.arcsin(np.clip(c1, -1, 1)) >= min_sep_rad
+        if not np.any(ok):
+            break
+        jj = _pair_power(elem, proj, y, c1[ok], c2[ok])
+        q = int(np.argmax(jj))
+        if jj[q] > jbest:
+            u1, u2, jbest = c1[ok][q], c2[ok][q], jj[q]
+        step = step / 5.0
+    return float(jbest), np.array([u1, u2])
+
+
+def _ls_amplitudes(elem, proj, y, us):
+    a = proj @ np.exp(2j * np.pi * np.outer(elem, us))
+    return np.linalg.lstsq(a, y, rcond=None)[0]
+
+
+register_radar("fmcw_dbf", lambda **kw: FmcwDbfRadar(FmcwDbfConfig(**kw)))
