@@ -442,7 +442,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "sidelobe": np.zeros(0, bool)}
+                    "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
         idmap = np.full(power.shape, -1, np.int64)
         ids = np.arange(npk)
         idmap[pk["frame"], pk["interval"], pk["beam"], pk["bin"]] = ids

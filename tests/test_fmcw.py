@@ -1,0 +1,259 @@
+"""FMCW-DBF radar: physics of the signal, accuracy, pairing, splitting, false alarms, validation."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from radar import FmcwDbfConfig, FmcwDbfRadar, Scene, Target, make_radar, radar_names, testing
+from radar.fmcw import batch_scatterers
+
+RADAR = FmcwDbfRadar()
+
+
+def point_at(range_m, azimuth_deg, closing_mps, snr_db, radar=RADAR):
+    """A point target whose detection SNR (on a bin and a beam) is ``snr_db``."""
+    az = math.radians(azimuth_deg)
+    rcs = 10.0 + snr_db - float(radar.point_target_snr_db(range_m, 10.0))
+    return Target(
+        x=range_m * math.cos(az), y=range_m * math.sin(az),
+        vx=-closing_mps * math.cos(az), vy=-closing_mps * math.sin(az), rcs_dbsm=rcs,
+    )
+
+
+def test_defaults_are_the_patent_figures_and_the_documented_choices():
+    cfg = RADAR.config
+    assert RADAR.beam_angles_deg.size == 41
+    assert RADAR.beam_angles_deg[0] == -10.0 and RADAR.beam_angles_deg[-1] == 10.0
+    assert cfg.n_samples == 128 and cfg.sample_rate_hz == 200e3 and cfg.n_channels == 8
+    assert cfg.bin_hz == pytest.approx(1562.5)
+    assert cfg.range_to_beat_hz(100.0) == pytest.approx(60e3, rel=1e-3)
+    # 95 m at 30 m/s closing stays inside the 77 kHz anti-alias cut.
+    assert cfg.range_to_beat_hz(95.0) + cfg.speed_to_doppler_hz(30.0) < cfg.anti_alias_cutoff_hz
+    # Two cars 2 m apart at 50 m are closer than a beam width: one group.
+    assert math.degrees(2 * math.atan(1.0 / 50.0)) < RADAR.beamwidth_deg
+    assert RADAR.point_target_snr_db(50.0, 10.0) == pytest.approx(30.0, abs=0.5)
+    assert RADAR.cycle_time_s == pytest.approx(1.28e-3)
+    assert "fmcw_dbf" in radar_names()
+
+
+def test_signal_shape_dtype_and_noise_floor():
+    rng = np.random.default_rng(0)
+    sig = RADAR.synthesize(Scene(), rng)
+    assert sig.shape == (2, 8, 128) and sig.dtype == np.complex64
+    batch = RADAR.synthesize([Scene()] * 20, rng)
+    assert batch.shape == (20, 2, 8, 128)
+    assert np.mean(np.abs(batch) ** 2) == pytest.approx(RADAR.noise_power, rel=0.03)
+
+
+def test_beats_follow_geometry_up_fr_minus_fd_down_fr_plus_fd():
+    rng = np.random.default_rng(1)
+    t = Target(x=60.0, y=0.0, vx=-20.0, vy=0.0, rcs_dbsm=30.0)
+    sig = RADAR.synthesize(Scene([t]), rng)
+    cfg = RADAR.config
+    fr, fd = cfg.range_to_beat_hz(60.0), cfg.speed_to_doppler_hz(20.0)
+    freqs = np.fft.fftfreq(cfg.n_samples, 1.0 / cfg.sample_rate_hz)
+    for interval, expected in ((0, fr - fd), (1, fr + fd)):
+        spec = np.abs(np.fft.fft(sig[interval], axis=-1)).sum(axis=0)
+        assert abs(freqs[np.argmax(spec)] - expected) <= cfg.bin_hz
+    # Equal phase steps across the array for an echo on boresight: equal phases.
+    spec = np.fft.fft(sig[0], axis=-1)[:, np.argmax(np.abs(np.fft.fft(sig[0, 0])))]
+    assert np.ptp(np.angle(spec * np.conj(spec[0]))) < 0.2
+
+
+def test_amplitude_follows_the_radar_equation():
+    rng = np.random.default_rng(2)
+    near = RADAR.observe(Scene([Target(25.0, 0.0, 0.0, 0.0, 10.0)]), rng)
+    far = RADAR.observe(Scene([Target(50.0, 0.0, 0.0, 0.0, 10.0)]), rng)
+    assert near.snr_db[0] - far.snr_db[0] == pytest.approx(40 * math.log10(2.0), abs=1.0)
+    assert far.snr_db[0] == pytest.approx(RADAR.point_target_snr_db(50.0, 10.0), abs=1.0)
+
+
+def test_outside_the_field_of_view_or_beyond_max_range_is_not_seen():
+    rng = np.random.default_rng(3)
+    beyond = Target(x=130.0, y=0.0, vx=0.0, vy=0.0, rcs_dbsm=40.0)
+    aside = Target(x=30.0 * math.cos(math.radians(20)), y=30.0 * math.sin(math.radians(20)),
+                   vx=0.0, vy=0.0, rcs_dbsm=40.0)
+    sig = RADAR.synthesize(Scene([beyond, aside]), rng)
+    assert np.mean(np.abs(sig) ** 2) == pytest.approx(RADAR.noise_power, rel=0.15)
+    assert len(RADAR.process(sig)) == 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    range_m=st.floats(5.0, 95.0),
+    azimuth_deg=st.floats(-9.0, 9.0),
+    closing=st.floats(-30.0, 30.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_point_target_anywhere_in_view_is_measured_finely(range_m, azimuth_deg, closing, seed):
+    target = point_at(range_m, azimuth_deg, closing, snr_db=30.0)
+    table = testing.assert_detects(
+        RADAR, Scene([target]), np.random.default_rng(seed),
+        range_tol=0.25, rate_tol=0.3, azimuth_tol=math.radians(0.3),
+    )
+    assert RADAR.observe(Scene([target]), np.random.default_rng(seed)).snr_db[0] >= 29.0
+    assert len(table.matches) == 1
+
+
+def _swap_scene():
+    """A car moving with the ego (zero relative speed) at 40 m on the boresight, and a
+    fixed roadside object at 30 m, 5.7 deg left, closing at the ego's 20 m/s: the
+    object's beat is below the car's in the up interval and above it in the down one."""
+    car = Target(x=40.0, y=0.0, vx=0.0, vy=0.0, rcs_dbsm=10.0)
+    post = Target(x=30.0, y=3.0, vx=-20.0, vy=0.0, rcs_dbsm=10.0)
+    return Scene([car, post])
+
+
+def test_beats_of_the_swap_scene_really_swap_order():
+    cfg = RADAR.config
+    car, post = _swap_scene().targets
+    up = [cfg.range_to_beat_hz(t.range_m) + cfg.speed_to_doppler_hz(t.range_rate_mps)
+          for t in (car, post)]
+    down = [cfg.range_to_beat_hz(t.range_m) - cfg.speed_to_doppler_hz(t.range_rate_mps)
+            for t in (car, post)]
+    assert (up[0] > up[1]) and (down[0] < down[1])
+
+
+def test_angle_pairing_gets_the_swap_right_and_frequency_order_does_not():
+    scene = _swap_scene()
+    tol = dict(range_tol=0.5, rate_tol=0.5, azimuth_tol=math.radians(0.5))
+    by_angle = FmcwDbfRadar(FmcwDbfConfig(pairing="angle"))
+    by_order = FmcwDbfRadar(FmcwDbfConfig(pairing="frequency_order"))
+    for seed in range(5):
+        testing.assert_detects(by_angle, scene, np.random.default_rng(seed), **tol)
+        table = testing.match_detections(
+            scene, by_order.observe(scene, np.random.default_rng(seed)), **tol)
+        assert len(table.missed) == 2 and len(table.ghosts) == 2, str(table)
+
+
+def test_two_cars_abreast_are_one_group_split_into_two_detections():
+    rng = np.random.default_rng(4)
+    lam = RADAR.config.wavelength_m
+    trials, good = 60, 0
+    scenes = []
+    for _ in range(trials):
+        # A random sub-wavelength offset gives a random relative phase of the echoes.
+        dx = rng.uniform(0.0, lam / 2)
+        scenes.append(Scene([Target(50.0, 1.0, -5.0, 0.0, 10.0),
+                             Target(50.0 + dx, -1.0, -5.0, 0.0, 10.0)]))
+    for scene, dets in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+        table = testing.match_detections(scene, dets, range_tol=1.0, rate_tol=1.0,
+                                         azimuth_tol=math.radians(1.0))
+        good += table.ok
+    assert good / trials >= 0.9
+    # The intermediate products show one wide group per interval, split in two.
+    dets, inter = RADAR.process(RADAR.synthesize(scenes[0], rng), return_intermediate=True)
+    live = [g for g in inter.groups if not g.sidelobe]
+    assert {g.interval for g in live} == {"up", "down"}
+    assert all(g.split for g in live if g.level_db > 20)
+    assert len(inter.pairs) == 2 == len(dets)
+
+
+def test_empty_scene_false_alarm_rate_is_at_most_the_configured_one():
+    pfa = 1e-3
+    radar = FmcwDbfRadar(FmcwDbfConfig(pfa=pfa))
+    rng = np.random.default_rng(5)
+    frames = 60
+    dets, inter = radar.process(radar.synthesize([Scene()] * frames, rng),
+                                return_intermediate=True)
+    cells = sum(i.power_db_up.size + i.power_db_down.size for i in inter)
+    exceed = sum(int((i.power_db_up > i.threshold_db).sum() + (i.power_db_down > i.threshold_db)
+                     .sum()) for i in inter)
+    peaks = sum(len(i.peaks_up) + len(i.peaks_down) for i in inter)
+    # The threshold is calibrated: exceedances near pfa (not just below), peaks at most that.
+    assert 0.75 * pfa <= exceed / cells <= 1.25 * pfa
+    assert peaks / cells <= 1.1 * pfa
+    assert sum(len(d) for d in dets) / frames <= 0.2
+    # At the default pfa an empty scene hardly ever yields a detection.
+    assert sum(len(d) for d in RADAR.observe_batch([Scene()] * 100, rng)) <= 2
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("pfa", 0.0),
+        ("n_channels", 1),
+        ("pairing", "nearest"),
+        ("noise_figure_db", float("nan")),
+        ("max_range_m", 200.0),  # its beat would exceed the anti-alias cut
+        ("element_spacing_wavelengths", 4.0),  # a grating lobe would enter the field of view
+        ("edge_drop_db", -1.0),
+        ("n_samples", 12.5),
+    ],
+)
+def test_bad_settings_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        FmcwDbfConfig(**{field: value})
+    with pytest.raises(ValueError, match=field):
+        make_radar("fmcw_dbf", **{field: value})
+
+
+def test_bad_inputs_are_refused():
+    rng = np.random.default_rng(6)
+    with pytest.raises(ValueError, match="scene"):
+        RADAR.observe([Target(10, 0, 0, 0, 0)], rng)
+    with pytest.raises(ValueError, match="rng"):
+        RADAR.observe(Scene(), 0)
+    with pytest.raises(ValueError, match="dimensions"):
+        RADAR.process(np.zeros((8, 128), np.complex64))
+    with pytest.raises(ValueError, match="config"):
+        FmcwDbfRadar({"pfa": 1e-3})
+
+
+def test_batch_and_single_agree():
+    scenes = [Scene([point_at(30.0 + 10 * i, -6.0 + 3 * i, 5.0 * i, 30.0)]) for i in range(4)]
+    batch = RADAR.synthesize(scenes, np.random.default_rng(7))
+    single = RADAR.synthesize(scenes[0], np.random.default_rng(7))
+    np.testing.assert_array_equal(batch[0], single)
+    dets = RADAR.process(batch)
+    for i, d in enumerate(dets):
+        one = RADAR.process(batch[i])
+        np.testing.assert_allclose(d.range_m, one.range_m, atol=1e-6)
+        np.testing.assert_allclose(d.range_rate_mps, one.range_rate_mps, atol=1e-6)
+        np.testing.assert_allclose(d.azimuth_rad, one.azimuth_rad, atol=1e-8)
+    obs = RADAR.observe_batch(scenes, np.random.default_rng(7))
+    np.testing.assert_allclose(obs[0].range_m, RADAR.observe(scenes[0],
+                               np.random.default_rng(7)).range_m)
+
+
+def test_batch_scatterers_are_the_scenes_scatterers():
+    scenes = [Scene([Target(30, 2, -3, 0.5, 10, width_m=1.8), Target(50, -4, 0, 0, 0)]), Scene(),
+              Scene([Target(12, 1, 1, 0, 5, width_m=0.7)])]
+    frame, r, rate, az, rcs = batch_scatterers(scenes)
+    for i, sc in enumerate(scenes):
+        ref = sc.scatterers()
+        sel = frame == i
+        np.testing.assert_allclose(r[sel], ref.range_m)
+        np.testing.assert_allclose(rate[sel], ref.range_rate_mps)
+        np.testing.assert_allclose(az[sel], ref.azimuth_rad)
+        np.testing.assert_allclose(rcs[sel], ref.rcs_m2)
+
+
+def test_noise_setting_reaches_the_detection_snr():
+    loud = make_radar("fmcw_dbf", noise_figure_db=20.0)
+    target = Scene([Target(40.0, 0.0, 0.0, 0.0, 10.0)])
+    a = RADAR.observe(target, np.random.default_rng(8)).snr_db[0]
+    b = loud.observe(target, np.random.default_rng(8)).snr_db[0]
+    assert a - b == pytest.approx(6.0, abs=1.0)
+
+
+def test_intermediate_products_describe_the_frame():
+    rng = np.random.default_rng(9)
+    scene = Scene([point_at(40.0, 3.0, 10.0, 30.0)])
+    dets, inter = RADAR.process(RADAR.synthesize(scene, rng), return_intermediate=True)
+    assert inter.power_db_up.shape == inter.power_db_down.shape == (41, inter.beat_hz.size)
+    assert inter.beat_hz.max() <= RADAR.config.anti_alias_cutoff_hz
+    (pu, pd), = inter.pairs
+    up, down = inter.echoes[pu], inter.echoes[pd]
+    assert up.interval == "up" and down.interval == "down"
+    cfg = RADAR.config
+    assert up.beat_hz == pytest.approx(cfg.range_to_beat_hz(40.0) - cfg.speed_to_doppler_hz(10.0),
+                                       abs=50.0)
+    group = inter.groups[up.group]
+    assert group.typical_angle_deg == pytest.approx(3.0, abs=0.5)
+    assert group.left_edge_deg < 3.0 < group.right_edge_deg
+    assert group.width_deg == pytest.approx(RADAR.beamwidth_deg, abs=0.5)
+    assert len(inter.peaks_up) >= 3  # the echo shows in several adjacent beams
