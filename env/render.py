@@ -50,12 +50,13 @@ def birds_eye(
                                traffic.width[i], facecolor="0.6", edgecolor="0.3", lw=0.5))
     if len(dets):
         az = dets.has_azimuth
-        ax.plot(dets.x_m[az], dets.y_m[az], ".", color="tab:blue", ms=5, label="detections")
+        ax.plot(dets.x_m[az], dets.y_m[az], ".", color="tab:blue", ms=4, zorder=5)
         if (~az).any():
-            ax.plot(dets.range_m[~az], np.zeros(int((~az).sum())), "|", color="tab:blue", ms=10)
+            ax.plot(dets.range_m[~az], np.zeros(int((~az).sum())), "|", color="tab:blue", ms=10,
+                    zorder=5)
     if len(tracks):
         conf = tracks.confirmed
-        ax.plot(tracks.x[conf], tracks.y[conf], "^", color="tab:red", ms=7, label="tracks")
+        ax.plot(tracks.x[conf], tracks.y[conf], "^", color="tab:red", ms=7)
         ax.plot(tracks.x[~conf], tracks.y[~conf], "^", mfc="none", color="tab:red", ms=7)
         for i in np.flatnonzero(conf):
             ax.annotate("", (tracks.x[i] + tracks.vx[i], tracks.y[i] + tracks.vy[i]),

@@ -16,6 +16,7 @@ lateral motion each step; ``Traffic`` holds the mutable state of all agents
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -403,7 +404,10 @@ class Traffic:
 
     State is kept as plain lists of floats (``x``, ``y``, ``vx``, ``vy``, ``ax``,
     one entry per agent): with a handful of agents, scalar loops cost a few
-    microseconds where numpy's per-call overhead would cost tens.
+    microseconds where numpy's per-call overhead would cost tens. Stationary
+    agents (rows of posts, parked cars) are indexed by x, so ``scene`` looks only
+    at those within range, and ``lead`` / ``contacts`` skip the ones that never
+    overlap the ego's width.
     """
 
     def __init__(self, agents: Sequence[Agent]) -> None:
@@ -416,6 +420,10 @@ class Traffic:
         self.rcs_dbsm = [a.rcs_dbsm for a in self.agents]
         self.radar_width = [a.radar_width_m for a in self.agents]
         self._moving = [i for i, a in enumerate(self.agents) if a.behaviour.moves]
+        static = sorted((a.x_m, i) for i, a in enumerate(self.agents) if not a.behaviour.moves)
+        self._static_x = [x for x, _ in static]
+        self._static_i = [i for _, i in static]
+        self._in_lane: dict[float, list[int]] = {}
         self.reset()
 
     def __len__(self) -> int:
@@ -458,8 +466,10 @@ class Traffic:
         agent counts as in view when the nearer edge of its face is.
         """
         tan_fov = math.tan(fov_half_rad) if fov_half_rad < math.pi / 2 else math.inf
+        lo = bisect.bisect_right(self._static_x, ego_front_x + MIN_SCENE_RANGE_M)
+        hi = bisect.bisect_right(self._static_x, ego_front_x + max_range_m)
         targets = []
-        for i in range(len(self.agents)):
+        for i in (*self._moving, *self._static_i[lo:hi]):
             rel_x = self.x[i] - ego_front_x
             if rel_x <= MIN_SCENE_RANGE_M or rel_x > max_range_m:
                 continue
@@ -477,13 +487,22 @@ class Traffic:
         """Agent i's footprint overlaps the ego's width (ego on y = 0)."""
         return abs(self.y[i]) < 0.5 * (self.width[i] + ego_width_m)
 
+    def _may_overlap(self, ego_width_m: float) -> list[int]:
+        """Agents that can overlap the ego's width: the moving ones and the stationary
+        ones that already do."""
+        if ego_width_m not in self._in_lane:
+            self._in_lane[ego_width_m] = sorted(
+                self._moving + [i for i in self._static_i
+                                if self.overlaps_laterally(i, ego_width_m)])
+        return self._in_lane[ego_width_m]
+
     def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
              ego_width_m: float) -> LeadTruth:
         """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
         rear = ego_front_x - ego_length_m
         best, gap = -1, math.inf
         x, length = self.x, self.length
-        for i in range(len(x)):
+        for i in self._may_overlap(ego_width_m):
             g = x[i] - ego_front_x
             if g < gap and x[i] + length[i] > rear and self.overlaps_laterally(i, ego_width_m):
                 best, gap = i, g
@@ -501,7 +520,7 @@ class Traffic:
         rear = ego_front_x - ego_length_m
         x, length = self.x, self.length
         return [
-            i for i in range(len(x))
+            i for i in self._may_overlap(ego_width_m)
             if x[i] <= ego_front_x and x[i] + length[i] >= rear
             and self.overlaps_laterally(i, ego_width_m)
         ]

@@ -224,3 +224,30 @@ def test_scene_targets_equal_validated_targets(x, y, v, rcs, kind, ego_x):
     for t in tr.scene(ego_x, 10.0, 150.0, math.radians(25)).targets:
         assert Target(t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m) == t
         assert all(isinstance(getattr(t, f), float) for f in ("x", "y", "vx", "vy", "rcs_dbsm"))
+
+
+def test_indexed_lookups_match_a_brute_force_search():
+    """scene/lead/contacts skip stationary agents by index; compare with checking them all."""
+    rng = np.random.default_rng(4)
+    agents = [*post_row(3.0, 300.0, 7.0, -4.0), *post_row(0.5, 300.0, 11.0, 0.5),
+              parked_car(80.0, 1, 1.0), car(40.0, 0.3, 30.0), oncoming_car(200.0, 40.0),
+              car(30.0, LANE_WIDTH_M, 60.0, CutIn(headway_s=1.0))]
+    tr = Traffic(agents)
+    brute = Traffic([])
+    ego_x, v, touched = 0.0, 20.0, 0
+    for _ in range(150):
+        tr.step(DT, ego_x, v)
+        ego_x += v * DT
+        brute.agents, brute.length, brute.width = tr.agents, tr.length, tr.width
+        brute.x, brute.y, brute.vx, brute.vy, brute.ax = tr.x, tr.y, tr.vx, tr.vy, tr.ax
+        brute.rcs_dbsm, brute.radar_width = tr.rcs_dbsm, tr.radar_width
+        brute._moving = list(range(len(agents)))  # everything treated as moving
+        brute._static_x, brute._static_i, brute._in_lane = [], [], {}
+        width = float(rng.choice([1.8, 2.5]))
+        assert tr.lead(ego_x, v, 4.5, width) == brute.lead(ego_x, v, 4.5, width)
+        assert tr.contacts(ego_x, 4.5, width) == brute.contacts(ego_x, 4.5, width)
+        touched += bool(tr.contacts(ego_x, 4.5, width))
+        key = lambda t: (t.x, t.y)  # noqa: E731
+        assert sorted(tr.scene(ego_x, v, 110.0).targets, key=key) == sorted(
+            brute.scene(ego_x, v, 110.0).targets, key=key)
+    assert touched > 10  # the ego runs over the posts in its lane now and then

@@ -1,0 +1,126 @@
+"""Environment speed: steps per second of RadarBrake-v0, single and batched.
+
+Figures (targets from ISSUE 4):
+
+- one environment with the FMCW-DBF radar and the Kalman tracker on one core:
+  steps/s (target 2,000) and simulated seconds per wall second (dt = 50 ms,
+  so 2,000 steps/s is 100 x real time), split into radar, tracker and the
+  rest of the step (traffic, ego, scene, observation, reward, info);
+- many environments stepped together with one batched radar call per step
+  (``BatchedRadarBrakeEnv``): steps/s over all environments (target 5,000).
+
+Episodes come from the training distribution (scenario="random", seed 0), the
+action is "no brake" except for a brief brake every 25 steps, finished
+episodes are reset (their cost counts).
+
+    python -m benchmarks env_speed [--quick]
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from env.batched_env import BatchedRadarBrakeEnv
+from env.brake_env import RadarBrakeEnv
+
+SINGLE_TARGET = 2000.0
+BATCHED_TARGET = 5000.0
+
+
+def _action(k: int) -> np.ndarray:
+    return np.array([0.6 if k % 25 == 0 else -1.0], np.float32)
+
+
+class _Timer:
+    """Wraps a bound method and accumulates its wall time."""
+
+    def __init__(self, obj: object, name: str) -> None:
+        self.total = 0.0
+        self.calls = 0
+        inner = getattr(obj, name)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.total += time.perf_counter() - start
+                self.calls += 1
+
+        setattr(obj, name, timed)
+
+
+def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
+    e = RadarBrakeEnv(scenario="random", radar=radar)
+    e.reset(seed=0)
+    radar_t = _Timer(e._pool.get(0.0), "observe")  # noise offset 0
+    radars = [e._pool.get(off) for off in (-3.0, 3.0, 6.0)]
+    extra = [_Timer(r, "observe") for r in radars]
+    tracker_t = _Timer(e.tracker, "update")
+    episodes = 0
+    start = time.perf_counter()
+    e.reset(seed=0)
+    for k in range(steps):
+        _, _, term, trunc, _ = e.step(_action(k))
+        if term or trunc:
+            e.reset()
+            episodes += 1
+    wall = time.perf_counter() - start
+    radar_s = radar_t.total + sum(t.total for t in extra)
+    radar_n = radar_t.calls + sum(t.calls for t in extra)
+    rest = wall - radar_s - tracker_t.total
+    return {
+        "steps": steps,
+        "episodes": episodes,
+        "steps_per_s": steps / wall,
+        "sim_s_per_wall_s": steps * e.dt / wall,
+        "radar_ms_per_cycle": 1e3 * radar_s / max(radar_n, 1),
+        "tracker_us_per_update": 1e6 * tracker_t.total / max(tracker_t.calls, 1),
+        "rest_us_per_step": 1e6 * rest / steps,
+        "radar_share": radar_s / wall,
+    }
+
+
+def batched(num_envs: int, steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
+    venv = BatchedRadarBrakeEnv(num_envs, scenario="random", radar=radar)
+    venv.reset(seed=0)
+    acts = np.full((num_envs, 1), -1.0, np.float32)
+    start = time.perf_counter()
+    for k in range(steps):
+        acts[:, 0] = _action(k)[0]
+        venv.step_lists(acts)
+    wall = time.perf_counter() - start
+    return {"num_envs": num_envs, "steps": steps * num_envs,
+            "steps_per_s": steps * num_envs / wall,
+            "sim_s_per_wall_s": steps * num_envs * venv.envs[0].dt / wall}
+
+
+def run(quick: bool = False) -> dict:
+    single_steps = 100 if quick else 600
+    batch_sizes = (8,) if quick else (8, 32)
+    batch_steps = 10 if quick else 40
+    one = single_env(single_steps)
+    many = [batched(n, batch_steps) for n in batch_sizes]
+    print("RadarBrake-v0 speed (fmcw_dbf radar + Kalman tracker, scenario='random')")
+    print(f"  one env: {one['steps_per_s']:8.1f} steps/s  "
+          f"({one['steps_per_s'] / SINGLE_TARGET:.3f} x the 2,000 target), "
+          f"{one['sim_s_per_wall_s']:.2f} simulated s per wall s")
+    print(f"    radar {one['radar_ms_per_cycle']:.2f} ms/cycle ({100 * one['radar_share']:.0f} % "
+          f"of the step), tracker {one['tracker_us_per_update']:.0f} us/update, "
+          f"rest of the step {one['rest_us_per_step']:.0f} us")
+    for m in many:
+        print(f"  batched x{m['num_envs']:<3d}: {m['steps_per_s']:8.1f} steps/s "
+              f"({m['steps_per_s'] / BATCHED_TARGET:.3f} x the 5,000 target), "
+              f"{m['sim_s_per_wall_s']:.2f} simulated s per wall s")
+    return {
+        "single": one,
+        "single_vs_target": one["steps_per_s"] / SINGLE_TARGET,
+        "batched": many,
+        "batched_vs_target": max(m["steps_per_s"] for m in many) / BATCHED_TARGET,
+    }
+
+
+if __name__ == "__main__":
+    run()
