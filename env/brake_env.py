@@ -19,16 +19,20 @@ Reward, per step (``RewardConfig``; every term listed in ``info["reward_terms"]`
   (at most speed_weight per simulated second);
 - ``decel``: - decel_weight * (decel / g)^2 * dt: comfort;
 - ``jerk``: - jerk_weight * (jerk / jerk_scale)^2 * dt: comfort;
-- ``false_brake``: - false_brake_weight * (decel / g) * dt while no in-path object
-  closes within ``threat_ttc_s`` (truth): braking for nothing;
+- ``false_brake``: - false_brake_weight * (decel / g) * dt while there is no threat
+  (truth): no in-path object closing on the ego with a gap under
+  closing speed * ``threat_ttc_s`` + ``threat_gap_m`` (the margin keeps the last
+  metres of a stop behind an obstacle a threat): braking for nothing;
 - ``collision``: - (collision_base + collision_per_kph * impact speed in km/h),
   once, at contact (-60 at 50 km/h);
 - ``short_stop``: at standstill, - short_stop_per_m per metre of gap beyond
   ``short_stop_gap_m`` to a stopped in-path object, capped at short_stop_cap (the
   cap also when there is nothing to stop for).
 
-A Euro NCAP-like episode therefore returns about +2..+8 when it drives through
-or stops well, and -15..-140 when it collides.
+With the defaults a run returns about +0.5..+5 when it drives through or stops
+well (e.g. CCRs 50 km/h, full braking from TTC 2 s: +1.2; a false-activation
+scene driven through: +3) and -15..-110 when it collides (-58 for CCRs at
+50 km/h without braking).
 
 Episodes terminate on contact, on standstill, or (``end_when_slower_than_lead``
 scenarios, Euro NCAP CCRm) when the ego drops below the lead's speed; they are
@@ -96,6 +100,7 @@ class RewardConfig:
     jerk_scale_mps3: float = 10.0
     false_brake_weight: float = 5.0
     threat_ttc_s: float = 6.0
+    threat_gap_m: float = 10.0
     collision_base: float = 10.0
     collision_per_kph: float = 1.0
     short_stop_gap_m: float = 5.0
@@ -519,7 +524,9 @@ class RadarBrakeEnv(gym.Env):
         self._done = terminated or truncated
 
         dt, decel_g = self.dt, ego.decel_mps2 / G
-        threat = lead.present and lead.closing_speed_mps > 0.0 and lead.ttc_s < cfg.threat_ttc_s
+        closing = lead.closing_speed_mps
+        threat = lead.present and closing > 0.0 and (
+            lead.gap_m < closing * cfg.threat_ttc_s + cfg.threat_gap_m)
         terms = {
             "speed": cfg.speed_weight * v / max(self._v_start, 0.1) * dt,
             "decel": -cfg.decel_weight * decel_g * decel_g * dt,
