@@ -1,1 +1,3 @@
 """radarbrake: radar."""
+
+from radar.tracking import KalmanTracker, TrackerConfig, Tracks  # noqa: F401
