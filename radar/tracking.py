@@ -34,12 +34,15 @@ through up to ``max_coast_misses`` consecutive misses, deletion, stable ids.
 Detections inside an existing track's gate never start a new track (no
 duplicate tracks from a target that returns two detections).
 
-Speed. filterpy's ``ExtendedKalmanFilter`` object costs ~100 us per track per
-update (mostly Python overhead and a deepcopy per update), 2 ms for 20 tracks,
-which alone would exceed the environment's whole per-step budget; so the EKF
-equations here run batched over all tracks with numpy (explicit 3x3 inverses,
-Joseph-form update), and filterpy supplies the process-noise model and is the
-reference the tests check the batched filter against.
+Speed. The environment steps the tracker every 50 ms cycle inside a ~500 us
+budget. filterpy's ``ExtendedKalmanFilter`` object costs ~100 us per track
+per update (Python overhead and a deepcopy per call), and on this hardware a
+numpy call costs 1-3 us, so an EKF batched over tracks (over a hundred small
+array operations) costs ~350 us even for one track. So each track's EKF runs
+on plain Python floats with the CV model's and H's sparsity written out
+(~10 us per track per cycle), while the work that grows with tracks x
+detections - the gating - is one set of numpy operations; filterpy supplies
+the process-noise model and is the reference the tests check the filter against.
 """
 
 from __future__ import annotations
@@ -229,7 +232,9 @@ def _white_accel_q(dt: float, sigma_mps2: float) -> tuple[float, float, float]:
     return float(q[0, 0]), float(q[0, 1]), float(q[1, 1])
 
 
-def _sym3_inv(s00, s01, s02, s11, s12, s22):  # noqa: ANN001, ANN202 (hot scalar helper)
+def _sym3_inv(
+    s00: float, s01: float, s02: float, s11: float, s12: float, s22: float
+) -> tuple[float, float, float, float, float, float, float]:
     """Inverse (6 unique entries) and determinant of a symmetric 3x3 matrix, by cofactors."""
     c00 = s11 * s22 - s12 * s12
     c01 = s02 * s12 - s01 * s22
@@ -253,8 +258,8 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-# Symmetric 4x4 covariance kept as its 10 unique entries, in this order.
-_P_NAMES = ("p00", "p01", "p02", "p03", "p11", "p12", "p13", "p22", "p23", "p33")
+# A track's symmetric 4x4 covariance is kept as its 10 unique entries:
+# (p00, p01, p02, p03, p11, p12, p13, p22, p23, p33) over (x, y, vx, vy).
 # Gate-row layout -> symmetric 3x3 inverse (gi00 gi01 gi02 gi11 gi12 gi22 at 3..8).
 _GATE_INV_INDEX = np.array([3, 4, 5, 4, 6, 7, 5, 7, 8])
 
@@ -701,54 +706,15 @@ class KalmanTracker:
             rr = (x * vx + y * vy) / r
             # d theta / dR = (d theta / dt) / (dR / dt) = (x vy - y vx) / (R^2 dR/dt)
             dtdr = 0.0 if abs(rr) < min_rate else (x * vy - y * vx) / (r * r * rr)
-            p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = t.p
+            p = t.p  # expand the 10 unique entries to the row-major 4x4
             rows.append(
-                (
-                    x,
-                    y,
-                    vx,
-                    vy,
-                    r,
-                    rr,
-                    math.atan2(y, x),
-                    dtdr,
-                    p00,
-                    p01,
-                    p02,
-                    p03,
-                    p01,
-                    p11,
-                    p12,
-                    p13,
-                    p02,
-                    p12,
-                    p22,
-                    p23,
-                    p03,
-                    p13,
-                    p23,
-                    p33,
-                )  # fmt: skip
-            )
+                (x, y, vx, vy, r, rr, math.atan2(y, x), dtdr, p[0], p[1], p[2], p[3],
+                 p[1], p[4], p[5], p[6], p[2], p[5], p[7], p[8], p[3], p[6], p[8], p[9])
+            )  # fmt: skip
             counts.append((t.id, cycle - t.born, t.hits, t.misses, t.confirmed, t.has_az))
         f = np.array(rows)
         ints = np.array(counts, dtype=np.int64).T
         flags = ints[4:6].astype(bool)
-        x, y, vx, vy, r, rr, az, dtdr = f[:, :8].T
         return Tracks(
-            ints[0],
-            x,
-            y,
-            vx,
-            vy,
-            r,
-            rr,
-            az,
-            dtdr,
-            ints[1],
-            ints[2],
-            ints[3],
-            flags[0],
-            flags[1],
-            f[:, 8:].reshape(n, 4, 4),
+            ints[0], *f[:, :8].T, ints[1], ints[2], ints[3], *flags, f[:, 8:].reshape(n, 4, 4)
         )

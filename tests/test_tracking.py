@@ -111,47 +111,68 @@ def test_covariance_is_consistent_with_the_actual_errors():
     assert 0.5 < np.mean(nees) < 3.0
 
 
-def test_batched_ekf_matches_filterpy_extended_kalman_filter():
-    """Without manoeuvre adaptation the tracker is a textbook EKF: compare with filterpy's."""
-    cfg = TrackerConfig(maneuver_accel_sigma_mps2=CFG.process_accel_sigma_mps2)
+def _hx(s):
+    x, y, vx, vy = s[:, 0]
+    r = math.hypot(x, y)
+    return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
+
+
+def _jacobian(s):
+    x, y, vx, vy = s[:, 0]
+    r2 = x * x + y * y
+    r = math.sqrt(r2)
+    rr = (x * vx + y * vy) / r
+    return np.array(
+        [
+            [x / r, y / r, 0, 0],
+            [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
+            [-y / r2, x / r2, 0, 0],
+        ]
+    )
+
+
+@pytest.mark.parametrize("mode", ["quiet", "manoeuvre"])
+@pytest.mark.parametrize("angles", ["all", "some missing", "none"])
+def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
+    """The tracker's EKF is the textbook one: step it beside filterpy's ExtendedKalmanFilter.
+
+    "quiet": no manoeuvre adaptation, Q = quiet white acceleration. "manoeuvre":
+    threshold 0, every update adds the manoeuvre noise, so Q = manoeuvre level.
+    "some missing": every third detection has no azimuth (a 2-dof update of a
+    full track); "none": a range-only track (lateral state absent).
+    """
+    if mode == "quiet":
+        cfg = TrackerConfig(maneuver_accel_sigma_mps2=CFG.process_accel_sigma_mps2)
+        sigma_a = cfg.process_accel_sigma_mps2
+    else:
+        cfg = TrackerConfig(maneuver_nis_threshold=1e-12)
+        sigma_a = cfg.maneuver_accel_sigma_mps2
     tracker = KalmanTracker(DT, cfg)
     rng = np.random.default_rng(7)
-    truth0 = (35.0, 3.0, -6.0, -0.4)
-    tracks = tracker.update(detections(truth0, rng)[0])
+    truth0 = (35.0, 3.0, -6.0, -0.4) if angles != "none" else (35.0, 0.0, -6.0, 0.0)
+    tracks = tracker.update(detections(truth0, rng, with_azimuth=angles != "none")[0])
 
     ekf = ExtendedKalmanFilter(dim_x=4, dim_z=3)
     ekf.x = np.array([[tracks.x[0]], [tracks.y[0]], [tracks.vx[0]], [tracks.vy[0]]])
     ekf.P = tracks.covariance[0].copy()
     ekf.F = np.array([[1, 0, DT, 0], [0, 1, 0, DT], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-    ekf.Q = Q_discrete_white_noise(
-        dim=2, dt=DT, var=cfg.process_accel_sigma_mps2**2, block_size=2, order_by_dim=False
-    )
-    ekf.R = np.diag([SIG_R**2, SIG_RR**2, SIG_AZ**2])
+    ekf.Q = Q_discrete_white_noise(dim=2, dt=DT, var=sigma_a**2, block_size=2, order_by_dim=False)
+    if angles == "none":  # no lateral state to diffuse
+        ekf.Q[[1, 3], :] = 0.0
+        ekf.Q[:, [1, 3]] = 0.0
+    r3 = np.diag([SIG_R**2, SIG_RR**2, SIG_AZ**2])
 
-    def hx(s):
-        x, y, vx, vy = s[:, 0]
-        r = math.hypot(x, y)
-        return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
-
-    def jacobian(s):
-        x, y, vx, vy = s[:, 0]
-        r2 = x * x + y * y
-        r = math.sqrt(r2)
-        rr = (x * vx + y * vy) / r
-        return np.array(
-            [
-                [x / r, y / r, 0, 0],
-                [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
-                [-y / r2, x / r2, 0, 0],
-            ]
-        )
-
-    for k in range(1, 15):
-        dets, _ = detections(constant_velocity(*truth0, k), rng)
+    for k in range(1, 16):
+        with_az = angles == "all" or (angles == "some missing" and k % 3)
+        dets, _ = detections(constant_velocity(*truth0, k), rng, with_azimuth=with_az)
         tracks = tracker.update(dets)
         ekf.predict()
         z = np.array([[dets.range_m[0]], [dets.range_rate_mps[0]], [dets.azimuth_rad[0]]])
-        ekf.update(z, jacobian, hx)
+        if with_az:
+            ekf.update(z, _jacobian, _hx, R=r3)
+        else:
+            ekf.update(z[:2], lambda s: _jacobian(s)[:2], lambda s: _hx(s)[:2], R=r3[:2, :2])
+        assert bool(tracks.has_azimuth[0]) == (angles != "none")
         state = np.array([tracks.x[0], tracks.y[0], tracks.vx[0], tracks.vy[0]])
         np.testing.assert_allclose(state, ekf.x[:, 0], rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(tracks.covariance[0], ekf.P, rtol=1e-7, atol=1e-12)
