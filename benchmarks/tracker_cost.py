@@ -1,29 +1,37 @@
-"""Tracker cost per update with 1, 5 and 20 tracks (the env steps it every cycle).
+"""Tracker cost per update with 1, 5 and 20 tracks (the env steps it every 50 ms cycle).
 
 Targets spread in range and azimuth move at constant speed; detections are the
 truth plus Gaussian noise at the tracker's measurement sigmas (the tracker's
-input model; no radar in the loop, so this times the tracker alone). Tracks are
-confirmed during a warm-up, then the mean wall time of ``update`` is measured.
+input model: no radar in the loop, so this times the tracker alone). Each
+block is a fresh scene: 20 warm-up cycles confirm the tracks (not timed), then
+60 cycles are timed. The best block is the figure least disturbed by other
+processes on a shared machine; the median is shown too. For reference, the
+same predict + update with one filterpy ``ExtendedKalmanFilter`` object per
+track is timed (what a straightforward filterpy tracker would spend on
+filtering alone).
 """
 
 from __future__ import annotations
 
+import math
+import statistics
 import time
 
 import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import ExtendedKalmanFilter
 
 from radar.detections import Detections
 from radar.tracking import KalmanTracker, TrackerConfig
 
 DT = 0.05
-#: The env's budget: 2,000 steps/s for radar + tracker + everything else.
+#: The env's per-step budget at 2,000 steps/s: radar + tracker + everything else.
 STEP_BUDGET_US = 500.0
+WARMUP, TIMED = 20, 60
 
 
 def _scenario(n_targets: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    pos = np.column_stack(
-        [rng.uniform(70.0, 150.0, n_targets), rng.uniform(-8.0, 8.0, n_targets)]
-    )
+    pos = np.column_stack([rng.uniform(70.0, 150.0, n_targets), rng.uniform(-8.0, 8.0, n_targets)])
     vel = np.column_stack([rng.uniform(-15.0, 5.0, n_targets), rng.uniform(-1.0, 1.0, n_targets)])
     return pos, vel
 
@@ -43,55 +51,91 @@ def _detections(
     )
 
 
-def time_updates(n_targets: int, n_updates: int, seed: int = 0) -> dict:
-    """Mean microseconds per ``update`` with ``n_targets`` confirmed tracks.
-
-    Runs blocks of 20 warm-up cycles (not timed) and 60 timed cycles, each
-    block a fresh scene, so targets stay in front of the radar.
-    """
+def time_updates(n_targets: int, n_blocks: int, seed: int = 0) -> dict:
+    """Microseconds per ``update`` with ``n_targets`` confirmed tracks (best and median block)."""
     rng = np.random.default_rng(seed)
     cfg = TrackerConfig()
     tracker = KalmanTracker(DT, cfg)
-    elapsed = 0.0
-    timed = 0
+    per_block = []
     confirmed = []
-    while timed < n_updates:
+    for _ in range(n_blocks):
         tracker.reset()
         pos, vel = _scenario(n_targets, rng)
         frames = []
-        for _ in range(80):
+        for _ in range(WARMUP + TIMED):
             frames.append(_detections(pos, vel, cfg, rng))
             pos = pos + DT * vel
-        for dets in frames[:20]:
+        for dets in frames[:WARMUP]:
             tracker.update(dets)
         t0 = time.perf_counter()
-        for dets in frames[20:]:
+        for dets in frames[WARMUP:]:
             tracks = tracker.update(dets)
-        elapsed += time.perf_counter() - t0
-        timed += 60
+        per_block.append((time.perf_counter() - t0) / TIMED * 1e6)
         confirmed.append(int(tracks.confirmed.sum()))
-    us = elapsed / timed * 1e6
+    best = min(per_block)
     return {
         "targets": n_targets,
         "confirmed_tracks": min(confirmed),
-        "us_per_update": us,
-        "us_per_track": us / n_targets,
-        "budget_fraction": us / STEP_BUDGET_US,
+        "us_per_update": best,
+        "us_per_update_median": statistics.median(per_block),
+        "us_per_track": best / n_targets,
+        "budget_fraction": best / STEP_BUDGET_US,
     }
+
+
+def filterpy_ekf_us_per_track(n_updates: int) -> float:
+    """Predict + update of one filterpy ExtendedKalmanFilter object, us (best of 5)."""
+    ekf = ExtendedKalmanFilter(dim_x=4, dim_z=3)
+    ekf.F = np.array([[1, 0, DT, 0], [0, 1, 0, DT], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    ekf.Q = Q_discrete_white_noise(dim=2, dt=DT, var=0.25, block_size=2, order_by_dim=False)
+    ekf.R = np.diag([0.01, 0.01, 0.0026**2])
+    ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
+
+    def hx(s: np.ndarray) -> np.ndarray:
+        x, y, vx, vy = s[:, 0]
+        r = math.hypot(x, y)
+        return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
+
+    def jac(s: np.ndarray) -> np.ndarray:
+        x, y, vx, vy = s[:, 0]
+        r2 = x * x + y * y
+        r = math.sqrt(r2)
+        rr = (x * vx + y * vy) / r
+        return np.array(
+            [
+                [x / r, y / r, 0, 0],
+                [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
+                [-y / r2, x / r2, 0, 0],
+            ]
+        )
+
+    best = math.inf
+    for _ in range(5):
+        ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
+        ekf.P = np.eye(4)
+        t0 = time.perf_counter()
+        for _ in range(n_updates):
+            ekf.predict()
+            ekf.update(hx(ekf.x), jac, hx)
+        best = min(best, (time.perf_counter() - t0) / n_updates * 1e6)
+    return best
 
 
 def run(quick: bool = False) -> dict:
     """Time the tracker with 1, 5 and 20 tracks; print a table; return the figures."""
-    n_updates = 400 if quick else 4000
-    rows = [time_updates(n, n_updates) for n in (1, 5, 20)]
-    print("tracker cost per update (KalmanTracker, dt = 50 ms)")
-    print(" targets  confirmed  us/update  us/track  share of 500 us step")
+    n_blocks = 5 if quick else 40
+    rows = [time_updates(n, n_blocks) for n in (1, 5, 20)]
+    fp = filterpy_ekf_us_per_track(200 if quick else 2000)
+    print("tracker cost per update (KalmanTracker, dt = 50 ms; best of", n_blocks, "blocks)")
+    print(" targets  confirmed  us/update  (median)  us/track  share of a 500 us env step")
     for r in rows:
         print(
             f"{r['targets']:8d} {r['confirmed_tracks']:10d} {r['us_per_update']:10.1f} "
-            f"{r['us_per_track']:9.1f} {r['budget_fraction']:10.1%}"
+            f"{r['us_per_update_median']:9.1f} {r['us_per_track']:9.1f} "
+            f"{r['budget_fraction']:10.1%}"
         )
-    return {"tracker_cost": rows, "n_updates": n_updates}
+    print(f"reference: filterpy ExtendedKalmanFilter predict+update alone: {fp:.1f} us per track")
+    return {"tracker_cost": rows, "filterpy_ekf_us_per_track": fp, "blocks": n_blocks}
 
 
 if __name__ == "__main__":

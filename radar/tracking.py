@@ -260,8 +260,6 @@ def _wrap(a: float) -> float:
 
 # A track's symmetric 4x4 covariance is kept as its 10 unique entries:
 # (p00, p01, p02, p03, p11, p12, p13, p22, p23, p33) over (x, y, vx, vy).
-# Gate-row layout -> symmetric 3x3 inverse (gi00 gi01 gi02 gi11 gi12 gi22 at 3..8).
-_GATE_INV_INDEX = np.array([3, 4, 5, 4, 6, 7, 5, 7, 8])
 
 
 class _Track:
@@ -392,7 +390,7 @@ class KalmanTracker:
         """Predict ``t`` one cycle; cache H, P H^T and S; return its gating row.
 
         Gating row: predicted (range, range rate, azimuth), the inverse of the
-        gate covariance (6 entries), its log-determinant, and the gate
+        gate covariance (row-major 3x3), its log-determinant, and the gate
         covariance's (range, range rate) block (3 entries) for 2-dof gating.
         """
         dt = self.dt
@@ -469,7 +467,10 @@ class KalmanTracker:
         g00, g01, g02 = s00 + g * d00, s01 + g * d01, s02 + g * d02
         g11, g12, g22 = s11 + g * d11, s12 + g * d12, s22 + g * d22
         i00, i01, i02, i11, i12, i22, det = _sym3_inv(g00, g01, g02, g11, g12, g22)
-        return [r, rr, az, i00, i01, i02, i11, i12, i22, math.log(max(det, 1e-300)), g00, g01, g11]
+        return [
+            r, rr, az, i00, i01, i02, i01, i11, i12, i02, i12, i22,
+            math.log(max(det, 1e-300)), g00, g01, g11,
+        ]  # fmt: skip
 
     def _associate(
         self,
@@ -488,11 +489,11 @@ class KalmanTracker:
         y = z[None, :, :] - G[:, None, 0:3]  # innovations (n, m, 3)
         if wide or any(abs(row[2]) > 0.5 * math.pi for row in gate_rows):
             y[:, :, 2] = (y[:, :, 2] + np.pi) % (2.0 * np.pi) - np.pi
-        s_inv = G[:, _GATE_INV_INDEX].reshape(n, 3, 3)
+        s_inv = G[:, 3:12].reshape(n, 3, 3)
         if det_az is None and all(t.has_az for t in self._live):
             d2 = ((y @ s_inv)[:, :, None, :] @ y[:, :, :, None])[:, :, 0, 0]
             gated = d2 <= self._gate3
-            logdet = G[:, 9:10]
+            logdet = G[:, 12:13]
         else:
             # 2-dof (range, range rate) where the track or the detection has no angle.
             has_az = np.array([t.has_az for t in self._live])
@@ -500,13 +501,13 @@ class KalmanTracker:
             use3 = has_az[:, None] & det_has[None, :]
             y[:, :, 2] *= use3
             d2_3 = ((y @ s_inv) * y).sum(axis=2)
-            g00, g01, g11 = G[:, 10:11], G[:, 11:12], G[:, 12:13]
+            g00, g01, g11 = G[:, 13:14], G[:, 14:15], G[:, 15:16]
             det2 = g00 * g11 - g01 * g01
             y0, y1 = y[:, :, 0], y[:, :, 1]
             d2_2 = (g11 * y0 * y0 - 2.0 * g01 * y0 * y1 + g00 * y1 * y1) / det2
             d2 = np.where(use3, d2_3, d2_2)
             gated = d2 <= np.where(use3, self._gate3, self._gate2)
-            logdet = np.where(use3, G[:, 9:10], np.log(det2))
+            logdet = np.where(use3, G[:, 12:13], np.log(det2))
         rows, cols = linear_sum_assignment(np.where(gated, d2 + logdet, _BIG_COST))
         gl = gated.tolist()
         pairs = [(r, c) for r, c in zip(rows.tolist(), cols.tolist(), strict=True) if gl[r][c]]
