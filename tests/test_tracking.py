@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import ExtendedKalmanFilter
+from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from radar import KalmanTracker, TrackerConfig, Tracks
+from radar import KalmanTracker, TrackerConfig, Tracks, tracking
 from radar.detections import Detections
 
 DT = 0.05
@@ -230,12 +231,20 @@ def test_dtheta_dr_matches_the_geometry_and_is_guarded_at_zero_range_rate():
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_two_targets_crossing_close_keep_their_ids(seed):
-    # Same range rate; 0.6 m (6 sigma) apart in range; they swap sides laterally
-    # at t = 2 s, where their azimuths coincide.
+def test_two_targets_crossing_close_keep_their_ids(seed, monkeypatch):
+    # Same range rate; 0.3 m (3 sigma) apart in range; they swap sides laterally
+    # at t = 2 s, where their azimuths coincide: around the crossing each
+    # detection falls inside both gates and the joint assignment decides.
+    ambiguous = []
+
+    def spy(cost):
+        ambiguous.append(bool(((cost < 1e8).sum(axis=1) > 1).any()))
+        return linear_sum_assignment(cost)
+
+    monkeypatch.setattr(tracking, "linear_sum_assignment", spy)
     rng = np.random.default_rng(seed)
     tracker = KalmanTracker(DT)
-    a0, b0 = (40.0, -2.0, -5.0, 1.0), (40.6, 2.0, -5.0, -1.0)
+    a0, b0 = (40.0, -2.0, -5.0, 1.0), (40.3, 2.0, -5.0, -1.0)
     id_a = id_b = None
     for k in range(80):
         a, b = constant_velocity(*a0, k), constant_velocity(*b0, k)
@@ -253,6 +262,7 @@ def test_two_targets_crossing_close_keep_their_ids(seed):
             assert nearest_confirmed(tracks, b[0], b[1]) == id_b
     end = {int(i): float(y) for i, y in zip(tracks.id, tracks.y, strict=True)}
     assert end[id_a] == pytest.approx(a[1], abs=0.3) and end[id_b] == pytest.approx(b[1], abs=0.3)
+    assert sum(ambiguous) >= 2  # the crossing really was ambiguous for the gates
 
 
 def test_poisson_clutter_makes_no_confirmed_false_track():
