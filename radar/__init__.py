@@ -1,4 +1,4 @@
-"""radarbrake: radar.
+"""radarbrake: radar, everything between the scene and the tracks.
 
 Importing a radar's module registers it with ``make_radar`` by name.
 """
@@ -8,6 +8,7 @@ from radar.detections import Detections
 from radar.fmcw import FmcwDbfConfig, FmcwDbfRadar
 from radar.registry import make_radar, radar_names
 from radar.scene import Scene, Target
+from radar.tracking import KalmanTracker, TrackerConfig, Tracks
 
 __all__ = [
     "Scene",
@@ -17,5 +18,8 @@ __all__ = [
     "radar_names",
     "FmcwDbfRadar",
     "FmcwDbfConfig",
+    "KalmanTracker",
+    "TrackerConfig",
+    "Tracks",
     "testing",
 ]
