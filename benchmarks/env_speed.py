@@ -6,6 +6,9 @@ Figures (targets from ISSUE 4):
   steps/s (target 2,000) and simulated seconds per wall second (dt = 50 ms,
   so 2,000 steps/s is 100 x real time), split into radar, tracker and the
   rest of the step (traffic, ego, scene, observation, reward, info);
+- the environment's own cost with a radar that detects nothing (traffic, ego,
+  scene, observation, reward, info, resets): the ceiling the radar and tracker
+  leave room under;
 - many environments stepped together with one batched radar call per step
   (``BatchedRadarBrakeEnv``): steps/s over all environments (target 5,000).
 
@@ -24,6 +27,8 @@ import numpy as np
 
 from env.batched_env import BatchedRadarBrakeEnv
 from env.brake_env import RadarBrakeEnv
+from radar.base import RadarFrontEnd
+from radar.detections import Detections
 
 SINGLE_TARGET = 2000.0
 BATCHED_TARGET = 5000.0
@@ -52,9 +57,44 @@ class _Timer:
         setattr(obj, name, timed)
 
 
+class _NullRadar(RadarFrontEnd):
+    """Detects nothing: what the environment costs without any radar work."""
+
+    signal_ndim = 1
+
+    @property
+    def cycle_time_s(self) -> float:
+        return 1e-3
+
+    def _synthesize_batch(self, scenes, rng):
+        return np.zeros((len(scenes), 1), np.complex64)
+
+    def _process_batch(self, signals, return_intermediate):
+        return [Detections.empty() for _ in range(signals.shape[0])]
+
+
+def _warm(e: RadarBrakeEnv, n: int = 100) -> None:
+    """Draw n scenarios first so the discretised actuators and radars are cached."""
+    for seed in range(1000, 1000 + n):
+        e.reset(seed=seed)
+
+
+def env_only(steps: int) -> dict[str, float]:
+    e = RadarBrakeEnv(scenario="random", radar=_NullRadar())
+    _warm(e)
+    e.reset(seed=0)
+    start = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = e.step(_action(k))
+        if term or trunc:
+            e.reset()
+    wall = time.perf_counter() - start
+    return {"steps": steps, "steps_per_s": steps / wall, "us_per_step": 1e6 * wall / steps}
+
+
 def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
     e = RadarBrakeEnv(scenario="random", radar=radar)
-    e.reset(seed=0)
+    _warm(e)
     radar_t = _Timer(e._pool.get(0.0), "observe")  # noise offset 0
     radars = [e._pool.get(off) for off in (-3.0, 3.0, 6.0)]
     extra = [_Timer(r, "observe") for r in radars]
@@ -85,6 +125,8 @@ def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
 
 def batched(num_envs: int, steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
     venv = BatchedRadarBrakeEnv(num_envs, scenario="random", radar=radar)
+    for e in venv.envs[:1]:
+        _warm(e)
     venv.reset(seed=0)
     acts = np.full((num_envs, 1), -1.0, np.float32)
     start = time.perf_counter()
@@ -102,6 +144,7 @@ def run(quick: bool = False) -> dict:
     batch_sizes = (8,) if quick else (8, 32)
     batch_steps = 10 if quick else 40
     one = single_env(single_steps)
+    bare = env_only(2000 if quick else 10000)
     many = [batched(n, batch_steps) for n in batch_sizes]
     print("RadarBrake-v0 speed (fmcw_dbf radar + Kalman tracker, scenario='random')")
     print(f"  one env: {one['steps_per_s']:8.1f} steps/s  "
@@ -110,6 +153,8 @@ def run(quick: bool = False) -> dict:
     print(f"    radar {one['radar_ms_per_cycle']:.2f} ms/cycle ({100 * one['radar_share']:.0f} % "
           f"of the step), tracker {one['tracker_us_per_update']:.0f} us/update, "
           f"rest of the step {one['rest_us_per_step']:.0f} us")
+    print(f"  the env itself (no radar work, tracker idle): {bare['steps_per_s']:8.0f} steps/s "
+          f"({bare['us_per_step']:.0f} us/step, resets included)")
     for m in many:
         print(f"  batched x{m['num_envs']:<3d}: {m['steps_per_s']:8.1f} steps/s "
               f"({m['steps_per_s'] / BATCHED_TARGET:.3f} x the 5,000 target), "
@@ -117,6 +162,7 @@ def run(quick: bool = False) -> dict:
     return {
         "single": one,
         "single_vs_target": one["steps_per_s"] / SINGLE_TARGET,
+        "env_without_radar": bare,
         "batched": many,
         "batched_vs_target": max(m["steps_per_s"] for m in many) / BATCHED_TARGET,
     }
