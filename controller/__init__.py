@@ -1,1 +1,55 @@
-"""radarbrake: controller."""
+"""radarbrake: who decides to brake.
+
+Every controller offers ``reset()`` and ``act(obs, info) -> action`` (shape
+(1,), float32, in [-1, 1]; demand = clip(a, 0, 1) * max_brake). Only the
+oracle reads ground truth; it is a reference, never deployable.
+"""
+
+from controller.base import (
+    NO_BRAKE,
+    Controller,
+    action_to_decel,
+    controller_names,
+    decel_to_action,
+    make_controller,
+    max_brake_from_info,
+    register_controller,
+)
+from controller.latch import BrakeLatch, LatchConfig
+from controller.oracle import OracleConfig, OracleController
+from controller.stopping_distance import (
+    StoppingDistanceConfig,
+    StoppingDistanceController,
+    in_path,
+    stopping_distance,
+)
+from controller.ttc import TtcAebConfig, TtcAebController
+
+__all__ = [
+    "NO_BRAKE",
+    "BrakeLatch",
+    "Controller",
+    "LatchConfig",
+    "OracleConfig",
+    "OracleController",
+    "StoppingDistanceConfig",
+    "StoppingDistanceController",
+    "TtcAebConfig",
+    "TtcAebController",
+    "action_to_decel",
+    "controller_names",
+    "decel_to_action",
+    "in_path",
+    "make_controller",
+    "max_brake_from_info",
+    "register_controller",
+    "stopping_distance",
+]
+
+
+def __getattr__(name: str):  # LearnedController imports torch: only on demand
+    if name == "LearnedController":
+        from controller.learned import LearnedController
+
+        return LearnedController
+    raise AttributeError(f"module 'controller' has no attribute {name!r}")

@@ -1,0 +1,391 @@
+"""Brake controllers: the patent rule, staged TTC AEB, the oracle, the learned policy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller import (
+    NO_BRAKE,
+    LatchConfig,
+    OracleController,
+    StoppingDistanceConfig,
+    StoppingDistanceController,
+    TtcAebConfig,
+    TtcAebController,
+    action_to_decel,
+    controller_names,
+    decel_to_action,
+    in_path,
+    make_controller,
+    max_brake_from_info,
+    stopping_distance,
+)
+from controller.ttc import FB, FCW, NONE, PB1, PB2, stage_thresholds, time_to_collision
+from env.observation import EGO_DECEL, EGO_SPEED, EMPTY_RANGE_M, obs_size, track_index
+
+MAX_BRAKE = 9.81
+
+
+def make_obs(ego_speed: float, tracks: list[dict], k: int = 4, ego_decel: float = 0.0):
+    """An observation vector with the given tracks (x, y, vx, vy relative; flags)."""
+    obs = np.zeros(obs_size(k), dtype=np.float32)
+    obs[EGO_SPEED] = ego_speed
+    obs[EGO_DECEL] = ego_decel
+    for slot in range(k):
+        obs[track_index(slot, "range")] = EMPTY_RANGE_M
+    for slot, t in enumerate(tracks):
+        x, y = t["x"], t.get("y", 0.0)
+        vx, vy = t.get("vx", 0.0), t.get("vy", 0.0)
+        r = math.hypot(x, y)
+        rr = (x * vx + y * vy) / r
+        # d theta / dR along the relative motion: (d theta/dt) / (dR/dt)
+        dtheta_dt = (x * vy - y * vx) / (r * r)
+        dtheta_dr = dtheta_dt / rr if rr != 0 else 0.0
+        angle = t.get("angle_valid", True)
+        values = {
+            "present": 1.0,
+            "confirmed": float(t.get("confirmed", True)),
+            "range": r,
+            "range_rate": rr,
+            "lateral_offset": y if angle else 0.0,
+            "lateral_speed": vy if angle else 0.0,
+            "azimuth": math.atan2(y, x) if angle else 0.0,
+            "dtheta_dr": dtheta_dr if angle else 0.0,
+            "angle_valid": float(angle),
+        }
+        for name, value in values.items():
+            obs[track_index(slot, name)] = value
+    return obs
+
+
+INFO = {}  # deployable controllers below get max_brake_mps2 from their config
+
+
+# --- action mapping ------------------------------------------------------------------
+
+
+def test_action_mapping_round_trips_and_no_brake_is_minus_one():
+    assert decel_to_action(0.0, MAX_BRAKE)[0] == NO_BRAKE
+    a = decel_to_action(4.905, MAX_BRAKE)
+    assert a.dtype == np.float32 and a.shape == (1,)
+    assert action_to_decel(a, MAX_BRAKE) == pytest.approx(4.905, rel=1e-6)
+    assert decel_to_action(30.0, MAX_BRAKE)[0] == 1.0
+    with pytest.raises(ValueError, match="max_brake_mps2"):
+        decel_to_action(1.0, 0.0)
+
+
+def test_max_brake_comes_from_the_setting_or_the_vehicle():
+    class Params:
+        brake_limit_mps2 = 7.0
+
+    class Vehicle:
+        params = Params()
+
+    assert max_brake_from_info({"ego_vehicle": Vehicle()}) == 7.0
+    assert max_brake_from_info({"ego_vehicle": Vehicle()}, 5.0) == 5.0
+    with pytest.raises(ValueError, match="max_brake_mps2"):
+        max_brake_from_info({})
+
+
+def test_registry_builds_each_controller_by_name():
+    assert set(controller_names()) >= {"stopping_distance", "ttc", "oracle", "learned"}
+    assert isinstance(make_controller("ttc", half_width_m=1.0), TtcAebController)
+    assert make_controller("stopping_distance", alpha_mps2=4.0).config.alpha_mps2 == 4.0
+    assert make_controller("oracle").deployable is False
+    with pytest.raises(ValueError, match="controller name"):
+        make_controller("autopilot")
+
+
+# --- the patent's stopping distance ------------------------------------------------
+
+
+def test_stopping_distance_hand_computed():
+    # Stationary object: Va^2 / (2 alpha) = 20^2 / 10 = 40 m.
+    assert stopping_distance(20.0, 20.0, 5.0) == pytest.approx(40.0)
+    # Moving object, Va = 20, Vr = 10: 10 (40 - 10) / 10 = 30 m.
+    assert stopping_distance(20.0, 10.0, 5.0) == pytest.approx(30.0)
+    # Va = 25, Vr = 5, alpha = 8: 5 * 45 / 16 = 14.0625 m.
+    assert stopping_distance(25.0, 5.0, 8.0) == pytest.approx(14.0625)
+    # Within the stationary tolerance the stationary form applies: 40, not 19.5*20.5/10.
+    assert stopping_distance(20.0, 19.5, 5.0, stationary_tolerance=1.0) == pytest.approx(40.0)
+    assert stopping_distance(20.0, 18.0, 5.0, stationary_tolerance=1.0) == pytest.approx(39.6)
+    # Oncoming (Vr > Va): own braking distance.
+    assert stopping_distance(20.0, 30.0, 5.0) == pytest.approx(40.0)
+    ra = stopping_distance(np.array([20.0, 20.0]), np.array([20.0, 10.0]), 5.0)
+    np.testing.assert_allclose(ra, [40.0, 30.0])
+    with pytest.raises(ValueError, match="alpha"):
+        stopping_distance(20.0, 10.0, 0.0)
+
+
+def test_the_two_forms_join_at_vr_equal_va():
+    va = 22.0
+    below = stopping_distance(va, np.nextafter(va, 0.0), 6.0)  # moving form
+    at = stopping_distance(va, va, 6.0)  # stationary form
+    assert below == pytest.approx(at, rel=1e-12)
+    assert at == pytest.approx(va * va / 12.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    va=st.floats(1.0, 60.0),
+    frac=st.floats(0.0, 0.999),
+    alpha=st.floats(1.0, 10.0),
+)
+def test_moving_form_is_own_minus_object_braking_distance(va, frac, alpha):
+    vr = frac * va
+    own = va * va / (2 * alpha)
+    obj = (va - vr) ** 2 / (2 * alpha)  # the object's ground speed is Va - Vr
+    assert stopping_distance(va, vr, alpha) == pytest.approx(own - obj, rel=1e-9, abs=1e-9)
+
+
+# --- the in-path tests ---------------------------------------------------------------
+
+
+def _geometry(x, y):
+    r = math.hypot(x, y)
+    theta = math.atan2(y, x)
+    dtheta_dr = -y / (x * r)  # approaching along x at fixed y
+    return theta, dtheta_dr, r
+
+
+def test_in_path_rejects_a_stopped_car_in_the_adjacent_lane_and_accepts_one_ahead():
+    adjacent = _geometry(40.0, 3.5)
+    ahead = _geometry(40.0, 0.3)
+    assert not in_path(*adjacent, l_path=1.2)
+    assert in_path(*ahead, l_path=1.2)
+    # Each test alone: the adjacent car fails both.
+    theta, dth, r = adjacent
+    assert abs(theta) > 1.2 / r and abs(dth) > 1.2 / r**2
+
+
+def test_patent_rule_brakes_for_the_car_ahead_not_the_one_in_the_next_lane():
+    cfg = StoppingDistanceConfig(
+        alpha_mps2=5.0, l_path_m=1.2, margin_m=2.0, max_brake_mps2=MAX_BRAKE
+    )
+    # Ego 20 m/s: Ra = 40 m, danger inside 42 m.
+    for y, expect in ((3.5, False), (0.3, True)):
+        c = StoppingDistanceController(cfg)
+        a = c.act(make_obs(20.0, [{"x": 40.0, "y": y, "vx": -20.0}]), INFO)
+        assert bool(a[0] > 0) is expect and c.warning is expect
+    # Outside the stopping distance: no danger.
+    c = StoppingDistanceController(cfg)
+    assert c.act(make_obs(20.0, [{"x": 45.0, "y": 0.0, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    # An unconfirmed track is ignored.
+    c = StoppingDistanceController(cfg)
+    obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0, "confirmed": False}])
+    assert c.act(obs, INFO)[0] == NO_BRAKE
+
+
+def test_patent_rule_treats_a_track_without_angle_as_in_path():
+    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE)
+    c = StoppingDistanceController(cfg)
+    obs = make_obs(20.0, [{"x": 40.0, "y": 3.5, "vx": -20.0, "angle_valid": False}])
+    assert c.act(obs, INFO)[0] > 0
+
+
+def test_patent_rule_uses_the_moving_form_for_a_slower_lead():
+    cfg = StoppingDistanceConfig(alpha_mps2=5.0, margin_m=0.0, max_brake_mps2=MAX_BRAKE)
+    # Va = 20, lead at 10 m/s (Vr = 10): Ra = 30 m. At 31 m no danger, at 29 m danger.
+    assert (
+        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 31.0, "vx": -10.0}]), {})[0] < 0
+    )
+    assert (
+        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 29.0, "vx": -10.0}]), {})[0] > 0
+    )
+
+
+def test_patent_rule_latches_until_standstill_for_a_stopped_car():
+    cfg = StoppingDistanceConfig(alpha_mps2=5.0, margin_m=2.0, max_brake_mps2=MAX_BRAKE)
+    c = StoppingDistanceController(cfg)
+    assert c.act(make_obs(20.0, [{"x": 40.0, "vx": -20.0}]), INFO)[0] > 0
+    # Braking hard: now Ra = 5^2/10 = 2.5 m << 20 m, but the latch holds.
+    assert c.act(make_obs(5.0, [{"x": 20.0, "vx": -5.0}]), INFO)[0] > 0
+    assert c.act(make_obs(0.3, [{"x": 15.0, "vx": -0.3}]), INFO)[0] > 0
+    assert c.act(make_obs(0.0, [{"x": 15.0, "vx": 0.0}]), INFO)[0] == NO_BRAKE
+    c.reset()
+    assert not c.warning
+
+
+def test_patent_rule_releases_once_a_slower_lead_is_matched():
+    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=2))
+    c = StoppingDistanceController(cfg)
+    assert c.act(make_obs(20.0, [{"x": 20.0, "vx": -10.0}]), INFO)[0] > 0
+    matched = make_obs(10.1, [{"x": 12.0, "vx": -0.1}])
+    assert c.act(matched, INFO)[0] > 0  # one clear cycle: still held
+    assert c.act(matched, INFO)[0] == NO_BRAKE  # second: released
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match="alpha_mps2"):
+        StoppingDistanceConfig(alpha_mps2=-1.0)
+    with pytest.raises(ValueError, match="l_path_m"):
+        StoppingDistanceConfig(l_path_m=0.0)
+    with pytest.raises(ValueError, match="pb2_decel_mps2"):
+        TtcAebConfig(pb1_decel_mps2=6.0, pb2_decel_mps2=5.0)
+    with pytest.raises(ValueError, match="release_cycles"):
+        LatchConfig(release_cycles=0)
+
+
+# --- staged TTC AEB -----------------------------------------------------------------
+
+
+def test_stage_thresholds_hand_computed():
+    cfg = TtcAebConfig()
+    # v = 20 m/s: FCW 1.2 + 20/4 + 0.1 = 6.3; PB1 20/3.8 + 0.1; PB2 20/5.3 + 0.1; FB 20/9.8 + 0.1
+    expected = [6.3, 20 / 3.8 + 0.1, 20 / 5.3 + 0.1, 20 / 9.8 + 0.1]
+    np.testing.assert_allclose(stage_thresholds(20.0, cfg, 9.81), expected)
+    # On a slippery road (limit 5 m/s^2) full braking is capped and must start earlier.
+    assert stage_thresholds(20.0, cfg, 5.0)[3] == pytest.approx(20 / 5.0 + 0.1)
+    np.testing.assert_allclose(time_to_collision([40.0, 40.0], [-20.0, 1.0]), [2.0, np.inf])
+
+
+def test_ttc_stages_trigger_in_order_on_a_closing_track():
+    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE)
+    c = TtcAebController(cfg)
+    v, dt = 20.0, 0.05
+    thresholds = stage_thresholds(v, cfg, MAX_BRAKE)
+    first_ttc = {}
+    stages = []
+    for k in range(400):
+        x = 150.0 - v * dt * k
+        if x <= 1.0:
+            break
+        c.act(make_obs(v, [{"x": x, "vx": -v}]), INFO)
+        stages.append(c.stage)
+        first_ttc.setdefault(c.stage, x / v)
+    assert stages == sorted(stages)  # only escalates
+    assert [s for s in (FCW, PB1, PB2, FB) if s in first_ttc] == [FCW, PB1, PB2, FB]
+    for stage in (FCW, PB1, PB2, FB):
+        ttc = first_ttc[stage]
+        assert thresholds[stage - 1] - dt <= ttc < thresholds[stage - 1]
+    # Demands follow the stages: FB at 9.8 of 9.81.
+    assert action_to_decel(c.act(make_obs(v, [{"x": 5.0, "vx": -v}]), INFO), MAX_BRAKE) == (
+        pytest.approx(9.8)
+    )
+
+
+def test_ttc_ignores_the_adjacent_lane_and_warns_before_braking():
+    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE)
+    c = TtcAebController(cfg)
+    assert c.act(make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    assert c.stage == NONE and not c.warning
+    # TTC 6 s < 6.3 s: warning only, no brake.
+    assert c.act(make_obs(20.0, [{"x": 120.0, "y": 0.5, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    assert c.stage == FCW and c.warning
+
+
+def test_ttc_latch_holds_then_releases_when_the_track_is_gone():
+    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=3))
+    c = TtcAebController(cfg)
+    c.act(make_obs(20.0, [{"x": 70.0, "vx": -20.0}]), INFO)  # TTC 3.5 s: PB2
+    assert c.stage == PB2
+    # TTC back up to 5 s (still closing on a stopped car): stays at PB2.
+    c.act(make_obs(15.0, [{"x": 75.0, "vx": -15.0}]), INFO)
+    assert c.stage == PB2
+    empty = make_obs(15.0, [])
+    for _ in range(2):
+        assert c.act(empty, INFO)[0] > 0
+    assert c.act(empty, INFO)[0] == NO_BRAKE and c.stage == NONE
+
+
+# --- the oracle ------------------------------------------------------------------------
+
+
+def test_oracle_says_it_is_not_deployable():
+    assert OracleController.deployable is False
+    assert "NOT DEPLOYABLE" in (OracleController.__doc__ or "")
+
+
+# --- the learned policy ---------------------------------------------------------------
+
+
+class _ToyBrakeEnv:
+    """Stand-in env factory (gymnasium) with the real observation size."""
+
+    @staticmethod
+    def make():
+        import gymnasium as gym
+
+        class Toy(gym.Env):
+            observation_space = gym.spaces.Box(-300.0, 300.0, (obs_size(),), np.float32)
+            action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+            def reset(self, seed=None, options=None):
+                super().reset(seed=seed)
+                self._t = 0
+                return self._obs(), {}
+
+            def _obs(self):
+                o = self.np_random.normal(0.0, 1.0, obs_size()).astype(np.float32)
+                o[EGO_SPEED] = self.np_random.uniform(0.0, 30.0)
+                self._last = o
+                return o
+
+            def step(self, action):
+                # Brake in proportion to own speed: something learnable.
+                target = self._last[EGO_SPEED] / 15.0 - 1.0
+                reward = -float((action[0] - target) ** 2)
+                self._t += 1
+                return self._obs(), reward, False, self._t >= 16, {}
+
+        return Toy()
+
+
+def _train_tiny(tmp_path, algo):
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([_ToyBrakeEnv.make]), clip_obs=5.0)
+    if algo == "ppo":
+        model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+        model.learn(256)
+    else:
+        model = SAC("MlpPolicy", venv, learning_starts=32, batch_size=16, seed=0, device="cpu")
+        model.learn(48)
+    model.save(tmp_path / "model.zip")
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    venv.training = False
+    return model, venv
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_learned_controller_saves_reloads_and_acts_like_the_policy(tmp_path, algo):
+    from controller.learned import LearnedController, detect_algo
+
+    model, venv = _train_tiny(tmp_path, algo)
+    assert detect_algo(tmp_path / "model.zip") == algo
+    ctrl = LearnedController.load(tmp_path)
+    assert ctrl.algo == algo
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        obs = rng.normal(0.0, 20.0, obs_size()).astype(np.float32)
+        obs[EGO_SPEED] = rng.uniform(0.0, 30.0)
+        # The manual transform equals VecNormalize's own (frozen) one, clip included.
+        np.testing.assert_allclose(
+            ctrl.normalize(obs), venv.normalize_obs(obs), rtol=1e-5, atol=1e-5
+        )
+        a = ctrl.act(obs, {})
+        assert a.shape == (1,) and a.dtype == np.float32 and -1.0 <= a[0] <= 1.0
+        expect, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+        assert a[0] == pytest.approx(float(np.clip(expect, -1, 1)[0]), abs=1e-5)
+        np.testing.assert_array_equal(ctrl.act(obs, {}), a)  # deterministic
+
+
+def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(tmp_path):
+    from controller.learned import LearnedController
+
+    _train_tiny(tmp_path, "ppo")
+    by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo")
+    by_name = make_controller("learned", path=tmp_path)
+    obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])
+    np.testing.assert_array_equal(by_zip.act(obs, {}), by_name.act(obs, {}))
+    (tmp_path / "vecnormalize.pkl").unlink()
+    with pytest.raises(ValueError, match="vecnormalize"):
+        LearnedController.load(tmp_path)
+    raw = LearnedController.load(tmp_path, normalize=False)
+    np.testing.assert_array_equal(raw.normalize(obs), obs)
