@@ -151,13 +151,14 @@ class OracleController(Controller):
         vehicle = info["ego_vehicle"]
         truth = info["truth"]
         full = float(vehicle.params.brake_limit_mps2)
+        closing = float(truth["closing_speed_mps"]) > 0.0
         if vehicle.speed_mps <= 0.0:
             self.engaged = False
-        safe = self._wait_is_safe(vehicle, truth)
-        if not safe:
-            self.engaged = True
-        elif self.engaged and float(truth["closing_speed_mps"]) <= 0.0:
-            self.engaged = False
+        if not (self.engaged and closing):  # while latched and closing, just hold
+            if not self._wait_is_safe(vehicle, truth):
+                self.engaged = True
+            elif self.engaged:
+                self.engaged = False  # not closing and waiting is safe again: release
         self.warning = self.engaged
         return decel_to_action(full if self.engaged else 0.0, full)
 
