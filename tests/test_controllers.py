@@ -389,3 +389,116 @@ def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(
         LearnedController.load(tmp_path)
     raw = LearnedController.load(tmp_path, normalize=False)
     np.testing.assert_array_equal(raw.normalize(obs), obs)
+
+
+# --- closed loop on ground-truth tracks (no radar): the oracle and the rules -----------
+
+
+def _simulate(ctrl, v0_kph, gap0_m, lead_kph=0.0, lead_decel=0.0, lead_brake_at_s=0.0, t_max=12.0):
+    """Ego (env.vehicle) behind one lead; tracks are the truth (a perfect tracker)."""
+    from env.vehicle import EgoVehicle, VehicleParams
+    from train.scoring import EpisodeTrace
+
+    dt = 0.05
+    ego = EgoVehicle(VehicleParams(), dt, v0_kph / 3.6)
+    lead_x, lead_v = gap0_m, lead_kph / 3.6
+    ctrl.reset()
+    rows = []
+    t = 0.0
+    while t < t_max:
+        lead_a = -lead_decel if (t >= lead_brake_at_s and lead_v > 0.0) else 0.0
+        gap = lead_x - ego.position_m
+        closing = ego.speed_mps - lead_v
+        ttc = gap / closing if closing > 0 else np.inf
+        truth = {
+            "gap_m": gap,
+            "closing_speed_mps": closing,
+            "ttc_s": ttc,
+            "lead_speed_mps": lead_v,
+            "lead_accel_mps2": lead_a,
+            "ego_speed_mps": ego.speed_mps,
+            "ego_accel_mps2": ego.accel_mps2,
+            "lead_present": True,
+        }
+        info = {"ego_vehicle": ego.clone(), "truth": truth}
+        obs = make_obs(ego.speed_mps, [{"x": gap, "vx": -closing}], ego_decel=ego.decel_mps2)
+        a = ctrl.act(obs, info)
+        demand = action_to_decel(a, ego.params.brake_limit_mps2)
+        rows.append(
+            dict(
+                time_s=t,
+                gap_m=gap,
+                closing_speed_mps=closing,
+                ttc_s=ttc,
+                ego_speed_mps=ego.speed_mps,
+                decel_mps2=ego.decel_mps2,
+                brake_demand_mps2=demand,
+                warning=ctrl.warning,
+            )
+        )
+        if gap <= 0.0 or ego.stopped:
+            break
+        ego.step(demand)
+        # The lead: exact kinematics over the step, its braking held until it stops.
+        a_l = -lead_decel if (t >= lead_brake_at_s and lead_v > 0.0) else 0.0
+        if a_l < 0.0 and lead_v + a_l * dt < 0.0:
+            lead_x += lead_v * lead_v / (-2.0 * a_l)
+            lead_v = 0.0
+        else:
+            lead_x += lead_v * dt + 0.5 * a_l * dt * dt
+            lead_v += a_l * dt
+        t += dt
+    return EpisodeTrace.from_steps(rows)
+
+
+def test_oracle_brakes_at_the_analytic_last_moment_for_a_stopped_car():
+    from env.vehicle import VehicleParams
+
+    p = VehicleParams()
+    v0, dt, margin = 50.0 / 3.6, 0.05, 0.5
+    a_max, tau, td = p.brake_limit_mps2, p.actuator_tau_s, p.dead_time_s
+    # Full brake from t = 0 through dead time Td and lag tau (stop long after tau):
+    # distance = v Td + v tau + v^2 / (2 A) - A tau^2 / 2.
+    d_stop = v0 * td + v0 * tau + v0 * v0 / (2 * a_max) - a_max * tau * tau / 2
+    assert d_stop == pytest.approx(14.95, abs=0.01)
+    oracle = OracleController()
+    trace = _simulate(oracle, 50.0, gap0_m=60.0)
+    onset = int(np.flatnonzero(trace.brake_demand_mps2 > 0)[0])
+    gap_at_onset = trace.gap_m[onset]
+    final_gap = trace.gap_m[-1]
+    # It waits while waiting one more cycle keeps the margin: the onset gap lies in
+    # [d + margin, d + margin + v dt), the final gap in [margin, margin + v dt);
+    # 0.3 m allows for the Pade dead time and the discrete steps.
+    tol = 0.3
+    assert d_stop + margin - tol <= gap_at_onset < d_stop + margin + v0 * dt + tol
+    assert margin - tol <= final_gap < margin + v0 * dt + tol
+    assert trace.ego_speed_mps[-1] == 0.0
+    assert oracle.rollouts < 15  # the analytic bound skips the far-off cycles
+
+
+def test_oracle_keeps_its_margin_behind_a_braking_lead():
+    trace = _simulate(OracleController(), 50.0, 12.0, lead_kph=50.0, lead_decel=6.0)
+    assert trace.gap_m.min() >= 0.5 - 0.3
+
+
+@pytest.mark.parametrize("v0_kph", [30.0, 50.0, 80.0])
+def test_rules_avoid_a_stopped_car_and_the_oracle_brakes_last(v0_kph):
+    from train.scoring import episode_record
+
+    gap0 = 4.0 * v0_kph / 3.6  # Euro NCAP runs start at TTC 4 s
+    records = {}
+    for ctrl in (
+        StoppingDistanceController(),
+        TtcAebController(),
+        OracleController(),
+    ):
+        trace = _simulate(ctrl, v0_kph, gap0)
+        records[ctrl.name] = episode_record(trace, "CCRs", ctrl.name, threat_expected=True)
+    for name, rec in records.items():
+        assert not rec["collided"], name
+        assert rec["brake_onset_ttc_s"] is not None, name
+    oracle_onset = records["oracle"]["brake_onset_ttc_s"]
+    assert oracle_onset < records["stopping_distance"]["brake_onset_ttc_s"]
+    assert oracle_onset < records["ttc"]["brake_onset_ttc_s"]
+    # The staged AEB warns before it brakes.
+    assert records["ttc"]["warning_ttc_s"] >= records["ttc"]["brake_onset_ttc_s"]
