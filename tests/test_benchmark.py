@@ -1,0 +1,154 @@
+"""Benchmark tables and plots from records (the env-driven runner is tested with the env)."""
+
+from __future__ import annotations
+
+import pytest
+
+from train.benchmark import (
+    _grid_points,
+    _points,
+    load_records,
+    markdown_table,
+    paired_against,
+    summarize,
+    write_outputs,
+)
+from train.scoring import RECORD_FIELDS, wilson_interval
+
+
+def _rec(
+    scenario,
+    controller,
+    seed,
+    collided=False,
+    impact=0.0,
+    threat=True,
+    decel=8.0,
+    jerk=20.0,
+    onset=1.5,
+    family="CCRs",
+    speed=50.0,
+    suite="euroncap",
+):
+    r = {
+        "scenario": scenario,
+        "controller": controller,
+        "collided": collided,
+        "impact_speed_kph": impact,
+        "min_ttc_s": 0.5,
+        "min_gap_m": 0.0 if collided else 1.0,
+        "warning_ttc_s": onset + 0.5,
+        "brake_onset_ttc_s": onset,
+        "max_decel_mps2": decel,
+        "max_jerk_mps3": jerk,
+        "false_activation": (not threat) and decel >= 2.5,
+        "suite": suite,
+        "seed": seed,
+        "radar": "fmcw_dbf",
+        "family": family,
+        "variant": scenario.replace(f"_{speed:g}kph", ""),
+        "ego_speed_kph": speed,
+        "target_speed_kph": 0.0,
+        "threat_expected": threat,
+    }
+    r.update(_points(r))
+    return r
+
+
+@pytest.fixture
+def records():
+    out = []
+    for seed in (0, 1):
+        out += [
+            _rec("CCRs_50kph_100pct", "ttc", seed, decel=5.3, jerk=10.0, onset=3.7),
+            _rec("CCRs_50kph_100pct", "oracle", seed, decel=9.8, jerk=26.0, onset=1.1),
+            _rec(
+                "CCRs_80kph_100pct",
+                "ttc",
+                seed,
+                collided=seed == 1,
+                impact=20.0,
+                onset=3.9,
+                speed=80.0,
+            ),
+            _rec("CCRs_80kph_100pct", "oracle", seed, speed=80.0, onset=1.5),
+            _rec(
+                "FA_parked_cars_80kph",
+                "ttc",
+                seed,
+                threat=False,
+                decel=3.0 * seed,
+                family="FA_parked_cars",
+                speed=80.0,
+                suite="false_activation",
+            ),
+            _rec(
+                "FA_parked_cars_80kph",
+                "oracle",
+                seed,
+                threat=False,
+                decel=0.0,
+                family="FA_parked_cars",
+                speed=80.0,
+                suite="false_activation",
+            ),
+        ]
+    return out
+
+
+def test_points_follow_the_scoring_rules():
+    assert _points(_rec("CCRs_50kph", "x", 0, collided=True, impact=10.0))["ncap_points"] == 0.75
+    assert _points(_rec("FA", "x", 0, threat=False, family="FA_parked_cars"))["ncap_points"] is None
+    assert _grid_points({"collided": True, "impact_speed_kph": 4.0, "ego_speed_kph": 50.0}) == 0.75
+    assert _grid_points({"collided": True, "impact_speed_kph": 45.0, "ego_speed_kph": 50.0}) == 0.0
+
+
+def test_summary_rates_intervals_and_points(records):
+    rows = {(r["suite"], r["controller"]): r for r in summarize(records)}
+    ttc = rows[("euroncap", "ttc")]
+    assert ttc["threat_runs"] == 4 and ttc["collisions"] == 1
+    assert ttc["collision_ci"] == pytest.approx(wilson_interval(1, 4))
+    assert ttc["mean_impact_kph"] == 20.0
+    # 20 km/h into a stopped car at 80 km/h is a quarter of the test speed: 0.75 points.
+    assert ttc["ncap_points"] == pytest.approx(3.75) and ttc["ncap_max"] == 4
+    fa = rows[("false_activation", "ttc")]
+    assert fa["false_activations"] == 1 and fa["benign_runs"] == 2
+    assert rows[("false_activation", "oracle")]["false_activations"] == 0
+    assert rows[("all", "ttc")]["runs"] == 6
+    assert ttc["median_onset_ttc_s"] == pytest.approx(3.8)
+
+
+def test_paired_comparison_uses_only_runs_both_avoid(records):
+    (oracle,) = paired_against(records, reference="ttc")
+    assert oracle["controller"] == "oracle" and oracle["both_avoid"] == 3
+    assert oracle["reference_peak_decel_mps2"] == pytest.approx((5.3 + 5.3 + 8.0) / 3)
+
+
+def test_outputs_are_written_and_the_json_matches_the_schema(records, tmp_path):
+    traces = {
+        c: {
+            "time_s": [0.0, 0.05, 0.1],
+            "gap_m": [10.0, 9.0, float("inf")],
+            "ego_speed_mps": [13.9, 13.5, 13.0],
+            "decel_mps2": [0.0, 4.0, 8.0],
+            "brake_demand_mps2": [0.0, 9.8, 9.8],
+        }
+        for c in ("ttc", "oracle")
+    }
+    meta = {
+        "suite": "all",
+        "radar": "fmcw_dbf",
+        "seeds": [0, 1],
+        "episodes": len(records),
+        "showcase": "CCRs_50kph_100pct",
+    }
+    paths = write_outputs(records, traces, tmp_path, meta)
+    back = load_records(paths["json"])
+    assert back == records
+    assert all(set(RECORD_FIELDS) <= set(r) for r in back)
+    md = paths["md"].read_text()
+    assert "| euroncap | ttc | 1/4 = 25% [" in md
+    assert "runs both avoid" in md
+    for key in ("grid", "series", "bars"):
+        assert paths[key].stat().st_size > 5000
+    assert markdown_table(records, meta) == md

@@ -1,0 +1,720 @@
+"""Run every scenario x controller x seed, score each episode, tabulate and plot.
+
+``run_benchmark(suite, controllers, radar, seeds, out_dir, n_workers)`` spreads
+the episodes over worker processes (multiprocessing, "spawn", one torch thread
+each) with a tqdm progress bar and returns one record per episode (the
+DESIGN.md fields from ``train.scoring`` plus suite, seed, radar, scenario
+family and variant, speeds, the threat label, Euro NCAP-style points and the
+NeuroNCAP score). Results are ordered by (scenario, controller, seed) whatever
+the scheduling, and every episode is seeded, so the output is the same for the
+same seeds. With ``out_dir`` it writes:
+
+- ``benchmark.json``: the list of records;
+- ``benchmark.md``: per suite and controller: collision rate with a Wilson
+  interval, mean impact speed, Euro NCAP-style points, false-activation rate,
+  median warning and brake-onset TTC, mean peak deceleration and jerk; and a
+  paired table against the staged TTC AEB on the runs both avoid;
+- ``outcome_grid.png``: speed x scenario variant per controller, coloured like
+  the Euro NCAP result grids (the worst seed of each cell);
+- ``time_series.png``: gap, speed and deceleration of one scenario for every
+  controller;
+- ``metrics.png``: bars per metric and controller.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from train.scoring import (
+    EpisodeTrace,
+    episode_record,
+    euroncap_points,
+    neuroncap_score,
+    scenario_kind,
+    wilson_interval,
+)
+
+DEFAULT_CONTROLLERS: tuple[str, ...] = ("stopping_distance", "ttc", "learned", "oracle")
+#: Where the shipped default policy lives (the "learned" controller's default path).
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "models"
+#: Grid colour bands: impact speed as a fraction of the ego's test speed.
+GRID_BANDS: tuple[tuple[float, float], ...] = ((0.1, 0.75), (0.3, 0.5), (0.6, 0.25))
+GRID_COLOURS = {1.0: "#3a9e3a", 0.75: "#f2d431", 0.5: "#f28c28", 0.25: "#8b5a2b", 0.0: "#d62728"}
+
+
+# --------------------------------------------------------------------------- jobs
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run (picklable: goes to a worker process)."""
+
+    index: int
+    suite: str
+    scenario: Any  # env.scenarios.Scenario
+    controller: str
+    controller_kwargs: tuple[tuple[str, Any], ...]
+    radar: str
+    seed: int
+    keep_trace: bool
+
+
+def resolve_suite(suite: str | Sequence[Any]) -> list[tuple[str, Any]]:
+    """(suite name, Scenario) pairs from a suite name ("euroncap", "all", "a,b"), or a
+    list of scenario names / Scenario objects (suite "custom")."""
+    from env import scenarios as sc
+
+    if isinstance(suite, str):
+        out: list[tuple[str, Any]] = []
+        names = [s.strip() for s in suite.split(",") if s.strip()]
+        if names == ["all"]:
+            names = [n for n in sc.SUITE_NAMES if n != "all"]
+        for name in names:
+            if name in sc.SUITE_NAMES:
+                out.extend((name, s) for s in sc.suite(name))
+            else:
+                out.append(("custom", sc.get_scenario(name)))
+        if not out:
+            raise ValueError(f"run_benchmark.suite names no scenarios: {suite!r}")
+        return out
+    pairs = []
+    for item in suite:
+        pairs.append(("custom", sc.get_scenario(item) if isinstance(item, str) else item))
+    if not pairs:
+        raise ValueError("run_benchmark.suite is empty")
+    return pairs
+
+
+def resolve_controllers(
+    controllers: Sequence[str | tuple[str, Mapping[str, Any]]] | Mapping[str, Mapping[str, Any]],
+) -> list[tuple[str, dict[str, Any]]]:
+    """(name, kwargs) pairs. "learned" without a path uses ``DEFAULT_MODEL_DIR``."""
+    from controller import controller_names
+
+    items: Iterable[Any]
+    if isinstance(controllers, str):
+        items = [c.strip() for c in controllers.split(",") if c.strip()]
+    elif isinstance(controllers, Mapping):
+        items = list(controllers.items())
+    else:
+        items = controllers
+    out: list[tuple[str, dict[str, Any]]] = []
+    valid = controller_names()
+    for item in items:
+        name, kwargs = (item, {}) if isinstance(item, str) else (item[0], dict(item[1]))
+        if name not in valid:
+            raise ValueError(
+                f"run_benchmark.controllers: {name!r} is not one of {', '.join(valid)}"
+            )
+        if name == "learned":
+            kwargs.setdefault("path", str(DEFAULT_MODEL_DIR))
+            if not Path(kwargs["path"]).exists():
+                raise ValueError(
+                    f"run_benchmark.controllers: no learned policy at {kwargs['path']}; "
+                    "train one (radarbrake train) or pass ('learned', {'path': ...})"
+                )
+        out.append((name, kwargs))
+    if not out:
+        raise ValueError("run_benchmark.controllers is empty")
+    names = [n for n, _ in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f"run_benchmark.controllers lists a name twice: {names}")
+    return out
+
+
+def _seeds(seeds: int | Sequence[int]) -> list[int]:
+    if isinstance(seeds, int | np.integer):
+        if seeds < 1:
+            raise ValueError(f"run_benchmark.seeds must be >= 1, got {seeds!r}")
+        return list(range(int(seeds)))
+    out = [int(s) for s in seeds]
+    if not out:
+        raise ValueError("run_benchmark.seeds is empty")
+    return out
+
+
+def pick_showcase(pairs: Sequence[tuple[str, Any]]) -> str:
+    """The scenario drawn in the time-series plot: a threat run nearest 50 km/h
+    (CCRs at full overlap first)."""
+    threat = [s for _, s in pairs if s.threat_expected] or [s for _, s in pairs]
+
+    def key(s: Any) -> tuple[float, int, int]:
+        full_overlap = dict(s.params).get("overlap_pct", 100.0) == 100.0
+        return (
+            abs(s.ego_speed_kph - 50.0),
+            0 if s.family == "CCRs" else 1,
+            0 if full_overlap else 1,
+        )
+
+    return min(threat, key=key).name
+
+
+# --------------------------------------------------------------------------- one episode
+
+_WORKER_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Any] = {}
+
+
+#: Set in the environment the workers are spawned with: BLAS reads these when
+#: numpy loads, before any initializer runs. One thread per worker, since the
+#: workers already fill the cores (oversubscribed BLAS threads ran 3x slower here).
+_ONE_THREAD = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
+def _worker_init(uses_torch: bool) -> None:
+    """One torch thread per worker (BLAS is limited through ``_ONE_THREAD``)."""
+    if uses_torch:
+        import torch
+
+        torch.set_num_threads(1)
+
+
+def _controller_for(job: Job) -> Any:
+    from controller import make_controller
+
+    key = (job.controller, job.controller_kwargs)
+    if key not in _WORKER_CONTROLLERS:
+        _WORKER_CONTROLLERS[key] = make_controller(job.controller, **dict(job.controller_kwargs))
+    return _WORKER_CONTROLLERS[key]
+
+
+def scenario_facts(scenario: Any) -> dict[str, Any]:
+    """Family, variant (name without the ego speed), speeds, threat label of a Scenario."""
+    ego = float(scenario.ego_speed_kph)
+    params = dict(scenario.params)
+    if "target_speed_kph" in params:
+        target = float(params["target_speed_kph"])
+    elif scenario.agents:
+        nearest = min(scenario.agents, key=lambda a: (abs(a.y_m) > 1.0, a.x_m))
+        target = max(float(nearest.speed_mps) * 3.6, 0.0)
+    else:
+        target = 0.0
+    token = f"{ego:g}kph"
+    parts = scenario.name.split("_")
+    if token in parts:
+        parts.remove(token)
+    return {
+        "family": scenario.family or scenario.name,
+        "variant": "_".join(parts),
+        "ego_speed_kph": ego,
+        "target_speed_kph": target,
+        "threat_expected": bool(scenario.threat_expected),
+    }
+
+
+def run_episode(job: Job) -> dict[str, Any]:
+    """Run one episode; returns {"index", "record", "trace" (dict of lists or None)}."""
+    from env.brake_env import RadarBrakeEnv
+
+    from controller import action_to_decel
+
+    controller = _controller_for(job)
+    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar)
+    try:
+        obs, info = env.reset(seed=job.seed)
+        controller.reset()
+        rows: list[dict[str, Any]] = []
+        done = False
+        while not done:
+            action = controller.act(obs, info)
+            state = _state_row(info)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            demand = info.get("brake_demand_mps2")
+            if demand is None:
+                demand = action_to_decel(action, info["ego_vehicle"].params.brake_limit_mps2)
+            state.update(brake_demand_mps2=float(demand), warning=bool(controller.warning))
+            rows.append(state)
+        final = _state_row(info)
+        final.update(brake_demand_mps2=rows[-1]["brake_demand_mps2"], warning=rows[-1]["warning"])
+        rows.append(final)
+    finally:
+        env.close()
+    trace = EpisodeTrace.from_steps(rows)
+    facts = scenario_facts(job.scenario)
+    collided = bool(info.get("collision", False))
+    impact = float(info.get("impact_speed_kph", 0.0)) if collided else 0.0
+    record = episode_record(
+        trace,
+        job.scenario.name,
+        job.controller,
+        threat_expected=facts["threat_expected"],
+        collided=collided,
+        impact_speed_kph=impact,
+        extra={"suite": job.suite, "seed": job.seed, "radar": job.radar, **facts},
+    )
+    record.update(_points(record))
+    record["steps"] = len(rows) - 1
+    keep = {name: getattr(trace, name).tolist() for name in _TRACE_KEEP} if job.keep_trace else None
+    return {"index": job.index, "record": record, "trace": keep}
+
+
+_TRACE_KEEP = ("time_s", "gap_m", "ego_speed_mps", "decel_mps2", "brake_demand_mps2")
+
+
+def _state_row(info: Mapping[str, Any]) -> dict[str, Any]:
+    truth = info["truth"]
+    gap = float(truth["gap_m"])
+    return {
+        "time_s": float(info["time_s"]),
+        "gap_m": gap,
+        "closing_speed_mps": float(truth["closing_speed_mps"]) if math.isfinite(gap) else 0.0,
+        "ttc_s": float(truth["ttc_s"]),
+        "ego_speed_mps": float(truth["ego_speed_mps"]),
+        "decel_mps2": max(-float(truth["ego_accel_mps2"]), 0.0),
+    }
+
+
+def _points(record: Mapping[str, Any]) -> dict[str, Any]:
+    kind = scenario_kind(record["family"])
+    ego, target = record["ego_speed_kph"], record["target_speed_kph"]
+    collided, impact = record["collided"], record["impact_speed_kph"]
+    ncap = (
+        euroncap_points(kind, ego, impact, collided, target_speed_kph=min(target, ego))
+        if kind is not None
+        else None
+    )
+    reference = ego - target if ego - target > 1.0 else ego
+    neuro = neuroncap_score(collided, impact, reference) if record["threat_expected"] else None
+    return {"ncap_points": ncap, "neuroncap_score": neuro, "grid_points": _grid_points(record)}
+
+
+def _grid_points(record: Mapping[str, Any]) -> float:
+    if not record["collided"]:
+        return 1.0
+    fraction = record["impact_speed_kph"] / max(record["ego_speed_kph"], 1e-9)
+    for limit, points in GRID_BANDS:
+        if fraction < limit:
+            return points
+    return 0.0
+
+
+# --------------------------------------------------------------------------- the run
+
+
+def run_benchmark(
+    suite: str | Sequence[Any],
+    controllers: Sequence[str | tuple[str, Mapping[str, Any]]]
+    | Mapping[str, Mapping[str, Any]] = DEFAULT_CONTROLLERS,
+    radar: str = "fmcw_dbf",
+    seeds: int | Sequence[int] = 1,
+    out_dir: str | Path | None = None,
+    n_workers: int | None = None,
+    showcase: str | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Every scenario x controller x seed; records in (scenario, controller, seed) order.
+
+    ``n_workers`` None uses every core; 1 runs in this process. With ``out_dir``
+    the JSON, the Markdown table and the plots are written there.
+    """
+    pairs = resolve_suite(suite)
+    ctrls = resolve_controllers(controllers)
+    seed_list = _seeds(seeds)
+    show = showcase or pick_showcase(pairs)
+    jobs: list[Job] = []
+    for suite_name, scenario in pairs:
+        for name, kwargs in ctrls:
+            for seed in seed_list:
+                jobs.append(
+                    Job(
+                        index=len(jobs),
+                        suite=suite_name,
+                        scenario=scenario,
+                        controller=name,
+                        controller_kwargs=tuple(sorted(kwargs.items())),
+                        radar=radar,
+                        seed=seed,
+                        keep_trace=scenario.name == show and seed == seed_list[0],
+                    )
+                )
+    workers = (os.cpu_count() or 1) if n_workers is None else int(n_workers)
+    if workers < 1:
+        raise ValueError(f"run_benchmark.n_workers must be >= 1, got {n_workers!r}")
+    workers = min(workers, len(jobs))
+    results = _run_jobs(jobs, workers, progress)
+    results.sort(key=lambda r: r["index"])
+    records = [r["record"] for r in results]
+    traces = {r["record"]["controller"]: r["trace"] for r in results if r["trace"] is not None}
+    if out_dir is not None:
+        meta = {
+            "suite": suite if isinstance(suite, str) else "custom",
+            "controllers": [n for n, _ in ctrls],
+            "radar": radar,
+            "seeds": seed_list,
+            "episodes": len(records),
+            "showcase": show,
+        }
+        write_outputs(records, traces, Path(out_dir), meta)
+    return records
+
+
+def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, Any]]:
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(jobs), desc="benchmark", unit="ep", disable=not progress)
+    try:
+        if workers == 1:
+            out = []
+            for job in jobs:
+                out.append(run_episode(job))
+                bar.update()
+            return out
+        ctx = mp.get_context("spawn")
+        uses_torch = any(job.controller == "learned" for job in jobs)
+        saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+        os.environ.update(_ONE_THREAD)
+        try:
+            with ctx.Pool(workers, initializer=_worker_init, initargs=(uses_torch,)) as pool:
+                out = []
+                for result in pool.imap_unordered(run_episode, jobs, chunksize=1):
+                    out.append(result)
+                    bar.update()
+                return out
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+    finally:
+        bar.close()
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _median(values: Iterable[float | None]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def _mean(values: Iterable[float | None]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (suite, controller), in first-seen order, plus an "all" row per controller."""
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r.get("suite", "custom"), r["controller"]), []).append(r)
+    suites = list(dict.fromkeys(s for s, _ in groups))
+    if len(suites) > 1:
+        for r in records:
+            groups.setdefault(("all", r["controller"]), []).append(r)
+    rows = []
+    for (suite_name, ctrl), rs in groups.items():
+        threat = [r for r in rs if r["threat_expected"]]
+        benign = [r for r in rs if not r["threat_expected"]]
+        hits = [r for r in threat if r["collided"]]
+        ncap = [r["ncap_points"] for r in threat if r.get("ncap_points") is not None]
+        lo, hi = wilson_interval(len(hits), len(threat))
+        fa = sum(bool(r["false_activation"]) for r in benign)
+        fa_lo, fa_hi = wilson_interval(fa, len(benign))
+        rows.append(
+            {
+                "suite": suite_name,
+                "controller": ctrl,
+                "runs": len(rs),
+                "threat_runs": len(threat),
+                "collisions": len(hits),
+                "collision_rate": len(hits) / len(threat) if threat else None,
+                "collision_ci": (lo, hi) if threat else None,
+                "mean_impact_kph": _mean(r["impact_speed_kph"] for r in hits),
+                "ncap_points": float(np.sum(ncap)) if ncap else None,
+                "ncap_max": len(ncap),
+                "benign_runs": len(benign),
+                "false_activations": fa,
+                "false_activation_rate": fa / len(benign) if benign else None,
+                "false_activation_ci": (fa_lo, fa_hi) if benign else None,
+                "median_warning_ttc_s": _median(r["warning_ttc_s"] for r in threat),
+                "median_onset_ttc_s": _median(r["brake_onset_ttc_s"] for r in threat),
+                "mean_peak_decel_mps2": _mean(r["max_decel_mps2"] for r in threat),
+                "mean_peak_jerk_mps3": _mean(r["max_jerk_mps3"] for r in threat),
+            }
+        )
+    return rows
+
+
+def paired_against(
+    records: Sequence[Mapping[str, Any]], reference: str = "ttc"
+) -> list[dict[str, Any]]:
+    """Per controller: mean peak decel and jerk against ``reference`` on the threat
+    runs (same scenario and seed) that both avoid, and brake onset against the oracle."""
+    by_key = {(r["scenario"], r["seed"], r["controller"]): r for r in records}
+    ctrls = list(dict.fromkeys(r["controller"] for r in records))
+    rows = []
+    for c in ctrls:
+        if c == reference:
+            continue
+        both = [
+            (r, by_key[(r["scenario"], r["seed"], reference)])
+            for r in records
+            if r["controller"] == c
+            and r["threat_expected"]
+            and (r["scenario"], r["seed"], reference) in by_key
+            and not r["collided"]
+            and not by_key[(r["scenario"], r["seed"], reference)]["collided"]
+        ]
+        onset = [
+            r["brake_onset_ttc_s"]
+            - by_key[(r["scenario"], r["seed"], "oracle")]["brake_onset_ttc_s"]
+            for r in records
+            if r["controller"] == c
+            and (r["scenario"], r["seed"], "oracle") in by_key
+            and r["brake_onset_ttc_s"] is not None
+            and by_key[(r["scenario"], r["seed"], "oracle")]["brake_onset_ttc_s"] is not None
+        ]
+        rows.append(
+            {
+                "controller": c,
+                "reference": reference,
+                "both_avoid": len(both),
+                "peak_decel_mps2": _mean(a["max_decel_mps2"] for a, _ in both),
+                "reference_peak_decel_mps2": _mean(b["max_decel_mps2"] for _, b in both),
+                "peak_jerk_mps3": _mean(a["max_jerk_mps3"] for a, _ in both),
+                "reference_peak_jerk_mps3": _mean(b["max_jerk_mps3"] for _, b in both),
+                "onset_minus_oracle_s": _median(onset) if c != "oracle" else None,
+            }
+        )
+    return rows
+
+
+def _f(x: float | None, fmt: str = "{:.2f}") -> str:
+    return "—" if x is None else fmt.format(x)
+
+
+def _rate(rate: float | None, ci: tuple[float, float] | None, k: int, n: int) -> str:
+    if rate is None or ci is None:
+        return "—"
+    return f"{k}/{n} = {100 * rate:.0f}% [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
+
+
+def markdown_table(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
+    """benchmark.md: the per-suite table and the paired comparison."""
+    lines = [
+        "# Benchmark",
+        "",
+        f"Suite `{meta.get('suite')}`, radar `{meta.get('radar')}`, seeds {meta.get('seeds')}, "
+        f"{meta.get('episodes')} episodes.",
+        "",
+        "Collision rate over runs where a collision was coming (95 % Wilson interval); "
+        "impact speed is the relative speed at contact, mean over collisions; Euro NCAP-style "
+        "points summed over CCR runs (out of the number of runs); false activation = peak "
+        "braking >= 2.5 m/s^2 where no collision was coming; TTCs are medians, peak "
+        "deceleration and jerk means, over threat runs.",
+        "",
+        "| suite | controller | collisions | mean impact km/h | NCAP points | false activations "
+        "| warning TTC s | onset TTC s | peak decel m/s² | peak jerk m/s³ |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in summarize(records):
+        ncap = "—" if row["ncap_points"] is None else f"{row['ncap_points']:.2f}/{row['ncap_max']}"
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    row["suite"],
+                    row["controller"],
+                    _rate(
+                        row["collision_rate"],
+                        row["collision_ci"],
+                        row["collisions"],
+                        row["threat_runs"],
+                    ),
+                    _f(row["mean_impact_kph"], "{:.1f}"),
+                    ncap,
+                    _rate(
+                        row["false_activation_rate"],
+                        row["false_activation_ci"],
+                        row["false_activations"],
+                        row["benign_runs"],
+                    ),
+                    _f(row["median_warning_ttc_s"]),
+                    _f(row["median_onset_ttc_s"]),
+                    _f(row["mean_peak_decel_mps2"]),
+                    _f(row["mean_peak_jerk_mps3"], "{:.1f}"),
+                ]
+            )
+            + " |"
+        )
+    ctrls = {r["controller"] for r in records}
+    if "ttc" in ctrls and len(ctrls) > 1:
+        lines += [
+            "",
+            "## Against the staged TTC AEB, on the threat runs both avoid",
+            "",
+            "| controller | runs both avoid | peak decel (vs ttc) m/s² | peak jerk (vs ttc) m/s³ "
+            "| brake onset minus oracle's, s (median) |",
+            "|---|---|---|---|---|",
+        ]
+        for p in paired_against(records):
+            lines.append(
+                f"| {p['controller']} | {p['both_avoid']} | {_f(p['peak_decel_mps2'])} "
+                f"({_f(p['reference_peak_decel_mps2'])}) | {_f(p['peak_jerk_mps3'], '{:.1f}')} "
+                f"({_f(p['reference_peak_jerk_mps3'], '{:.1f}')}) "
+                f"| {_f(p['onset_minus_oracle_s'])} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- plots
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_outcome_grid(records: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """Speed x scenario variant per controller, Euro NCAP-style colours (worst seed)."""
+    plt = _plt()
+    threat = [r for r in records if r["threat_expected"]]
+    ctrls = list(dict.fromkeys(r["controller"] for r in threat))
+    variants = list(dict.fromkeys(r["variant"] for r in threat))
+    speeds = sorted({r["ego_speed_kph"] for r in threat})
+    if not ctrls:
+        return
+    cell: dict[tuple[str, str, float], list[Mapping[str, Any]]] = {}
+    for r in threat:
+        cell.setdefault((r["controller"], r["variant"], r["ego_speed_kph"]), []).append(r)
+    width = max(4.0, 0.42 * len(speeds) + 2.5)
+    height = max(2.5, 0.32 * len(variants) + 1.2)
+    ncols = min(2, len(ctrls))
+    nrows = math.ceil(len(ctrls) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False)
+    for ax in axes.ravel()[len(ctrls) :]:
+        ax.set_visible(False)
+    for ax, c in zip(axes.ravel(), ctrls, strict=False):
+        for i, v in enumerate(variants):
+            for j, s in enumerate(speeds):
+                rs = cell.get((c, v, s))
+                if not rs:
+                    continue
+                worst = min(rs, key=lambda r: r["grid_points"])
+                ax.add_patch(
+                    plt.Rectangle((j, i), 1, 1, color=GRID_COLOURS[worst["grid_points"]], ec="w")
+                )
+                if worst["collided"]:
+                    ax.text(
+                        j + 0.5,
+                        i + 0.5,
+                        f"{worst['impact_speed_kph']:.0f}",
+                        ha="center",
+                        va="center",
+                        fontsize=6,
+                    )
+        ax.set_xlim(0, len(speeds))
+        ax.set_ylim(len(variants), 0)
+        ax.set_xticks(
+            np.arange(len(speeds)) + 0.5, [f"{s:g}" for s in speeds], fontsize=7, rotation=90
+        )
+        ax.set_yticks(np.arange(len(variants)) + 0.5, variants, fontsize=7)
+        ax.set_xlabel("ego speed, km/h")
+        ax.set_title(c)
+    handles = [
+        plt.Rectangle((0, 0), 1, 1, color=GRID_COLOURS[p]) for p in (1.0, 0.75, 0.5, 0.25, 0.0)
+    ]
+    labels = ["avoided", "impact < 10 %", "< 30 %", "< 60 %", ">= 60 % of test speed"]
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_time_series(
+    traces: Mapping[str, Mapping[str, list[float]]], scenario: str, path: Path
+) -> None:
+    """Gap, ego speed and deceleration against time, one line per controller."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for c, tr in traces.items():
+        t = np.asarray(tr["time_s"])
+        gap = np.asarray(tr["gap_m"], dtype=float)
+        axes[0].plot(t, np.where(np.isfinite(gap), gap, np.nan), label=c)
+        axes[1].plot(t, np.asarray(tr["ego_speed_mps"]) * 3.6, label=c)
+        axes[2].plot(t, tr["decel_mps2"], label=c)
+    axes[0].set_ylabel("gap, m")
+    axes[0].axhline(0.0, color="k", lw=0.5)
+    axes[1].set_ylabel("ego speed, km/h")
+    axes[2].set_ylabel("deceleration, m/s²")
+    axes[2].set_xlabel("time, s")
+    axes[0].set_title(scenario)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+_BAR_METRICS = (
+    ("collision_rate", "collision rate", 100.0, "%"),
+    ("mean_impact_kph", "mean impact speed", 1.0, "km/h"),
+    ("false_activation_rate", "false-activation rate", 100.0, "%"),
+    ("median_onset_ttc_s", "brake onset TTC (median)", 1.0, "s"),
+    ("mean_peak_decel_mps2", "peak deceleration (mean)", 1.0, "m/s²"),
+    ("mean_peak_jerk_mps3", "peak jerk (mean)", 1.0, "m/s³"),
+)
+
+
+def plot_metric_bars(records: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """One panel per metric, one bar per controller (over the whole run)."""
+    plt = _plt()
+    rows = summarize(records)
+    suites = {r["suite"] for r in rows}
+    overall = [r for r in rows if r["suite"] == ("all" if "all" in suites else r["suite"])]
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6))
+    names = [r["controller"] for r in overall]
+    for ax, (key, title, scale, unit) in zip(axes.ravel(), _BAR_METRICS, strict=True):
+        values = [0.0 if r[key] is None else r[key] * scale for r in overall]
+        ax.bar(names, values, color=[f"C{i}" for i in range(len(names))])
+        for i, r in enumerate(overall):
+            if r[key] is None:  # nothing to average (no collision, no benign run...)
+                ax.text(i, 0.0, "n/a", ha="center", va="bottom", fontsize=7)
+        ax.set_title(title, fontsize=9)
+        ax.set_ylabel(unit)
+        ax.tick_params(axis="x", labelsize=7, rotation=20)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_outputs(
+    records: Sequence[Mapping[str, Any]],
+    traces: Mapping[str, Mapping[str, list[float]]],
+    out_dir: Path,
+    meta: Mapping[str, Any],
+) -> dict[str, Path]:
+    """benchmark.json, benchmark.md and the three plots; returns their paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "json": out_dir / "benchmark.json",
+        "md": out_dir / "benchmark.md",
+        "grid": out_dir / "outcome_grid.png",
+        "series": out_dir / "time_series.png",
+        "bars": out_dir / "metrics.png",
+    }
+    paths["json"].write_text(json.dumps(list(records), indent=1, allow_nan=False) + "\n")
+    paths["md"].write_text(markdown_table(records, meta))
+    plot_outcome_grid(records, paths["grid"])
+    if traces:
+        plot_time_series(traces, str(meta.get("showcase", "")), paths["series"])
+    plot_metric_bars(records, paths["bars"])
+    return paths
+
+
+def load_records(path: str | Path) -> list[dict[str, Any]]:
+    """Records back from a benchmark.json."""
+    return json.loads(Path(path).read_text())
