@@ -4,11 +4,19 @@ A memoryless rule chatters: braking harder than the rule assumed makes the
 danger test false on the next cycle, the brake releases, the car (which holds
 its speed when not braking) closes in again, and so on. Production AEB latches
 instead. ``BrakeLatch`` keeps a decision engaged until either the ego has
-stopped, or for ``release_cycles`` consecutive cycles no in-path track is a
-threat (``threat_persists``): an in-path track is a threat while it closes
-faster than ``release_closing_speed_mps``, or while it is (about) stationary on
-the ground and still ahead of a moving ego, so braking for a stopped car always
-ends at standstill, and braking for a slower car ends once its speed is matched.
+stopped, or for ``release_cycles`` consecutive cycles no held track is a threat
+(``threat_persists``).
+
+A held track is a confirmed track inside the hold corridor |y| <=
+``hold_half_width_m`` (or without a measured angle). The hold corridor is wider
+than the trigger corridors (hysteresis): close in, a wide car's track wanders
+laterally by a metre or more as the radar resolves different parts of its rear
+face, and a brake that released on every wander would chatter; a car in the
+adjacent lane (|y| ~ 3.5 m) stays outside it. A held track is a threat while it
+closes faster than ``release_closing_speed_mps``, or while it is (about)
+stationary on the ground and still ahead of a moving ego: braking for a
+stopped car ends at standstill, braking for a slower car once its speed is
+matched.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from env.observation import DecodedObservation
 from radar.validation import require_int, require_range
 
 
@@ -28,6 +37,7 @@ class LatchConfig:
     release_closing_speed_mps: float = 0.5
     stationary_speed_mps: float = 1.0
     release_cycles: int = 3
+    hold_half_width_m: float = 2.5
 
     def __post_init__(self) -> None:
         require_range("LatchConfig", "stop_speed_mps", self.stop_speed_mps, 0.0, 5.0)
@@ -41,22 +51,23 @@ class LatchConfig:
         )
         require_range("LatchConfig", "stationary_speed_mps", self.stationary_speed_mps, 0.0, 10.0)
         require_int("LatchConfig", "release_cycles", self.release_cycles, 1, 1000)
+        require_range("LatchConfig", "hold_half_width_m", self.hold_half_width_m, 0.0, 10.0)
 
 
-def threat_persists(
-    ego_speed_mps: float,
-    range_rate_mps: np.ndarray,
-    candidate: np.ndarray,
-    config: LatchConfig,
-) -> bool:
-    """Whether any candidate (confirmed, in-path) track still needs braking for."""
-    rr = np.asarray(range_rate_mps, dtype=float)
-    mask = np.asarray(candidate, dtype=bool)
+def threat_persists(obs: DecodedObservation, config: LatchConfig) -> bool:
+    """Whether any held track (see the module docstring) still needs braking for."""
+    t = obs.tracks
+    held = (
+        (t["present"] > 0.5)
+        & (t["confirmed"] > 0.5)
+        & ((np.abs(t["lateral_offset"]) <= config.hold_half_width_m) | (t["angle_valid"] <= 0.5))
+    )
+    rr = t["range_rate"]
     closing = -rr
-    lead_ground_speed = ego_speed_mps + rr
+    lead_ground_speed = obs.ego_speed + rr
     closing_fast = closing > config.release_closing_speed_mps
     stationary_ahead = (lead_ground_speed < config.stationary_speed_mps) & (closing > 0.0)
-    return bool(np.any(mask & (closing_fast | stationary_ahead)))
+    return bool(np.any(held & (closing_fast | stationary_ahead)))
 
 
 class BrakeLatch:

@@ -147,9 +147,9 @@ class StoppingDistanceController(Controller):
     def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         cfg = self.config
         o = decode(obs)
-        danger, candidate = self._assess(o)
+        danger, _ = self._assess(o)
         self.danger = bool(danger.any())
-        threat = threat_persists(o.ego_speed, o.tracks["range_rate"], candidate, cfg.latch)
+        threat = threat_persists(o, cfg.latch)
         braking = self._latch.update(self.danger, o.ego_speed, threat)
         self.warning = braking
         max_brake = max_brake_from_info(info, cfg.max_brake_mps2)

@@ -146,7 +146,7 @@ class TtcAebController(Controller):
         self.min_ttc_s = float(ttc.min()) if ttc.size else np.inf
         now = stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake))
 
-        threat = threat_persists(o.ego_speed, o.tracks["range_rate"], candidate, cfg.latch)
+        threat = threat_persists(o, cfg.latch)
         latched_before = self._latch.engaged
         braking = self._latch.update(now >= PB1, o.ego_speed, threat)
         if braking:

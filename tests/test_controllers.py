@@ -220,6 +220,22 @@ def test_patent_rule_releases_once_a_slower_lead_is_matched():
     assert c.act(matched, INFO)[0] == NO_BRAKE  # second: released
 
 
+def test_latch_holds_while_the_track_wanders_but_not_for_the_next_lane():
+    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=2))
+    c = StoppingDistanceController(cfg)
+    assert c.act(make_obs(20.0, [{"x": 40.0, "y": 0.2, "vx": -20.0}]), INFO)[0] > 0
+    # Close in, the track of a wide car wanders 1.6 m sideways: outside the trigger
+    # corridor (l_path 1.2 m) but inside the hold corridor (2.5 m): still braking.
+    wander = make_obs(15.0, [{"x": 20.0, "y": 1.6, "vx": -15.0}])
+    assert not c.assess(wander)[0].any()
+    for _ in range(4):
+        assert c.act(wander, INFO)[0] > 0
+    # Only a car in the adjacent lane left: released after two clear cycles.
+    adjacent = make_obs(15.0, [{"x": 20.0, "y": 3.5, "vx": -15.0}])
+    assert c.act(adjacent, INFO)[0] > 0
+    assert c.act(adjacent, INFO)[0] == NO_BRAKE
+
+
 def test_config_validation_names_the_field():
     with pytest.raises(ValueError, match="alpha_mps2"):
         StoppingDistanceConfig(alpha_mps2=-1.0)
