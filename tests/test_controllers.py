@@ -353,7 +353,10 @@ class _ToyBrakeEnv:
 
 
 def _train_tiny(tmp_path, algo):
+    import torch
     from stable_baselines3 import PPO, SAC
+
+    torch.set_num_threads(1)  # a tiny MLP: extra threads only fight the other processes
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     venv = VecNormalize(DummyVecEnv([_ToyBrakeEnv.make]), clip_obs=5.0)
