@@ -13,7 +13,9 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    noise-referenced threshold ``-ln(pfa) x noise power`` (per-cell false-alarm
    probability ``pfa`` for complex Gaussian noise, whose cell power is
    exponentially distributed).
-5. Grouping: peaks of about equal beat (+- ``group_tolerance_bins``) in adjacent
+5. Grouping: peaks of equal beat bin (+- ``group_tolerance_bins``, default 0:
+   one echo peaks in the same bin in every beam, and a tolerance would chain
+   neighbouring targets of adjacent beats together) in adjacent
    beams (connected components over the whole batch); typical angle at the
    highest peak, edge angles where the level has fallen ``edge_drop_db``.
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
@@ -69,6 +71,9 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
+# with noise); a fit whose echoes carry more than this is rejected as an artefact.
+_MAX_SPLIT_CANCELLATION = 100.0
 
 
 @dataclass(frozen=True)
@@ -123,7 +128,7 @@ class FmcwDbfConfig:
     noise_figure_db: float = 14.0
     taper_sidelobe_db: float = 25.0
     pfa: float = 1e-5
-    group_tolerance_bins: int = 1
+    group_tolerance_bins: int = 0
     edge_drop_db: float = 3.0
     max_group_width_deg: float = 4.6
     sidelobe_margin_db: float = 3.0
@@ -331,6 +336,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         pos = self._std_du >= 0.0
         self._env_du = self._std_du[pos]
         self._env_resp = np.maximum.accumulate(self._std_resp[pos][::-1])[::-1]
+        # Only true sidelobes count: inside the first null the envelope is zero.
+        r = self._std_resp[pos]
+        first_null = int(np.argmax((r[1:-1] <= r[:-2]) & (r[1:-1] < r[2:]))) + 1
+        self._env_resp[:first_null] = 0.0
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
         self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
 
@@ -535,7 +544,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         offs = np.arange(a.size) - np.repeat(np.cumsum(counts) - counts, counts)
         b = order[np.repeat(starts, counts) + offs]
         cand = (a != b) & (g["level"][b] > g["level"][a]) & (
-            np.abs(g["bin"][b] - g["bin"][a]) <= cfg.group_tolerance_bins)
+            np.abs(g["bin"][b] - g["bin"][a]) <= max(cfg.group_tolerance_bins, 1))
         a, b = a[cand], b[cand]
         du = self._beam_u[g["beam"][a]] - np.sin(np.radians(g["angle0_deg"][b]))
         env = np.interp(np.abs(du), self._env_du, self._env_resp)
@@ -694,13 +703,23 @@ class FmcwDbfRadar(RadarFrontEnd):
         def snr_of(amp):
             return np.abs(amp) ** 2 / wsum2 * gain
 
-        pair = _best_pair(self._elem, proj, yp, grid, math.radians(cfg.min_split_separation_deg))
+        pair = _best_pair(self._elem, proj, yp, grid,
+                          math.radians(0.5 * cfg.min_split_separation_deg))
         if pair is not None:
             j2, us = pair
-            snrs = snr_of(_ls_amplitudes(self._elem, proj, yp, us))
+            amps = _ls_amplitudes(self._elem, proj, yp, us)
+            snrs = snr_of(amps)
             significant = (j2 - j1) / s2 > self._glrt_threshold
             wide = g["width_deg"][gg] > cfg.max_group_width_deg
-            if (significant or wide) and np.all(snrs > self.threshold):
+            # Two large echoes that mostly cancel are a fitting artefact (of an
+            # extended target, say), not two targets.
+            cancel = k * np.sum(np.abs(amps) ** 2) / max(float(np.sum(np.abs(yp) ** 2)), 1e-30)
+            # The fit searched down to half the minimum separation: a best pair
+            # closer than the minimum is an artefact (of an extended target, say).
+            apart = abs(math.degrees(math.asin(us[1]) - math.asin(us[0])))
+            if ((significant or wide) and np.all(snrs > self.threshold)
+                    and cancel <= _MAX_SPLIT_CANCELLATION
+                    and apart >= cfg.min_split_separation_deg):
                 return [(float(us[0]), float(snrs[0])), (float(us[1]), float(snrs[1]))], sub_deg
         snr1 = float(snr_of(_ls_amplitudes(self._elem, proj, yp, np.array([u1])))[0])
         if snr1 <= self.threshold:
@@ -715,7 +734,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
         level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
         alive = np.ones(beat.size, bool)
-        for f in np.nonzero(e["touched"])[0]:
+        # Frames where two echoes of one interval share a beat may hold duplicates
+        # (a split group's echo found again by a neighbour, or one target whose
+        # peaks straddle two bins): keep the stronger of each duplicate.
+        o = np.lexsort((beat, e["interval"], e["frame"]))
+        close = (np.diff(beat[o]) <= (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz) & (
+            np.diff(e["frame"][o]) == 0) & (np.diff(e["interval"][o]) == 0)
+        touched = e["touched"].copy()
+        touched[e["frame"][o][1:][close]] = True
+        for f in np.nonzero(touched)[0]:
             idx = np.nonzero(e["frame"] == f)[0]
             alive[idx] = False
             alive[self._dedupe(idx, e["interval"], beat, ang, e["snr"])] = True
@@ -796,7 +823,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         """Drop an echo that repeats a stronger one of the same interval (same beat and angle)."""
         cfg = self.config
         idx = idx[np.argsort(-snr[idx], kind="stable")]
-        tol_hz = (cfg.group_tolerance_bins + 0.5) * cfg.bin_hz
+        tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
         kept: list[int] = []
         for q in idx:

@@ -1,0 +1,46 @@
+"""The ``radarbrake`` command: one subcommand per module, imported only when it runs.
+
+Add a subcommand with one line in ``COMMANDS``: its module provides
+``add_arguments(parser)`` and ``run(args) -> int``. Only the chosen
+subcommand's module is imported, so ``radarbrake radar`` does not pay for
+torch and friends that a training command pulls in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "radar": ("train.radar_demo", "simulate a multi-target scene through the FMCW-DBF radar, "
+                                  "print detections against truth and write PNGs"),
+    # `make demo` runs this for now; it is the radar demo until a fuller demo lands.
+    "demo": ("train.radar_demo", "the project demo (currently the radar demo)"),
+}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported to add its arguments."""
+    parser = argparse.ArgumentParser(
+        prog="radarbrake", description="Signal-level radar and emergency-braking laboratory."
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name == command:
+            importlib.import_module(module).add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in args_list if a in COMMANDS), None)
+    args = build_parser(command).parse_args(args_list)
+    module = importlib.import_module(COMMANDS[args.command][0])
+    return int(module.run(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
