@@ -133,6 +133,7 @@ class FmcwDbfConfig:
     max_group_width_deg: float = 4.6
     sidelobe_margin_db: float = 3.0
     split_pfa: float = 1e-3
+    split_min_residual_fraction: float = 0.0
     min_split_separation_deg: float = 1.0
     pair_angle_tolerance_deg: float = 1.0
     pairing: str = "angle"
@@ -166,6 +167,7 @@ class FmcwDbfConfig:
         require_range(o, "max_group_width_deg", self.max_group_width_deg, 0.1, 90.0)
         require_range(o, "sidelobe_margin_db", self.sidelobe_margin_db, 0.0, 30.0)
         require_range(o, "split_pfa", self.split_pfa, 0.0, 0.5, lo_open=True)
+        require_range(o, "split_min_residual_fraction", self.split_min_residual_fraction, 0.0, 1.0)
         require_range(o, "min_split_separation_deg", self.min_split_separation_deg, 0.0, 20.0)
         require_range(o, "pair_angle_tolerance_deg", self.pair_angle_tolerance_deg, 0.0, 20.0,
                       lo_open=True)
@@ -622,9 +624,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         yh = np.einsum("gkn,gn->gk", x, e * self._window.astype(np.float32))
         s2 = self.noise_power * np.sum(self._window**2)
         ah = np.einsum("gk,gk->g", yh, a_conj)
-        resid = (np.sum(np.abs(yh) ** 2, axis=1) - np.abs(ah) ** 2 / k) / s2
+        total = np.sum(np.abs(yh) ** 2, axis=1)
+        resid = total - np.abs(ah) ** 2 / k
+        # A single echo must leave a significant residual (noise test), and
+        # optionally a set part of the snapshot: an extended target (a car's
+        # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
+        misfit = (resid / s2 > self._res_threshold) & (
+            resid > cfg.split_min_residual_fraction * total)
         wide = g["width_deg"][live] > cfg.max_group_width_deg
-        suspect = (resid > self._res_threshold) | wide
+        suspect = misfit | wide
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         keep = ~suspect

@@ -1,0 +1,1 @@
+"""Accuracy and speed benchmarks (not tests): `make bench` or `python -m benchmarks`."""
