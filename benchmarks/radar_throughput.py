@@ -43,7 +43,7 @@ def _one_thread():
 def typical_scene(car_width_m: float = 0.0) -> Scene:
     return Scene([
         Target(x=40.0, y=0.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0, width_m=car_width_m),
-        Target(x=30.0, y=-4.0, vx=-20.0, vy=0.0, rcs_dbsm=5.0),
+        Target(x=20.0, y=-3.0, vx=-20.0, vy=0.0, rcs_dbsm=0.0),
         Target(x=60.0, y=3.5, vx=2.0, vy=0.0, rcs_dbsm=10.0, width_m=car_width_m),
     ])
 
