@@ -1,1 +1,25 @@
-"""radarbrake: radar."""
+"""radarbrake: radar, everything between the scene and the tracks.
+
+Importing a radar's module registers it with ``make_radar`` by name.
+"""
+
+from radar import testing
+from radar.detections import Detections
+from radar.fmcw import FmcwDbfConfig, FmcwDbfRadar
+from radar.registry import make_radar, radar_names
+from radar.scene import Scene, Target
+from radar.tracking import KalmanTracker, TrackerConfig, Tracks
+
+__all__ = [
+    "Scene",
+    "Target",
+    "Detections",
+    "make_radar",
+    "radar_names",
+    "FmcwDbfRadar",
+    "FmcwDbfConfig",
+    "KalmanTracker",
+    "TrackerConfig",
+    "Tracks",
+    "testing",
+]
