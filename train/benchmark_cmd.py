@@ -1,0 +1,96 @@
+"""``radarbrake benchmark``: the side-by-side benchmark from the shell."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+SUITES = ("euroncap", "fmvss127", "false_activation", "all")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def add_common_arguments(
+    parser: argparse.ArgumentParser, *, suite: str, controllers: str, out: str
+) -> None:
+    from radar import radar_names
+
+    parser.add_argument(
+        "--suite",
+        default=suite,
+        help=f"{', '.join(SUITES)}, a comma-separated list of them, or scenario names "
+        f"(default {suite})",
+    )
+    parser.add_argument(
+        "--controllers",
+        default=controllers,
+        help=f"comma-separated: stopping_distance, ttc, learned, oracle (default {controllers})",
+    )
+    parser.add_argument(
+        "--radar",
+        default="fmcw_dbf",
+        choices=radar_names(),
+        help="radar front end (default fmcw_dbf)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=1,
+        help="seeds per scenario and controller (default 1)",
+    )
+    parser.add_argument(
+        "--workers", type=_positive_int, default=None, help="worker processes (default: every core)"
+    )
+    parser.add_argument(
+        "--model",
+        default=None,
+        help="policy directory or .zip for 'learned' (default train/models/)",
+    )
+    parser.add_argument("--out", default=out, help=f"output directory (default {out})")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(
+        parser, suite="all", controllers="stopping_distance,ttc,learned,oracle", out="benchmark_out"
+    )
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Run the benchmark the arguments describe, print the table, say where the files are."""
+    from train.benchmark import run_benchmark
+
+    controllers: list[str | tuple[str, dict]] = []
+    for name in (c.strip() for c in args.controllers.split(",") if c.strip()):
+        if name == "learned" and args.model is not None:
+            controllers.append(("learned", {"path": args.model}))
+        else:
+            controllers.append(name)
+    try:
+        run_benchmark(
+            args.suite,
+            controllers,
+            radar=args.radar,
+            seeds=args.seeds,
+            out_dir=args.out,
+            n_workers=args.workers,
+            progress=not args.no_progress,
+        )
+    except ValueError as err:
+        raise SystemExit(f"radarbrake: error: {err}") from None
+    out = Path(args.out)
+    print((out / "benchmark.md").read_text())
+    print(f"wrote {out / 'benchmark.json'}, {out / 'benchmark.md'} and the plots in {out}/")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_from_args(args)
