@@ -1,0 +1,377 @@
+"""Time-multiplexed CW front end shared by the multi-frequency radars (mfcw, dual2f).
+
+A *channel* is one (antenna, carrier) combination. The transmitter steps
+through the channels in a fixed order, one dwell ``dt`` each; one pass through
+all active channels is one *sample period* ``Ts = n_active * dt``. Channel j's
+n-th sample is taken at ``t = t_n + tau_j`` with the centred grids::
+
+    t_n   = (n - (N - 1) / 2) * Ts            (n = 0 .. N-1)
+    tau_j = (j - (n_active - 1) / 2) * dt     (the channel's slot in the period)
+
+so ``t = 0`` is the centre of the cycle; the scene describes the geometry at
+that instant. A scatterer at range R(t) = R0 + Rdot * t from the channel's
+antenna returns ``a * exp(-j 4 pi f_j R(t) / c)``: a Doppler tone at
+``fd_j = -2 f_j Rdot / c`` (positive when closing). Samples are in units of the
+receiver noise rms, so the complex white noise has unit variance per sample and
+``a**2`` is the per-sample SNR from the radar equation (amplitude ~ sqrt(sigma)
+/ R^2).
+
+Processing, vectorised over the batch: a low-sidelobe window and a zero-padded
+FFT per channel; the non-coherent sum over the detection channels, normalised
+to the noise floor, against a threshold set by the false-alarm probability;
+local maxima; Gaussian interpolation then Newton steps on the windowed
+periodogram (the maximum of a single tone's periodogram is exactly its
+frequency); then a joint least-squares fit of all peaks of a frame
+(rectangular basis, the maximum-likelihood amplitudes given the frequencies,
+which also removes the leakage between peaks) and the compensation of the
+Doppler rotation ``2 pi fd_j tau_j`` that time multiplexing puts between
+channels. The result per peak is one complex value per channel referred to the
+common time origin: the input of the multi-frequency range solvers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+from scipy.signal import windows
+from scipy.stats import gamma
+
+C_MPS = 299_792_458.0
+#: Thermal noise density kT0 at 290 K.
+KT0_DBM_PER_HZ = -173.98
+#: Four-term Blackman-Harris: -92 dB sidelobes, so a 90 dB-SNR target at 2 m
+#: raises no sidelobe peaks; its noise bandwidth is 2.0 bins.
+WINDOW = "blackmanharris"
+#: Peaks weaker than the frame's strongest by more than this are window
+#: sidelobes, not targets (the window's sidelobe level less a margin).
+SIDELOBE_GUARD_DB = 85.0
+ZERO_PAD = 2
+NEWTON_STEPS = 3
+
+
+@dataclass(frozen=True)
+class LinkBudget:
+    """Monostatic radar equation and receiver noise floor, in dB units.
+
+    Per-sample SNR = Pt G^2 lambda^2 sigma / ((4 pi)^3 R^4 L) / (k T0 B F).
+    """
+
+    tx_power_dbm: float
+    antenna_gain_dbi: float
+    noise_figure_db: float
+    system_loss_db: float
+    noise_bandwidth_hz: float
+
+    @property
+    def noise_floor_dbm(self) -> float:
+        """Receiver noise power per complex sample."""
+        return KT0_DBM_PER_HZ + 10.0 * math.log10(self.noise_bandwidth_hz) + self.noise_figure_db
+
+    def snr_per_sample_db(self, range_m, rcs_m2, carrier_hz) -> np.ndarray:
+        """Per-sample SNR (dB) of a point scatterer (arrays broadcast)."""
+        r = np.asarray(range_m, dtype=float)
+        lam = C_MPS / np.asarray(carrier_hz, dtype=float)
+        rcs_db = 10.0 * np.log10(np.maximum(np.asarray(rcs_m2, dtype=float), 1e-30))
+        received_dbm = (
+            self.tx_power_dbm
+            + 2.0 * self.antenna_gain_dbi
+            + 20.0 * np.log10(lam)
+            + rcs_db
+            - 30.0 * math.log10(4.0 * math.pi)
+            - 40.0 * np.log10(r)
+            - self.system_loss_db
+        )
+        return received_dbm - self.noise_floor_dbm
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """Carrier, antenna position and slot of each channel of one cycle."""
+
+    carrier_hz: np.ndarray  # (n_ch,)
+    antenna_y_m: np.ndarray  # (n_ch,) antenna lateral position (x = 0)
+    dwell_s: float
+    n_samples: int
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.carrier_hz.size)
+
+    @property
+    def sample_period_s(self) -> float:
+        return self.n_channels * self.dwell_s
+
+    @property
+    def record_s(self) -> float:
+        """Duration of the cycle: channels x samples x dwell."""
+        return self.n_samples * self.sample_period_s
+
+    @property
+    def sample_times_s(self) -> np.ndarray:
+        n = self.n_samples
+        return (np.arange(n) - (n - 1) / 2.0) * self.sample_period_s
+
+    @property
+    def slot_offsets_s(self) -> np.ndarray:
+        j = np.arange(self.n_channels)
+        return (j - (self.n_channels - 1) / 2.0) * self.dwell_s
+
+    @property
+    def doppler_bin_hz(self) -> float:
+        return 1.0 / self.record_s
+
+    @property
+    def max_doppler_hz(self) -> float:
+        """Unambiguous Doppler: complex samples cover (-1/(2 Ts), 1/(2 Ts))."""
+        return 0.5 / self.sample_period_s
+
+
+def _cis(phase: np.ndarray) -> np.ndarray:
+    """exp(j phase) as complex64, reducing large float64 phases first."""
+    ph = np.mod(phase, 2.0 * np.pi).astype(np.float32)
+    out = np.empty(ph.shape, dtype=np.complex64)
+    out.real = np.cos(ph)
+    out.imag = np.sin(ph)
+    return out
+
+
+@dataclass(frozen=True)
+class ScattererBatch:
+    """Point scatterers of a batch padded to (batch, S); padding has rcs 0."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    rcs_m2: np.ndarray
+
+    @classmethod
+    def from_scenes(cls, scenes, fov_rad: float, max_range_m: float | None = None):
+        """Gather each scene's scatterers; those outside the beam are dropped.
+
+        The beam is flat inside +-``fov_rad`` of boresight and zero outside.
+        ``max_range_m`` is not a gate here: every scatterer in the beam is
+        synthesised (range aliasing is the radar's physics, not ours to hide).
+        """
+        per = []
+        for s in scenes:
+            sc = s.scatterers()
+            keep = np.abs(sc.azimuth_rad) <= fov_rad
+            per.append((sc.x[keep], sc.y[keep], sc.vx[keep], sc.vy[keep], sc.rcs_m2[keep]))
+        width = max([p[0].size for p in per] + [1])
+        arrays = [np.zeros((len(per), width)) for _ in range(5)]
+        arrays[0][:] = 1.0  # padding sits at 1 m with zero RCS
+        for b, p in enumerate(per):
+            k = p[0].size
+            for a, v in zip(arrays, p, strict=True):
+                a[b, :k] = v
+        return cls(*arrays)
+
+
+def synthesize_frames(
+    scat: ScattererBatch,
+    plan: ChannelPlan,
+    link: LinkBudget,
+    rng: np.random.Generator,
+    n_rows: int | None = None,
+) -> np.ndarray:
+    """Raw samples (batch, n_rows, N) complex64; rows past the plan's channels stay 0.
+
+    Unused rows are channels that were not transmitted this cycle (the
+    adaptive MFCW radar's two-frequency cycles in a three-frequency frame).
+    """
+    n_batch, n_scat = scat.x.shape
+    n_ch = plan.n_channels
+    rows = n_ch if n_rows is None else n_rows
+    n = plan.n_samples
+    f = plan.carrier_hz[None, :]  # (1, n_ch)
+    t = plan.sample_times_s[None, None, :] + plan.slot_offsets_s[None, :, None]  # (1, n_ch, N)
+    sig = np.zeros((n_batch, n_ch, n), dtype=np.complex64)
+    for s in range(n_scat):
+        dx = scat.x[:, s : s + 1]
+        dy = scat.y[:, s : s + 1] - plan.antenna_y_m[None, :]
+        r = np.hypot(dx, dy)  # (B, n_ch)
+        rdot = (dx * scat.vx[:, s : s + 1] + dy * scat.vy[:, s : s + 1]) / r
+        rcs = scat.rcs_m2[:, s : s + 1]
+        amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
+        k = 4.0 * np.pi * f / C_MPS
+        phase0 = np.mod(-k * r, 2.0 * np.pi)
+        phase = phase0[:, :, None] - (k * rdot)[:, :, None] * t
+        sig += amp[:, :, None].astype(np.float32) * _cis(phase)
+    noise = rng.standard_normal((n_batch, n_ch, n, 2), dtype=np.float32)
+    noise *= np.float32(math.sqrt(0.5))
+    sig += noise.view(np.complex64)[..., 0]
+    if rows == n_ch:
+        return sig
+    out = np.zeros((n_batch, rows, n), dtype=np.complex64)
+    out[:, :n_ch] = sig
+    return out
+
+
+@dataclass(frozen=True)
+class DopplerPeaks:
+    """Doppler peaks of a batch, flat over (frame, peak).
+
+    ``values[p, j]`` is the least-squares complex amplitude of peak p in channel
+    j at t = 0 after the time-multiplexing compensation (noise units);
+    ``value_var[p]`` its noise variance (complex, per channel).
+    """
+
+    frame: np.ndarray  # (P,) int
+    doppler_hz: np.ndarray  # (P,) at the reference carrier
+    values: np.ndarray  # (P, n_ch) complex128
+    value_var: np.ndarray  # (P,)
+    detection_stat: np.ndarray  # (P,) summed power over the noise floor
+
+    def __len__(self) -> int:
+        return int(self.frame.size)
+
+
+class DopplerProcessor:
+    """Detection, frequency refinement and per-channel amplitudes at each Doppler peak."""
+
+    def __init__(
+        self, plan: ChannelPlan, detect_channels: np.ndarray, false_alarm_probability: float
+    ):
+        self.plan = plan
+        self.detect_channels = np.asarray(detect_channels, dtype=int)
+        self.reference_hz = float(np.mean(plan.carrier_hz[self.detect_channels]))
+        self.scale = plan.carrier_hz / self.reference_hz  # fd_j = scale_j * fd
+        n = plan.n_samples
+        self.window = windows.get_window(WINDOW, n, fftbins=True).astype(np.float32)
+        self.n_fft = scipy.fft.next_fast_len(ZERO_PAD * n)
+        self.bin_noise = float(np.sum(self.window.astype(float) ** 2))
+        # Sum of n_det unit exponentials (chi-square, 2 n_det dof) exceeds t with prob pfa.
+        self.threshold = float(gamma.isf(false_alarm_probability, self.detect_channels.size))
+        self.t = plan.sample_times_s
+
+    # -- detection -------------------------------------------------------
+    def spectrum(self, x: np.ndarray) -> np.ndarray:
+        """Summed windowed power over the detection channels / noise floor: (B, n_fft)."""
+        xd = x[:, self.detect_channels] * self.window
+        spec = scipy.fft.fft(xd, n=self.n_fft, axis=-1)
+        power = (spec.real**2 + spec.imag**2).sum(axis=1)
+        return power / np.float32(self.bin_noise)
+
+    def detect(self, stat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(frame, initial Doppler Hz, statistic) of the local maxima above the threshold."""
+        left = np.roll(stat, 1, axis=-1)
+        right = np.roll(stat, -1, axis=-1)
+        mask = (stat > self.threshold) & (stat > left) & (stat >= right)
+        strongest = stat.max(axis=-1, keepdims=True)
+        mask &= stat >= strongest * 10.0 ** (-SIDELOBE_GUARD_DB / 10.0)
+        frame, k = np.nonzero(mask)
+        p0 = np.log(np.maximum(stat[frame, k], 1e-30))
+        pl = np.log(np.maximum(left[frame, k], 1e-30))
+        pr = np.log(np.maximum(right[frame, k], 1e-30))
+        denom = pl - 2.0 * p0 + pr
+        delta = np.where(denom < 0, 0.5 * (pl - pr) / np.where(denom < 0, denom, -1.0), 0.0)
+        delta = np.clip(delta, -0.5, 0.5)
+        kk = (k + delta + self.n_fft / 2) % self.n_fft - self.n_fft / 2
+        f0 = kk / (self.n_fft * self.plan.sample_period_s)
+        return frame, f0, stat[frame, k].astype(float)
+
+    def refine(self, x: np.ndarray, frame: np.ndarray, f0: np.ndarray) -> np.ndarray:
+        """Newton steps to the maximum of the windowed periodogram summed over channels."""
+        if frame.size == 0:
+            return f0
+        xw = x[frame][:, self.detect_channels] * self.window  # (P, n_det, N)
+        t = self.t.astype(np.float64)
+        w1 = (-2j * np.pi * t).astype(np.complex64)
+        w2 = (-((2.0 * np.pi * t) ** 2)).astype(np.float32)
+        f = f0.astype(np.float64).copy()
+        max_step = 0.5 / (self.n_fft * self.plan.sample_period_s)
+        for _ in range(NEWTON_STEPS):
+            e = _cis(-2.0 * np.pi * f[:, None] * t[None, :])[:, None, :]  # (P, 1, N)
+            u = xw * e
+            y0 = u.sum(axis=-1)
+            y1 = (u * w1).sum(axis=-1)
+            y2 = (u * w2).sum(axis=-1)
+            d1 = 2.0 * np.real(np.conj(y0) * y1).sum(axis=-1)
+            d2 = 2.0 * (np.abs(y1) ** 2 + np.real(np.conj(y0) * y2)).sum(axis=-1)
+            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), 0.0)
+            f = f + np.clip(step, -max_step, max_step)
+        return f
+
+    # -- amplitudes ------------------------------------------------------
+    def amplitudes(
+        self, x: np.ndarray, frame: np.ndarray, doppler_hz: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint least-squares amplitudes of all peaks of each frame, compensated.
+
+        Returns (values (P, n_ch) complex128 at t = 0, noise variance (P,)).
+        """
+        n_peaks = frame.size
+        n_ch = self.plan.n_channels
+        if n_peaks == 0:
+            return np.zeros((0, n_ch), complex), np.zeros(0)
+        # Slot of each peak within its frame, to pad frames to K peaks.
+        order = np.argsort(frame, kind="stable")
+        fr = frame[order]
+        starts = np.searchsorted(fr, fr, side="left")
+        slot = np.empty(n_peaks, dtype=int)
+        slot[order] = np.arange(n_peaks) - starts
+        frames, inverse = np.unique(frame, return_inverse=True)
+        k_max = int(slot.max()) + 1
+        n_fr = frames.size
+        freq = np.zeros((n_fr, k_max))
+        used = np.zeros((n_fr, k_max), dtype=bool)
+        freq[inverse, slot] = doppler_hz
+        used[inverse, slot] = True
+        # Unused (padding) columns are decoupled below: zero Gram entries, unit diagonal.
+        t = self.t
+        n = self.plan.n_samples
+        ts = self.plan.sample_period_s
+        xs = x[frames]  # (F, n_ch, N)
+        values = np.zeros((n_fr, k_max, n_ch), dtype=complex)
+        var = np.zeros((n_fr, k_max))
+        for j in range(n_ch):
+            fj = freq * self.scale[j]
+            basis = _cis(2.0 * np.pi * fj[:, :, None] * t[None, None, :])  # (F, K, N)
+            rhs = np.einsum("fkn,fn->fk", np.conj(basis), xs[:, j]).astype(complex)
+            alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
+            gram = _dirichlet(alpha, n)
+            gram = np.where(used[:, :, None] & used[:, None, :], gram, 0.0)
+            eye = np.eye(k_max)[None]
+            gram = np.where(eye > 0, n, gram)
+            sol = np.linalg.solve(gram.astype(complex), rhs[..., None])[..., 0]
+            inv_diag = np.real(np.diagonal(np.linalg.inv(gram), axis1=1, axis2=2))
+            comp = np.exp(-2j * np.pi * fj * self.plan.slot_offsets_s[j])
+            values[:, :, j] = sol * comp
+            var[:, :] += inv_diag / n_ch
+        return values[inverse, slot], var[inverse, slot]
+
+    def process(self, x: np.ndarray) -> tuple[DopplerPeaks, np.ndarray]:
+        """All peaks of a batch of frames (B, n_ch, N) and the detection statistic."""
+        stat = self.spectrum(x)
+        frame, f0, det = self.detect(stat)
+        f = self.refine(x, frame, f0)
+        keep = _dedupe(frame, f, det, self.plan.doppler_bin_hz * 0.5)
+        frame, f, det = frame[keep], f[keep], det[keep]
+        values, var = self.amplitudes(x, frame, f)
+        return DopplerPeaks(frame, f, values, var, det), stat
+
+
+def _dirichlet(alpha: np.ndarray, n: int) -> np.ndarray:
+    """sum_n exp(j alpha (n - (N-1)/2)) = sin(N alpha / 2) / sin(alpha / 2) (real)."""
+    half = alpha / 2.0
+    s = np.sin(half)
+    small = np.abs(s) < 1e-12
+    return np.where(small, float(n), np.sin(n * half) / np.where(small, 1.0, s))
+
+
+def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) -> np.ndarray:
+    """Keep-mask dropping a peak that converged to within ``tol_hz`` of a stronger one."""
+    keep = np.ones(frame.size, dtype=bool)
+    if frame.size < 2:
+        return keep
+    order = np.lexsort((f, frame))
+    fr, ff, pw = frame[order], f[order], power[order]
+    close = (fr[1:] == fr[:-1]) & (np.abs(ff[1:] - ff[:-1]) < tol_hz)
+    for i in np.nonzero(close)[0]:  # rare: only near-coincident maxima
+        weaker = i if pw[i] < pw[i + 1] else i + 1
+        keep[order[weaker]] = False
+    return keep

@@ -1,0 +1,440 @@
+"""Dual-antenna two-frequency azimuth radar (Nissan, US 4,110,754), with MFCW ranging.
+
+Two antennas on the bumper at y = -l (antenna 1, right) and y = +l (antenna 2,
+left), each transmitting and receiving its own bursts, antenna 1's burst then
+antenna 2's, one dwell per carrier. A burst holds two groups of equally spaced
+carriers (step df, the multi-frequency CW idea of radar/mfcw.py):
+
+- range group f1 + j df, j < M (M = ``n_range_frequencies``): range
+  unambiguous to c / (2 df), and with M >= 3 the separation of same-speed
+  targets per antenna (radar/same_speed.py);
+- azimuth group f2 + j df, j < M - 1, with f2 = f1 + ``azimuth_step_hz``: the
+  patent's large step. Knowing each target's range step from the range group,
+  the M - 1 values determine each target's phase at f2.
+
+Per antenna i the phase between the groups is dphi_i = 4 pi F R_i / c (mod 2
+pi) with F the step between the group centres (f2 - f1 - df/2 for the FFT
+detector; f2 - f1 for the counter, which reads the f1 and f2 channels). With
+antenna 1 on the right, R1 - R2 = 2 l sin(theta), so (PATENT_NOTES §1)::
+
+    theta = arcsin(c wrap(dphi_1 - dphi_2) / (8 pi l F)),  wrap into (-pi, pi]
+
+signed, positive left (the patent's small-angle form without the arcsin).
+Unambiguous while 8 pi l F sin(theta) / c < pi, i.e. sin(theta) < c / (8 l F).
+
+Defaults: f1 = 76.1 GHz, f2 = 76.9 GHz (F = 0.8 GHz, inside 76-77 GHz),
+df = 750 kHz (range unambiguous to 199.9 m), l = 0.15 m (antennas 0.30 m
+apart), M = 3 (carriers 76.1 GHz + 0, 0.75, 1.5 MHz and 76.9 GHz + 0, 0.75 MHz
+per antenna, ten slots per sample period): unambiguous angle arcsin(0.3125) =
+18.2 deg, field of view +-15 deg (flat beam inside, nothing outside). Dwell
+1.2 us (>= the 1.0 us round trip at 150 m), 512 samples: a sample every 12 us,
+Doppler unambiguous to +-41.7 kHz (+-81 m/s), resolved to 163 Hz (0.32 m/s),
+6.1 ms per cycle. A field of view, step or spacing beyond the unambiguous
+angle, a range step too coarse for ``max_range_m`` or a dwell too long for
+``max_speed_mps`` is a ValueError naming the field.
+
+``phase_detector="counter"`` emulates the patent's phase detector (claim 6):
+each Doppler signal (band-limited around its peak, the sample-and-hold plus
+low-pass of the patent) is squared up; a clock of ``counter_clock_hz`` (the
+patent's 1 MHz) counts a pulses from a rising zero crossing of one signal to
+the next of the other and b pulses back to the first: dphi = 2 pi a / (a + b),
+one reading per Doppler period, corrected for the slot offsets and the small
+Doppler difference between the carriers and averaged over the record as the
+patent's microcomputer would. A reading is quantised to 2 pi |fd| / f_clock.
+The counter measures one tone per signal: peaks holding several same-speed
+targets use the FFT-domain separation, and a peak with no complete Doppler
+period in the record (|range rate| < about 0.1 m/s) falls back to the FFT
+phase (extras ``counter_valid`` = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import convolve1d
+from scipy.signal import windows
+
+from radar.base import RadarFrontEnd
+from radar.cw_doppler import (
+    C_MPS,
+    ChannelPlan,
+    DopplerProcessor,
+    LinkBudget,
+    ScattererBatch,
+    synthesize_frames,
+)
+from radar.detections import Detections
+from radar.registry import register_radar
+from radar.same_speed import amplitudes_given_poles, max_targets, separate
+from radar.scene import Scene
+from radar.validation import require_choice, require_int, require_positive, require_range
+
+_OWNER = "DualAntennaConfig"
+
+
+@dataclass(frozen=True)
+class DualAntennaConfig:
+    """Settings of the dual-antenna azimuth radar (validated; see the module docstring)."""
+
+    carrier_hz: float = 76.1e9
+    azimuth_step_hz: float = 0.8e9
+    range_step_hz: float = 750e3
+    n_range_frequencies: int = 3
+    antenna_half_spacing_m: float = 0.15
+    fov_deg: float = 15.0
+    dwell_s: float = 1.2e-6
+    n_samples: int = 512
+    max_range_m: float = 150.0
+    max_speed_mps: float = 60.0
+    tx_power_dbm: float = 10.0
+    antenna_gain_dbi: float = 20.0
+    noise_figure_db: float = 12.0
+    system_loss_db: float = 7.0
+    false_alarm_probability: float = 1e-6
+    model_order_false_alarm: float = 1e-3
+    min_component_snr_db: float = 12.0
+    phase_detector: str = "fft"
+    counter_clock_hz: float = 1e6
+
+    def __post_init__(self) -> None:
+        o = _OWNER
+        require_range(o, "carrier_hz", self.carrier_hz, 1e9, 300e9)
+        require_range(o, "range_step_hz", self.range_step_hz, 1e3, 1e8)
+        require_int(o, "n_range_frequencies", self.n_range_frequencies, 2, 6)
+        require_range(o, "azimuth_step_hz", self.azimuth_step_hz, 0.0, 0.1 * self.carrier_hz,
+                      lo_open=True)
+        require_range(o, "antenna_half_spacing_m", self.antenna_half_spacing_m, 0.0, 2.0,
+                      lo_open=True)
+        require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True, hi_open=True)
+        require_positive(o, "dwell_s", self.dwell_s)
+        require_int(o, "n_samples", self.n_samples, 16, 65536)
+        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
+        require_range(o, "max_speed_mps", self.max_speed_mps, 0.0, 300.0, lo_open=True)
+        require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 40.0)
+        require_range(o, "antenna_gain_dbi", self.antenna_gain_dbi, 0.0, 50.0)
+        require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
+        require_range(o, "system_loss_db", self.system_loss_db, 0.0, 60.0)
+        require_range(o, "false_alarm_probability", self.false_alarm_probability, 0.0, 0.1,
+                      lo_open=True)
+        require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
+                      lo_open=True)
+        require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
+        require_choice(o, "phase_detector", self.phase_detector, ("fft", "counter"))
+        require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
+        group_span = (self.n_range_frequencies - 1) * self.range_step_hz
+        if self.azimuth_step_hz <= 2.0 * group_span:
+            raise ValueError(
+                f"{o}.azimuth_step_hz = {self.azimuth_step_hz:g} must exceed twice the range "
+                f"group's span ({group_span:g} Hz) so that the azimuth step is the large one"
+            )
+        sin_u = self.unambiguous_sin_azimuth
+        if math.sin(math.radians(self.fov_deg)) >= sin_u:
+            raise ValueError(
+                f"{o}.fov_deg = {self.fov_deg:g} reaches past the unambiguous azimuth "
+                f"{self.unambiguous_azimuth_deg:.2f} deg = arcsin(c / (8 l (f2 - f1))) set by "
+                f"azimuth_step_hz = {self.azimuth_step_hz:g} and antenna_half_spacing_m = "
+                f"{self.antenna_half_spacing_m:g}"
+            )
+        if self.unambiguous_range_m < self.max_range_m:
+            raise ValueError(
+                f"{o}.range_step_hz = {self.range_step_hz:g} gives an unambiguous range "
+                f"c/(2 df) = {self.unambiguous_range_m:.1f} m below max_range_m = "
+                f"{self.max_range_m:g}; use df <= {C_MPS / (2 * self.max_range_m):.0f} Hz"
+            )
+        round_trip = 2.0 * self.max_range_m / C_MPS
+        if self.dwell_s < round_trip:
+            raise ValueError(
+                f"{o}.dwell_s = {self.dwell_s:g} is shorter than the round trip to max_range_m "
+                f"({round_trip:.3g} s)"
+            )
+        if self.max_unambiguous_speed_mps < self.max_speed_mps:
+            raise ValueError(
+                f"{o}.dwell_s = {self.dwell_s:g} over {self.n_channels} slots gives an "
+                f"unambiguous speed of +-{self.max_unambiguous_speed_mps:.1f} m/s, below "
+                f"max_speed_mps = {self.max_speed_mps:g}; shorten the dwell"
+            )
+
+    # -- derived quantities ---------------------------------------------
+    @property
+    def n_azimuth_frequencies(self) -> int:
+        return self.n_range_frequencies - 1
+
+    @property
+    def n_per_antenna(self) -> int:
+        return self.n_range_frequencies + self.n_azimuth_frequencies
+
+    @property
+    def n_channels(self) -> int:
+        return 2 * self.n_per_antenna
+
+    @property
+    def antenna_carriers_hz(self) -> np.ndarray:
+        """One antenna's burst: the range group then the azimuth group."""
+        df = self.range_step_hz
+        rng = self.carrier_hz + df * np.arange(self.n_range_frequencies)
+        az = self.carrier_hz + self.azimuth_step_hz + df * np.arange(self.n_azimuth_frequencies)
+        return np.concatenate([rng, az])
+
+    @property
+    def group_step_hz(self) -> float:
+        """Step between the centres of the range and azimuth groups (FFT detector)."""
+        return self.azimuth_step_hz - 0.5 * self.range_step_hz
+
+    @property
+    def unambiguous_sin_azimuth(self) -> float:
+        return C_MPS / (8.0 * self.antenna_half_spacing_m * self.azimuth_step_hz)
+
+    @property
+    def unambiguous_azimuth_deg(self) -> float:
+        return math.degrees(math.asin(min(1.0, self.unambiguous_sin_azimuth)))
+
+    @property
+    def unambiguous_range_m(self) -> float:
+        return C_MPS / (2.0 * self.range_step_hz)
+
+    @property
+    def max_unambiguous_speed_mps(self) -> float:
+        f_top = float(self.antenna_carriers_hz.max())
+        return C_MPS / (4.0 * f_top * self.n_channels * self.dwell_s)
+
+    @property
+    def speed_resolution_mps(self) -> float:
+        return C_MPS / (2.0 * self.carrier_hz * self.n_channels * self.n_samples * self.dwell_s)
+
+    @property
+    def cycle_time_s(self) -> float:
+        return self.n_channels * self.n_samples * self.dwell_s
+
+    @property
+    def link(self) -> LinkBudget:
+        return LinkBudget(self.tx_power_dbm, self.antenna_gain_dbi, self.noise_figure_db,
+                          self.system_loss_db, 1.0 / self.dwell_s)
+
+    @property
+    def noise_floor_dbm(self) -> float:
+        return self.link.noise_floor_dbm
+
+
+class DualAntennaRadar(RadarFrontEnd):
+    """Range, range rate and signed azimuth from two antennas and two carrier groups."""
+
+    signal_ndim = 2
+
+    def __init__(self, config: DualAntennaConfig | None = None) -> None:
+        cfg = DualAntennaConfig() if config is None else config
+        if not isinstance(cfg, DualAntennaConfig):
+            raise ValueError(f"config must be a DualAntennaConfig, got {type(cfg).__name__}")
+        self.config = cfg
+        n_per, m = cfg.n_per_antenna, cfg.n_range_frequencies
+        l_half = cfg.antenna_half_spacing_m
+        carriers = np.tile(cfg.antenna_carriers_hz, 2)
+        antenna_y = np.repeat([-l_half, l_half], n_per)
+        self.plan = ChannelPlan(carriers, antenna_y, cfg.dwell_s, cfg.n_samples)
+        detect = np.concatenate([np.arange(m), n_per + np.arange(m)])
+        self.processor = DopplerProcessor(self.plan, detect, cfg.false_alarm_probability)
+
+    @property
+    def cycle_time_s(self) -> float:
+        return self.config.cycle_time_s
+
+    def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
+        """Per-channel coherent SNR (dB) the radar equation predicts for a point target."""
+        per_sample = self.config.link.snr_per_sample_db(
+            range_m, 10.0 ** (np.asarray(rcs_dbsm, float) / 10.0), self.config.carrier_hz
+        )
+        return per_sample + 10.0 * math.log10(self.config.n_samples)
+
+    def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
+        scat = ScattererBatch.from_scenes(scenes, math.radians(self.config.fov_deg))
+        return synthesize_frames(scat, self.plan, self.config.link, rng)
+
+    def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
+        cfg = self.config
+        if signals.shape[1:] != (cfg.n_channels, cfg.n_samples):
+            raise ValueError(
+                f"signal frames must have shape ({cfg.n_channels}, {cfg.n_samples}) "
+                f"(channels, samples), got {signals.shape[1:]}"
+            )
+        n_batch = signals.shape[0]
+        peaks, stat = self.processor.process(signals)
+        m, n_per = cfg.n_range_frequencies, cfg.n_per_antenna
+        vals = peaks.values.reshape(-1, 2, n_per)
+        range_vals, az_vals = vals[:, :, :m], vals[:, :, m:]
+        sep = separate(range_vals, peaks.value_var, max_targets(m), cfg.model_order_false_alarm,
+                       cfg.min_component_snr_db)
+        k_max = sep.psi.shape[1]
+        n_peaks = len(peaks)
+        dphi = np.full((n_peaks, 2, k_max), np.nan)
+        for k, fit in sep.fits.items():
+            sel = sep.n_targets == k
+            if np.any(sel):
+                dphi[sel, :, :k] = _group_phase_step(fit.psi[sel], fit.amp[sel], az_vals[sel], m)
+        psi = sep.psi
+        step = np.full(n_peaks, cfg.group_step_hz)
+        counter_valid = np.zeros(n_peaks)
+        quant = np.full(n_peaks, np.nan)
+        if cfg.phase_detector == "counter":
+            single = np.nonzero(sep.n_targets == 1)[0]
+            out = counter_readings(signals, peaks.frame[single], peaks.doppler_hz[single],
+                                   self.processor, cfg)
+            ok = out["valid"]
+            idx = single[ok]
+            psi[idx, 0] = out["range_step"][ok]
+            dphi[idx, :, 0] = out["azimuth_step"][ok]
+            step[idx] = cfg.azimuth_step_hz
+            counter_valid[idx] = 1.0
+            quant[single] = out["quantization_rad"]
+        diff = np.angle(np.exp(1j * (dphi[:, 0] - dphi[:, 1])))  # wrap into (-pi, pi]
+        sin_az = C_MPS * diff / (8.0 * np.pi * cfg.antenna_half_spacing_m * step[:, None])
+        azimuth = np.arcsin(np.clip(sin_az, -1.0, 1.0))
+        rng_m = C_MPS * psi / (4.0 * np.pi * cfg.range_step_hz)
+        rate = -peaks.doppler_hz * C_MPS / (2.0 * self.processor.reference_hz)
+        power = np.mean(np.abs(sep.amp) ** 2, axis=1)  # (P, k)
+        snr = 10.0 * np.log10(np.maximum(power, 1e-30) / peaks.value_var[:, None])
+        use = np.arange(k_max)[None, :] < sep.n_targets[:, None]
+        p_idx, k_idx = np.nonzero(use & (rng_m <= cfg.max_range_m))
+        frame = peaks.frame[p_idx]
+        extras = dict(
+            doppler_hz=peaks.doppler_hz[p_idx],
+            n_in_peak=sep.n_targets[p_idx].astype(float),
+            low_confidence=sep.low_confidence[p_idx].astype(float),
+        )
+        if cfg.phase_detector == "counter":
+            extras["counter_valid"] = counter_valid[p_idx]
+            extras["phase_quantization_rad"] = quant[p_idx]
+        cols = (rng_m[p_idx, k_idx], rate[p_idx], azimuth[p_idx, k_idx], snr[p_idx, k_idx])
+        dets = []
+        inter = []
+        for b in range(n_batch):
+            sel = frame == b
+            dets.append(Detections(*(c[sel] for c in cols), {k: v[sel] for k, v in extras.items()}))
+            if return_intermediate:
+                psel = peaks.frame == b
+                inter.append(dict(
+                    spectrum=stat[b],
+                    threshold=self.processor.threshold,
+                    doppler_hz=peaks.doppler_hz[psel],
+                    values=peaks.values[psel],
+                    value_var=peaks.value_var[psel],
+                    n_in_peak=sep.n_targets[psel],
+                    phase_step=dphi[psel],
+                ))
+        return (dets, inter) if return_intermediate else dets
+
+
+def _group_phase_step(psi, amp, az_vals, m) -> np.ndarray:
+    """Per antenna and tone, the phase from the range group's centre to the azimuth group's.
+
+    psi, amp: (P, 2, k) per-antenna tones of the range group (amp at j = 0);
+    az_vals: (P, 2, m - 1) the azimuth group's values. Returns (P, 2, k).
+    """
+    az_amp, _ = amplitudes_given_poles(az_vals, psi)  # tones share the step df
+    centre_r = amp * np.exp(-1j * psi * (m - 1) / 2.0)
+    centre_a = az_amp * np.exp(-1j * psi * (m - 2) / 2.0)
+    return np.mod(np.angle(centre_r * np.conj(centre_a)), 2.0 * np.pi)
+
+
+def counter_readings(
+    signals: np.ndarray,
+    frame: np.ndarray,
+    doppler_hz: np.ndarray,
+    processor: DopplerProcessor,
+    cfg: DualAntennaConfig,
+) -> dict[str, np.ndarray]:
+    """The clock-count phase detector on each peak's Doppler signals.
+
+    Returns per peak: range_step (rad, antenna mean of the f1 / f1+df reading),
+    azimuth_step (P, 2) (the f1 / f2 reading per antenna), quantization_rad
+    (one count, 2 pi |fd| / f_clock) and valid (a full Doppler period was seen
+    on every pair).
+    """
+    n_peaks = frame.size
+    n_per, m = cfg.n_per_antenna, cfg.n_range_frequencies
+    plan = processor.plan
+    out = dict(
+        range_step=np.full(n_peaks, np.nan),
+        azimuth_step=np.full((n_peaks, 2), np.nan),
+        quantization_rad=2.0 * np.pi * np.abs(doppler_hz) / cfg.counter_clock_hz,
+        valid=np.zeros(n_peaks, dtype=bool),
+    )
+    if n_peaks == 0:
+        return out
+    n = plan.n_samples
+    ts = plan.sample_period_s
+    t = plan.sample_times_s
+    kernel = windows.hann(max(8, n // 8) + 1)[1:-1]
+    kernel /= kernel.sum()
+    for p in range(n_peaks):
+        x = signals[frame[p]].astype(np.complex128)
+        readings = {}
+        ok = True
+        for ant in range(2):
+            base = ant * n_per
+            pairs = {"range": (base, base + 1), "azimuth": (base, base + m)}
+            for name, (ca, cb) in pairs.items():
+                value = _count_pair(x, ca, cb, doppler_hz[p], processor.scale, plan, t, ts,
+                                    kernel, cfg.counter_clock_hz)
+                ok &= np.isfinite(value)
+                readings[(name, ant)] = value
+        if not ok:
+            continue
+        out["range_step"][p] = np.mod(
+            np.angle(np.exp(1j * readings[("range", 0)]) + np.exp(1j * readings[("range", 1)])),
+            2.0 * np.pi,
+        )
+        out["azimuth_step"][p] = [readings[("azimuth", 0)], readings[("azimuth", 1)]]
+        out["valid"][p] = True
+    return out
+
+
+def _count_pair(x, ca, cb, fd, scale, plan, t, ts, kernel, clock_hz) -> float:
+    """phase(ca) - phase(cb) at t = 0 from clock counts between zero crossings (rad)."""
+    n = t.size
+    record = n * ts
+    omega = {c: 2.0 * np.pi * fd * scale[c] for c in (ca, cb)}
+    upsample = int(np.clip(np.ceil(64.0 * abs(fd) * ts), 1, 64))
+    t_fine = np.arange(n * upsample) * (ts / upsample) + t[0]
+    crossings = {}
+    for c in (ca, cb):
+        # Sample-and-hold plus low-pass: the envelope around this tone, smoothed.
+        env = convolve1d(x[c] * np.exp(-1j * omega[c] * t), kernel, mode="nearest")
+        env_f = np.interp(t_fine, t, env.real) + 1j * np.interp(t_fine, t, env.imag)
+        wave = np.real(env_f * np.exp(1j * omega[c] * t_fine))
+        rising = np.nonzero((wave[:-1] < 0) & (wave[1:] >= 0))[0]
+        frac = -wave[rising] / (wave[rising + 1] - wave[rising])
+        tc = t_fine[rising] + frac * (ts / upsample)
+        keep = np.abs(tc) <= 0.4 * record  # away from the filter's edge transients
+        crossings[c] = tc[keep]
+    ta, tb = crossings[ca], crossings[cb]
+    if ta.size < 2 or tb.size < 1:
+        return float("nan")
+    t_abs0 = t[0]
+    ticks = lambda s: np.floor((s - t_abs0) * clock_hz)  # noqa: E731  clock from record start
+    nxt_b = np.searchsorted(tb, ta[:-1], side="right")
+    good = nxt_b < tb.size
+    good &= np.where(good, tb[np.minimum(nxt_b, tb.size - 1)] < ta[1:], False)
+    if not np.any(good):
+        return float("nan")
+    a_start, a_end = ta[:-1][good], ta[1:][good]
+    b_cross = tb[nxt_b[good]]
+    a = ticks(b_cross) - ticks(a_start)
+    b = ticks(a_end) - ticks(b_cross)
+    total = a + b
+    valid = total > 0
+    if not np.any(valid):
+        return float("nan")
+    reading = 2.0 * np.pi * a[valid] / total[valid]
+    sign = 1.0 if fd >= 0 else -1.0
+    # Two carriers' Doppler differ slightly: the reading drifts; refer it to t = 0.
+    drift = (abs(omega[ca]) - abs(omega[cb])) * a_start[valid]
+    value = sign * (reading - drift)
+    # Undo the slot offsets (the same compensation as the FFT path).
+    tau = plan.slot_offsets_s
+    value -= omega[ca] * tau[ca] - omega[cb] * tau[cb]
+    return float(np.angle(np.mean(np.exp(1j * value))))
+
+
+register_radar("dual2f", lambda **kw: DualAntennaRadar(DualAntennaConfig(**kw)))

@@ -1,0 +1,408 @@
+"""Multi-frequency CW radar (Hitachi, EP 1 253 441): range from phase, same-speed separation.
+
+One antenna; N equally spaced carriers f1 + i df (i < N) transmitted in turn,
+dwell ``dt`` each, ``n_samples`` complex samples per carrier and cycle (the
+patent's N FFT points; a cycle lasts ``N_freq * n_samples * dt``, the patent's
+"2 x N x dt" or "3 x N x dt"). See radar/cw_doppler.py for the timing and the
+Doppler chain and radar/same_speed.py for the solvers (PATENT_NOTES §2).
+
+Defaults and what they give (76-77 GHz long-range band):
+- f1 = 76.5 GHz, df = 750 kHz: unambiguous range c / (2 df) = 199.9 m, above
+  the 150 m ``max_range_m``; targets beyond 199.9 m alias into [0, 199.9) m,
+  which is the two-frequency CW radar's physics (with the default link budget
+  a 10 dBsm car beyond 200 m is at 12 dB or less, about the detection
+  threshold; a large truck there can still come back as a near ghost).
+- dt = 2 us (>= the 1 us round trip at 150 m, the patent's [0082]), 512
+  samples: with 3 carriers one sample per carrier every 6 us, so the Doppler is
+  unambiguous to +-83 kHz (+-163 m/s) and resolved to 326 Hz (0.64 m/s) in a
+  3.07 ms cycle; 2 carriers: 2.05 ms.
+- Link budget 10 dBm, 20 dBi, 12 dB noise figure in the 1/dt noise bandwidth
+  (-105 dBm), 7 dB losses: a 10 dBsm car has a per-carrier detection SNR of
+  about 36 dB at 50 m, 17 dB at 150 m and 64 dB at 10 m.
+- Detection: summed power over the carriers against the threshold of a 1e-6
+  false-alarm probability per Doppler bin and cycle (known noise floor).
+
+Detections: range from the phase step between carriers, range rate from the
+Doppler, snr_db the per-carrier coherent SNR (the rectangular-window FFT peak
+over the noise floor), azimuth NaN. Extras: ``doppler_hz``, ``n_in_peak``
+(how many targets the peak held), ``low_confidence`` (the solver fell back).
+
+``mode="adaptive"`` (the patent's FIG. 9): two carriers normally; when a
+Doppler peak's amplitude (|S1|) and phase (the f1-f2 phase step, i.e. the
+measured range) change between successive cycles by ``variation_fraction``
+or more (amplitude relative to the last value, phase relative to pi, the
+largest wrapped change), combined by ``variation_rule`` ("and" as in the
+patent text, or "or"), the next cycle transmits ``n_frequencies`` carriers,
+and it returns to two after ``release_cycles`` consecutive cycles in which no
+peak held a same-speed pair. In a batch, slot b of every call is one sensor
+with its own state (``observe`` is slot 0); a frame captured with two carriers
+has zero rows for the carriers not transmitted. ``reset()`` clears all slots.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from radar.base import RadarFrontEnd
+from radar.cw_doppler import (
+    C_MPS,
+    ChannelPlan,
+    DopplerProcessor,
+    LinkBudget,
+    ScattererBatch,
+    synthesize_frames,
+)
+from radar.detections import Detections
+from radar.registry import register_radar
+from radar.same_speed import max_targets, separate
+from radar.scene import Scene
+from radar.validation import (
+    require_choice,
+    require_int,
+    require_positive,
+    require_range,
+)
+
+_OWNER = "MfcwConfig"
+
+
+@dataclass(frozen=True)
+class MfcwConfig:
+    """Settings of the multi-frequency CW radar (validated; see the module docstring)."""
+
+    n_frequencies: int = 3
+    carrier_hz: float = 76.5e9
+    frequency_step_hz: float = 750e3
+    dwell_s: float = 2e-6
+    n_samples: int = 512
+    max_range_m: float = 150.0
+    max_speed_mps: float = 60.0
+    fov_deg: float = 10.0
+    tx_power_dbm: float = 10.0
+    antenna_gain_dbi: float = 20.0
+    noise_figure_db: float = 12.0
+    system_loss_db: float = 7.0
+    false_alarm_probability: float = 1e-6
+    model_order_false_alarm: float = 1e-3
+    min_component_snr_db: float = 12.0
+    max_targets_per_peak: int | None = None
+    mode: str = "fixed"
+    variation_fraction: float = 0.3
+    variation_rule: str = "and"
+    release_cycles: int = 2
+    doppler_gate_mps: float = 1.5
+
+    def __post_init__(self) -> None:
+        o = _OWNER
+        require_int(o, "n_frequencies", self.n_frequencies, 2, 8)
+        require_range(o, "carrier_hz", self.carrier_hz, 1e9, 300e9)
+        require_range(o, "frequency_step_hz", self.frequency_step_hz, 1e3, 1e8)
+        require_positive(o, "dwell_s", self.dwell_s)
+        require_int(o, "n_samples", self.n_samples, 16, 65536)
+        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
+        require_range(o, "max_speed_mps", self.max_speed_mps, 0.0, 300.0, lo_open=True)
+        require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True)
+        require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 40.0)
+        require_range(o, "antenna_gain_dbi", self.antenna_gain_dbi, 0.0, 50.0)
+        require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
+        require_range(o, "system_loss_db", self.system_loss_db, 0.0, 60.0)
+        require_range(o, "false_alarm_probability", self.false_alarm_probability, 0.0, 0.1,
+                      lo_open=True)
+        require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
+                      lo_open=True)
+        require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
+        require_choice(o, "mode", self.mode, ("fixed", "adaptive"))
+        require_range(o, "variation_fraction", self.variation_fraction, 0.0, 1.0, lo_open=True)
+        require_choice(o, "variation_rule", self.variation_rule, ("and", "or"))
+        require_int(o, "release_cycles", self.release_cycles, 1, 1000)
+        require_positive(o, "doppler_gate_mps", self.doppler_gate_mps)
+        limit = max_targets(self.n_frequencies)
+        k = limit if self.max_targets_per_peak is None else self.max_targets_per_peak
+        require_int(o, "max_targets_per_peak", k, 1, limit)
+        if self.mode == "adaptive" and self.n_frequencies < 3:
+            raise ValueError(
+                f"{o}.n_frequencies must be >= 3 in adaptive mode (it is the count switched "
+                f"to when a same-speed pair appears), got {self.n_frequencies!r}"
+            )
+        if self.unambiguous_range_m < self.max_range_m:
+            raise ValueError(
+                f"{o}.frequency_step_hz = {self.frequency_step_hz:g} gives an unambiguous range "
+                f"c/(2 df) = {self.unambiguous_range_m:.1f} m below max_range_m = "
+                f"{self.max_range_m:g}; use df <= {C_MPS / (2 * self.max_range_m):.0f} Hz"
+            )
+        round_trip = 2.0 * self.max_range_m / C_MPS
+        if self.dwell_s < round_trip:
+            raise ValueError(
+                f"{o}.dwell_s = {self.dwell_s:g} is shorter than the round trip to max_range_m "
+                f"({round_trip:.3g} s); the dwell must cover it (patent [0082])"
+            )
+        if self.max_unambiguous_speed_mps < self.max_speed_mps:
+            raise ValueError(
+                f"{o}.dwell_s = {self.dwell_s:g} with {self.n_frequencies} carriers gives an "
+                f"unambiguous speed of +-{self.max_unambiguous_speed_mps:.1f} m/s, below "
+                f"max_speed_mps = {self.max_speed_mps:g}; shorten the dwell"
+            )
+
+    @property
+    def carriers_hz(self) -> np.ndarray:
+        return self.carrier_hz + self.frequency_step_hz * np.arange(self.n_frequencies)
+
+    @property
+    def unambiguous_range_m(self) -> float:
+        return C_MPS / (2.0 * self.frequency_step_hz)
+
+    @property
+    def max_unambiguous_speed_mps(self) -> float:
+        """Speed at the edge of the Doppler band with all carriers in use."""
+        f_top = self.carrier_hz + (self.n_frequencies - 1) * self.frequency_step_hz
+        return C_MPS / (4.0 * f_top * self.n_frequencies * self.dwell_s)
+
+    def speed_resolution_mps(self, n_active: int | None = None) -> float:
+        m = self.n_frequencies if n_active is None else n_active
+        return C_MPS / (2.0 * self.carrier_hz * m * self.n_samples * self.dwell_s)
+
+    def cycle_time_s(self, n_active: int | None = None) -> float:
+        m = self.n_frequencies if n_active is None else n_active
+        return m * self.n_samples * self.dwell_s
+
+    @property
+    def link(self) -> LinkBudget:
+        return LinkBudget(
+            self.tx_power_dbm,
+            self.antenna_gain_dbi,
+            self.noise_figure_db,
+            self.system_loss_db,
+            1.0 / self.dwell_s,
+        )
+
+    @property
+    def noise_floor_dbm(self) -> float:
+        return self.link.noise_floor_dbm
+
+    @property
+    def max_targets_per_peak_used(self) -> int:
+        """The cap on targets per Doppler peak: the setting, else floor(2N/3)."""
+        if self.max_targets_per_peak is None:
+            return max_targets(self.n_frequencies)
+        return int(self.max_targets_per_peak)
+
+
+@dataclass
+class _Slot:
+    """Adaptive-mode state of one sensor (batch slot)."""
+
+    n_active: int = 2
+    doppler_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    phase_step: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pair_free_cycles: int = 0
+
+
+class MfcwRadar(RadarFrontEnd):
+    """N-frequency CW radar: range, range rate and snr per target; no azimuth."""
+
+    signal_ndim = 2
+
+    def __init__(self, config: MfcwConfig | None = None) -> None:
+        cfg = MfcwConfig() if config is None else config
+        if not isinstance(cfg, MfcwConfig):
+            raise ValueError(f"config must be an MfcwConfig, got {type(cfg).__name__}")
+        self.config = cfg
+        self._processors: dict[int, DopplerProcessor] = {}
+        self._slots: list[_Slot] = []
+
+    # -- modes and timing ------------------------------------------------
+    @property
+    def adaptive(self) -> bool:
+        return self.config.mode == "adaptive"
+
+    def _initial_n(self) -> int:
+        return 2 if self.adaptive else self.config.n_frequencies
+
+    @property
+    def current_n_frequencies(self) -> int:
+        """Carriers the next cycle transmits (batch slot 0)."""
+        return self._slots[0].n_active if self._slots else self._initial_n()
+
+    def slot_n_frequencies(self, n_slots: int) -> np.ndarray:
+        """Carriers the next cycle of each of the first ``n_slots`` slots transmits."""
+        return np.array(
+            [self._slots[b].n_active if b < len(self._slots) else self._initial_n()
+             for b in range(n_slots)],
+            dtype=int,
+        )
+
+    @property
+    def cycle_time_s(self) -> float:
+        """Air time of the next cycle (slot 0): n_active x n_samples x dwell."""
+        return self.config.cycle_time_s(self.current_n_frequencies)
+
+    def reset(self) -> None:
+        self._slots = []
+
+    def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
+        """Per-carrier coherent SNR (dB) the radar equation predicts for a point target."""
+        link = self.config.link
+        per_sample = link.snr_per_sample_db(
+            range_m, 10.0 ** (np.asarray(rcs_dbsm, float) / 10.0), self.config.carrier_hz
+        )
+        return per_sample + 10.0 * math.log10(self.config.n_samples)
+
+    def plan(self, n_active: int) -> ChannelPlan:
+        cfg = self.config
+        return ChannelPlan(cfg.carriers_hz[:n_active], np.zeros(n_active), cfg.dwell_s,
+                           cfg.n_samples)
+
+    def _processor(self, n_active: int) -> DopplerProcessor:
+        if n_active not in self._processors:
+            self._processors[n_active] = DopplerProcessor(
+                self.plan(n_active), np.arange(n_active), self.config.false_alarm_probability
+            )
+        return self._processors[n_active]
+
+    # -- synthesis -------------------------------------------------------
+    def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
+        cfg = self.config
+        scat = ScattererBatch.from_scenes(scenes, math.radians(cfg.fov_deg))
+        modes = self.slot_n_frequencies(len(scenes))
+        out = np.zeros((len(scenes), cfg.n_frequencies, cfg.n_samples), dtype=np.complex64)
+        for m in np.unique(modes):
+            idx = np.nonzero(modes == m)[0]
+            sub = ScattererBatch(*(a[idx] for a in (scat.x, scat.y, scat.vx, scat.vy,
+                                                     scat.rcs_m2)))
+            out[idx] = synthesize_frames(sub, self.plan(int(m)), cfg.link, rng,
+                                         n_rows=cfg.n_frequencies)
+        return out
+
+    # -- processing ------------------------------------------------------
+    def _active_rows(self, signals: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        if signals.shape[1:] != (cfg.n_frequencies, cfg.n_samples):
+            raise ValueError(
+                f"signal frames must have shape ({cfg.n_frequencies}, {cfg.n_samples}) "
+                f"(carriers, samples), got {signals.shape[1:]}"
+            )
+        if not self.adaptive:
+            return np.full(signals.shape[0], cfg.n_frequencies)
+        live = np.any(signals != 0, axis=2)  # (B, rows)
+        n_active = live.sum(axis=1)
+        leading = np.array([bool(np.all(row[:k])) for row, k in zip(live, n_active, strict=True)])
+        if not np.all(leading & ((n_active == 2) | (n_active == cfg.n_frequencies))):
+            raise ValueError(
+                "adaptive MFCW frames must hold 2 or n_frequencies leading transmitted rows "
+                "(the rest zero)"
+            )
+        return n_active
+
+    def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
+        n_batch = signals.shape[0]
+        n_active = self._active_rows(signals)
+        per_frame: list[dict[str, Any]] = [dict() for _ in range(n_batch)]
+        dets: list[Detections] = [Detections.empty()] * n_batch
+        for m in np.unique(n_active):
+            idx = np.nonzero(n_active == m)[0]
+            self._process_group(signals[idx, :m], int(m), idx, dets, per_frame)
+        if self.adaptive:
+            self._update_slots(n_batch, n_active, per_frame)
+        if return_intermediate:
+            return dets, per_frame
+        return dets
+
+    def _process_group(self, x, m, idx, dets, per_frame) -> None:
+        cfg = self.config
+        proc = self._processor(m)
+        peaks, stat = proc.process(x)
+        sep = separate(
+            peaks.values, peaks.value_var, cfg.max_targets_per_peak_used,
+            cfg.model_order_false_alarm, cfg.min_component_snr_db,
+        )
+        k_max = sep.psi.shape[1]
+        use = np.arange(k_max)[None, :] < sep.n_targets[:, None]
+        rng_m = C_MPS * sep.psi / (4.0 * np.pi * cfg.frequency_step_hz)
+        rate = -peaks.doppler_hz * C_MPS / (2.0 * proc.reference_hz)
+        snr = 10.0 * np.log10(np.maximum(np.abs(sep.amp) ** 2, 1e-30)
+                              / peaks.value_var[:, None])
+        keep = use & (rng_m <= cfg.max_range_m)
+        p_idx, k_idx = np.nonzero(keep)
+        frame = peaks.frame[p_idx]
+        cols = dict(
+            range_m=rng_m[p_idx, k_idx],
+            range_rate_mps=rate[p_idx],
+            snr_db=snr[p_idx, k_idx],
+            doppler_hz=peaks.doppler_hz[p_idx],
+            n_in_peak=sep.n_targets[p_idx].astype(float),
+            low_confidence=sep.low_confidence[p_idx].astype(float),
+        )
+        for local, b in enumerate(idx):
+            sel = frame == local
+            dets[b] = Detections(
+                cols["range_m"][sel],
+                cols["range_rate_mps"][sel],
+                np.full(int(sel.sum()), np.nan),
+                cols["snr_db"][sel],
+                {k: cols[k][sel] for k in ("doppler_hz", "n_in_peak", "low_confidence")},
+            )
+            psel = peaks.frame == local
+            per_frame[b] = dict(
+                n_frequencies=m,
+                spectrum=stat[local],
+                threshold=proc.threshold,
+                doppler_hz=peaks.doppler_hz[psel],
+                values=peaks.values[psel],
+                value_var=peaks.value_var[psel],
+                n_in_peak=sep.n_targets[psel],
+                low_confidence=sep.low_confidence[psel],
+            )
+
+    # -- adaptive state --------------------------------------------------
+    def _update_slots(self, n_batch: int, n_active: np.ndarray, per_frame) -> None:
+        cfg = self.config
+        while len(self._slots) < n_batch:
+            self._slots.append(_Slot())
+        for b in range(n_batch):
+            slot, info, m = self._slots[b], per_frame[b], int(n_active[b])
+            values = info["values"]
+            fd = info["doppler_hz"]
+            amp = np.abs(values[:, 0])
+            step = np.angle(values[:, 0] * np.conj(values[:, 1]))
+            if m == 2:
+                if self._beating(slot, fd, amp, step):
+                    slot.n_active = cfg.n_frequencies
+                    slot.pair_free_cycles = 0
+                else:
+                    slot.n_active = 2
+            else:
+                if np.any(info["n_in_peak"] >= 2):
+                    slot.pair_free_cycles = 0
+                else:
+                    slot.pair_free_cycles += 1
+                slot.n_active = (2 if slot.pair_free_cycles >= cfg.release_cycles
+                                 else cfg.n_frequencies)
+            slot.doppler_hz, slot.amplitude, slot.phase_step = fd, amp, step
+
+    def _beating(self, slot: _Slot, fd, amp, step) -> bool:
+        """A Doppler peak whose amplitude and/or phase step varied by the set fraction."""
+        cfg = self.config
+        if fd.size == 0 or slot.doppler_hz.size == 0:
+            return False
+        gate_hz = 2.0 * cfg.doppler_gate_mps * cfg.carrier_hz / C_MPS
+        dist = np.abs(fd[:, None] - slot.doppler_hz[None, :])
+        nearest = np.argmin(dist, axis=1)
+        matched = dist[np.arange(fd.size), nearest] <= gate_hz
+        prev_amp = slot.amplitude[nearest]
+        amp_var = np.abs(amp - prev_amp) / np.maximum(prev_amp, 1e-30)
+        prev_step = np.mod(slot.phase_step[nearest], 2.0 * np.pi)
+        dphi = np.angle(np.exp(1j * (step - prev_step)))
+        phase_var = np.abs(dphi) / np.maximum(prev_step, 1e-30)
+        big_a = amp_var >= cfg.variation_fraction
+        big_p = phase_var >= cfg.variation_fraction
+        vary = (big_a & big_p) if cfg.variation_rule == "and" else (big_a | big_p)
+        return bool(np.any(matched & vary))
+
+
+register_radar("mfcw", lambda **kw: MfcwRadar(MfcwConfig(**kw)))
