@@ -21,7 +21,9 @@ FFT per channel; the non-coherent sum over the detection channels, normalised
 to the noise floor, against a threshold set by the false-alarm probability;
 local maxima; Gaussian interpolation then Newton steps on the windowed
 periodogram (the maximum of a single tone's periodogram is exactly its
-frequency); then a joint least-squares fit of all peaks of a frame
+frequency), then Newton steps on each peak's rectangular periodogram with the
+frame's other peaks subtracted (maximum likelihood, at the Cramer-Rao bound);
+then a joint least-squares fit of all peaks of a frame
 (rectangular basis, the maximum-likelihood amplitudes given the frequencies,
 which also removes the leakage between peaks) and the compensation of the
 Doppler rotation ``2 pi fd_j tau_j`` that time multiplexing puts between
@@ -50,6 +52,9 @@ WINDOW = "blackmanharris"
 SIDELOBE_GUARD_DB = 85.0
 ZERO_PAD = 2
 NEWTON_STEPS = 3
+#: Relative carrier spread below which channels share a least-squares basis:
+#: at +-83 kHz Doppler and a 3 ms record the phase ramp stays under 0.01 cycle.
+BASIS_SCALE_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -89,24 +94,35 @@ class LinkBudget:
 
 @dataclass(frozen=True)
 class ChannelPlan:
-    """Carrier, antenna position and slot of each channel of one cycle."""
+    """Carrier, antenna position and slot of each channel of one cycle.
+
+    By default channel j uses slot j of a period of ``n_channels`` slots;
+    ``slot_index`` and ``slots_per_period`` describe a subset of a longer
+    period (one antenna of the dual radar).
+    """
 
     carrier_hz: np.ndarray  # (n_ch,)
     antenna_y_m: np.ndarray  # (n_ch,) antenna lateral position (x = 0)
     dwell_s: float
     n_samples: int
+    slot_index: np.ndarray | None = None
+    slots_per_period: int | None = None
 
     @property
     def n_channels(self) -> int:
         return int(self.carrier_hz.size)
 
     @property
+    def period_slots(self) -> int:
+        return self.n_channels if self.slots_per_period is None else int(self.slots_per_period)
+
+    @property
     def sample_period_s(self) -> float:
-        return self.n_channels * self.dwell_s
+        return self.period_slots * self.dwell_s
 
     @property
     def record_s(self) -> float:
-        """Duration of the cycle: channels x samples x dwell."""
+        """Duration of the cycle: slots x samples x dwell."""
         return self.n_samples * self.sample_period_s
 
     @property
@@ -116,8 +132,15 @@ class ChannelPlan:
 
     @property
     def slot_offsets_s(self) -> np.ndarray:
-        j = np.arange(self.n_channels)
-        return (j - (self.n_channels - 1) / 2.0) * self.dwell_s
+        j = np.arange(self.n_channels) if self.slot_index is None else self.slot_index
+        return (j - (self.period_slots - 1) / 2.0) * self.dwell_s
+
+    def subset(self, channels: np.ndarray) -> ChannelPlan:
+        """The plan of some channels, keeping their slots in the full period."""
+        ch = np.asarray(channels, dtype=int)
+        slots = (np.arange(self.n_channels) if self.slot_index is None else self.slot_index)[ch]
+        return ChannelPlan(self.carrier_hz[ch], self.antenna_y_m[ch], self.dwell_s,
+                           self.n_samples, slots, self.period_slots)
 
     @property
     def doppler_bin_hz(self) -> float:
@@ -140,21 +163,26 @@ def _cis(phase: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ScattererBatch:
-    """Point scatterers of a batch padded to (batch, S); padding has rcs 0."""
+    """Point scatterers of a batch padded to (batch, S); padding has rcs 0.
+
+    ``range_offset_m`` shifts each scattering centre along the line of sight
+    for this cycle only (see ``scintillate``).
+    """
 
     x: np.ndarray
     y: np.ndarray
     vx: np.ndarray
     vy: np.ndarray
     rcs_m2: np.ndarray
+    range_offset_m: np.ndarray | None = None
 
     @classmethod
-    def from_scenes(cls, scenes, fov_rad: float, max_range_m: float | None = None):
+    def from_scenes(cls, scenes, fov_rad: float) -> ScattererBatch:
         """Gather each scene's scatterers; those outside the beam are dropped.
 
         The beam is flat inside +-``fov_rad`` of boresight and zero outside.
-        ``max_range_m`` is not a gate here: every scatterer in the beam is
-        synthesised (range aliasing is the radar's physics, not ours to hide).
+        There is no range gate: every scatterer in the beam is synthesised
+        (range aliasing is the radar's physics, not ours to hide).
         """
         per = []
         for s in scenes:
@@ -169,6 +197,30 @@ class ScattererBatch:
             for a, v in zip(arrays, p, strict=True):
                 a[b, :k] = v
         return cls(*arrays)
+
+    def select(self, idx: np.ndarray) -> ScattererBatch:
+        off = None if self.range_offset_m is None else self.range_offset_m[idx]
+        return ScattererBatch(self.x[idx], self.y[idx], self.vx[idx], self.vy[idx],
+                              self.rcs_m2[idx], off)
+
+    def scintillate(
+        self, rng: np.random.Generator, fluctuation_db: float, jitter_m: float
+    ) -> ScattererBatch:
+        """This cycle's draw of target scintillation, independent per scatterer and cycle.
+
+        A vehicle's scattering centres wander with aspect and body motion: the
+        RCS varies (log-normal, ``fluctuation_db`` standard deviation) and each
+        centre moves along the line of sight (Gaussian, ``jitter_m``; 1 mm is
+        3 rad of carrier phase at 76 GHz but 3e-5 rad of the 750 kHz range
+        step). It is what makes two same-speed targets beat from cycle to cycle
+        (the patent's "multipath or the like"); a single target keeps its range.
+        """
+        shape = self.x.shape
+        rcs = self.rcs_m2
+        if fluctuation_db > 0:
+            rcs = rcs * 10.0 ** (rng.normal(0.0, fluctuation_db, shape) / 10.0)
+        off = rng.normal(0.0, jitter_m, shape) if jitter_m > 0 else np.zeros(shape)
+        return ScattererBatch(self.x, self.y, self.vx, self.vy, rcs, off)
 
 
 def synthesize_frames(
@@ -197,6 +249,8 @@ def synthesize_frames(
         rdot = (dx * scat.vx[:, s : s + 1] + dy * scat.vy[:, s : s + 1]) / r
         rcs = scat.rcs_m2[:, s : s + 1]
         amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
+        if scat.range_offset_m is not None:
+            r = r + scat.range_offset_m[:, s : s + 1]
         k = 4.0 * np.pi * f / C_MPS
         phase0 = np.mod(-k * r, 2.0 * np.pi)
         phase = phase0[:, :, None] - (k * rdot)[:, :, None] * t
@@ -240,6 +294,17 @@ class DopplerProcessor:
         self.detect_channels = np.asarray(detect_channels, dtype=int)
         self.reference_hz = float(np.mean(plan.carrier_hz[self.detect_channels]))
         self.scale = plan.carrier_hz / self.reference_hz  # fd_j = scale_j * fd
+        # Channels whose Doppler scales agree to BASIS_SCALE_TOL share one
+        # least-squares basis (at the group's mean scale): the residual phase
+        # ramp is zero-mean over the centred record, so it biases no phase.
+        self.basis_groups: list[tuple[np.ndarray, float]] = []
+        left = list(np.argsort(self.scale))
+        while left:
+            first = left[0]
+            group = [j for j in left if self.scale[j] - self.scale[first] <= BASIS_SCALE_TOL]
+            left = [j for j in left if j not in group]
+            chans = np.array(sorted(group))
+            self.basis_groups.append((chans, float(np.mean(self.scale[chans]))))
         n = plan.n_samples
         self.window = windows.get_window(WINDOW, n, fftbins=True).astype(np.float32)
         self.n_fft = scipy.fft.next_fast_len(ZERO_PAD * n)
@@ -278,12 +343,41 @@ class DopplerProcessor:
         """Newton steps to the maximum of the windowed periodogram summed over channels."""
         if frame.size == 0:
             return f0
-        xw = x[frame][:, self.detect_channels] * self.window  # (P, n_det, N)
+        xp = x[frame][:, self.detect_channels]
+        max_step = 0.5 / (self.n_fft * self.plan.sample_period_s)
+        return self._newton(xp, f0, self.window, max_step)
+
+    def refine_ml(
+        self, x: np.ndarray, frame: np.ndarray, f: np.ndarray, values: np.ndarray
+    ) -> np.ndarray:
+        """Maximum-likelihood frequencies: Newton steps on each peak's rectangular periodogram
+        after subtracting the frame's other fitted peaks (the windowed estimate costs
+        about 2x the Cramer-Rao bound in speed; this reaches it).
+        """
+        if frame.size == 0:
+            return f
+        det = self.detect_channels
+        t = self.t
+        tau = self.plan.slot_offsets_s[det]
+        scale = self.scale[det]
+        coeff = values[:, det] * np.exp(2j * np.pi * f[:, None] * scale * tau)  # undo compensation
+        own = coeff[:, :, None].astype(np.complex64) * _cis(
+            2.0 * np.pi * f[:, None, None] * scale[None, :, None] * t[None, None, :]
+        )  # (P, n_det, N)
+        starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
+        model = np.add.reduceat(own, starts, axis=0)  # peaks are grouped by frame
+        group = np.cumsum(np.r_[False, frame[1:] != frame[:-1]])
+        resid = x[frame][:, det] - model[group] + own
+        max_step = 0.25 / (self.plan.n_samples * self.plan.sample_period_s)
+        return self._newton(resid, f, None, max_step)
+
+    def _newton(self, xp: np.ndarray, f0: np.ndarray, window, max_step: float) -> np.ndarray:
+        """Maximise sum_ch |sum_n w x exp(-j 2 pi f t)|^2 for each peak's signals (P, ch, N)."""
+        xw = xp * window if window is not None else xp
         t = self.t.astype(np.float64)
         w1 = (-2j * np.pi * t).astype(np.complex64)
         w2 = (-((2.0 * np.pi * t) ** 2)).astype(np.float32)
         f = f0.astype(np.float64).copy()
-        max_step = 0.5 / (self.n_fft * self.plan.sample_period_s)
         for _ in range(NEWTON_STEPS):
             e = _cis(-2.0 * np.pi * f[:, None] * t[None, :])[:, None, :]  # (P, 1, N)
             u = xw * e
@@ -328,20 +422,21 @@ class DopplerProcessor:
         xs = x[frames]  # (F, n_ch, N)
         values = np.zeros((n_fr, k_max, n_ch), dtype=complex)
         var = np.zeros((n_fr, k_max))
-        for j in range(n_ch):
-            fj = freq * self.scale[j]
-            basis = _cis(2.0 * np.pi * fj[:, :, None] * t[None, None, :])  # (F, K, N)
-            rhs = np.einsum("fkn,fn->fk", np.conj(basis), xs[:, j]).astype(complex)
+        both_used = used[:, :, None] & used[:, None, :]
+        eye = np.eye(k_max, dtype=bool)[None]
+        for chans, scale in self.basis_groups:
+            fj = freq * scale
+            basis = np.conj(_cis(2.0 * np.pi * fj[:, :, None] * t[None, None, :]))  # (F, K, N)
+            rhs = np.einsum("fkn,fcn->fkc", basis, xs[:, chans]).astype(complex)
             alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
-            gram = _dirichlet(alpha, n)
-            gram = np.where(used[:, :, None] & used[:, None, :], gram, 0.0)
-            eye = np.eye(k_max)[None]
-            gram = np.where(eye > 0, n, gram)
-            sol = np.linalg.solve(gram.astype(complex), rhs[..., None])[..., 0]
-            inv_diag = np.real(np.diagonal(np.linalg.inv(gram), axis1=1, axis2=2))
-            comp = np.exp(-2j * np.pi * fj * self.plan.slot_offsets_s[j])
-            values[:, :, j] = sol * comp
-            var[:, :] += inv_diag / n_ch
+            gram = np.where(both_used, _dirichlet(alpha, n), 0.0)
+            gram = np.where(eye, float(n), gram)
+            inv = np.linalg.inv(gram)
+            sol = inv.astype(complex) @ rhs  # (F, K, C)
+            for c_local, j in enumerate(chans):
+                comp = np.exp(-2j * np.pi * freq * self.scale[j] * self.plan.slot_offsets_s[j])
+                values[:, :, j] = sol[:, :, c_local] * comp
+            var += np.real(np.diagonal(inv, axis1=1, axis2=2)) * (len(chans) / n_ch)
         return values[inverse, slot], var[inverse, slot]
 
     def process(self, x: np.ndarray) -> tuple[DopplerPeaks, np.ndarray]:
@@ -351,6 +446,8 @@ class DopplerProcessor:
         f = self.refine(x, frame, f0)
         keep = _dedupe(frame, f, det, self.plan.doppler_bin_hz * 0.5)
         frame, f, det = frame[keep], f[keep], det[keep]
+        values, _ = self.amplitudes(x, frame, f)
+        f = self.refine_ml(x, frame, f, values)
         values, var = self.amplitudes(x, frame, f)
         return DopplerPeaks(frame, f, values, var, det), stat
 

@@ -22,6 +22,9 @@ antenna 1 on the right, R1 - R2 = 2 l sin(theta), so (PATENT_NOTES §1)::
 signed, positive left (the patent's small-angle form without the arcsin).
 Unambiguous while 8 pi l F sin(theta) / c < pi, i.e. sin(theta) < c / (8 l F).
 
+Targets scintillate per cycle as in radar/mfcw.py (1 dB, 1 mm; the jitter is
+common to both antennas, so the azimuth is unaffected).
+
 Defaults: f1 = 76.1 GHz, f2 = 76.9 GHz (F = 0.8 GHz, inside 76-77 GHz),
 df = 750 kHz (range unambiguous to 199.9 m), l = 0.15 m (antennas 0.30 m
 apart), M = 3 (carriers 76.1 GHz + 0, 0.75, 1.5 MHz and 76.9 GHz + 0, 0.75 MHz
@@ -85,6 +88,8 @@ class DualAntennaConfig:
     n_range_frequencies: int = 3
     antenna_half_spacing_m: float = 0.15
     fov_deg: float = 15.0
+    rcs_fluctuation_db: float = 1.0
+    scatterer_jitter_m: float = 1e-3
     dwell_s: float = 1.2e-6
     n_samples: int = 512
     max_range_m: float = 150.0
@@ -109,6 +114,8 @@ class DualAntennaConfig:
         require_range(o, "antenna_half_spacing_m", self.antenna_half_spacing_m, 0.0, 2.0,
                       lo_open=True)
         require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True, hi_open=True)
+        require_range(o, "rcs_fluctuation_db", self.rcs_fluctuation_db, 0.0, 20.0)
+        require_range(o, "scatterer_jitter_m", self.scatterer_jitter_m, 0.0, 0.1)
         require_positive(o, "dwell_s", self.dwell_s)
         require_int(o, "n_samples", self.n_samples, 16, 65536)
         require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
@@ -233,8 +240,13 @@ class DualAntennaRadar(RadarFrontEnd):
         carriers = np.tile(cfg.antenna_carriers_hz, 2)
         antenna_y = np.repeat([-l_half, l_half], n_per)
         self.plan = ChannelPlan(carriers, antenna_y, cfg.dwell_s, cfg.n_samples)
-        detect = np.concatenate([np.arange(m), n_per + np.arange(m)])
-        self.processor = DopplerProcessor(self.plan, detect, cfg.false_alarm_probability)
+        # Each antenna is processed on its own: near the radar the two antennas
+        # see different Doppler (R1 - R2 = 2 l sin(theta) changes as theta does).
+        self.antenna_channels = [np.arange(n_per), n_per + np.arange(n_per)]
+        self.processors = [
+            DopplerProcessor(self.plan.subset(ch), np.arange(m), cfg.false_alarm_probability)
+            for ch in self.antenna_channels
+        ]
 
     @property
     def cycle_time_s(self) -> float:
@@ -248,8 +260,33 @@ class DualAntennaRadar(RadarFrontEnd):
         return per_sample + 10.0 * math.log10(self.config.n_samples)
 
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
-        scat = ScattererBatch.from_scenes(scenes, math.radians(self.config.fov_deg))
-        return synthesize_frames(scat, self.plan, self.config.link, rng)
+        cfg = self.config
+        scat = ScattererBatch.from_scenes(scenes, math.radians(cfg.fov_deg))
+        scat = scat.scintillate(rng, cfg.rcs_fluctuation_db, cfg.scatterer_jitter_m)
+        return synthesize_frames(scat, self.plan, cfg.link, rng)
+
+    def _pair_antennas(self, p1, p2) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of mutually nearest antenna-1 / antenna-2 peaks (same frame, Doppler gate).
+
+        The gate allows the near-field Doppler split d(R1 - R2)/dt = 2 l
+        cos(theta) dtheta/dt, at most 2 l max_speed / R, plus three bins.
+        """
+        cfg = self.config
+        if len(p1) == 0 or len(p2) == 0:
+            return np.zeros(0, int), np.zeros(0, int)
+        plan = self.processors[0].plan
+        span = 4.0 * plan.max_doppler_hz
+        k1 = p1.frame * span + p1.doppler_hz
+        k2 = p2.frame * span + p2.doppler_hz
+        n12, d12 = _nearest(k1, k2)
+        n21, _ = _nearest(k2, k1)
+        step = np.angle(p1.values[:, 0] * np.conj(p1.values[:, 1]))
+        r_est = np.maximum(C_MPS * np.mod(step, 2 * np.pi) / (4 * np.pi * cfg.range_step_hz), 1.0)
+        split_mps = 2.0 * cfg.antenna_half_spacing_m * cfg.max_speed_mps / r_est
+        gate = 3.0 * plan.doppler_bin_hz + 2.0 * split_mps * cfg.carrier_hz / C_MPS
+        mutual = n21[n12] == np.arange(k1.size)
+        ok = mutual & (d12 <= np.minimum(gate, 0.5 * span))
+        return np.nonzero(ok)[0], n12[ok]
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config
@@ -259,14 +296,21 @@ class DualAntennaRadar(RadarFrontEnd):
                 f"(channels, samples), got {signals.shape[1:]}"
             )
         n_batch = signals.shape[0]
-        peaks, stat = self.processor.process(signals)
-        m, n_per = cfg.n_range_frequencies, cfg.n_per_antenna
-        vals = peaks.values.reshape(-1, 2, n_per)
+        m = cfg.n_range_frequencies
+        (p1, stat1), (p2, stat2) = (
+            proc.process(signals[:, ch])
+            for proc, ch in zip(self.processors, self.antenna_channels, strict=True)
+        )
+        i1, i2 = self._pair_antennas(p1, p2)
+        frame = p1.frame[i1]
+        doppler = np.stack([p1.doppler_hz[i1], p2.doppler_hz[i2]], axis=1)  # (P, 2)
+        vals = np.stack([p1.values[i1], p2.values[i2]], axis=1)  # (P, 2, n_per)
+        var = 0.5 * (p1.value_var[i1] + p2.value_var[i2])
         range_vals, az_vals = vals[:, :, :m], vals[:, :, m:]
-        sep = separate(range_vals, peaks.value_var, max_targets(m), cfg.model_order_false_alarm,
+        sep = separate(range_vals, var, max_targets(m), cfg.model_order_false_alarm,
                        cfg.min_component_snr_db)
         k_max = sep.psi.shape[1]
-        n_peaks = len(peaks)
+        n_peaks = frame.size
         dphi = np.full((n_peaks, 2, k_max), np.nan)
         for k, fit in sep.fits.items():
             sel = sep.n_targets == k
@@ -278,8 +322,8 @@ class DualAntennaRadar(RadarFrontEnd):
         quant = np.full(n_peaks, np.nan)
         if cfg.phase_detector == "counter":
             single = np.nonzero(sep.n_targets == 1)[0]
-            out = counter_readings(signals, peaks.frame[single], peaks.doppler_hz[single],
-                                   self.processor, cfg)
+            out = counter_readings(signals, frame[single], doppler[single], self.plan,
+                                   self.processors[0].reference_hz, cfg)
             ok = out["valid"]
             idx = single[ok]
             psi[idx, 0] = out["range_step"][ok]
@@ -291,14 +335,15 @@ class DualAntennaRadar(RadarFrontEnd):
         sin_az = C_MPS * diff / (8.0 * np.pi * cfg.antenna_half_spacing_m * step[:, None])
         azimuth = np.arcsin(np.clip(sin_az, -1.0, 1.0))
         rng_m = C_MPS * psi / (4.0 * np.pi * cfg.range_step_hz)
-        rate = -peaks.doppler_hz * C_MPS / (2.0 * self.processor.reference_hz)
+        mean_doppler = doppler.mean(axis=1)
+        rate = -mean_doppler * C_MPS / (2.0 * self.processors[0].reference_hz)
         power = np.mean(np.abs(sep.amp) ** 2, axis=1)  # (P, k)
-        snr = 10.0 * np.log10(np.maximum(power, 1e-30) / peaks.value_var[:, None])
+        snr = 10.0 * np.log10(np.maximum(power, 1e-30) / var[:, None])
         use = np.arange(k_max)[None, :] < sep.n_targets[:, None]
         p_idx, k_idx = np.nonzero(use & (rng_m <= cfg.max_range_m))
-        frame = peaks.frame[p_idx]
+        det_frame = frame[p_idx]
         extras = dict(
-            doppler_hz=peaks.doppler_hz[p_idx],
+            doppler_hz=mean_doppler[p_idx],
             n_in_peak=sep.n_targets[p_idx].astype(float),
             low_confidence=sep.low_confidence[p_idx].astype(float),
         )
@@ -309,16 +354,16 @@ class DualAntennaRadar(RadarFrontEnd):
         dets = []
         inter = []
         for b in range(n_batch):
-            sel = frame == b
+            sel = det_frame == b
             dets.append(Detections(*(c[sel] for c in cols), {k: v[sel] for k, v in extras.items()}))
             if return_intermediate:
-                psel = peaks.frame == b
+                psel = frame == b
                 inter.append(dict(
-                    spectrum=stat[b],
-                    threshold=self.processor.threshold,
-                    doppler_hz=peaks.doppler_hz[psel],
-                    values=peaks.values[psel],
-                    value_var=peaks.value_var[psel],
+                    spectrum=np.stack([stat1[b], stat2[b]]),
+                    threshold=self.processors[0].threshold,
+                    doppler_hz=doppler[psel],
+                    values=vals[psel],
+                    value_var=var[psel],
                     n_in_peak=sep.n_targets[psel],
                     phase_step=dphi[psel],
                 ))
@@ -341,30 +386,31 @@ def counter_readings(
     signals: np.ndarray,
     frame: np.ndarray,
     doppler_hz: np.ndarray,
-    processor: DopplerProcessor,
+    plan: ChannelPlan,
+    reference_hz: float,
     cfg: DualAntennaConfig,
 ) -> dict[str, np.ndarray]:
     """The clock-count phase detector on each peak's Doppler signals.
 
-    Returns per peak: range_step (rad, antenna mean of the f1 / f1+df reading),
-    azimuth_step (P, 2) (the f1 / f2 reading per antenna), quantization_rad
-    (one count, 2 pi |fd| / f_clock) and valid (a full Doppler period was seen
-    on every pair).
+    ``doppler_hz`` (P, 2) is each antenna's Doppler at ``reference_hz``.
+    Returns per peak: range_step (rad, antenna mean of the f1 / f1+df
+    reading), azimuth_step (P, 2) (the f1 / f2 reading per antenna),
+    quantization_rad (one count, 2 pi |fd| / f_clock) and valid (a full
+    Doppler period was seen on every pair).
     """
     n_peaks = frame.size
     n_per, m = cfg.n_per_antenna, cfg.n_range_frequencies
-    plan = processor.plan
+    fd_max = np.abs(np.asarray(doppler_hz, float).reshape(n_peaks, 2)).max(axis=1, initial=0.0)
     out = dict(
         range_step=np.full(n_peaks, np.nan),
         azimuth_step=np.full((n_peaks, 2), np.nan),
-        quantization_rad=2.0 * np.pi * np.abs(doppler_hz) / cfg.counter_clock_hz,
+        quantization_rad=2.0 * np.pi * fd_max / cfg.counter_clock_hz,
         valid=np.zeros(n_peaks, dtype=bool),
     )
     if n_peaks == 0:
         return out
     n = plan.n_samples
-    ts = plan.sample_period_s
-    t = plan.sample_times_s
+    scale = plan.carrier_hz / reference_hz
     kernel = windows.hann(max(8, n // 8) + 1)[1:-1]
     kernel /= kernel.sum()
     for p in range(n_peaks):
@@ -375,9 +421,9 @@ def counter_readings(
             base = ant * n_per
             pairs = {"range": (base, base + 1), "azimuth": (base, base + m)}
             for name, (ca, cb) in pairs.items():
-                value = _count_pair(x, ca, cb, doppler_hz[p], processor.scale, plan, t, ts,
-                                    kernel, cfg.counter_clock_hz)
-                ok &= np.isfinite(value)
+                value = _count_pair(x, ca, cb, doppler_hz[p, ant], scale, plan, kernel,
+                                    cfg.counter_clock_hz)
+                ok &= bool(np.isfinite(value))
                 readings[(name, ant)] = value
         if not ok:
             continue
@@ -390,8 +436,10 @@ def counter_readings(
     return out
 
 
-def _count_pair(x, ca, cb, fd, scale, plan, t, ts, kernel, clock_hz) -> float:
+def _count_pair(x, ca, cb, fd, scale, plan, kernel, clock_hz) -> float:
     """phase(ca) - phase(cb) at t = 0 from clock counts between zero crossings (rad)."""
+    t = plan.sample_times_s
+    ts = plan.sample_period_s
     n = t.size
     record = n * ts
     omega = {c: 2.0 * np.pi * fd * scale[c] for c in (ca, cb)}
@@ -435,6 +483,18 @@ def _count_pair(x, ca, cb, fd, scale, plan, t, ts, kernel, clock_hz) -> float:
     tau = plan.slot_offsets_s
     value -= omega[ca] * tau[ca] - omega[cb] * tau[cb]
     return float(np.angle(np.mean(np.exp(1j * value))))
+
+
+def _nearest(keys: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of and distance to the nearest of ``targets`` for each key."""
+    order = np.argsort(targets)
+    sorted_t = targets[order]
+    pos = np.searchsorted(sorted_t, keys)
+    lo = np.clip(pos - 1, 0, sorted_t.size - 1)
+    hi = np.clip(pos, 0, sorted_t.size - 1)
+    d_lo, d_hi = np.abs(keys - sorted_t[lo]), np.abs(keys - sorted_t[hi])
+    pick = np.where(d_lo <= d_hi, lo, hi)
+    return order[pick], np.minimum(d_lo, d_hi)
 
 
 register_radar("dual2f", lambda **kw: DualAntennaRadar(DualAntennaConfig(**kw)))

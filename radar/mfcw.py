@@ -21,6 +21,9 @@ Defaults and what they give (76-77 GHz long-range band):
   about 36 dB at 50 m, 17 dB at 150 m and 64 dB at 10 m.
 - Detection: summed power over the carriers against the threshold of a 1e-6
   false-alarm probability per Doppler bin and cycle (known noise floor).
+- Targets scintillate from cycle to cycle (1 dB RCS, 1 mm scattering-centre
+  jitter; radar/cw_doppler.py ``ScattererBatch.scintillate``); set both to 0
+  for a steady target.
 
 Detections: range from the phase step between carriers, range rate from the
 Doppler, snr_db the per-carrier coherent SNR (the rectangular-window FFT peak
@@ -29,14 +32,20 @@ over the noise floor), azimuth NaN. Extras: ``doppler_hz``, ``n_in_peak``
 
 ``mode="adaptive"`` (the patent's FIG. 9): two carriers normally; when a
 Doppler peak's amplitude (|S1|) and phase (the f1-f2 phase step, i.e. the
-measured range) change between successive cycles by ``variation_fraction``
-or more (amplitude relative to the last value, phase relative to pi, the
-largest wrapped change), combined by ``variation_rule`` ("and" as in the
-patent text, or "or"), the next cycle transmits ``n_frequencies`` carriers,
-and it returns to two after ``release_cycles`` consecutive cycles in which no
-peak held a same-speed pair. In a batch, slot b of every call is one sensor
-with its own state (``observe`` is slot 0); a frame captured with two carriers
-has zero rows for the carriers not transmitted. ``reset()`` clears all slots.
+measured range) vary over the last ``variation_window_cycles`` cycles by
+``variation_fraction`` (30 %) or more, each relative to its value (a single
+target's range moves a few per cent per cycle; two beating targets swing it
+by tens of per cent), combined by ``variation_rule``, the next cycle transmits
+``n_frequencies`` carriers; it returns to two after ``release_cycles``
+consecutive cycles in which no peak held a same-speed pair. The patent's text
+reads "amplitude and phase"; the default is "or" because in simulation (a
+same-speed pair 5-30 m apart, default scintillation) "or" switches within 1-3
+cycles and "and" takes a median of about 5 (some pairs 20 or more), while a
+single scintillating target spends about 15 % of cycles in three-carrier mode
+with "or" and none with "and"; the cost of a false switch is one 3.1 ms cycle
+instead of 2.0 ms. In a batch, slot b of every call is one sensor with its own
+state (``observe`` is slot 0); a frame captured with two carriers has zero
+rows for the carriers not transmitted. ``reset()`` clears all slots.
 """
 
 from __future__ import annotations
@@ -83,6 +92,8 @@ class MfcwConfig:
     max_range_m: float = 150.0
     max_speed_mps: float = 60.0
     fov_deg: float = 10.0
+    rcs_fluctuation_db: float = 1.0
+    scatterer_jitter_m: float = 1e-3
     tx_power_dbm: float = 10.0
     antenna_gain_dbi: float = 20.0
     noise_figure_db: float = 12.0
@@ -93,7 +104,8 @@ class MfcwConfig:
     max_targets_per_peak: int | None = None
     mode: str = "fixed"
     variation_fraction: float = 0.3
-    variation_rule: str = "and"
+    variation_rule: str = "or"
+    variation_window_cycles: int = 3
     release_cycles: int = 2
     doppler_gate_mps: float = 1.5
 
@@ -107,6 +119,8 @@ class MfcwConfig:
         require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
         require_range(o, "max_speed_mps", self.max_speed_mps, 0.0, 300.0, lo_open=True)
         require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True)
+        require_range(o, "rcs_fluctuation_db", self.rcs_fluctuation_db, 0.0, 20.0)
+        require_range(o, "scatterer_jitter_m", self.scatterer_jitter_m, 0.0, 0.1)
         require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 40.0)
         require_range(o, "antenna_gain_dbi", self.antenna_gain_dbi, 0.0, 50.0)
         require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
@@ -119,6 +133,7 @@ class MfcwConfig:
         require_choice(o, "mode", self.mode, ("fixed", "adaptive"))
         require_range(o, "variation_fraction", self.variation_fraction, 0.0, 1.0, lo_open=True)
         require_choice(o, "variation_rule", self.variation_rule, ("and", "or"))
+        require_int(o, "variation_window_cycles", self.variation_window_cycles, 2, 50)
         require_int(o, "release_cycles", self.release_cycles, 1, 1000)
         require_positive(o, "doppler_gate_mps", self.doppler_gate_mps)
         limit = max_targets(self.n_frequencies)
@@ -198,8 +213,8 @@ class _Slot:
 
     n_active: int = 2
     doppler_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    phase_step: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    amplitude: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))  # (peaks, window)
+    phase_step: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))
     pair_free_cycles: int = 0
 
 
@@ -269,12 +284,12 @@ class MfcwRadar(RadarFrontEnd):
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         cfg = self.config
         scat = ScattererBatch.from_scenes(scenes, math.radians(cfg.fov_deg))
+        scat = scat.scintillate(rng, cfg.rcs_fluctuation_db, cfg.scatterer_jitter_m)
         modes = self.slot_n_frequencies(len(scenes))
         out = np.zeros((len(scenes), cfg.n_frequencies, cfg.n_samples), dtype=np.complex64)
         for m in np.unique(modes):
             idx = np.nonzero(modes == m)[0]
-            sub = ScattererBatch(*(a[idx] for a in (scat.x, scat.y, scat.vx, scat.vy,
-                                                     scat.rcs_m2)))
+            sub = scat.select(idx)
             out[idx] = synthesize_frames(sub, self.plan(int(m)), cfg.link, rng,
                                          n_rows=cfg.n_frequencies)
         return out
@@ -369,9 +384,10 @@ class MfcwRadar(RadarFrontEnd):
             values = info["values"]
             fd = info["doppler_hz"]
             amp = np.abs(values[:, 0])
-            step = np.angle(values[:, 0] * np.conj(values[:, 1]))
+            step = np.mod(np.angle(values[:, 0] * np.conj(values[:, 1])), 2.0 * np.pi)
+            amp_hist, step_hist = self._extend_history(slot, fd, amp, step)
             if m == 2:
-                if self._beating(slot, fd, amp, step):
+                if self._beating(amp_hist, step_hist):
                     slot.n_active = cfg.n_frequencies
                     slot.pair_free_cycles = 0
                 else:
@@ -383,26 +399,53 @@ class MfcwRadar(RadarFrontEnd):
                     slot.pair_free_cycles += 1
                 slot.n_active = (2 if slot.pair_free_cycles >= cfg.release_cycles
                                  else cfg.n_frequencies)
-            slot.doppler_hz, slot.amplitude, slot.phase_step = fd, amp, step
+            slot.doppler_hz, slot.amplitude, slot.phase_step = fd, amp_hist, step_hist
 
-    def _beating(self, slot: _Slot, fd, amp, step) -> bool:
-        """A Doppler peak whose amplitude and/or phase step varied by the set fraction."""
+    def _extend_history(self, slot: _Slot, fd, amp, step):
+        """Each peak's amplitude and phase step over the last cycles (NaN where unseen).
+
+        A peak continues the history of the last cycle's peak nearest in
+        Doppler, within ``doppler_gate_mps``.
+        """
         cfg = self.config
-        if fd.size == 0 or slot.doppler_hz.size == 0:
+        window = cfg.variation_window_cycles
+        amp_hist = np.full((fd.size, window), np.nan)
+        step_hist = np.full((fd.size, window), np.nan)
+        amp_hist[:, -1], step_hist[:, -1] = amp, step
+        if fd.size and slot.doppler_hz.size:
+            gate_hz = 2.0 * cfg.doppler_gate_mps * cfg.carrier_hz / C_MPS
+            dist = np.abs(fd[:, None] - slot.doppler_hz[None, :])
+            nearest = np.argmin(dist, axis=1)
+            matched = dist[np.arange(fd.size), nearest] <= gate_hz
+            old_a = slot.amplitude[nearest][:, 1:]
+            old_s = slot.phase_step[nearest][:, 1:]
+            width = min(window - 1, old_a.shape[1])
+            if width > 0:
+                amp_hist[matched, -1 - width:-1] = old_a[matched, -width:]
+                step_hist[matched, -1 - width:-1] = old_s[matched, -width:]
+        return amp_hist, step_hist
+
+    def _beating(self, amp_hist: np.ndarray, step_hist: np.ndarray) -> bool:
+        """A Doppler peak whose amplitude and/or phase step varied by the set fraction.
+
+        Over the window, amplitude variation = (max - min) / max; phase-step
+        variation = spread of the step (unwrapped about the latest value) over
+        the latest step, i.e. the relative change of the measured range.
+        """
+        cfg = self.config
+        seen = np.sum(np.isfinite(amp_hist), axis=1) >= 2
+        if not np.any(seen):
             return False
-        gate_hz = 2.0 * cfg.doppler_gate_mps * cfg.carrier_hz / C_MPS
-        dist = np.abs(fd[:, None] - slot.doppler_hz[None, :])
-        nearest = np.argmin(dist, axis=1)
-        matched = dist[np.arange(fd.size), nearest] <= gate_hz
-        prev_amp = slot.amplitude[nearest]
-        amp_var = np.abs(amp - prev_amp) / np.maximum(prev_amp, 1e-30)
-        prev_step = np.mod(slot.phase_step[nearest], 2.0 * np.pi)
-        dphi = np.angle(np.exp(1j * (step - prev_step)))
-        phase_var = np.abs(dphi) / np.maximum(prev_step, 1e-30)
+        a, ph = amp_hist[seen], step_hist[seen]
+        top = np.nanmax(a, axis=1)
+        amp_var = (top - np.nanmin(a, axis=1)) / np.maximum(top, 1e-30)
+        latest = ph[:, -1]
+        dev = np.angle(np.exp(1j * (ph - latest[:, None])))
+        phase_var = (np.nanmax(dev, axis=1) - np.nanmin(dev, axis=1)) / np.maximum(latest, 1e-3)
         big_a = amp_var >= cfg.variation_fraction
         big_p = phase_var >= cfg.variation_fraction
         vary = (big_a & big_p) if cfg.variation_rule == "and" else (big_a | big_p)
-        return bool(np.any(matched & vary))
+        return bool(np.any(vary))
 
 
 register_radar("mfcw", lambda **kw: MfcwRadar(MfcwConfig(**kw)))

@@ -304,3 +304,24 @@ def _circular_mean(psi: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _chi2_isf(p: float, dof: int) -> float:
     return float(chi2.isf(p, dof))
+
+
+def tone_crb(psi: np.ndarray, amp: np.ndarray, m: int, noise_var: float) -> np.ndarray:
+    """Cramer-Rao bound (std, rad) on each psi_k of one peak's k tones.
+
+    Model S_i = sum_k A_k exp(-j psi_k i) + complex white noise of variance
+    ``noise_var`` per value; unknowns (Re A_k, Im A_k, psi_k). For one tone
+    this is sqrt(6 / (snr m (m^2 - 1))) with snr = |A|^2 / noise_var, i.e.
+    sqrt(var phi_1 + var phi_2) = sqrt(1 / snr) for m = 2.
+    """
+    psi = np.atleast_1d(np.asarray(psi, float))
+    amp = np.atleast_1d(np.asarray(amp, complex))
+    i = np.arange(m)
+    cols = []
+    for p, a in zip(psi, amp, strict=True):
+        e = np.exp(-1j * p * i)
+        cols += [e, 1j * e, a * (-1j * i) * e]
+    d = np.stack(cols, axis=1)
+    fisher = 2.0 / noise_var * np.real(np.conj(d).T @ d)
+    cov = np.linalg.inv(fisher)
+    return np.sqrt(np.diag(cov)[2::3])
