@@ -477,7 +477,7 @@ def _count_pair(x, ca, cb, fd, scale, plan, kernel, clock_hz) -> float:
     reading = 2.0 * np.pi * a[valid] / total[valid]
     sign = 1.0 if fd >= 0 else -1.0
     # Two carriers' Doppler differ slightly: the reading drifts; refer it to t = 0.
-    drift = (abs(omega[ca]) - abs(omega[cb])) * a_start[valid]
+    drift = (abs(omega[ca]) - abs(omega[cb])) * b_cross[valid]
     value = sign * (reading - drift)
     # Undo the slot offsets (the same compensation as the FFT path).
     tau = plan.slot_offsets_s

@@ -1,0 +1,234 @@
+"""Dual-antenna two-frequency radar: range, speed and signed azimuth; the phase counter."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from radar.cw_doppler import C_MPS
+from radar.dual2f import DualAntennaConfig, DualAntennaRadar
+from radar.registry import make_radar
+from radar.scene import Scene, Target
+from tests.cw_helpers import N_SIGMA, match, range_sigma_m, speed_sigma_mps
+
+STEADY = dict(rcs_fluctuation_db=0.0, scatterer_jitter_m=0.0)
+
+
+def _radial_target(radar, range_m, azimuth_deg, rate_mps, snr_db):
+    """A point target at an SNR (per channel, coherent) set through its RCS."""
+    rcs = float(snr_db - radar.expected_snr_db(range_m, 0.0))
+    az = math.radians(azimuth_deg)
+    return Target(range_m * math.cos(az), range_m * math.sin(az),
+                  rate_mps * math.cos(az), rate_mps * math.sin(az), rcs)
+
+
+def azimuth_sigma_rad(cfg: DualAntennaConfig, snr_db: float, azimuth_rad: float) -> float:
+    """CRB of the FFT detector's azimuth.
+
+    Each antenna's group phases are referred to the group centres: var = 1 /
+    (2 n snr) for an n-carrier group, so var(dphi_i) = 1/(2 M snr) + 1/(2 (M-1)
+    snr); theta = arcsin(c (dphi_1 - dphi_2) / (8 pi l F)) with F the step
+    between the group centres.
+    """
+    snr = 10.0 ** (snr_db / 10.0)
+    m = cfg.n_range_frequencies
+    var_dphi = 1.0 / (2 * m * snr) + 1.0 / (2 * (m - 1) * snr)
+    scale = 8.0 * math.pi * cfg.antenna_half_spacing_m * cfg.group_step_hz * math.cos(azimuth_rad)
+    return C_MPS * math.sqrt(2.0 * var_dphi) / scale
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    range_m=st.floats(5.0, 140.0),
+    azimuth_deg=st.floats(-14.0, 14.0),
+    rate_mps=st.floats(-60.0, 60.0),
+    snr_db=st.floats(30.0, 50.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_single_target_range_speed_and_azimuth_within_the_bound(
+    range_m, azimuth_deg, rate_mps, snr_db, seed
+):
+    """6 sigma of the bounds (range over M carriers and two antennas; azimuth above).
+
+    Speed adds the near-field allowance |v| l^2 / R^2: the radar reports the
+    mean of the two antennas' range rates, not the array centre's.
+    """
+    radar = DualAntennaRadar(DualAntennaConfig(**STEADY))
+    cfg = radar.config
+    target = _radial_target(radar, range_m, azimuth_deg, rate_mps, snr_db)
+    dets = radar.observe(Scene([target]), np.random.default_rng(seed))
+    assert len(dets) >= 1
+    best = int(np.argmax(dets.snr_db))
+    m = cfg.n_range_frequencies
+    tol_r = N_SIGMA * range_sigma_m(snr_db, m, cfg.range_step_hz, n_averaged=2) + 0.01
+    tol_a = N_SIGMA * azimuth_sigma_rad(cfg, snr_db, math.radians(azimuth_deg)) + 2e-4
+    ts = cfg.n_channels * cfg.dwell_s
+    near_field = abs(rate_mps) * cfg.antenna_half_spacing_m**2 / range_m**2
+    tol_v = N_SIGMA * speed_sigma_mps(snr_db, cfg.n_samples, ts, cfg.carrier_hz, 2 * m)
+    tol_v += near_field + 1e-3
+    assert abs(dets.range_m[best] - range_m) <= tol_r
+    assert abs(dets.azimuth_rad[best] - math.radians(azimuth_deg)) <= tol_a
+    assert abs(dets.range_rate_mps[best] - rate_mps) <= tol_v
+    assert abs(dets.snr_db[best] - snr_db) <= 1.0
+    assert np.all(np.delete(dets.snr_db, best) < 20.0)  # only noise false alarms besides
+
+
+def test_left_and_right_targets_get_opposite_signs():
+    radar = DualAntennaRadar()
+    scene = Scene([
+        _radial_target(radar, 40.0, 6.0, -10.0, 40.0),  # left
+        _radial_target(radar, 40.0, -6.0, -14.0, 40.0),  # right
+    ])
+    dets = radar.observe(scene, np.random.default_rng(0))
+    ti, di = match(dets, [40.0, 40.0], [-10.0, -14.0])
+    assert len(ti) == 2
+    az = dets.azimuth_rad[di][np.argsort(ti)]
+    assert az[0] > 0 > az[1]
+    assert np.allclose(np.degrees(az), [6.0, -6.0], atol=0.3)
+
+
+def _raw_phase_steps(cfg, range_m, azimuth_rad):
+    """dphi_i = 4 pi F R_i / c mod 2 pi at each antenna (antenna 1 at y = -l)."""
+    x, y = range_m * math.cos(azimuth_rad), range_m * math.sin(azimuth_rad)
+    steps = []
+    for ant_y in (-cfg.antenna_half_spacing_m, cfg.antenna_half_spacing_m):
+        r_i = math.hypot(x, y - ant_y)
+        steps.append((4.0 * math.pi * cfg.group_step_hz * r_i / C_MPS) % (2.0 * math.pi))
+    return steps
+
+
+@pytest.mark.parametrize("azimuth_deg", [17.5, -17.5])
+def test_azimuth_near_the_unambiguous_limit_survives_the_phase_wrap(azimuth_deg):
+    """|dphi_1 - dphi_2| = 0.96 pi, with a range where the raw difference leaves (-pi, pi]."""
+    cfg = DualAntennaConfig(fov_deg=18.0, **STEADY)
+    assert cfg.unambiguous_azimuth_deg > 18.0
+    az = math.radians(azimuth_deg)
+    for range_m in np.arange(40.0, 40.2, 0.002):
+        d1, d2 = _raw_phase_steps(cfg, range_m, az)
+        if abs(d1 - d2) > math.pi:
+            break
+    else:
+        pytest.fail("no range with a wrapped phase difference found")
+    true_diff = 8 * math.pi * cfg.antenna_half_spacing_m * cfg.group_step_hz * math.sin(az) / C_MPS
+    assert 0.9 * math.pi < abs(true_diff) < math.pi
+    radar = DualAntennaRadar(cfg)
+    target = _radial_target(radar, float(range_m), azimuth_deg, -12.0, 50.0)
+    dets = radar.observe(Scene([target]), np.random.default_rng(5))
+    assert len(dets) == 1
+    tol = N_SIGMA * azimuth_sigma_rad(cfg, 50.0, az) + 2e-4
+    assert dets.azimuth_rad[0] == pytest.approx(az, abs=tol)
+
+
+def test_fov_and_spacing_beyond_the_unambiguous_angle_are_refused():
+    with pytest.raises(ValueError, match="fov_deg"):
+        DualAntennaConfig(fov_deg=19.0)
+    with pytest.raises(ValueError, match="fov_deg"):
+        DualAntennaConfig(antenna_half_spacing_m=0.3)  # arcsin(0.156) = 9 deg < 15 deg
+
+
+def _counter_vs_fft(clock_hz, seed=3):
+    """The same signals through the FFT and the counter detectors, 60 dB targets."""
+    fft = DualAntennaRadar(DualAntennaConfig(**STEADY))
+    cnt = DualAntennaRadar(DualAntennaConfig(phase_detector="counter", counter_clock_hz=clock_hz,
+                                             **STEADY))
+    cases = [(25.0, 8.0, -15.0), (40.0, -3.0, 6.0), (60.0, 12.0, -33.0), (30.0, -13.0, 48.0)]
+    scenes = [Scene([_radial_target(fft, r, a, v, 60.0)]) for r, a, v in cases]
+    signals = fft.synthesize(scenes, np.random.default_rng(seed))
+    out = []
+    for sig, (_, a, _) in zip(signals, cases, strict=True):
+        df, dc = fft.process(sig), cnt.process(sig)
+        assert len(df) == 1 and len(dc) == 1 and dc.extras["counter_valid"][0] == 1.0
+        out.append((df.azimuth_rad[0], dc.azimuth_rad[0], dc.extras["phase_quantization_rad"][0],
+                    math.radians(a)))
+    return cnt.config, out
+
+
+@pytest.mark.parametrize("clock_hz", [2e5, 1e6, 2e7])
+def test_counter_detector_agrees_with_fft_within_its_quantisation(clock_hz):
+    """A reading is off by at most one count in a and in a + b: |d dphi_i| <= 2 q.
+
+    With q = 2 pi |fd| / f_clock, |d theta| <= c (2 * 2 q) / (8 pi l (f2 - f1) cos theta),
+    plus the noise of both detectors at 60 dB (6 sigma of the counter's two-phase bound).
+    """
+    cfg, rows = _counter_vs_fft(clock_hz)
+    snr = 1e6
+    for az_fft, az_cnt, q, az in rows:
+        scale = 8 * math.pi * cfg.antenna_half_spacing_m * cfg.azimuth_step_hz * math.cos(az)
+        bound = C_MPS * 4.0 * q / scale
+        noise = N_SIGMA * C_MPS * math.sqrt(2.0 * (1.0 / snr)) / scale
+        assert abs(az_cnt - az_fft) <= bound + noise
+
+
+def test_counter_error_shrinks_with_the_clock_rate():
+    errors = []
+    for clock_hz in (2e5, 1e6, 2e7):
+        _, rows = _counter_vs_fft(clock_hz)
+        errors.append(np.mean([abs(c - f) for f, c, _, _ in rows]))
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_same_speed_pair_is_separated_per_antenna_before_the_azimuth_step():
+    """Two trucks at one speed, 20 m apart, one left and one right (SNR 58 and 72 dB)."""
+    radar = DualAntennaRadar(DualAntennaConfig(**STEADY))
+    truth = [(15.0, 5.0), (35.0, -8.0)]
+    scene = Scene([_radial_target(radar, r, a, -10.0, 0.0) for r, a in truth])
+    scene = Scene([Target(t.x, t.y, -10.0, 0.0, 30.0) for t in scene])  # same vx, 30 dBsm
+    for dets in radar.observe_batch([scene] * 4, np.random.default_rng(6)):
+        assert len(dets) == 2 and np.all(dets.extras["n_in_peak"] == 2)
+        order = np.argsort(dets.range_m)
+        assert np.allclose(dets.range_m[order], [15.0, 35.0], atol=0.5)
+        assert np.allclose(np.degrees(dets.azimuth_rad[order]), [5.0, -8.0], atol=0.5)
+
+
+def test_targets_outside_the_field_of_view_are_not_seen():
+    radar = DualAntennaRadar()
+    outside = _radial_target(radar, 30.0, 17.0, -10.0, 50.0)
+    inside = _radial_target(radar, 30.0, 14.0, 10.0, 50.0)
+    dets = radar.observe(Scene([outside, inside]), np.random.default_rng(1))
+    assert len(dets) == 1 and dets.range_rate_mps[0] == pytest.approx(10.0, abs=0.05)
+
+
+def test_batch_equals_single_frames_and_cycle_time():
+    radar = DualAntennaRadar()
+    scenes = [Scene([_radial_target(radar, 20.0 + 15 * i, 4.0 - 3 * i, -5.0 * i, 40.0)])
+              for i in range(3)]
+    signals = radar.synthesize(scenes, np.random.default_rng(2))
+    assert signals.dtype == np.complex64 and signals.shape == (3, 10, 512)
+    for sig, dets in zip(signals, radar.process(signals), strict=True):
+        single = radar.process(sig)
+        assert np.allclose(single.azimuth_rad, dets.azimuth_rad)
+    assert radar.cycle_time_s == pytest.approx(10 * 512 * 1.2e-6)
+
+
+def test_make_radar_builds_the_dual_radar():
+    radar = make_radar("dual2f", phase_detector="counter", fov_deg=10.0)
+    assert isinstance(radar, DualAntennaRadar) and radar.config.phase_detector == "counter"
+
+
+@pytest.mark.parametrize(
+    "field, kwargs",
+    [
+        ("range_step_hz", dict(range_step_hz=2e6)),  # 75 m unambiguous < 150 m
+        ("dwell_s", dict(dwell_s=5e-7)),  # shorter than the round trip
+        ("dwell_s", dict(dwell_s=5e-6)),  # +-19 m/s unambiguous < 60 m/s
+        ("azimuth_step_hz", dict(azimuth_step_hz=1e6)),  # not larger than the range group
+        ("phase_detector", dict(phase_detector="zero-crossing")),
+        ("n_range_frequencies", dict(n_range_frequencies=7)),
+        ("counter_clock_hz", dict(counter_clock_hz=0.0)),
+        ("antenna_half_spacing_m", dict(antenna_half_spacing_m=-0.1)),
+        ("noise_figure_db", dict(noise_figure_db=float("inf"))),
+    ],
+)
+def test_bad_settings_raise_naming_the_field(field, kwargs):
+    with pytest.raises(ValueError, match=field):
+        DualAntennaConfig(**kwargs)
+
+
+def test_documented_figures_follow_from_the_defaults():
+    cfg = DualAntennaConfig()
+    assert cfg.unambiguous_azimuth_deg == pytest.approx(18.2, abs=0.05)
+    assert cfg.unambiguous_range_m == pytest.approx(199.9, abs=0.1)
+    assert cfg.max_unambiguous_speed_mps == pytest.approx(81.2, abs=0.2)
+    assert cfg.antenna_carriers_hz.max() - cfg.carrier_hz < 1e9  # inside 76-77 GHz
