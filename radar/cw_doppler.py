@@ -55,6 +55,8 @@ NEWTON_STEPS = 3
 #: Relative carrier spread below which channels share a least-squares basis:
 #: at +-83 kHz Doppler and a 3 ms record the phase ramp stays under 0.01 cycle.
 BASIS_SCALE_TOL = 1e-4
+#: Synthesis works on (frames, scatterers, channels, samples) blocks of at most this size.
+SYNTH_CHUNK_ELEMENTS = 1 << 21
 
 
 @dataclass(frozen=True)
@@ -152,15 +154,6 @@ class ChannelPlan:
         return 0.5 / self.sample_period_s
 
 
-def _cis(phase: np.ndarray) -> np.ndarray:
-    """exp(j phase) as complex64, reducing large float64 phases first."""
-    ph = np.mod(phase, 2.0 * np.pi).astype(np.float32)
-    out = np.empty(ph.shape, dtype=np.complex64)
-    out.real = np.cos(ph)
-    out.imag = np.sin(ph)
-    return out
-
-
 @dataclass(frozen=True)
 class ScattererBatch:
     """Point scatterers of a batch padded to (batch, S); padding has rcs 0.
@@ -234,34 +227,45 @@ def synthesize_frames(
 
     Unused rows are channels that were not transmitted this cycle (the
     adaptive MFCW radar's two-frequency cycles in a three-frequency frame).
+    The carrier phase -4 pi f R0 / c is reduced mod 2 pi in float64; the
+    Doppler ramp (at most ~1e3 rad over a record) is accurate to ~1e-4 rad
+    in float32, below the noise of a 60 dB per-sample SNR.
     """
     n_batch, n_scat = scat.x.shape
     n_ch = plan.n_channels
     rows = n_ch if n_rows is None else n_rows
     n = plan.n_samples
-    f = plan.carrier_hz[None, :]  # (1, n_ch)
-    t = plan.sample_times_s[None, None, :] + plan.slot_offsets_s[None, :, None]  # (1, n_ch, N)
-    sig = np.zeros((n_batch, n_ch, n), dtype=np.complex64)
-    for s in range(n_scat):
-        dx = scat.x[:, s : s + 1]
-        dy = scat.y[:, s : s + 1] - plan.antenna_y_m[None, :]
-        r = np.hypot(dx, dy)  # (B, n_ch)
-        rdot = (dx * scat.vx[:, s : s + 1] + dy * scat.vy[:, s : s + 1]) / r
-        rcs = scat.rcs_m2[:, s : s + 1]
+    f = plan.carrier_hz[None, None, :]  # (1, 1, C)
+    k = 4.0 * np.pi * f / C_MPS
+    tau = plan.slot_offsets_s[None, None, :]
+    t = plan.sample_times_s.astype(np.float32)
+    out = np.zeros((n_batch, rows, n), dtype=np.complex64)
+    chunk = max(1, SYNTH_CHUNK_ELEMENTS // max(1, n_scat * n_ch * n))
+    for lo in range(0, n_batch, chunk):
+        sl = slice(lo, min(n_batch, lo + chunk))
+        dx = scat.x[sl, :, None]
+        dy = scat.y[sl, :, None] - plan.antenna_y_m[None, None, :]
+        r = np.hypot(dx, dy)  # (b, S, C)
+        rdot = (dx * scat.vx[sl, :, None] + dy * scat.vy[sl, :, None]) / r
+        rcs = scat.rcs_m2[sl, :, None]
         amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
         if scat.range_offset_m is not None:
-            r = r + scat.range_offset_m[:, s : s + 1]
-        k = 4.0 * np.pi * f / C_MPS
-        phase0 = np.mod(-k * r, 2.0 * np.pi)
-        phase = phase0[:, :, None] - (k * rdot)[:, :, None] * t
-        sig += amp[:, :, None].astype(np.float32) * _cis(phase)
+            r = r + scat.range_offset_m[sl, :, None]
+        omega = -k * rdot  # (b, S, C) rad/s
+        phasor = amp * np.exp(1j * np.mod(-k * r + omega * tau, 2.0 * np.pi))
+        ramp = _cis_f32(omega.astype(np.float32)[..., None] * t)  # (b, S, C, N)
+        out[sl, :n_ch] = np.einsum("bsc,bscn->bcn", phasor.astype(np.complex64), ramp)
     noise = rng.standard_normal((n_batch, n_ch, n, 2), dtype=np.float32)
     noise *= np.float32(math.sqrt(0.5))
-    sig += noise.view(np.complex64)[..., 0]
-    if rows == n_ch:
-        return sig
-    out = np.zeros((n_batch, rows, n), dtype=np.complex64)
-    out[:, :n_ch] = sig
+    out[:, :n_ch] += noise.view(np.complex64)[..., 0]
+    return out
+
+
+def _cis_f32(phase: np.ndarray) -> np.ndarray:
+    """exp(j phase) as complex64 from a float32 phase of moderate size."""
+    out = np.empty(phase.shape, dtype=np.complex64)
+    np.cos(phase, out=out.real)
+    np.sin(phase, out=out.imag)
     return out
 
 
@@ -312,6 +316,8 @@ class DopplerProcessor:
         # Sum of n_det unit exponentials (chi-square, 2 n_det dof) exceeds t with prob pfa.
         self.threshold = float(gamma.isf(false_alarm_probability, self.detect_channels.size))
         self.t = plan.sample_times_s
+        self.t32 = self.t.astype(np.float32)
+        self.tau = plan.slot_offsets_s
 
     # -- detection -------------------------------------------------------
     def spectrum(self, x: np.ndarray) -> np.ndarray:
@@ -357,13 +363,11 @@ class DopplerProcessor:
         if frame.size == 0:
             return f
         det = self.detect_channels
-        t = self.t
-        tau = self.plan.slot_offsets_s[det]
+        tau = self.tau[det]
         scale = self.scale[det]
         coeff = values[:, det] * np.exp(2j * np.pi * f[:, None] * scale * tau)  # undo compensation
-        own = coeff[:, :, None].astype(np.complex64) * _cis(
-            2.0 * np.pi * f[:, None, None] * scale[None, :, None] * t[None, None, :]
-        )  # (P, n_det, N)
+        w = (2.0 * np.pi * f[:, None, None] * scale[None, :, None]).astype(np.float32)
+        own = coeff[:, :, None].astype(np.complex64) * _cis_f32(w * self.t32)  # (P, n_det, N)
         starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
         model = np.add.reduceat(own, starts, axis=0)  # peaks are grouped by frame
         group = np.cumsum(np.r_[False, frame[1:] != frame[:-1]])
@@ -379,7 +383,7 @@ class DopplerProcessor:
         w2 = (-((2.0 * np.pi * t) ** 2)).astype(np.float32)
         f = f0.astype(np.float64).copy()
         for _ in range(NEWTON_STEPS):
-            e = _cis(-2.0 * np.pi * f[:, None] * t[None, :])[:, None, :]  # (P, 1, N)
+            e = _cis_f32((-2.0 * np.pi * f[:, None]).astype(np.float32) * self.t32)[:, None, :]
             u = xw * e
             y0 = u.sum(axis=-1)
             y1 = (u * w1).sum(axis=-1)
@@ -416,7 +420,6 @@ class DopplerProcessor:
         freq[inverse, slot] = doppler_hz
         used[inverse, slot] = True
         # Unused (padding) columns are decoupled below: zero Gram entries, unit diagonal.
-        t = self.t
         n = self.plan.n_samples
         ts = self.plan.sample_period_s
         xs = x[frames]  # (F, n_ch, N)
@@ -426,7 +429,8 @@ class DopplerProcessor:
         eye = np.eye(k_max, dtype=bool)[None]
         for chans, scale in self.basis_groups:
             fj = freq * scale
-            basis = np.conj(_cis(2.0 * np.pi * fj[:, :, None] * t[None, None, :]))  # (F, K, N)
+            w = (-2.0 * np.pi * fj[:, :, None]).astype(np.float32)
+            basis = _cis_f32(w * self.t32)  # (F, K, N): the conjugate basis
             rhs = np.einsum("fkn,fcn->fkc", basis, xs[:, chans]).astype(complex)
             alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
             gram = np.where(both_used, _dirichlet(alpha, n), 0.0)
@@ -434,7 +438,7 @@ class DopplerProcessor:
             inv = np.linalg.inv(gram)
             sol = inv.astype(complex) @ rhs  # (F, K, C)
             for c_local, j in enumerate(chans):
-                comp = np.exp(-2j * np.pi * freq * self.scale[j] * self.plan.slot_offsets_s[j])
+                comp = np.exp(-2j * np.pi * freq * self.scale[j] * self.tau[j])
                 values[:, :, j] = sol[:, :, c_local] * comp
             var += np.real(np.diagonal(inv, axis1=1, axis2=2)) * (len(chans) / n_ch)
         return values[inverse, slot], var[inverse, slot]
