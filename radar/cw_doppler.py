@@ -2,11 +2,11 @@
 
 A *channel* is one (antenna, carrier) combination. The transmitter steps
 through the channels in a fixed order, one dwell ``dt`` each; one pass through
-all active channels is one *sample period* ``Ts = n_active * dt``. Channel j's
+all active slots is one *sample period* ``Ts = n_slots * dt``. Channel j's
 n-th sample is taken at ``t = t_n + tau_j`` with the centred grids::
 
     t_n   = (n - (N - 1) / 2) * Ts            (n = 0 .. N-1)
-    tau_j = (j - (n_active - 1) / 2) * dt     (the channel's slot in the period)
+    tau_j = (s_j - (n_slots - 1) / 2) * dt    (s_j the channel's slot in the period)
 
 so ``t = 0`` is the centre of the cycle; the scene describes the geometry at
 that instant. A scatterer at range R(t) = R0 + Rdot * t from the channel's
@@ -53,7 +53,8 @@ SIDELOBE_GUARD_DB = 85.0
 ZERO_PAD = 2
 NEWTON_STEPS = 3
 #: Relative carrier spread below which channels share a least-squares basis:
-#: at +-83 kHz Doppler and a 3 ms record the phase ramp stays under 0.01 cycle.
+#: at +-83 kHz Doppler and a 3 ms record the residual phase ramp reaches about
+#: 0.01 cycle at the record ends (zero-mean over the centred record).
 BASIS_SCALE_TOL = 1e-4
 #: Synthesis works on (frames, scatterers, channels, samples) blocks of at most this size.
 SYNTH_CHUNK_ELEMENTS = 1 << 21

@@ -45,9 +45,15 @@ one reading per Doppler period, corrected for the slot offsets and the small
 Doppler difference between the carriers and averaged over the record as the
 patent's microcomputer would. A reading is quantised to 2 pi |fd| / f_clock.
 The counter measures one tone per signal: peaks holding several same-speed
-targets use the FFT-domain separation, and a peak with no complete Doppler
-period in the record (|range rate| < about 0.1 m/s) falls back to the FFT
-phase (extras ``counter_valid`` = 0).
+targets use the FFT-domain separation, and a peak without a complete Doppler
+period inside the middle 80 % of the record (|range rate| below about 0.7 m/s
+with the defaults) falls back to the FFT phase (extras ``counter_valid`` = 0).
+
+Each antenna is processed on its own (detection, Doppler, amplitudes) and the
+peaks are paired by Doppler: near the radar the two antennas see different
+range rates (d(R1 - R2)/dt = 2 l cos(theta) dtheta/dt, 1 m/s for a target
+at 3 m crossing at 60 m/s), so their Doppler peaks need not coincide. The
+range rate reported is the mean of the two.
 """
 
 from __future__ import annotations
