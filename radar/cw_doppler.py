@@ -51,7 +51,7 @@ WINDOW = "blackmanharris"
 #: sidelobes, not targets (the window's sidelobe level less a margin).
 SIDELOBE_GUARD_DB = 85.0
 ZERO_PAD = 2
-NEWTON_STEPS = 3
+NEWTON_STEPS = 2  # per stage: windowed, then maximum likelihood
 #: Relative carrier spread below which channels share a least-squares basis:
 #: at +-83 kHz Doppler and a 3 ms record the residual phase ramp reaches about
 #: 0.01 cycle at the record ends (zero-mean over the centred record).
@@ -407,13 +407,12 @@ class DopplerProcessor:
         n_ch = self.plan.n_channels
         if n_peaks == 0:
             return np.zeros((0, n_ch), complex), np.zeros(0)
-        # Slot of each peak within its frame, to pad frames to K peaks.
-        order = np.argsort(frame, kind="stable")
-        fr = frame[order]
-        starts = np.searchsorted(fr, fr, side="left")
-        slot = np.empty(n_peaks, dtype=int)
-        slot[order] = np.arange(n_peaks) - starts
-        frames, inverse = np.unique(frame, return_inverse=True)
+        # Peaks come grouped by frame; slot = index of a peak within its frame.
+        first = np.r_[True, frame[1:] != frame[:-1]]
+        inverse = np.cumsum(first) - 1
+        starts = np.flatnonzero(first)
+        frames = frame[starts]
+        slot = np.arange(n_peaks) - starts[inverse]
         k_max = int(slot.max()) + 1
         n_fr = frames.size
         freq = np.zeros((n_fr, k_max))
