@@ -232,3 +232,14 @@ def test_documented_figures_follow_from_the_defaults():
     assert cfg.unambiguous_range_m == pytest.approx(199.9, abs=0.1)
     assert cfg.max_unambiguous_speed_mps == pytest.approx(81.2, abs=0.2)
     assert cfg.antenna_carriers_hz.max() - cfg.carrier_hz < 1e9  # inside 76-77 GHz
+
+
+def test_near_field_doppler_split_between_the_antennas_still_gives_one_detection():
+    """At 3 m, -10 deg, closing at 60 m/s the antennas' range rates differ by 1 m/s."""
+    radar = DualAntennaRadar()
+    az = math.radians(-10.0)
+    target = Target(3.0 * math.cos(az), 3.0 * math.sin(az), -60.0, 0.0, 10.0)
+    for dets in radar.observe_batch([Scene([target])] * 3, np.random.default_rng(4)):
+        assert len(dets) == 1
+        assert dets.range_m[0] == pytest.approx(3.0, abs=0.05)
+        assert dets.azimuth_rad[0] == pytest.approx(az, abs=math.radians(0.2))

@@ -317,3 +317,19 @@ def test_unambiguous_range_and_speed_follow_from_the_settings():
     assert cfg.unambiguous_range_m == pytest.approx(C_MPS / 1.5e6)
     assert cfg.max_unambiguous_speed_mps > 60.0
     assert cfg.speed_resolution_mps(3) < 1.0
+
+
+def test_tone_crb_matches_the_single_tone_formula():
+    for m in (2, 3, 5):
+        snr = 1000.0
+        got = tone_crb(np.array([0.7]), np.array([math.sqrt(snr) * np.exp(0.3j)]), m, 1.0)
+        assert got[0] == pytest.approx(math.sqrt(6.0 / (snr * m * (m * m - 1))), rel=1e-9)
+
+
+def test_range_is_ambiguous_beyond_c_over_2df_as_documented():
+    """A big target past the unambiguous range folds back (the two-frequency CW ghost)."""
+    radar = MfcwRadar(MfcwConfig(rcs_fluctuation_db=0.0))
+    r_unamb = radar.config.unambiguous_range_m
+    dets = radar.observe(Scene([Target(r_unamb + 30.0, 0.0, -5.0, 0.0, 40.0)]),
+                         np.random.default_rng(0))
+    assert len(dets) == 1 and dets.range_m[0] == pytest.approx(30.0, abs=1.0)
