@@ -5,7 +5,9 @@ Importing a radar's module registers it with ``make_radar`` by name.
 
 from radar import testing
 from radar.detections import Detections
+from radar.dual2f import DualAntennaConfig, DualAntennaRadar
 from radar.fmcw import FmcwDbfConfig, FmcwDbfRadar
+from radar.mfcw import MfcwConfig, MfcwRadar
 from radar.registry import make_radar, radar_names
 from radar.scene import Scene, Target
 from radar.tracking import KalmanTracker, TrackerConfig, Tracks
@@ -18,6 +20,10 @@ __all__ = [
     "radar_names",
     "FmcwDbfRadar",
     "FmcwDbfConfig",
+    "MfcwRadar",
+    "MfcwConfig",
+    "DualAntennaRadar",
+    "DualAntennaConfig",
     "KalmanTracker",
     "TrackerConfig",
     "Tracks",
