@@ -194,11 +194,15 @@ def _brake_accel(v: float, tau: float, decel: float, ramp: float, floor: float) 
 
 
 def _integrate(s: _AgentState, accel: float, dt: float, floor: float | None = None) -> None:
-    """Constant acceleration over dt, stopping exactly at ``floor`` speed when braking."""
+    """Constant acceleration over dt, stopping exactly at ``floor`` speed when braking.
+
+    A speed that would end within ``_STOPPED_MPS`` of the floor snaps to it, so
+    rounding never leaves a braking agent creeping a hair above its floor.
+    """
     v0 = s.vx
     v1 = v0 + accel * dt
-    if floor is not None and v1 < floor:
-        t_stop = (v0 - floor) / -accel
+    if floor is not None and v1 < floor + _STOPPED_MPS:
+        t_stop = min(max((v0 - floor) / -accel, 0.0), dt)
         s.x += v0 * t_stop + 0.5 * accel * t_stop * t_stop + floor * (dt - t_stop)
         s.vx = floor
         s.ax = 0.0
