@@ -212,9 +212,8 @@ def scenario_facts(scenario: Any) -> dict[str, Any]:
 
 def run_episode(job: Job) -> dict[str, Any]:
     """Run one episode; returns {"index", "record", "trace" (dict of lists or None)}."""
-    from env.brake_env import RadarBrakeEnv
-
     from controller import action_to_decel
+    from env.brake_env import RadarBrakeEnv
 
     controller = _controller_for(job)
     env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar)
