@@ -14,14 +14,22 @@ import sys
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "radar": ("train.radar_demo", "simulate a multi-target scene through the FMCW-DBF radar, "
-                                  "print detections against truth and write PNGs"),
+    "radar": (
+        "train.radar_demo",
+        "simulate a multi-target scene through the FMCW-DBF radar, "
+        "print detections against truth and write PNGs",
+    ),
     "train": ("train.train", "train a brake policy with stable-baselines3 (PPO or SAC)"),
-    "benchmark": ("train.benchmark_cmd", "run controllers over a scenario suite, score, "
-                                         "tabulate and plot"),
+    "benchmark": (
+        "train.benchmark_cmd",
+        "run controllers over a scenario suite, score, tabulate and plot",
+    ),
     "baseline": ("train.baseline_cmd", "the patent's stopping-distance rule alone, quickly"),
-    # `make demo` runs this for now; it is the radar demo until a fuller demo lands.
-    "demo": ("train.radar_demo", "the project demo (currently the radar demo)"),
+    "demo": (
+        "train.demo",
+        "what `make demo` runs: the radar demo, then the benchmark of every "
+        "controller on the default suites",
+    ),
 }
 
 
