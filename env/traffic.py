@@ -391,7 +391,7 @@ class LeadTruth:
 
 def _trusted_target(x: float, y: float, vx: float, vy: float, rcs_dbsm: float,
                     width_m: float) -> Target:
-    """A Target built without re-running its validation (about 35 us a target).
+    """A Target built without re-running its validation (about 8 us a target, per step).
 
     Everything here derives from validated Agents: finite floats, RCS within
     Agent's [-40, 50] dBsm (inside Target's [-60, 60]), width <= 5 m (Target

@@ -20,6 +20,8 @@ def _fmt(owner: str, field: str) -> str:
 
 def require_real(owner: str, field: str, value: object) -> float:
     """Return ``value`` as a finite float, or raise naming the field."""
+    if type(value) is float and math.isfinite(value):  # the common case, fast
+        return value
     if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
         raise ValueError(f"{_fmt(owner, field)} must be a real number, got {value!r}")
     out = float(value)
