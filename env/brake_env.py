@@ -58,6 +58,9 @@ from env.observation import (
     FIELD,
     N_EGO,
     N_TRACK_FIELDS,
+    REQUIRED_DECEL_CAP_MPS2,
+    TTC_CAP_S,
+    closing_features,
     obs_size,
 )
 from env.scenarios import (
@@ -130,6 +133,8 @@ _TRACK_BOUNDS = {
     "azimuth": (-math.pi, math.pi),
     "dtheta_dr": (-1.0, 1.0),
     "angle_valid": (0.0, 1.0),
+    "ttc": (0.0, TTC_CAP_S),
+    "required_decel": (0.0, REQUIRED_DECEL_CAP_MPS2),
 }
 
 
@@ -190,14 +195,14 @@ def tracks_to_observation(
             _TRACK_BOUNDS[name] for name in ("range", "range_rate", "lateral_offset",
                                               "lateral_speed", "azimuth", "dtheta_dr"))
         for i in order:
+            r, rr = _clamp(rng[i], r_lo, r_hi), _clamp(rate[i], rr_lo, rr_hi)
             if has_az[i]:
-                values += (1.0, 1.0 if conf[i] else 0.0, _clamp(rng[i], r_lo, r_hi),
-                           _clamp(rate[i], rr_lo, rr_hi), _clamp(y[i], y_lo, y_hi),
+                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, _clamp(y[i], y_lo, y_hi),
                            _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
                            _clamp(dtdr[i], d_lo, d_hi), 1.0)
             else:
-                values += (1.0, 1.0 if conf[i] else 0.0, _clamp(rng[i], r_lo, r_hi),
-                           _clamp(rate[i], rr_lo, rr_hi), 0.0, 0.0, 0.0, 0.0, 0.0)
+                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, 0.0, 0.0, 0.0, 0.0, 0.0)
+            values += closing_features(r, rr)
     values += _EMPTY_SLOT * (k - len(order))
     return np.array(values, dtype=np.float32)
 
@@ -208,6 +213,7 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 _EMPTY_SLOT = [0.0] * N_TRACK_FIELDS
 _EMPTY_SLOT[FIELD["range"]] = EMPTY_RANGE_M
+_EMPTY_SLOT[FIELD["ttc"]] = TTC_CAP_S
 
 
 _BOUNDS: dict[int, tuple[np.ndarray, np.ndarray]] = {}

@@ -6,7 +6,7 @@ Layout (float32, length ``obs_size(k)``)::
 
 Each of the K track slots holds ``TRACK_FIELDS`` in order; slots are sorted by
 threat (most threatening first). An empty slot has ``present`` = 0, range
-``EMPTY_RANGE_M`` and zeros elsewhere. A track from a radar that measures no
+``EMPTY_RANGE_M``, ttc ``TTC_CAP_S`` and zeros elsewhere. A track from a radar that measures no
 angle has ``angle_valid`` = 0 and azimuth, lateral offset, lateral speed and
 d(theta)/dR set to 0.
 """
@@ -31,15 +31,33 @@ TRACK_FIELDS: tuple[str, ...] = (
     "azimuth",  # rad, positive left
     "dtheta_dr",  # d(azimuth)/d(range), rad/m (the Nissan patent's in-path test)
     "angle_valid",  # 1 if the radar measured the angle
+    # Derived from the track's range and range rate alone (no truth): the two
+    # quantities a braking decision turns on, given so a learned policy need
+    # not learn the division.
+    "ttc",  # range / closing speed, s; TTC_CAP_S when not closing
+    "required_decel",  # closing speed^2 / (2 range), m/s^2: the constant
+    #                    deceleration that would just avoid contact; 0 when not closing
 )
 N_TRACK_FIELDS = len(TRACK_FIELDS)
 FIELD = {name: i for i, name in enumerate(TRACK_FIELDS)}
 EMPTY_RANGE_M = 250.0
+TTC_CAP_S = 20.0
+REQUIRED_DECEL_CAP_MPS2 = 50.0
 DEFAULT_K = 4
 
 
 def obs_size(k: int = DEFAULT_K) -> int:
     return N_EGO + k * N_TRACK_FIELDS
+
+
+def closing_features(range_m: float, range_rate_mps: float) -> tuple[float, float]:
+    """(ttc, required_decel) of a track, capped at TTC_CAP_S and REQUIRED_DECEL_CAP_MPS2."""
+    closing = -range_rate_mps
+    if closing <= 0.0 or range_m <= 0.0:
+        return TTC_CAP_S, 0.0
+    ttc = min(range_m / closing, TTC_CAP_S)
+    required = min(closing * closing / (2.0 * range_m), REQUIRED_DECEL_CAP_MPS2)
+    return ttc, required
 
 
 def track_index(slot: int, name: str) -> int:

@@ -10,7 +10,7 @@ import pytest
 import env  # noqa: F401  (registers RadarBrake-v0)
 from env.batched_env import BatchedRadarBrakeEnv
 from env.brake_env import RadarBrakeEnv, RewardConfig, threat_order, tracks_to_observation
-from env.observation import EMPTY_RANGE_M, N_EGO, decode, obs_size
+from env.observation import EMPTY_RANGE_M, N_EGO, N_TRACK_FIELDS, decode, obs_size
 from env.scenarios import Scenario, get_scenario
 from env.traffic import Agent, Braking, G, Traffic, car, kph
 from radar.base import RadarFrontEnd
@@ -271,7 +271,10 @@ def test_threat_order_puts_in_path_closing_tracks_first():
     obs = tracks_to_observation(tracks, 20.0, 1.0, k=2)
     d = decode(obs)
     assert d.ego_speed == 20.0 and list(d.tracks["range"]) == [60.0, 20.0]
-    assert obs.shape == (N_EGO + 2 * 9,)
+    assert obs.shape == (N_EGO + 2 * N_TRACK_FIELDS,)
+    # The derived closing features: TTC 60 / 20 = 3 s, 20^2 / (2 * 60) m/s^2; 5^2 / (2 * 20).
+    assert d.tracks["ttc"] == pytest.approx([3.0, 4.0])
+    assert d.tracks["required_decel"] == pytest.approx([400.0 / 120.0, 25.0 / 40.0])
 
 
 def test_render_draws_a_birds_eye_view():
