@@ -32,7 +32,14 @@ evaluated at once with numpy; global nearest neighbour with
 management: M-of-N confirmation within a track's first N cycles, coasting
 through up to ``max_coast_misses`` consecutive misses, deletion, stable ids.
 Detections inside an existing track's gate never start a new track (no
-duplicate tracks from a target that returns two detections).
+duplicate tracks from a target that returns two detections). A car's rear face
+returns one or two detections per cycle from anywhere across it (the radar
+resolves its halves inside ~50 m); the gated detections a track did not get
+from the assignment join the one it did, and the track is updated with their
+mean (the face's centroid), nearest-track first. Updating with the assigned
+detection alone would lock a track onto one half of the car: near the ego, a
+50 % overlap target's track then sat 0.5 m off its centre line, outside a
+1.2 m path corridor.
 
 Speed. The environment steps the tracker every 50 ms cycle inside a ~500 us
 budget. filterpy's ``ExtendedKalmanFilter`` object costs ~100 us per track
@@ -67,9 +74,26 @@ class TrackerConfig:
     """Tracker settings; every field validated at construction.
 
     Measurement noise (one sigma) defaults suit a good 77 GHz FMCW radar; the
-    environment sets them per radar. ``process_accel_sigma_mps2`` is the quiet
-    white-acceleration level per axis; ``maneuver_accel_sigma_mps2`` the level
-    used while a manoeuvre is detected, i.e. while the track's exponentially
+    environment sets them per radar. ``extent_sigma_m`` is the lateral spread
+    of a car's detections about its centre line: a radar that resolves a
+    1.8 m rear face returns one or two detections per cycle anywhere across it
+    (and, through glint, up to a metre beyond its edges), so one detection's
+    azimuth variance is sigma_az^2 + (extent_sigma_m / R)^2 (the fmcw_dbf radar
+    measured: 0.5-1.1 m RMS at 15-50 m, where it resolves the face; 0.05-0.2 m
+    beyond 55 m, where it does not). With the radar's angle noise alone (0.08 m
+    at 30 m) the filter takes each detection for the car's centre: its lateral
+    speed swings by metres per second and detections from the other side of
+    the same car fall outside the gate and start phantom tracks. The extent
+    is bounded, not Gaussian: two detections of one car are never more than
+    ``max_lateral_innovation_m`` apart laterally (its width plus glint), so a
+    detection farther than that from a track's predicted lateral position is
+    outside its gate whatever the chi-square test says (without the bound a
+    young track, whose lateral gate spans +-4 m, took the detections of two
+    parked cars 6.3 m apart in turn and sat between them, in the ego's path).
+
+    ``process_accel_sigma_mps2`` is the quiet white-acceleration level per
+    axis; ``maneuver_accel_sigma_mps2`` the level used while a manoeuvre is
+    detected, i.e. while the track's exponentially
     averaged NIS per measurement dimension (weight ``maneuver_nis_smoothing``
     on the newest value) exceeds ``maneuver_nis_threshold`` (its expected
     value is 1 without a manoeuvre). ``init_lateral_speed_sigma_mps`` is the
@@ -78,11 +102,20 @@ class TrackerConfig:
     ``confirm_n`` cycles; a confirmed track is deleted after more than
     ``max_coast_misses`` consecutive misses. d theta / dR is reported as 0
     while |dR/dt| < ``dtheta_dr_min_range_rate_mps``.
+
+    Merging: two tracks with azimuth closer than ``merge_lateral_m`` laterally
+    (less than a car's width: two road users side by side cannot be), within
+    ``merge_range_m`` in range and ``merge_range_rate_mps`` in range rate are
+    one object (a car's two halves, tracked from the cycle both were first
+    seen); they become one track, the older, with the moment-preserving merge
+    of the two estimates. Zero disables merging.
     """
 
     range_sigma_m: float = 0.1
     range_rate_sigma_mps: float = 0.1
     azimuth_sigma_deg: float = 0.15
+    extent_sigma_m: float = 0.7
+    max_lateral_innovation_m: float = 2.5
     process_accel_sigma_mps2: float = 0.5
     maneuver_accel_sigma_mps2: float = 6.0
     maneuver_nis_threshold: float = 3.0
@@ -94,6 +127,9 @@ class TrackerConfig:
     init_lateral_speed_sigma_mps: float = 2.0
     max_tracks: int = 64
     dtheta_dr_min_range_rate_mps: float = 0.2
+    merge_lateral_m: float = 1.5
+    merge_range_m: float = 1.0
+    merge_range_rate_mps: float = 0.5
 
     def __post_init__(self) -> None:
         require_range(_OWNER, "range_sigma_m", self.range_sigma_m, 0.0, 50.0, lo_open=True)
@@ -101,6 +137,11 @@ class TrackerConfig:
             _OWNER, "range_rate_sigma_mps", self.range_rate_sigma_mps, 0.0, 50.0, lo_open=True
         )
         require_range(_OWNER, "azimuth_sigma_deg", self.azimuth_sigma_deg, 0.0, 30.0, lo_open=True)
+        require_range(_OWNER, "extent_sigma_m", self.extent_sigma_m, 0.0, 10.0)
+        require_range(
+            _OWNER, "max_lateral_innovation_m", self.max_lateral_innovation_m, 0.0, math.inf,
+            lo_open=True,
+        )
         require_range(
             _OWNER,
             "process_accel_sigma_mps2",
@@ -129,10 +170,18 @@ class TrackerConfig:
         require_range(
             _OWNER, "dtheta_dr_min_range_rate_mps", self.dtheta_dr_min_range_rate_mps, 0.0, 100.0
         )
+        require_range(_OWNER, "merge_lateral_m", self.merge_lateral_m, 0.0, 10.0)
+        require_range(_OWNER, "merge_range_m", self.merge_range_m, 0.0, 10.0)
+        require_range(_OWNER, "merge_range_rate_mps", self.merge_range_rate_mps, 0.0, 10.0)
 
     @property
     def azimuth_sigma_rad(self) -> float:
         return float(np.radians(self.azimuth_sigma_deg))
+
+    def azimuth_variance(self, range_m: float | np.ndarray) -> float | np.ndarray:
+        """Variance (rad^2) of one detection's azimuth at ``range_m``: the radar's angle
+        noise plus the target's extent, sigma_az^2 + (extent_sigma_m / R)^2."""
+        return self.azimuth_sigma_rad**2 + (self.extent_sigma_m / np.asarray(range_m)) ** 2
 
     def gate_threshold(self, dof: int) -> float:
         """Chi-square gate on the squared Mahalanobis distance for ``dof`` measurements."""
@@ -260,6 +309,7 @@ def _wrap(a: float) -> float:
 
 # A track's symmetric 4x4 covariance is kept as its 10 unique entries:
 # (p00, p01, p02, p03, p11, p12, p13, p22, p23, p33) over (x, y, vx, vy).
+_UPPER = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
 
 
 class _Track:
@@ -306,6 +356,7 @@ class KalmanTracker:
         man = _white_accel_q(self.dt, cfg.maneuver_accel_sigma_mps2)
         self._dq = tuple(m - q for m, q in zip(man, self._q, strict=True))
         self._r = (cfg.range_sigma_m**2, cfg.range_rate_sigma_mps**2, cfg.azimuth_sigma_rad**2)
+        self._ext2 = cfg.extent_sigma_m**2
         self._gate2 = cfg.gate_threshold(2)
         self._gate3 = cfg.gate_threshold(3)
         self.reset()
@@ -337,13 +388,18 @@ class KalmanTracker:
             gate_rows = [self._predict_and_linearise(t) for t in live]
             assigned: set[int] = set()
             if zl:
-                pairs, births = self._associate(gate_rows, z, det_az, wide)
-                for t_i, d_i in pairs:
-                    self._correct(live[t_i], zl[d_i], True if det_az is None else det_az[d_i])
+                pairs, births = self._associate(gate_rows, z, zl, det_az, wide)
+                for t_i, d_list in pairs:
+                    d_i = d_list[0]
+                    has = True if det_az is None else det_az[d_i]
+                    zd = zl[d_i] if len(d_list) == 1 else self._centroid(zl, d_list)
+                    self._correct(live[t_i], zd, has)
                     assigned.add(t_i)
             self._manage(assigned)
         if births:
             self._birth(births, zl, det_az, dets.snr_db)
+        if len(self._live) > 1 and self.config.merge_lateral_m > 0.0:
+            self._merge()
         self._tracks = self._snapshot()
         return self._tracks
 
@@ -385,6 +441,22 @@ class KalmanTracker:
             )
         z = np.array((rl, vl, al)).T
         return z, list(zip(rl, vl, al, strict=True)), det_az, max_az > 0.5 * math.pi
+
+    @staticmethod
+    def _centroid(
+        zl: list[tuple[float, float, float]], d_list: list[int]
+    ) -> tuple[float, float, float]:
+        """Mean (range, range rate, azimuth) of one track's detections (azimuths unwrapped
+        about the first)."""
+        n = len(d_list)
+        r0, v0, a0 = zl[d_list[0]]
+        r, v, da = r0, v0, 0.0
+        for j in d_list[1:]:
+            rj, vj, aj = zl[j]
+            r += rj
+            v += vj
+            da += _wrap(aj - a0)
+        return r / n, v / n, _wrap(a0 + da / n)
 
     def _predict_and_linearise(self, t: _Track) -> list[float]:
         """Predict ``t`` one cycle; cache H, P H^T and S; return its gating row.
@@ -439,6 +511,7 @@ class KalmanTracker:
         k22 = p02 * c + p12 * d
         k32 = p03 * c + p13 * d
         r0, r1, r2_az = self._r
+        r2_az += self._ext2 / r2  # the target's extent, seen from range r
         s00 = ux * k00 + uy * k10 + r0
         s01 = ux * k01 + uy * k11
         s02 = ux * k02 + uy * k12
@@ -476,28 +549,34 @@ class KalmanTracker:
         self,
         gate_rows: list[list[float]],
         z: np.ndarray,
+        zl: list[tuple[float, float, float]],
         det_az: list[bool] | None,
         wide: bool,
-    ) -> tuple[list[tuple[int, int]], list[int]]:
+    ) -> tuple[list[tuple[int, list[int]]], list[int]]:
         """Chi-square gates over all track x detection pairs, then global nearest neighbour.
 
-        Returns the assigned (track, detection) pairs and the detections that
-        lie outside every gate (the candidates for new tracks).
+        Returns (track, detections) for each updated track - the assigned
+        detection first, then the gated detections no track was assigned,
+        each joining the track it is nearest to (smallest d^2) among those with
+        the same angle status (both measured or both not) - and the detections
+        that lie outside every gate (the candidates for new tracks).
         """
         G = np.array(gate_rows)
-        n = G.shape[0]
+        n, m = G.shape[0], z.shape[0]
         y = z[None, :, :] - G[:, None, 0:3]  # innovations (n, m, 3)
         if wide or any(abs(row[2]) > 0.5 * math.pi for row in gate_rows):
             y[:, :, 2] = (y[:, :, 2] + np.pi) % (2.0 * np.pi) - np.pi
         s_inv = G[:, 3:12].reshape(n, 3, 3)
-        if det_az is None and all(t.has_az for t in self._live):
+        live = self._live
+        all_az = det_az is None and all(t.has_az for t in live)
+        if all_az:
             d2 = ((y @ s_inv)[:, :, None, :] @ y[:, :, :, None])[:, :, 0, 0]
             gated = d2 <= self._gate3
-            logdet = G[:, 12:13]
+            cost = d2 + G[:, 12:13]
         else:
             # 2-dof (range, range rate) where the track or the detection has no angle.
-            has_az = np.array([t.has_az for t in self._live])
-            det_has = np.ones(z.shape[0], bool) if det_az is None else np.array(det_az)
+            has_az = np.array([t.has_az for t in live])
+            det_has = np.ones(m, bool) if det_az is None else np.array(det_az)
             use3 = has_az[:, None] & det_has[None, :]
             y[:, :, 2] *= use3
             d2_3 = ((y @ s_inv) * y).sum(axis=2)
@@ -507,12 +586,58 @@ class KalmanTracker:
             d2_2 = (g11 * y0 * y0 - 2.0 * g01 * y0 * y1 + g00 * y1 * y1) / det2
             d2 = np.where(use3, d2_3, d2_2)
             gated = d2 <= np.where(use3, self._gate3, self._gate2)
-            logdet = np.where(use3, G[:, 12:13], np.log(det2))
-        rows, cols = linear_sum_assignment(np.where(gated, d2 + logdet, _BIG_COST))
-        gl = gated.tolist()
-        pairs = [(r, c) for r, c in zip(rows.tolist(), cols.tolist(), strict=True) if gl[r][c]]
-        inside = gated.any(axis=0).tolist()
-        return pairs, [j for j, hit in enumerate(inside) if not hit]
+            cost = d2 + np.where(use3, G[:, 12:13], np.log(det2))
+        gr, gc = np.nonzero(gated)
+        if gr.size == 0:
+            return [], list(range(m))
+        # The few gated pairs in plain Python: the extent bound on the lateral
+        # innovation (both with azimuth), then the assignment.
+        cap = self.config.max_lateral_innovation_m
+        cand = []  # (track, detection, d2, cost)
+        for r, c, dd, cc in zip(gr.tolist(), gc.tolist(), d2[gr, gc].tolist(),
+                                cost[gr, gc].tolist(), strict=True):
+            t = live[r]
+            if t.has_az and (det_az is None or det_az[c]):
+                zr, _, za = zl[c]
+                if abs(zr * math.sin(za) - t.y) > cap:
+                    continue
+            cand.append((r, c, dd, cc))
+        if not cand:
+            return [], list(range(m))
+        per_track = [0] * n
+        per_det = [0] * m
+        for r, c, _, _ in cand:
+            per_track[r] += 1
+            per_det[c] += 1
+        if all(per_track[r] == 1 and per_det[c] == 1 for r, c, _, _ in cand):
+            members = {r: [c] for r, c, _, _ in cand}  # no conflict: nothing to assign
+        else:
+            mat = np.full((n, m), _BIG_COST)
+            for r, c, _, cc in cand:
+                mat[r, c] = cc
+            rows, cols = linear_sum_assignment(mat)
+            ok = {(r, c) for r, c, _, _ in cand}
+            members = {r: [c] for r, c in zip(rows.tolist(), cols.tolist(), strict=True)
+                       if (r, c) in ok}
+            # Gated detections no track was assigned join the nearest assigned
+            # track of the same angle status (azimuth with azimuth, range-only
+            # with range-only).
+            taken = {mm[0] for mm in members.values()}
+            best: dict[int, tuple[float, int]] = {}
+            for r, c, dd, _ in cand:
+                if c in taken or r not in members:
+                    continue
+                if not all_az:
+                    same = live[r].has_az == (det_az is None or det_az[c])
+                    p = members[r][0]
+                    if not same or (det_az is not None and det_az[p] != det_az[c]):
+                        continue
+                if c not in best or dd < best[c][0]:
+                    best[c] = (dd, r)
+            for c in sorted(best):
+                members[best[c][1]].append(c)
+        inside = set(c for _, c, _, _ in cand)
+        return sorted(members.items()), [j for j in range(m) if j not in inside]
 
     def _correct(self, t: _Track, zd: tuple[float, float, float], det_has_az: bool) -> None:
         """EKF update of ``t`` with one detection (range, range rate, azimuth)."""
@@ -633,10 +758,52 @@ class KalmanTracker:
                 keep.append(t)
         self._live = keep
 
+    def _merge(self) -> None:
+        """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
+
+        The merged estimate matches the two tracks' mean and spread (equal
+        weights): x = (x1 + x2) / 2, P = (P1 + P2) / 2 + d d^T / 4, d = x1 - x2.
+        """
+        cfg = self.config
+        lat, dr_max, drr_max = cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps
+        rows = []
+        for t in self._live:
+            if t.has_az:
+                r = math.hypot(t.x, t.y) or 1e-9
+                rows.append((r, (t.x * t.vx + t.y * t.vy) / r, t))
+        rows.sort(key=lambda row: row[0])  # by range: only neighbours within dr_max compare
+        pairs = []
+        for i, (ri, vi, a) in enumerate(rows):
+            for rj, vj, b in rows[i + 1:]:
+                if rj - ri > dr_max:
+                    break
+                if abs(vi - vj) <= drr_max and abs(a.y - b.y) <= lat:
+                    pairs.append((a, b) if (a.born, a.id) < (b.born, b.id) else (b, a))
+        if not pairs:
+            return
+        gone: set[int] = set()
+        for a, b in sorted(pairs, key=lambda ab: (ab[0].born, ab[0].id)):  # oldest first
+            if id(a) in gone or id(b) in gone:
+                continue
+            d = (a.x - b.x, a.y - b.y, a.vx - b.vx, a.vy - b.vy)
+            a.x, a.y, a.vx, a.vy = (
+                0.5 * (a.x + b.x), 0.5 * (a.y + b.y), 0.5 * (a.vx + b.vx), 0.5 * (a.vy + b.vy)
+            )
+            a.p = tuple(
+                0.5 * (pa + pb) + 0.25 * d[u] * d[v]
+                for pa, pb, (u, v) in zip(a.p, b.p, _UPPER, strict=True)
+            )
+            a.hits = max(a.hits, b.hits)
+            a.misses = min(a.misses, b.misses)
+            a.confirmed = a.confirmed or b.confirmed
+            gone.add(id(b))
+        self._live = [t for t in self._live if id(t) not in gone]
+
     def _init_state(self, t: _Track, rng: float, rate: float, az: float, has_az: bool) -> None:
         """State and covariance of ``t`` from one detection.
 
-        With azimuth: position from polar; vx from the range rate under the
+        With azimuth: position from polar (azimuth variance from
+        ``TrackerConfig.azimuth_variance``); vx from the range rate under the
         prior vy ~ N(0, init_lateral_speed_sigma^2) (road users mostly move
         along the road); the covariance is the measurement covariance carried
         through the Jacobian of that map. Without: x = range, vx = range rate,
@@ -644,6 +811,7 @@ class KalmanTracker:
         """
         cfg = self.config
         sr2, sv2, sa2 = self._r
+        sa2 += self._ext2 / (rng * rng)
         t.has_az = has_az
         t.lat = 1.0 if has_az else 0.0
         t.nis = 1.0

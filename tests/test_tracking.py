@@ -1,11 +1,13 @@
 """KalmanTracker: accuracy, association, clutter, missed detections, range-only, validation.
 
 Detections here are the truth plus Gaussian noise of the tracker's stated
-sigmas (the tracker's own input model), optionally thinned by a detection
+sigmas (the tracker's own input model, the target-extent term of the azimuth
+included), optionally thinned by a detection
 probability and mixed with Poisson clutter, so each test isolates the tracker.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from radar.detections import Detections
 
 DT = 0.05
 CFG = TrackerConfig()
+POINT = TrackerConfig(extent_sigma_m=0.0)  # point targets: the radar's angle noise alone
 SIG_R, SIG_RR, SIG_AZ = CFG.range_sigma_m, CFG.range_rate_sigma_mps, CFG.azimuth_sigma_rad
 
 # Poisson clutter: mean CLUTTER_PER_CYCLE false detections per cycle, uniform over
@@ -35,15 +38,16 @@ def polar(x, y, vx, vy):
 
 
 def detections(
-    truth, rng, p_detect=1.0, clutter_rate=0.0, with_azimuth=True
+    truth, rng, p_detect=1.0, clutter_rate=0.0, with_azimuth=True, config=CFG
 ) -> tuple[Detections, np.ndarray]:
-    """Noisy detections of the truth (x, y, vx, vy arrays); returns also which were detected."""
+    """Noisy detections of the truth (x, y, vx, vy arrays) with ``config``'s noise model;
+    returns also which were detected."""
     r, rr, az = polar(*truth)
     n = r.size
     seen = rng.random(n) < p_detect
     r = r + SIG_R * rng.standard_normal(n)
     rr = rr + SIG_RR * rng.standard_normal(n)
-    az = az + SIG_AZ * rng.standard_normal(n)
+    az = az + np.sqrt(config.azimuth_variance(r)) * rng.standard_normal(n)
     r, rr, az = r[seen], rr[seen], az[seen]
     if clutter_rate:
         k = rng.poisson(clutter_rate)
@@ -161,13 +165,14 @@ def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
     if angles == "none":  # no lateral state to diffuse
         ekf.Q[[1, 3], :] = 0.0
         ekf.Q[:, [1, 3]] = 0.0
-    r3 = np.diag([SIG_R**2, SIG_RR**2, SIG_AZ**2])
-
     for k in range(1, 16):
         with_az = angles == "all" or (angles == "some missing" and k % 3)
         dets, _ = detections(constant_velocity(*truth0, k), rng, with_azimuth=with_az)
         tracks = tracker.update(dets)
         ekf.predict()
+        # The azimuth variance includes the target's extent seen from the predicted range.
+        r_pred = math.hypot(ekf.x[0, 0], ekf.x[1, 0])
+        r3 = np.diag([SIG_R**2, SIG_RR**2, cfg.azimuth_variance(r_pred)])
         z = np.array([[dets.range_m[0]], [dets.range_rate_mps[0]], [dets.azimuth_rad[0]]])
         if with_az:
             ekf.update(z, _jacobian, _hx, R=r3)
@@ -195,7 +200,7 @@ def test_manoeuvre_adaptation_follows_a_braking_lead():
             if k >= 10:
                 conf = tracks.select(tracks.confirmed)
                 ids.update(conf.id.tolist())
-                if k >= 50:
+                if k >= 50 and len(conf):
                     errors.append(conf.range_rate_mps[0] - v)
         return rms(errors), ids
 
@@ -204,8 +209,9 @@ def test_manoeuvre_adaptation_follows_a_braking_lead():
         err, ids = run(CFG, seed)
         assert len(ids) == 1  # never lost nor duplicated
         assert err < 2.5 * SIG_RR
-        lagging, _ = run(quiet_only, seed)
-        assert lagging > 2.0 * err  # without adaptation the track lags the braking
+        lagging, quiet_ids = run(quiet_only, seed)
+        # without adaptation the track lags the braking, or loses it and starts again
+        assert lagging > 2.0 * err or len(quiet_ids) > 1
 
 
 def test_dtheta_dr_matches_the_geometry_and_is_guarded_at_zero_range_rate():
@@ -232,9 +238,11 @@ def test_dtheta_dr_matches_the_geometry_and_is_guarded_at_zero_range_rate():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_two_targets_crossing_close_keep_their_ids(seed, monkeypatch):
-    # Same range rate; 0.3 m (3 sigma) apart in range; they swap sides laterally
-    # at t = 2 s, where their azimuths coincide: around the crossing each
-    # detection falls inside both gates and the joint assignment decides.
+    # Point targets (no extent). Same range rate; 0.3 m (3 sigma) apart in range;
+    # they swap sides laterally at t = 2 s, where their azimuths coincide: around
+    # the crossing each detection falls inside both gates and the joint assignment
+    # decides. (No two road users fit 0.3 m apart side by side, so the merge rule
+    # would take them for one; this test of the assignment turns it off.)
     ambiguous = []
 
     def spy(cost):
@@ -243,13 +251,13 @@ def test_two_targets_crossing_close_keep_their_ids(seed, monkeypatch):
 
     monkeypatch.setattr(tracking, "linear_sum_assignment", spy)
     rng = np.random.default_rng(seed)
-    tracker = KalmanTracker(DT)
+    tracker = KalmanTracker(DT, replace(POINT, merge_lateral_m=0.0))
     a0, b0 = (40.0, -2.0, -5.0, 1.0), (40.3, 2.0, -5.0, -1.0)
     id_a = id_b = None
     for k in range(80):
         a, b = constant_velocity(*a0, k), constant_velocity(*b0, k)
         truth = tuple(np.array([ai, bi]) for ai, bi in zip(a, b, strict=True))
-        tracks = tracker.update(detections(truth, rng)[0])
+        tracks = tracker.update(detections(truth, rng, config=POINT)[0])
         if k == 10:
             id_a, id_b = (
                 nearest_confirmed(tracks, a[0], a[1]),
@@ -263,6 +271,83 @@ def test_two_targets_crossing_close_keep_their_ids(seed, monkeypatch):
     end = {int(i): float(y) for i, y in zip(tracks.id, tracks.y, strict=True)}
     assert end[id_a] == pytest.approx(a[1], abs=0.3) and end[id_b] == pytest.approx(b[1], abs=0.3)
     assert sum(ambiguous) >= 2  # the crossing really was ambiguous for the gates
+
+
+def face_detections(cars, rng, spread=1.2) -> Detections:
+    """A wide car's detections as the fmcw_dbf radar returns them: per cycle one or
+    two (70 %) from anywhere across its 1.8 m rear face (lateral offsets from the
+    centre line up to ``spread``, glint included: the radar's reach 1.9 m), all at
+    the car's range and range rate (a split group shares its beat). ``cars``:
+    (x, y, vx, vy) tuples."""
+    r_l, rr_l, az_l = [], [], []
+    for x, y, vx, vy in cars:
+        r, rr, _ = polar(x, y, vx, vy)
+        two = rng.random() < 0.7
+        offsets = [-rng.uniform(0.2, spread), rng.uniform(0.2, spread)] if two else [
+            rng.uniform(-spread, spread)]
+        for off in offsets:
+            r_l.append(r[0] + SIG_R * rng.standard_normal())
+            rr_l.append(rr[0] + SIG_RR * rng.standard_normal())
+            az_l.append(math.atan2(y + off, x) + SIG_AZ * rng.standard_normal())
+    n = len(r_l)
+    return Detections(np.array(r_l), np.array(rr_l), np.array(az_l), np.full(n, 30.0))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_wide_car_is_one_track_on_its_centre_line_with_a_steady_lateral_speed(seed):
+    # A stopped car in the adjacent lane (y = 3.5 m) approached at 80 km/h from
+    # 89 m. Taking each detection for the car's centre (angle noise alone), the
+    # filter saw the face's spread as lateral motion (+-2-6 m/s), detections from
+    # the car's other half fell outside the gate and started extra tracks, and
+    # those coasted into the ego's path (fmcw_dbf, FA_adjacent_stopped_80kph).
+    rng = np.random.default_rng(seed)
+    tracker = KalmanTracker(DT)
+    ids, y_err, vy_err = set(), [], []
+    for k in range(100):
+        car = constant_velocity(89.0, 3.5, -22.2, 0.0, k)
+        tracks = tracker.update(face_detections([car], rng))
+        conf = tracks.select(tracks.confirmed)
+        ids.update(conf.id.tolist())
+        if k >= 20:
+            assert len(conf) == 1
+            y_err.append(conf.y[0] - 3.5)
+            vy_err.append(conf.vy[0])
+    assert len(ids) == 1
+    assert rms(y_err) < 0.3 and max(map(abs, y_err)) < 0.8
+    assert rms(vy_err) < 0.3
+
+
+def test_two_wide_cars_abreast_stay_two_tracks_on_their_own_centre_lines():
+    # The gated detections a track was not assigned join the nearest track only:
+    # two cars 3.5 m apart at one range and speed are never averaged together.
+    rng = np.random.default_rng(5)
+    tracker = KalmanTracker(DT)
+    for k in range(80):
+        cars = [constant_velocity(40.0, 0.0, -5.0, 0.0, k),
+                constant_velocity(40.0, 3.5, -5.0, 0.0, k)]
+        tracks = tracker.update(face_detections(cars, rng))
+        if k >= 20:
+            conf = tracks.select(tracks.confirmed)
+            assert len(conf) == 2
+            assert sorted(conf.y) == pytest.approx([0.0, 3.5], abs=0.8)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_parked_cars_seen_in_turn_make_no_track_between_them(seed):
+    # Two parked cars 6.3 m apart at one range (FA_parked_cars), which the radar
+    # reports one at a time - in turn while they are first seen, then at random -
+    # or neither (fmcw_dbf at 20-45 m: 25 %, 30 %, 45 % of cycles; it drops the
+    # weaker of two echoes of one beat). A young track's chi-square gate spans
+    # +-4 m laterally; the extent bound keeps it from taking the other car's
+    # detections, which put a confirmed track between the cars, in the ego's path.
+    rng = np.random.default_rng(seed)
+    tracker = KalmanTracker(DT)
+    for k in range(40):
+        cars = [constant_velocity(60.0, y, -22.2, 0.0, k) for y in (3.15, -3.15)]
+        pick = k % 2 if k < 6 else rng.choice(3, p=[0.3, 0.3, 0.4])  # left, right, neither
+        tracks = tracker.update(face_detections(cars[pick:pick + 1], rng, spread=1.5))
+        conf = tracks.select(tracks.confirmed)
+        assert np.all(np.abs(conf.y) > 1.5), conf.as_table()
 
 
 def test_poisson_clutter_makes_no_confirmed_false_track():
@@ -436,6 +521,11 @@ def test_gate_threshold_is_the_chi_square_quantile():
         ("max_coast_misses", dict(max_coast_misses=2.5)),
         ("max_tracks", dict(max_tracks=0)),
         ("init_lateral_speed_sigma_mps", dict(init_lateral_speed_sigma_mps=float("inf"))),
+        ("extent_sigma_m", dict(extent_sigma_m=-0.1)),
+        ("max_lateral_innovation_m", dict(max_lateral_innovation_m=0.0)),
+        ("merge_lateral_m", dict(merge_lateral_m=float("nan"))),
+        ("merge_range_m", dict(merge_range_m=-1.0)),
+        ("merge_range_rate_mps", dict(merge_range_rate_mps=11.0)),
     ],
 )
 def test_bad_config_names_the_field(field, kwargs):
