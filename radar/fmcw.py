@@ -50,7 +50,7 @@ from scipy.special import gammainccinv
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
 from radar.registry import register_radar
-from radar.scene import SCATTERER_SPACING_M, Scene
+from radar.scene import Scene, batch_scatterers
 from radar.validation import (
     require_choice,
     require_int,
@@ -894,35 +894,6 @@ class FmcwDbfRadar(RadarFrontEnd):
             peaks_up=peaks[0], peaks_down=peaks[1], groups=tuple(groups), echoes=echoes,
             pairs=tuple((emap[a], emap[b]) for a, b in pairs),
         )
-
-
-def batch_scatterers(scenes: Sequence[Scene]):
-    """Point scatterers of many scenes at once: (frame, range, range rate, azimuth, rcs_m2).
-
-    The same scatterers as ``Scene.scatterers()`` (a wide target is points
-    0.5 m apart across its rear face, RCS shared equally), computed for the
-    whole batch in a few array operations instead of per target.
-    """
-    rows = [(i, t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m)
-            for i, sc in enumerate(scenes) for t in sc.targets]
-    if not rows:
-        z = np.zeros(0)
-        return np.zeros(0, int), z, z, z, z
-    a = np.array(rows, dtype=float)
-    width = a[:, 6]
-    count = np.where(width > 0.0, np.ceil(width / SCATTERER_SPACING_M) + 1, 1).astype(int)
-    rep = np.repeat(np.arange(a.shape[0]), count)
-    q = np.arange(rep.size) - np.repeat(np.cumsum(count) - count, count)
-    span = np.where(count > 1, width / np.maximum(count - 1, 1), 0.0)
-    offset = -width[rep] / 2.0 + q * span[rep]
-    x0, y0 = a[rep, 1], a[rep, 2]
-    az0 = np.arctan2(y0, x0)
-    x = x0 - offset * np.sin(az0)
-    y = y0 + offset * np.cos(az0)
-    vx, vy = a[rep, 3], a[rep, 4]
-    r = np.hypot(x, y)
-    rcs = 10.0 ** (a[rep, 5] / 10.0) / count[rep]
-    return a[rep, 0].astype(int), r, (x * vx + y * vy) / r, np.arctan2(y, x), rcs
 
 
 def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -7,8 +7,9 @@ azimuth atan2(y, x), positive left; range rate negative when closing.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,10 +60,7 @@ class Target:
 
     def scatterer_offsets(self) -> np.ndarray:
         """Lateral offsets (m) of the point scatterers across the rear face."""
-        if self.width_m <= 0.0:
-            return np.zeros(1)
-        n = int(math.ceil(self.width_m / SCATTERER_SPACING_M)) + 1
-        return np.linspace(-self.width_m / 2.0, self.width_m / 2.0, n)
+        return _layout(np.array([[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, self.width_m]]))[1]
 
 
 @dataclass(frozen=True)
@@ -115,25 +113,61 @@ class Scene:
 
     def scatterers(self) -> Scatterers:
         """All point scatterers; a wide target contributes one per 0.5 m of width."""
-        xs, ys, vxs, vys, rcs, idx = [], [], [], [], [], []
-        for i, t in enumerate(self.targets):
-            offsets = t.scatterer_offsets()
-            # Offsets run across the line of sight, i.e. perpendicular to the bearing.
-            az = t.azimuth_rad
-            xs.append(t.x - offsets * math.sin(az))
-            ys.append(t.y + offsets * math.cos(az))
-            vxs.append(np.full(offsets.size, t.vx))
-            vys.append(np.full(offsets.size, t.vy))
-            rcs.append(np.full(offsets.size, 10.0 ** (t.rcs_dbsm / 10.0) / offsets.size))
-            idx.append(np.full(offsets.size, i))
-        if not xs:
-            empty = np.zeros(0)
-            return Scatterers(empty, empty, empty, empty, empty, np.zeros(0, dtype=int))
-        return Scatterers(
-            np.concatenate(xs),
-            np.concatenate(ys),
-            np.concatenate(vxs),
-            np.concatenate(vys),
-            np.concatenate(rcs),
-            np.concatenate(idx),
-        )
+        row, x, y, vx, vy, rcs = _scatterers(_target_table([self]))
+        return Scatterers(x, y, vx, vy, rcs, row)
+
+
+class BatchScatterers(NamedTuple):
+    """Point scatterers of many scenes as flat arrays; ``frame`` is each one's scene index."""
+
+    frame: np.ndarray
+    range_m: np.ndarray
+    range_rate_mps: np.ndarray
+    azimuth_rad: np.ndarray
+    rcs_m2: np.ndarray
+
+
+def batch_scatterers(scenes: Sequence[Scene]) -> BatchScatterers:
+    """The scatterers of every scene of a batch in a few array operations (no per-target loop).
+
+    The same points as each ``Scene.scatterers()`` (one layout, ``_scatterers``),
+    in scene order, with range, range rate and azimuth ready for a radar.
+    """
+    table = _target_table(scenes)
+    row, x, y, vx, vy, rcs = _scatterers(table)
+    r = np.hypot(x, y)
+    return BatchScatterers(table[row, 0].astype(np.int64), r, (x * vx + y * vy) / r,
+                           np.arctan2(y, x), rcs)
+
+
+def _target_table(scenes: Iterable[Scene]) -> np.ndarray:
+    """(targets, 7) rows of scene index, x, y, vx, vy, rcs_dbsm, width_m."""
+    rows = [(i, t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m)
+            for i, sc in enumerate(scenes) for t in sc.targets]
+    return np.array(rows, dtype=float).reshape(-1, 7)
+
+
+def _layout(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which table row each scatterer comes from, and its lateral offset (m) on the rear face.
+
+    A target ``width_m`` wide is ceil(width / 0.5 m) + 1 points evenly spread
+    from -width / 2 to +width / 2; a point target is one point at offset 0.
+    """
+    width = table[:, 6]
+    count = np.where(width > 0.0, np.ceil(width / SCATTERER_SPACING_M) + 1, 1).astype(np.int64)
+    row = np.repeat(np.arange(table.shape[0]), count)
+    q = np.arange(row.size) - np.repeat(np.cumsum(count) - count, count)
+    span = np.where(count > 1, width / np.maximum(count - 1, 1), 0.0)
+    return row, -width[row] / 2.0 + q * span[row]
+
+
+def _scatterers(table: np.ndarray):
+    """Row, x, y, vx, vy and RCS (m^2, shared equally) of every scatterer of a target table."""
+    row, offset = _layout(table)
+    x0, y0 = table[row, 1], table[row, 2]
+    # Offsets run across the line of sight, i.e. perpendicular to the bearing.
+    az0 = np.arctan2(y0, x0)
+    count = np.bincount(row, minlength=table.shape[0])
+    rcs = 10.0 ** (table[row, 5] / 10.0) / count[row]
+    x, y = x0 - offset * np.sin(az0), y0 + offset * np.cos(az0)
+    return row, x, y, table[row, 3], table[row, 4], rcs
