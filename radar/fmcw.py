@@ -47,6 +47,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
+from radar import two_echo
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
 from radar.registry import register_radar
@@ -329,6 +330,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._std_du = np.linspace(-span, span, 4001)
         resp = np.abs(np.exp(2j * np.pi * np.outer(self._std_du, self._elem)) @ self._taper) ** 2
         self._std_resp = resp / resp.max()
+        # Row j: the standard distribution over the beams for an echo on beam j.
+        self._std_rows = np.stack([self.standard_distribution(self._beam_u, uj)
+                                   for uj in self._beam_u])
         centre = int(np.argmin(np.abs(self._std_du)))
         below = np.nonzero(self._std_resp < 0.5)[0]
         lo, hi = below[below < centre].max(), below[below > centre].min()
@@ -639,18 +643,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
         touched = np.zeros(signals.shape[0], bool)
-        for q in np.nonzero(suspect)[0]:
-            gg = live[q]
-            touched[gf[q]] = True
-            srcs, g_sub[gg] = self._split_group(gg, g, yh[q], s2, g_u)
-            two = len(srcs) == 2
+        sus = np.nonzero(suspect)[0]
+        if sus.size:
+            gg = live[sus]
+            touched[gf[sus]] = True
+            n_src, src_u, src_snr, g_sub[gg] = self._split_groups(gg, g, yh[sus], s2, g_u)
+            two = n_src == 2
             g_split[gg] = two
-            for su, ssnr in srcs:
-                parts.append({"group": np.array([gg]), "nu": np.array([nu[q]]),
-                              "u": np.array([su]), "snr": np.array([ssnr]),
-                              "width_deg": np.array([self.beamwidth_deg if two
-                                                     else g["width_deg"][gg]]),
-                              "split": np.array([two])})
+            take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
+            q_of = np.nonzero(take)[0]
+            parts.append({"group": gg[q_of], "nu": nu[sus][q_of], "u": src_u[take],
+                          "snr": src_snr[take],
+                          "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
+                          "split": two[q_of]})
         e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         e_out["frame"] = g["frame"][e_out["group"]]
         e_out["interval"] = g["interval"][e_out["group"]]
@@ -658,81 +663,99 @@ class FmcwDbfRadar(RadarFrontEnd):
                      touched=touched)
         return e_out
 
-    def _split_group(self, gg: int, g, y: np.ndarray, s2: float, u_all: np.ndarray):
-        """Fit one or two echoes to a suspect group's snapshot: ([(u, snr), ...], sub_deg).
+    def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
+        """Fit one or two echoes to each suspect group's snapshot, all groups at once.
 
-        Other groups at about the same beat but outside this group's angular
-        window are projected out (they are separate targets); the fit is
-        restricted to the window. The patent's power subtraction of the
-        standard distribution gives the second typical angle (``sub_deg``,
-        reported in the intermediate products); the coherent two-echo
-        least-squares fit then places both echoes. An empty list means the
-        group has no echo of its own (a leak of another target).
+        ``gg`` (Q,) are the suspect groups, ``y`` (Q, K) their Hann-weighted
+        snapshots at the refined beat. Other groups at about the same beat but
+        outside a group's angular window are projected out (they are separate
+        targets); the fit is restricted to the window. The patent's power
+        subtraction of the standard distribution gives the second typical angle
+        (``sub_deg``, reported in the intermediate products); the coherent
+        two-echo least-squares fit (radar.two_echo) then places both echoes.
+        Returns (n_src, u, snr, sub_deg): per group 0, 1 or 2 echoes (0: the
+        group has no echo of its own, a leak of another target) with their
+        sin(angle) and SNR in (Q, 2) arrays.
         """
         cfg = self.config
         k = cfg.n_channels
-        f, i, m = g["frame"][gg], g["interval"][gg], g["bin"][gg]
+        nq = gg.size
+        rows = np.arange(nq)
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
         lo_deg = g["left_deg"][gg] - half_bw
         hi_deg = g["right_deg"][gg] + half_bw
-        same = ((g["frame"] == f) & (g["interval"] == i) & np.isfinite(u_all)
-                & (np.abs(g["bin"] - m) <= cfg.group_tolerance_bins + 2))
-        same[gg] = False
-        ang_all = np.degrees(np.arcsin(np.clip(np.nan_to_num(u_all), -1, 1)))
-        near = same & (ang_all >= lo_deg) & (ang_all <= hi_deg)
+        # Every other group of the same frame and interval: (suspect, other) candidates.
+        key = g["frame"] * 2 + g["interval"]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        first = np.searchsorted(ks, key[gg], side="left")
+        count = np.searchsorted(ks, key[gg], side="right") - first
+        qi = np.repeat(rows, count)
+        oi = order[np.repeat(first, count) + np.arange(qi.size)
+                   - np.repeat(np.cumsum(count) - count, count)]
+        same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
+                & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
+        ang_o = np.degrees(np.arcsin(np.clip(np.nan_to_num(u_all[oi]), -1, 1)))
+        near = same & (ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])
         far = same & ~near
-        if np.any(near):
-            lo_deg = min(lo_deg, g["left_deg"][near].min() - half_bw)
-            hi_deg = max(hi_deg, g["right_deg"][near].max() + half_bw)
+        lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
+        np.minimum.at(lo_deg, qi[near], g["left_deg"][oi[near]] - half_bw)
+        np.maximum.at(hi_deg, qi[near], g["right_deg"][oi[near]] + half_bw)
         fov = cfg.fov_half_angle_deg
-        lo_deg, hi_deg = max(lo_deg, -fov), min(hi_deg, fov)
+        lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
         # Patent step S21: subtract the standard distribution at the typical angle.
-        prof = g["profile"][gg].copy()
-        beams = np.arange(prof.size)
-        prof[(beams < g["jmin"][gg]) | (beams > g["jmax"][gg])] = 0.0
+        prof = g["profile"][gg]
+        beams = np.arange(prof.shape[1])
+        prof = np.where((beams < g["jmin"][gg][:, None]) | (beams > g["jmax"][gg][:, None]),
+                        np.float32(0.0), prof)
         jt = g["beam"][gg]
-        remainder = prof - prof[jt] * self.standard_distribution(self._beam_u, self._beam_u[jt])
-        jr = int(np.argmax(remainder))
-        sub_deg = float(self.beam_angles_deg[jr]) if remainder[jr] > self.threshold else math.nan
+        remainder = prof - prof[rows, jt][:, None] * self._std_rows[jt]
+        jr = np.argmax(remainder, axis=1)
+        sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
 
-        proj = np.eye(k, dtype=complex)
+        proj = np.broadcast_to(np.eye(k, dtype=complex), (nq, k, k)).copy()
         if np.any(far):
-            b = np.exp(2j * np.pi * np.outer(self._elem, u_all[far]))
-            proj = proj - b @ np.linalg.pinv(b)
-        yp = proj @ y.astype(complex)
-        grid = np.sin(np.radians(np.arange(lo_deg, hi_deg + 1e-9, _SPLIT_GRID_DEG)))
-        if grid.size < 2:
-            return [], sub_deg
-        a = proj @ np.exp(2j * np.pi * np.outer(self._elem, grid))  # (K, U)
-        j1, u1 = _best_single(a, yp, grid)
-        wsum2 = np.sum(self._window) ** 2
-        gain = self.processing_gain / self.noise_power
-
-        def snr_of(amp):
-            return np.abs(amp) ** 2 / wsum2 * gain
-
-        pair = _best_pair(self._elem, proj, yp, grid,
-                          math.radians(0.5 * cfg.min_split_separation_deg))
-        if pair is not None:
-            j2, us = pair
-            amps = _ls_amplitudes(self._elem, proj, yp, us)
-            snrs = snr_of(amps)
-            significant = (j2 - j1) / s2 > self._glrt_threshold
-            wide = g["width_deg"][gg] > cfg.max_group_width_deg
-            # Two large echoes that mostly cancel are a fitting artefact (of an
-            # extended target, say), not two targets.
-            cancel = k * np.sum(np.abs(amps) ** 2) / max(float(np.sum(np.abs(yp) ** 2)), 1e-30)
-            # The fit searched down to half the minimum separation: a best pair
-            # closer than the minimum is an artefact (of an extended target, say).
-            apart = abs(math.degrees(math.asin(us[1]) - math.asin(us[0])))
-            if ((significant or wide) and np.all(snrs > self.threshold)
-                    and cancel <= _MAX_SPLIT_CANCELLATION
-                    and apart >= cfg.min_split_separation_deg):
-                return [(float(us[0]), float(snrs[0])), (float(us[1]), float(snrs[1]))], sub_deg
-        snr1 = float(snr_of(_ls_amplitudes(self._elem, proj, yp, np.array([u1])))[0])
-        if snr1 <= self.threshold:
-            return [], sub_deg  # nothing of its own: a sidelobe or a leak
-        return [(u1, snr1)], sub_deg
+            qf = qi[far]
+            nf = np.bincount(qf, minlength=nq)
+            slot = np.arange(qf.size) - np.repeat(np.cumsum(nf) - nf, nf)  # qf is sorted
+            b = np.zeros((nq, k, int(nf.max())), complex)
+            b[qf, :, slot] = np.exp(2j * np.pi * np.outer(u_all[oi[far]], self._elem))
+            has = nf > 0
+            proj[has] -= b[has] @ np.linalg.pinv(b[has])
+        yp = (proj @ y.astype(complex)[..., None])[..., 0]
+        # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.
+        n_grid = np.maximum(np.ceil((hi_deg + 1e-9 - lo_deg) / _SPLIT_GRID_DEG), 0).astype(int)
+        delta = (lo_deg + _SPLIT_GRID_DEG) - lo_deg
+        idx = np.arange(max(int(n_grid.max()), 2))
+        grid_deg = lo_deg[:, None] + idx * delta[:, None]
+        grid_deg[:, 1] = lo_deg + _SPLIT_GRID_DEG
+        grid_deg = np.where(idx < n_grid[:, None], grid_deg, lo_deg[:, None])
+        fit = two_echo.fit_pairs(self._elem, proj, yp, np.sin(np.radians(grid_deg)), n_grid,
+                                 math.radians(0.5 * cfg.min_split_separation_deg))
+        gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
+        us = fit.pair_u
+        amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
+        snrs = np.abs(amps) ** 2 * gain
+        significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
+        wide = g["width_deg"][gg] > cfg.max_group_width_deg
+        # Two large echoes that mostly cancel are a fitting artefact (of an
+        # extended target, say), not two targets.
+        cancel = k * np.sum(np.abs(amps) ** 2, axis=1) / np.maximum(
+            np.sum(np.abs(yp) ** 2, axis=1), 1e-30)
+        # The fit searched down to half the minimum separation: a best pair
+        # closer than the minimum is an artefact (of an extended target, say).
+        apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
+        two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
+               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg))
+        snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
+                                             fit.single_u[:, None])[:, 0]) ** 2 * gain
+        # No echo of its own when the single fit is at the noise (a sidelobe or a
+        # leak), or when the window is too narrow for a grid.
+        n_src = np.where(two, 2, (snr1 > self.threshold).astype(int))
+        n_src[n_grid < 2] = 0
+        src_u = np.where(two[:, None], us, fit.single_u[:, None])
+        src_snr = np.where(two[:, None], snrs, snr1[:, None])
+        return n_src, src_u, src_snr, sub_deg
 
     # ------------------------------------------------------------- pairing
     def _pair_and_measure(self, e, nb: int):
@@ -901,61 +924,6 @@ def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     den = a - 2.0 * b + c
     off = np.where(den < 0.0, 0.5 * (a - c) / np.where(den < 0.0, den, -1.0), 0.0)
     return np.clip(off, -0.5, 0.5)
-
-
-def _best_single(a: np.ndarray, y: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
-    """Best single echo on a grid of steering columns a (K, U): (explained power, u)."""
-    num = np.abs(a.conj().T @ y) ** 2
-    den = np.maximum(np.sum(np.abs(a) ** 2, axis=0), 1e-12)
-    j = num / den
-    q = int(np.argmax(j))
-    return float(j[q]), float(grid[q])
-
-
-def _pair_power(elem, proj, y, u1, u2):
-    """Power of y explained by two echoes at u1, u2 (arrays), with the nuisance projection."""
-    a1 = proj @ np.exp(2j * np.pi * np.outer(elem, u1))
-    a2 = proj @ np.exp(2j * np.pi * np.outer(elem, u2))
-    g11 = np.sum(np.abs(a1) ** 2, axis=0)
-    g22 = np.sum(np.abs(a2) ** 2, axis=0)
-    g12 = np.sum(a1.conj() * a2, axis=0)
-    c1 = a1.conj().T @ y
-    c2 = a2.conj().T @ y
-    det = np.maximum(g11 * g22 - np.abs(g12) ** 2, 1e-12)
-    return (g22 * np.abs(c1) ** 2 + g11 * np.abs(c2) ** 2
-            - 2.0 * np.real(np.conj(c1) * g12 * c2)) / det
-
-
-def _best_pair(elem, proj, y, grid, min_sep_rad):
-    """Two-echo least-squares fit: grid search over pairs, then two zooms around the best."""
-    q1, q2 = np.triu_indices(grid.size, k=1)
-    ang = np.arcsin(grid)
-    sep = ang[q2] - ang[q1] >= min_sep_rad
-    if not np.any(sep):
-        return None
-    q1, q2 = q1[sep], q2[sep]
-    j = _pair_power(elem, proj, y, grid[q1], grid[q2])
-    best = int(np.argmax(j))
-    u1, u2, jbest = grid[q1[best]], grid[q2[best]], j[best]
-    step = float(np.median(np.diff(grid)))
-    for _ in range(3):
-        d = np.linspace(-step, step, 11)
-        c1, c2 = np.meshgrid(u1 + d, u2 + d, indexing="ij")
-        c1, c2 = c1.ravel(), c2.ravel()
-        ok = np.arcsin(np.clip(c2, -1, 1)) - np.arcsin(np.clip(c1, -1, 1)) >= min_sep_rad
-        if not np.any(ok):
-            break
-        jj = _pair_power(elem, proj, y, c1[ok], c2[ok])
-        q = int(np.argmax(jj))
-        if jj[q] > jbest:
-            u1, u2, jbest = c1[ok][q], c2[ok][q], jj[q]
-        step = step / 5.0
-    return float(jbest), np.array([u1, u2])
-
-
-def _ls_amplitudes(elem, proj, y, us):
-    a = proj @ np.exp(2j * np.pi * np.outer(elem, us))
-    return np.linalg.lstsq(a, y, rcond=None)[0]
 
 
 register_radar("fmcw_dbf", lambda **kw: FmcwDbfRadar(FmcwDbfConfig(**kw)))
