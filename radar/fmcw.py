@@ -312,6 +312,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         # Noise: complex white, variance k T0 fs F per sample; here in units of k T0 fs.
         self.noise_power = 10.0 ** (cfg.noise_figure_db / 10.0)
         self.noise_cell_power = self.noise_power * np.sum(self._window**2) * np.sum(self._taper**2)
+        # The beam former applied as (cells, K) @ (K, beams), scaled so that the
+        # power map comes out in units of the cell noise power.
+        self._dbf_scaled = (np.conj(steer * self._taper).T
+                            / math.sqrt(self.noise_cell_power)).astype(np.complex64)
+        self._window32 = self._window.astype(np.float32)
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -416,13 +421,20 @@ class FmcwDbfRadar(RadarFrontEnd):
 
     # ----------------------------------------------------------- processing
     def _maps(self, signals: np.ndarray) -> np.ndarray:
-        """Beam x beat power maps (batch, 2, beams, bins) in units of the cell noise power."""
-        spec = scipy.fft.fft(signals * self._window.astype(np.float32), axis=-1)
-        band = spec[..., self._band]
-        beams = np.matmul(self._dbf, band)
-        power = beams.real**2 + beams.imag**2
-        power *= np.float32(1.0 / self.noise_cell_power)
-        return power
+        """Beat x beam power maps (batch, 2, bins, beams) in units of the cell noise power.
+
+        Beams are the last axis, so the peaks of one echo in adjacent beams are
+        neighbours in memory (grouping is a run-length pass) and a group's beam
+        profile is one row.
+        """
+        nb, _, k, _ = signals.shape
+        spec = scipy.fft.fft(signals * self._window32, axis=-1, overwrite_x=True, workers=1)
+        band = np.take(spec.transpose(0, 1, 3, 2), self._band, axis=2)  # (B, 2, bins, K)
+        beams = band.reshape(-1, k) @ self._dbf_scaled  # one product for the whole batch
+        parts = beams.view(np.float32)
+        np.square(parts, out=parts)
+        power = parts[:, 0::2] + parts[:, 1::2]
+        return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         nb = signals.shape[0]
@@ -433,66 +445,113 @@ class FmcwDbfRadar(RadarFrontEnd):
         dets, pairs_per_frame = self._pair_and_measure(echoes, nb)
         if not return_intermediate:
             return dets
+        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
+        by_beam = np.lexsort((peaks["bin"], peaks["beam"], peaks["interval"], peaks["frame"]))
         inter = [
-            self._intermediate(f, power, peaks, groups, echoes, pairs_per_frame[f])
+            self._intermediate(f, power, peaks, by_beam, groups, echoes, pairs_per_frame[f])
             for f in range(nb)
         ]
         return dets, inter
 
     def _level_peaks(self, power: np.ndarray) -> dict[str, np.ndarray]:
-        """Local maxima in beat frequency per beam above the threshold (whole batch at once)."""
-        mid = power[..., 1:-1]
-        is_peak = (mid > power[..., :-2]) & (mid >= power[..., 2:]) & (mid > self.threshold)
-        f, i, j, m = np.nonzero(is_peak)
-        m = m + 1
-        return {"frame": f, "interval": i, "beam": j, "bin": m, "level": power[f, i, j, m]}
+        """Local maxima in beat frequency per beam above the threshold (whole batch at once).
+
+        Only cells above the threshold are candidates, so the neighbour tests
+        run on a few thousand cells rather than the whole map.
+        """
+        nbin, nbeam = power.shape[2], power.shape[3]
+        flat = power.reshape(-1)
+        c = np.flatnonzero(flat > self.threshold)
+        m = (c // nbeam) % nbin
+        c = c[(m > 0) & (m < nbin - 1)]
+        v = flat[c]
+        peak = (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
+        c, v = c[peak], v[peak]
+        f, i, m, j = np.unravel_index(c, power.shape)
+        return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
 
     def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Connected groups of peaks with about equal beat in adjacent beams, with their stats."""
-        cfg = self.config
+        """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
+
+        Groups are numbered by their first peak in (frame, interval, beam, bin)
+        order. With ``group_tolerance_bins`` = 0 a group is a run of adjacent
+        beams at one bin: consecutive cells of the beam-last map (no graph);
+        otherwise peaks link to the next beam within the tolerance and the
+        groups are the connected components of the whole batch's graph.
+        """
         npk = pk["frame"].size
-        nbeam, nbin = power.shape[2], power.shape[3]
+        nbin, nbeam = power.shape[2], power.shape[3]
         if npk == 0:
             e, z = np.zeros(0, int), np.zeros(0)
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
                     "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
-        idmap = np.full(power.shape, -1, np.int64)
-        ids = np.arange(npk)
-        idmap[pk["frame"], pk["interval"], pk["beam"], pk["bin"]] = ids
-        src, dst = [ids], [ids]
-        has_next = pk["beam"] + 1 < nbeam
-        for d in range(-cfg.group_tolerance_bins, cfg.group_tolerance_bins + 1):
-            mm = pk["bin"] + d
-            ok = has_next & (mm >= 0) & (mm < nbin)
-            nb = np.full(npk, -1)
-            nb[ok] = idmap[pk["frame"][ok], pk["interval"][ok], pk["beam"][ok] + 1, mm[ok]]
-            link = nb >= 0
-            src.append(ids[link])
-            dst.append(nb[link])
-        src_a, dst_a = np.concatenate(src), np.concatenate(dst)
-        graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
-        ng, label = connected_components(graph, directed=False)
-        order = np.lexsort((-pk["level"], label))
-        first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
-        top = order[first]  # highest peak of each group (groups numbered 0..ng-1 in order)
-        jmin = np.minimum.reduceat(pk["beam"][order], first)
-        jmax = np.maximum.reduceat(pk["beam"][order], first)
-        gf, gi, gj, gm = pk["frame"][top], pk["interval"][top], pk["beam"][top], pk["bin"][top]
+        f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
+        if self.config.group_tolerance_bins == 0:
+            start = np.ones(npk, bool)
+            start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
+            run = np.cumsum(start) - 1
+            first = np.flatnonzero(start)
+            last = np.r_[first[1:] - 1, npk - 1]
+            # Highest peak of each run (the first of equals, i.e. the lowest beam).
+            is_top = level == np.maximum.reduceat(level, first)[run]
+            cand = np.flatnonzero(is_top)
+            top = cand[np.r_[True, run[cand[1:]] != run[cand[:-1]]]]
+            key = ((f[first] * 2 + i[first]) * nbeam + j[first]) * nbin + m[first]
+            perm = np.argsort(key)
+            ng = first.size
+            rank = np.empty(ng, np.int64)
+            rank[perm] = np.arange(ng)
+            label = rank[run]
+            top, jmin, jmax = top[perm], j[first][perm], j[last][perm]
+        else:
+            label, ng, top, jmin, jmax = self._components(pk, nbin, nbeam)
+        gf, gi, gj, gm = f[top], i[top], j[top], m[top]
         # Beam profile at the typical bin (the group's level distribution) and the
         # beat spectrum around the typical bin at the typical beam.
-        profile = power[gf, gi, :, gm]  # (G, beams)
+        profile = power[gf, gi, gm]  # (G, beams)
         mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
-        lp_bins = power[gf[:, None], gi[:, None], gj[:, None], mm]
+        lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
         left, right = self._edges(profile, gj, jmin, jmax)
         g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
-             "level": pk["level"][top], "jmin": jmin, "jmax": jmax, "left_deg": left,
+             "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
              "right_deg": right, "width_deg": right - left, "profile": profile,
              "lp_bins": lp_bins}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
         return g
+
+    def _components(self, pk, nbin: int, nbeam: int):
+        """Groups as connected components when beats may differ by the grouping tolerance."""
+        tol = self.config.group_tolerance_bins
+        flat, j, m = pk["flat"], pk["beam"], pk["bin"]
+        npk = flat.size
+        ids = np.arange(npk)
+        src, dst = [ids], [ids]
+        for d in range(-tol, tol + 1):
+            ok = (j + 1 < nbeam) & (m + d >= 0) & (m + d < nbin)
+            target = flat + d * nbeam + 1
+            pos = np.minimum(np.searchsorted(flat, target), npk - 1)
+            link = ok & (flat[pos] == target)
+            src.append(ids[link])
+            dst.append(pos[link])
+        src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+        graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
+        ng, comp = connected_components(graph, directed=False)
+        # Number the components by their first peak in (frame, interval, beam, bin) order.
+        key = ((pk["frame"] * 2 + pk["interval"]) * nbeam + j) * nbin + m
+        first_key = np.full(ng, np.iinfo(np.int64).max)
+        np.minimum.at(first_key, comp, key)
+        rank = np.empty(ng, np.int64)
+        rank[np.argsort(first_key)] = np.arange(ng)
+        label = rank[comp]
+        order = np.lexsort((key, -pk["level"], label))
+        first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
+        top = order[first]
+        jmin = np.minimum.reduceat(j[order], first)
+        jmax = np.maximum.reduceat(j[order], first)
+        return label, ng, top, jmin, jmax
 
     def _edges(self, profile, gj, jmin, jmax):
         """Edge angles where the level falls edge_drop_db below the typical peak (interpolated)."""
@@ -864,9 +923,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         return np.array(sorted(kept), dtype=int)
 
     # -------------------------------------------------------- intermediate
-    def _intermediate(self, f, power, pk, g, e, pairs) -> FmcwIntermediate:
+    def _intermediate(self, f, power, pk, by_beam, g, e, pairs) -> FmcwIntermediate:
         cfg = self.config
-        to_db = 10.0 * np.log10(np.maximum(power[f], 1e-30))
+        # Maps as (beams, bins), the way the patent draws them.
+        to_db = np.ascontiguousarray(
+            10.0 * np.log10(np.maximum(power[f].transpose(0, 2, 1), 1e-30)))
+        pk = {key: val[by_beam] for key, val in pk.items()}
+        pk["label"] = g["label"][by_beam]
         peaks = []
         for i in range(2):
             sel = (pk["frame"] == f) & (pk["interval"] == i)
@@ -883,7 +946,7 @@ class FmcwDbfRadar(RadarFrontEnd):
 
         groups = []
         for q in gids:
-            sel = g["label"] == q
+            sel = pk["label"] == q
             groups.append(PeakGroup(
                 interval=INTERVALS[g["interval"][q]],
                 beams=pk["beam"][sel], bins=pk["bin"][sel],
