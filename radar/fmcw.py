@@ -72,6 +72,8 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# Groups of one (frame, interval) refined together in one matrix product.
+_SLOT_WIDTH = 4
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 100.0
@@ -317,6 +319,16 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
+        # Phase factors of the steering (-2 pi j m_k) and of the time phasors
+        # (-2 pi times the coarse sample times, then the first 16 offsets).
+        self._elem_phase = -2j * np.pi * self._elem
+        self._time_coarse = n // 16 if n % 16 == 0 else 0
+        self._time_phase = -2.0 * np.pi * (
+            np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse else self._time)
+        # Newton on a tone over sample times or element positions: 1, -j w, -w^2 (w = 2 pi pos).
+        self._deriv_time, self._deriv_elem = (
+            np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
+            for w in ((2.0 * np.pi * pos).astype(np.float32) for pos in (self._time, self._elem)))
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -430,10 +442,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         nb, _, k, _ = signals.shape
         spec = scipy.fft.fft(signals * self._window32, axis=-1, overwrite_x=True, workers=1)
         band = np.take(spec.transpose(0, 1, 3, 2), self._band, axis=2)  # (B, 2, bins, K)
-        beams = band.reshape(-1, k) @ self._dbf_scaled  # one product for the whole batch
+        # One product per frame (the same shape whatever the batch, so a frame's map
+        # does not depend on the other frames).
+        beams = np.matmul(band.reshape(nb, -1, k), self._dbf_scaled)
         parts = beams.view(np.float32)
         np.square(parts, out=parts)
-        power = parts[:, 0::2] + parts[:, 1::2]
+        power = parts[..., 0::2] + parts[..., 1::2]
         return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
@@ -620,28 +634,26 @@ class FmcwDbfRadar(RadarFrontEnd):
         return out
 
     # ---------------------------------------------------------- refinement
-    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, nu: np.ndarray, max_step: float,
-                     steps: int) -> np.ndarray:
+    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
+                     max_step: float, steps: int) -> np.ndarray:
         """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu per row (vectorised Newton).
 
-        Steps are clipped to ``max_step``; a row whose result is worse than its
-        start, or wandered off the main lobe, keeps its start.
+        ``deriv`` (L, 3) holds 1, -j w, -w^2 (w = 2 pi pos): one product gives
+        the sum and its first two derivatives. Steps are clipped to
+        ``max_step``; a row whose result is worse than its start, or wandered
+        off the main lobe, keeps its start.
         """
-        w = (2.0 * np.pi * pos).astype(np.float32)
-        deriv = np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
-        nu0 = nu.copy()
-        p_start = None
-        for _ in range(steps + 1):
-            s = (z * self._phasors(nu, pos)) @ deriv
-            s0, s1, s2 = s[:, 0].astype(complex), s[:, 1].astype(complex), s[:, 2].astype(complex)
-            if p_start is None:
-                p_start = np.abs(s0) ** 2
-                p_now = p_start
-            p_now = np.abs(s0) ** 2
-            if _ == steps:
+        nu0 = nu
+        for it in range(steps + 1):
+            s = ((z * self._phasors(nu, pos)) @ deriv).astype(complex)
+            p_now = np.abs(s[:, 0]) ** 2
+            if it == 0:
+                p_start = p_now
+            if it == steps:
                 break
-            d1 = 2.0 * np.real(np.conj(s0) * s1)
-            d2 = 2.0 * (np.abs(s1) ** 2 + np.real(np.conj(s0) * s2))
+            t = np.conj(s[:, :1]) * s[:, 1:]  # conj(s0) s1, conj(s0) s2
+            d1 = 2.0 * t[:, 0].real
+            d2 = 2.0 * (np.abs(s[:, 1]) ** 2 + t[:, 1].real)
             concave = d2 < 0.0
             step = np.where(concave, -d1 / np.where(concave, d2, -1.0), np.sign(d1) * max_step)
             nu = nu + np.clip(step, -max_step, max_step)
@@ -649,42 +661,77 @@ class FmcwDbfRadar(RadarFrontEnd):
         return np.where(worse, nu0, nu)
 
     def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L); evenly spaced positions use a
-        coarse x fine outer product, which needs far fewer exponentials."""
-        if pos.size % 16 or pos.size < 32:
-            return np.exp(-2j * np.pi * np.outer(nu, pos)).astype(np.complex64)
-        step = pos[1] - pos[0]
-        coarse = pos[0] + step * 16 * np.arange(pos.size // 16)
-        ec = np.exp(-2j * np.pi * np.outer(nu, coarse)).astype(np.complex64)
-        ef = np.exp(-2j * np.pi * np.outer(nu, step * np.arange(16))).astype(np.complex64)
-        return (ec[:, :, None] * ef[:, None, :]).reshape(nu.size, pos.size)
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L).
+
+        Element positions: one complex exponential each. Sample times: float32
+        cosines and sines of phases reduced modulo 2 pi in float64 (far cheaper
+        than complex128 exponentials, and accurate to 1e-6); for a multiple of
+        16 samples only of a coarse (every 16th) and a fine (first 16) factor,
+        whose outer product is the rest.
+        """
+        if pos is not self._time:
+            return np.exp(np.multiply.outer(nu, self._elem_phase)).astype(np.complex64)
+        phase = np.empty((nu.size, self._time_phase.size), np.float32)
+        np.remainder(np.multiply.outer(nu, self._time_phase), 2.0 * np.pi, out=phase)
+        cis = np.empty(phase.shape, np.complex64)
+        np.cos(phase, out=cis.real)
+        np.sin(phase, out=cis.imag)
+        nc = self._time_coarse
+        if not nc:
+            return cis
+        return (cis[:, :nc, None] * cis[:, None, nc:]).reshape(nu.size, self._time.size)
 
     def _refine(self, signals, g) -> dict[str, np.ndarray]:
-        """ML beat and angle per group, the split test, and splits: echoes of the batch."""
+        """ML beat and angle per group, the split test, and splits: echoes of the batch.
+
+        The contractions of the raw samples (K x N per interval) with the
+        groups' steering and time phasors are batched matrix products over
+        (frame, interval) slots: the groups of one slot share its samples, so
+        no per-group copy of the signal is made.
+        """
         cfg = self.config
         ng = g["n"]
         g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
         g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
         live = np.nonzero(~g["sidelobe"])[0]
+        nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
         gf, gi, gm = g["frame"][live], g["interval"][live], g["bin"][live]
         lp = np.log(np.maximum(g["lp_bins"][live], 1e-30))
         dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
         nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
         u = np.sin(np.radians(g["angle0_deg"][live]))
-        x = signals[gf, gi]  # (G, K, N) complex64
+        # Slot of each live group: its (frame, interval), and there a block of
+        # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
+        # order). Every product has the same shape whatever the batch, so a frame's
+        # numbers do not depend on the other frames of its batch.
+        x = signals.reshape(1, nb * 2, k, n)
+        fi = gf * 2 + gi
+        per_fi = np.bincount(fi, minlength=nb * 2)
+        rank = np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi]
+        block, col = np.divmod(rank, _SLOT_WIDTH)
+        slots = (int(block.max(initial=0)) + 1, nb * 2)
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
         for steps in (3, 2):
-            zt = np.einsum("gkn,gk->gn", x, self._phasors(u, self._elem))
-            nu = self._newton_tone(zt, self._time, nu, t_step, steps)
+            steer = np.zeros((*slots, _SLOT_WIDTH, k), np.complex64)
+            steer[block, fi, col] = self._phasors(u, self._elem)
+            zt = np.matmul(steer, x)[block, fi, col]  # (G, N): the samples beamed at u
+            nu = self._newton_tone(zt, self._time, self._deriv_time, nu, t_step, steps)
             e = self._phasors(nu, self._time)
-            y = np.einsum("gkn,gn->gk", x, e)
-            u = self._newton_tone(y, self._elem, u, u_step, steps)
+            # Snapshots at the beat: rectangular (for the ML angle) and, last, Hann
+            # weighted (for the split test, little leakage from other bins).
+            last = steps == 2
+            tones = np.zeros((*slots, n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH), np.complex64)
+            tones[block, fi, :, col] = e
+            if last:
+                tones[block, fi, :, _SLOT_WIDTH + col] = e * self._window32
+            snap = np.matmul(x, tones)
+            y = snap[block, fi, :, col]  # (G, K)
+            u = self._newton_tone(y, self._elem, self._deriv_elem, u, u_step, steps)
+        yh = snap[block, fi, :, _SLOT_WIDTH + col]
         a_conj = self._phasors(u, self._elem)
         amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
         snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
-        # Split test on the Hann-weighted snapshot (little leakage from other bins).
-        yh = np.einsum("gkn,gn->gk", x, e * self._window.astype(np.float32))
         s2 = self.noise_power * np.sum(self._window**2)
         ah = np.einsum("gk,gk->g", yh, a_conj)
         total = np.sum(np.abs(yh) ** 2, axis=1)
