@@ -319,12 +319,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
-        # Phase factors of the steering (-2 pi j m_k) and of the time phasors
-        # (-2 pi times the coarse sample times, then the first 16 offsets).
-        self._elem_phase = -2j * np.pi * self._elem
+        # Phases in cycles per unit nu of the conjugate steering (-m_k) and of the
+        # time phasors (-t: the coarse sample times, then the first 16 offsets).
+        self._elem_cycles = -self._elem
         self._time_coarse = n // 16 if n % 16 == 0 else 0
-        self._time_phase = -2.0 * np.pi * (
-            np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse else self._time)
+        self._time_cycles = -(np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse
+                              else self._time)
         # Newton on a tone over sample times or element positions: 1, -j w, -w^2 (w = 2 pi pos).
         self._deriv_time, self._deriv_elem = (
             np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
@@ -456,7 +456,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         peaks = self._level_peaks(power)
         groups = self._group(power, peaks)
         echoes = self._refine(signals, groups)
-        dets, pairs_per_frame = self._pair_and_measure(echoes, nb)
+        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
         if not return_intermediate:
             return dets
         # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
@@ -661,23 +661,24 @@ class FmcwDbfRadar(RadarFrontEnd):
         return np.where(worse, nu0, nu)
 
     def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L).
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L), from float32 cosines and sines.
 
-        Element positions: one complex exponential each. Sample times: float32
-        cosines and sines of phases reduced modulo 2 pi in float64 (far cheaper
-        than complex128 exponentials, and accurate to 1e-6); for a multiple of
-        16 samples only of a coarse (every 16th) and a fine (first 16) factor,
-        whose outer product is the rest.
+        Phases are formed in cycles in float64 and, for the sample times,
+        reduced to +-1/2 cycle before the float32 cosine and sine (accurate to
+        1e-6, and far cheaper than complex128 exponentials). For a multiple of
+        16 samples only a coarse (every 16th) and a fine (first 16) factor are
+        computed; their outer product is the rest.
         """
-        if pos is not self._time:
-            return np.exp(np.multiply.outer(nu, self._elem_phase)).astype(np.complex64)
-        phase = np.empty((nu.size, self._time_phase.size), np.float32)
-        np.remainder(np.multiply.outer(nu, self._time_phase), 2.0 * np.pi, out=phase)
+        cycles = np.multiply.outer(nu, self._elem_cycles if pos is not self._time
+                                   else self._time_cycles)
+        if pos is self._time:
+            cycles -= np.rint(cycles)
+        phase = np.multiply(cycles, 2.0 * np.pi, dtype=np.float32)
         cis = np.empty(phase.shape, np.complex64)
         np.cos(phase, out=cis.real)
         np.sin(phase, out=cis.imag)
         nc = self._time_coarse
-        if not nc:
+        if pos is not self._time or not nc:
             return cis
         return (cis[:, :nc, None] * cis[:, None, nc:]).reshape(nu.size, self._time.size)
 
@@ -748,11 +749,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         keep = ~suspect
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
-        touched = np.zeros(signals.shape[0], bool)
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
-            touched[gf[sus]] = True
             n_src, src_u, src_snr, g_sub[gg] = self._split_groups(gg, g, yh[sus], s2, g_u)
             two = n_src == 2
             g_split[gg] = two
@@ -765,8 +764,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         e_out["frame"] = g["frame"][e_out["group"]]
         e_out["interval"] = g["interval"][e_out["group"]]
-        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub,
-                     touched=touched)
+        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
         return e_out
 
     def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
@@ -864,25 +862,17 @@ class FmcwDbfRadar(RadarFrontEnd):
         return n_src, src_u, src_snr, sub_deg
 
     # ------------------------------------------------------------- pairing
-    def _pair_and_measure(self, e, nb: int):
-        """Pair up and down echoes per frame, then range and speed from the paired beats."""
+    def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):
+        """Pair up and down echoes per frame, then range and speed from the paired beats.
+
+        Returns the detections per frame and, if ``want_pairs``, the (up, down)
+        echo indices of each frame's detections (else None).
+        """
         cfg = self.config
         beat = e["nu"] * cfg.sample_rate_hz
         ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
         level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
-        alive = np.ones(beat.size, bool)
-        # Frames where two echoes of one interval share a beat may hold duplicates
-        # (a split group's echo found again by a neighbour, or one target whose
-        # peaks straddle two bins): keep the stronger of each duplicate.
-        o = np.lexsort((beat, e["interval"], e["frame"]))
-        close = (np.diff(beat[o]) <= (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz) & (
-            np.diff(e["frame"][o]) == 0) & (np.diff(e["interval"][o]) == 0)
-        touched = e["touched"].copy()
-        touched[e["frame"][o][1:][close]] = True
-        for f in np.nonzero(touched)[0]:
-            idx = np.nonzero(e["frame"] == f)[0]
-            alive[idx] = False
-            alive[self._dedupe(idx, e["interval"], beat, ang, e["snr"])] = True
+        alive = self._unique_echoes(e, beat, ang)
         up = np.nonzero(alive & (e["interval"] == 0))[0]
         dn = np.nonzero(alive & (e["interval"] == 1))[0]
         up = up[np.argsort(e["frame"][up], kind="stable")]
@@ -918,12 +908,11 @@ class FmcwDbfRadar(RadarFrontEnd):
                 ri, rj = ci[sel] - su[f], cj[sel] - sd[f]
                 mat = np.full((cu[f], cd[f]), _INFEASIBLE)
                 mat[ri, rj] = cost[sel]
+                which = np.zeros(mat.shape, int)
+                which[ri, rj] = sel
                 rows, cols = linear_sum_assignment(mat)
                 good = mat[rows, cols] < _INFEASIBLE
-                lut = {(int(r), int(c)): int(s) for r, c, s in zip(ri, rj, sel, strict=True)}
-                chosen.append(np.array([lut[(int(r), int(c))]
-                                        for r, c in zip(rows[good], cols[good], strict=True)],
-                                       dtype=int))
+                chosen.append(which[rows[good], cols[good]])
             pick = np.concatenate(chosen)
         else:
             # Beat-frequency rank within the frame, up against down.
@@ -946,28 +935,58 @@ class FmcwDbfRadar(RadarFrontEnd):
         rate = -cfg.doppler_to_speed_mps(fdop)
         snr_db = 10.0 * np.log10((wu + wd) / 2.0)
         split = e["split"][pa] | e["split"][pb]
-        cuts = np.searchsorted(pf, np.arange(nb + 1))
-        dets, pairs = [], []
-        for f in range(nb):
-            s = slice(cuts[f], cuts[f + 1])
-            dets.append(Detections(rng_m[s], rate[s], az[s], snr_db[s],
-                                   {"beat_up_hz": beat[pa[s]], "beat_down_hz": beat[pb[s]],
-                                    "split": split[s]}))
-            pairs.append(list(zip(pa[s].tolist(), pb[s].tolist(), strict=True)))
+        cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
+        beat_up, beat_down = beat[pa], beat[pb]
+        dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
+                           {"beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s],
+                            "split": split[s]})
+                for s in (slice(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True))]
+        if not want_pairs:
+            return dets, None
+        pairs = [list(zip(pa[lo:hi].tolist(), pb[lo:hi].tolist(), strict=True))
+                 for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
 
-    def _dedupe(self, idx, interval, beat, ang, snr):
-        """Drop an echo that repeats a stronger one of the same interval (same beat and angle)."""
+    def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
+        """Which echoes survive dropping repeats of a stronger one (same frame, interval,
+        about the same beat and angle): a split group's echo found again by a
+        neighbour, or one target whose peaks straddle two bins.
+
+        Echoes are visited strongest first (ties by index); one is dropped when
+        a kept echo repeats it. Only echoes with a repeat candidate need the
+        visit, so the candidates are found in sorted beat order for the whole
+        batch and the (few) of them are visited in Python.
+        """
         cfg = self.config
-        idx = idx[np.argsort(-snr[idx], kind="stable")]
         tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        kept: list[int] = []
-        for q in idx:
-            if not any(interval[p] == interval[q] and abs(beat[p] - beat[q]) <= tol_hz
-                       and abs(ang[p] - ang[q]) <= tol_deg for p in kept):
-                kept.append(int(q))
-        return np.array(sorted(kept), dtype=int)
+        alive = np.ones(beat.size, bool)
+        o = np.lexsort((beat, e["interval"], e["frame"]))
+        key, bo = e["frame"][o] * 2 + e["interval"][o], beat[o]
+        first, second = [], []
+        for d in range(1, beat.size):
+            near = (key[d:] == key[:-d]) & (bo[d:] - bo[:-d] <= tol_hz)
+            if not np.any(near):
+                break
+            a, b = o[:-d][near], o[d:][near]
+            same = np.abs(ang[a] - ang[b]) <= tol_deg
+            first.append(a[same])
+            second.append(b[same])
+        if not first or not sum(x.size for x in first):
+            return alive
+        a, b = np.concatenate(first), np.concatenate(second)
+        repeats: dict[int, list[int]] = {}
+        for p, q in zip(a.tolist(), b.tolist(), strict=True):
+            repeats.setdefault(p, []).append(q)
+            repeats.setdefault(q, []).append(p)
+        nodes = np.array(sorted(repeats))
+        kept: set[int] = set()
+        for q in nodes[np.lexsort((nodes, -e["snr"][nodes]))].tolist():
+            if any(p in kept for p in repeats[q]):
+                alive[q] = False
+            else:
+                kept.add(q)
+        return alive
 
     # -------------------------------------------------------- intermediate
     def _intermediate(self, f, power, pk, by_beam, g, e, pairs) -> FmcwIntermediate:
