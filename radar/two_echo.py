@@ -4,22 +4,24 @@ An array snapshot y (K channels) holding echoes from angles u = sin(theta) is
 fitted by steering vectors a(u)_k = exp(j 2 pi m_k u) (m_k element positions in
 wavelengths) after a per-snapshot nuisance projection P (which removes echoes
 known to belong to other targets). The power one echo at u explains is
-|a^H y|^2 / |a|^2 (a = P a(u)); two echoes at (u1, u2) explain
+s = |a^H y|^2 / |a|^2 (a = P a(u)); two echoes at (u1, u2) explain
 
-    J = (g22 |c1|^2 + g11 |c2|^2 - 2 Re(conj(c1) g12 c2)) / (g11 g22 - |g12|^2),
+    J = (g22 |c1|^2 + g11 |c2|^2 - 2 Re(conj(c1) g12 c2)) / (g11 g22 - |g12|^2)
+      = (s1 + s2 - 2 Re(b1^H b2)) / (1 - |g12|^2 / (g11 g22)),
 
-c_i = a_i^H y, g_ij = a_i^H a_j: the projection of y onto span(a1, a2). The
-two-echo fit is a grid search over all pairs of a per-snapshot angle grid,
-then three zooms of 11 x 11 candidates around the best pair, each a fifth of
-the previous step. Every snapshot of a batch is fitted in the same array
-operations: grids are padded to the longest and masked, and the pair search
-over a grid of U angles is the U x U matrix of J, built from three real
-matrix products (Re and Im of the Gram matrix, and Re of conj(c_i) g_ij c_j
-= (B^H B)_ij with B = a diag(c)).
+c_i = a_i^H y, g_ij = a_i^H a_j, b_i = a_i c_i / g_ii: the projection of y
+onto span(a1, a2). The two-echo fit is a grid search over all pairs of a
+per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
+best pair, each a fifth of the previous step. Every snapshot of a batch is
+fitted in the same array operations: grids are padded (and masked), and the
+pair search over U angles is the U x U matrix of J from three real matrix
+products (Re and Im of the normalised Gram matrix, and
+Re(b_i^H b_j)).
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -42,8 +44,25 @@ class PairFit(NamedTuple):
 
 
 def steering(elem: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U)."""
-    return np.exp(2j * np.pi * elem[:, None] * u[..., None, :])
+    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U).
+
+    For evenly spaced elements a running product of the element-to-element
+    factor (two exponentials per angle instead of K; accurate to 1e-14).
+    """
+    step = _even_step(tuple(elem.tolist()))
+    if step is None:
+        return np.exp(2j * np.pi * elem[:, None] * u[..., None, :])
+    out = np.empty(u.shape[:-1] + (elem.size, u.shape[-1]), complex)
+    out[..., 0, :] = np.exp(2j * np.pi * elem[0] * u)
+    out[..., 1:, :] = np.exp(2j * np.pi * step * u)[..., None, :]
+    return np.cumprod(out, axis=-2, out=out)
+
+
+@lru_cache(maxsize=16)
+def _even_step(elem: tuple[float, ...]) -> float | None:
+    """The spacing of evenly spaced element positions (None if they are not)."""
+    d = np.diff(np.asarray(elem))
+    return float(d[0]) if d.size >= 2 and np.all(d == d[0]) else None
 
 
 def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndarray,
@@ -60,7 +79,7 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     nq = n_grid.size
     out = PairFit(np.empty(nq), np.empty(nq), np.empty(nq, bool), np.empty(nq),
                   np.empty((nq, 2)))
-    order = np.argsort(n_grid, kind="stable")
+    order = np.argsort(n_grid, kind="stable") if nq > CHUNK else np.arange(nq)
     for start in range(0, nq, CHUNK):
         sel = order[start:start + CHUNK]
         width = max(int(n_grid[sel].max()), 2)
@@ -71,24 +90,21 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
 
 
 def _fit_chunk(elem, proj, y, grid_u, n_grid, min_sep_rad) -> PairFit:
+    """fit_pairs for one chunk."""
     nq, nu = grid_u.shape
-    valid = np.arange(nu) < n_grid[:, None]
-    a = proj @ steering(elem, grid_u)  # (Q, K, U)
-    c = np.einsum("qku,qk->qu", a.conj(), y)
-    pc = c.real**2 + c.imag**2
-    g_diag = np.sum(a.real**2 + a.imag**2, axis=1)  # (Q, U)
-    single = np.where(valid, pc / np.maximum(g_diag, 1e-12), -np.inf)
-    q1 = np.argmax(single, axis=1)
     rows = np.arange(nq)
+    s, an, b = _columns(elem, proj, y, grid_u)
+    valid = np.arange(nu) < n_grid[:, None]
+    single = np.where(valid, s, -np.inf)
+    q1 = np.argmax(single, axis=1)
     single_power, single_u = single[rows, q1], grid_u[rows, q1]
 
-    ang = np.arcsin(grid_u)
-    ok = ((ang[:, None, :] - ang[:, :, None] >= min_sep_rad)
-          & valid[:, :, None] & valid[:, None, :])
-    ok &= np.triu(np.ones((nu, nu), bool), k=1)
-    j = _pair_power_matrix(a, c, pc, g_diag)
-    j[~ok] = -np.inf
-    flat = np.argmax(j.reshape(nq, -1), axis=1)
+    ang = np.where(valid, np.arcsin(grid_u), np.nan)
+    ok = (ang[:, None, :] - ang[:, :, None]) >= min_sep_rad  # False wherever padding
+    if min_sep_rad <= 0.0:
+        ok &= np.triu(np.ones((nu, nu), bool), k=1)
+    j = _pair_power(s, an, b, s, an, b)
+    flat = np.argmax(np.where(ok, j, -np.inf).reshape(nq, -1), axis=1)
     has_pair = ok.reshape(nq, -1)[rows, flat]
     best = j.reshape(nq, -1)[rows, flat]
     u1 = grid_u[rows, flat // nu]
@@ -101,66 +117,62 @@ def _fit_chunk(elem, proj, y, grid_u, n_grid, min_sep_rad) -> PairFit:
     step = 0.5 * (diffs[rows, (m - 1) // 2] + diffs[rows, m // 2])
     active = has_pair.copy()
     frac = np.arange(ZOOM_POINTS)
+    z = ZOOM_POINTS
     for _ in range(ZOOMS):
         # np.linspace(-step, step, ZOOM_POINTS), row by row.
-        d = frac * (2.0 * step[:, None] / (ZOOM_POINTS - 1)) - step[:, None]
+        d = frac * (2.0 * step[:, None] / (z - 1)) - step[:, None]
         d[:, -1] = step
-        c1, c2 = u1[:, None] + d, u2[:, None] + d
-        ok = (np.arcsin(np.clip(c2, -1, 1))[:, None, :]
-              - np.arcsin(np.clip(c1, -1, 1))[:, :, None]) >= min_sep_rad
+        cand = np.concatenate([u1[:, None] + d, u2[:, None] + d], axis=1)  # (Q, 2Z)
+        ang = np.arcsin(np.clip(cand, -1, 1))
+        ok = (ang[:, None, z:] - ang[:, :z, None]) >= min_sep_rad
         active &= ok.reshape(nq, -1).any(axis=1)
-        jj = _pair_power_cross(proj @ steering(elem, c1), proj @ steering(elem, c2), y)
-        jj[~ok] = -np.inf
-        q = np.argmax(jj.reshape(nq, -1), axis=1)
+        s, an, b = _columns(elem, proj, y, cand)
+        jj = _pair_power(s[:, :z], an[..., :z], b[..., :z], s[:, z:], an[..., z:], b[..., z:])
+        q = np.argmax(np.where(ok, jj, -np.inf).reshape(nq, -1), axis=1)
         jq = jj.reshape(nq, -1)[rows, q]
         better = active & (jq > best)
-        u1 = np.where(better, c1[rows, q // ZOOM_POINTS], u1)
-        u2 = np.where(better, c2[rows, q % ZOOM_POINTS], u2)
+        u1 = np.where(better, cand[rows, q // z], u1)
+        u2 = np.where(better, cand[rows, z + q % z], u2)
         best = np.where(better, jq, best)
         step = step / 5.0
     return PairFit(single_power, single_u, has_pair, np.where(has_pair, best, -np.inf),
                    np.stack([u1, u2], axis=1))
 
 
+def _columns(elem, proj, y, u):
+    """For steering columns a = P a(u) (Q, K, U): single-echo powers s (Q, U), the
+    normalised columns a / |a| and b = sqrt(2) a c / |a|^2, both as real stacks
+    (Q, 2K, U) of real over imaginary parts."""
+    a = proj @ steering(elem, u)
+    c = np.einsum("qku,qk->qu", a.conj(), y)
+    g = np.einsum("qku,qku->qu", a.real, a.real) + np.einsum("qku,qku->qu", a.imag, a.imag)
+    g = np.maximum(g, 1e-12)
+    s = (c.real**2 + c.imag**2) / g
+    an = a / np.sqrt(g)[:, None, :]
+    b = a * (np.sqrt(2.0) * c / g)[:, None, :]
+    return (s, np.concatenate([an.real, an.imag], axis=1),
+            np.concatenate([b.real, b.imag], axis=1))
+
+
+def _pair_power(s1, an1, b1, s2, an2, b2):
+    """J for every pair of column i of set 1 and column j of set 2: (Q, I, J)."""
+    k = an1.shape[1] // 2
+    t1 = an1.transpose(0, 2, 1)
+    g_re = np.matmul(t1, an2)  # Re(a_i^H a_j) / (|a_i| |a_j|)
+    g_im = np.matmul(t1, np.concatenate([an2[:, k:], -an2[:, :k]], axis=1))  # Im(...)
+    cross = np.matmul(b1.transpose(0, 2, 1), b2)  # 2 Re(b_i^H b_j)
+    j = s1[:, :, None] + s2[:, None, :]
+    j -= cross
+    np.square(g_re, out=g_re)
+    np.square(g_im, out=g_im)
+    g_re += g_im
+    np.subtract(1.0, g_re, out=g_re)
+    np.maximum(g_re, 1e-12, out=g_re)
+    j /= g_re
+    return j
+
+
 def ls_amplitudes(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, us: np.ndarray) -> np.ndarray:
     """Least-squares complex amplitudes (Q, E) of echoes at us (Q, E) in snapshots y (Q, K)."""
     a = proj @ steering(elem, us)
     return (np.linalg.pinv(a) @ y[..., None])[..., 0]
-
-
-def _pair_power_matrix(a, c, pc, g_diag):
-    """J for every grid pair (i, j): (Q, U, U) from one grid's columns a (Q, K, U)."""
-    re_im = np.concatenate([a.real, a.imag], axis=1)  # (Q, 2K, U)
-    im_re = np.concatenate([a.imag, -a.real], axis=1)
-    b = a * c[:, None, :]
-    b_stack = np.concatenate([b.real, b.imag], axis=1)
-    t = re_im.transpose(0, 2, 1)
-    g_re = np.matmul(t, re_im)  # Re(a_i^H a_j)
-    g_im = np.matmul(t, im_re)  # Im(a_i^H a_j)
-    cross = np.matmul(b_stack.transpose(0, 2, 1), b_stack)  # Re(conj(c_i) g_ij c_j)
-    num = g_diag[:, None, :] * pc[:, :, None]
-    num += g_diag[:, :, None] * pc[:, None, :]
-    cross *= 2.0
-    num -= cross
-    np.square(g_re, out=g_re)
-    np.square(g_im, out=g_im)
-    g_re += g_im
-    det = np.multiply(g_diag[:, :, None], g_diag[:, None, :], out=g_im)
-    det -= g_re
-    np.maximum(det, 1e-12, out=det)
-    num /= det
-    return num
-
-
-def _pair_power_cross(a1, a2, y):
-    """J for pairs (a1 column i, a2 column j): (Q, I, J)."""
-    g11 = np.sum(a1.real**2 + a1.imag**2, axis=1)
-    g22 = np.sum(a2.real**2 + a2.imag**2, axis=1)
-    g12 = np.matmul(a1.conj().transpose(0, 2, 1), a2)
-    c1 = np.einsum("qki,qk->qi", a1.conj(), y)
-    c2 = np.einsum("qkj,qk->qj", a2.conj(), y)
-    num = (g22[:, None, :] * (c1.real**2 + c1.imag**2)[:, :, None]
-           + g11[:, :, None] * (c2.real**2 + c2.imag**2)[:, None, :]
-           - 2.0 * np.real(c1.conj()[:, :, None] * g12 * c2[:, None, :]))
-    det = g11[:, :, None] * g22[:, None, :] - (g12.real**2 + g12.imag**2)
-    return num / np.maximum(det, 1e-12)
