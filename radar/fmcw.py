@@ -319,6 +319,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
+        # Synthesis: sample index of the coarse (every 16th) and fine (first 16)
+        # factors of a tone (all samples as the coarse factor if N is no multiple of 16).
+        fine = 16 if n % 16 == 0 else 1
+        self._synth_coarse = np.arange(0, n, fine).astype(float)
+        self._synth_fine = np.arange(fine).astype(float)
         # Phases in cycles per unit nu of the conjugate steering (-m_k) and of the
         # time phasors (-t: the coarse sample times, then the first 16 offsets).
         self._elem_cycles = -self._elem
@@ -403,32 +408,30 @@ class FmcwDbfRadar(RadarFrontEnd):
         beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
         amp_iv = amp[:, None] * (np.abs(beats) <= cfg.anti_alias_cutoff_hz)  # anti-alias filter
         # Echo phase 4 pi f R / c at each interval's start (start frequencies
-        # f0 -+ df/2; the frame instant is the junction of the two intervals).
+        # f0 -+ df/2; the frame instant is the junction of the two intervals), in cycles.
         t_iv = np.array([-cfg.interval_s, 0.0])
         f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
         r_iv = rng_m[:, None] + rate[:, None] * t_iv
-        phase0 = np.mod(4.0 * np.pi * f_start * r_iv / C_MPS, 2.0 * np.pi)
-        # Time phasors exp(j (2 pi fb t + phase0)) built as an outer product of a
-        # coarse and a fine factor (n = 16 a + c) to save most of the exponentials.
-        nu = beats / cfg.sample_rate_hz
-        fine = 16 if n % 16 == 0 else 1
-        coarse_idx = np.arange(n // fine) * fine
-        ec = np.exp(1j * (2.0 * np.pi * nu[..., None] * coarse_idx + phase0[..., None]))
-        ef = np.exp(2j * np.pi * nu[..., None] * np.arange(fine))
-        time_ph = (ec[..., :, None] * ef[..., None, :]).reshape(len(frame), 2, n)
-        time_ph *= amp_iv[..., None]
-        space_ph = np.exp(2j * np.pi * np.outer(np.sin(az), self._elem))  # (S, K)
-        # Sum each frame's echoes: (B, K, Smax) @ (B, Smax, 2N).
+        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS, 1.0)
+        # Each echo is separable: amplitude x channel phasor (K) x time tone (N)
+        # per interval, the tone itself a coarse (every 16th sample, carrying the
+        # amplitude and start phase) times a fine (first 16 samples) factor.
+        # Factors are laid out in per-frame slots, so that one matrix product per
+        # frame and interval sums the frame's echoes.
         counts = np.bincount(frame, minlength=b)
+        slot = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]  # frames are sorted
         smax = int(counts.max())
-        order = np.argsort(frame, kind="stable")
-        slot = np.arange(frame.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        sp = np.zeros((b, smax, k), np.complex64)
-        tp = np.zeros((b, smax, 2 * n), np.complex64)
-        sp[frame[order], slot] = space_ph[order]
-        tp[frame[order], slot] = time_ph[order].reshape(-1, 2 * n)
-        echoes = np.matmul(sp.transpose(0, 2, 1), tp).reshape(b, k, 2, n).transpose(0, 2, 1, 3)
-        signal += echoes
+        nu = beats / cfg.sample_rate_hz
+        coarse = _cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
+        coarse *= amp_iv[..., None].astype(np.float32)
+        tones = np.zeros((b, smax, 2, self._synth_coarse.size, self._synth_fine.size),
+                         np.complex64)
+        tones[frame, slot] = coarse[..., :, None] * _cis(nu[..., None] * self._synth_fine)[
+            ..., None, :]
+        space = np.zeros((b, 1, k, smax), np.complex64)
+        space[frame, 0, :, slot] = _cis(np.outer(np.sin(az), self._elem))
+        tones = tones.reshape(b, smax, 2, n).transpose(0, 2, 1, 3)  # (B, 2, S, N)
+        signal += np.matmul(space, tones)
         return signal
 
     # ----------------------------------------------------------- processing
@@ -661,24 +664,18 @@ class FmcwDbfRadar(RadarFrontEnd):
         return np.where(worse, nu0, nu)
 
     def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L), from float32 cosines and sines.
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``_cis``).
 
-        Phases are formed in cycles in float64 and, for the sample times,
-        reduced to +-1/2 cycle before the float32 cosine and sine (accurate to
-        1e-6, and far cheaper than complex128 exponentials). For a multiple of
-        16 samples only a coarse (every 16th) and a fine (first 16) factor are
-        computed; their outer product is the rest.
+        For a multiple of 16 samples only a coarse (every 16th) and a fine
+        (first 16) factor of the time phasors are computed; their outer
+        product is the rest. Steering phases stay within a few cycles and
+        need no reduction.
         """
-        cycles = np.multiply.outer(nu, self._elem_cycles if pos is not self._time
-                                   else self._time_cycles)
-        if pos is self._time:
-            cycles -= np.rint(cycles)
-        phase = np.multiply(cycles, 2.0 * np.pi, dtype=np.float32)
-        cis = np.empty(phase.shape, np.complex64)
-        np.cos(phase, out=cis.real)
-        np.sin(phase, out=cis.imag)
+        if pos is not self._time:
+            return _cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
+        cis = _cis(np.multiply.outer(nu, self._time_cycles))
         nc = self._time_coarse
-        if pos is not self._time or not nc:
+        if not nc:
             return cis
         return (cis[:, :nc, None] * cis[:, None, nc:]).reshape(nu.size, self._time.size)
 
@@ -1046,6 +1043,19 @@ class FmcwDbfRadar(RadarFrontEnd):
             peaks_up=peaks[0], peaks_down=peaks[1], groups=tuple(groups), echoes=echoes,
             pairs=tuple((emap[a], emap[b]) for a, b in pairs),
         )
+
+
+def _cis(cycles: np.ndarray, reduce: bool = True) -> np.ndarray:
+    """exp(j 2 pi cycles) as complex64: the phase reduced to +-1/2 cycle in float64
+    (unless ``reduce`` is False, for phases of a few cycles at most), then float32
+    cosine and sine (accurate to 1e-6, and far cheaper than complex128 exponentials)."""
+    if reduce:
+        cycles = cycles - np.rint(cycles)
+    phase = np.multiply(cycles, 2.0 * np.pi, dtype=np.float32)
+    out = np.empty(phase.shape, np.complex64)
+    np.cos(phase, out=out.real)
+    np.sin(phase, out=out.imag)
+    return out
 
 
 def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
