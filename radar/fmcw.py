@@ -60,6 +60,7 @@ from radar.validation import (
 )
 
 C_MPS = 299_792_458.0
+_TWO_PI = 2.0 * math.pi
 BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0  # k T0, the thermal noise density at 290 K
 
 INTERVALS = ("up", "down")
@@ -74,6 +75,10 @@ _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
 # Groups of one (frame, interval) refined together in one matrix product.
 _SLOT_WIDTH = 4
+# Newton on a tone: columns of s (sum, first, second derivative) whose products
+# s[L] conj(s[R]) are |s0|^2, conj(s0) s1, conj(s0) s2 and |s1|^2.
+_NEWTON_LEFT = np.array([0, 1, 2, 1])
+_NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 100.0
@@ -649,17 +654,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         nu0 = nu
         for it in range(steps + 1):
             s = ((z * self._phasors(nu, pos)) @ deriv).astype(complex)
-            p_now = np.abs(s[:, 0]) ** 2
+            # |s0|^2, conj(s0) s1, conj(s0) s2, |s1|^2 in one product.
+            w = s[:, _NEWTON_LEFT] * np.conj(s[:, _NEWTON_RIGHT])
+            p_now = w[:, 0].real
             if it == 0:
                 p_start = p_now
             if it == steps:
                 break
-            t = np.conj(s[:, :1]) * s[:, 1:]  # conj(s0) s1, conj(s0) s2
-            d1 = 2.0 * t[:, 0].real
-            d2 = 2.0 * (np.abs(s[:, 1]) ** 2 + t[:, 1].real)
-            concave = d2 < 0.0
-            step = np.where(concave, -d1 / np.where(concave, d2, -1.0), np.sign(d1) * max_step)
-            nu = nu + np.clip(step, -max_step, max_step)
+            # Half the first and second derivatives of |s0|^2 (the factor cancels).
+            d1 = w[:, 1].real
+            d2 = w[:, 2].real + w[:, 3].real
+            step = np.sign(d1) * max_step
+            np.divide(-d1, d2, out=step, where=d2 < 0.0)  # Newton where concave
+            nu = nu + np.minimum(np.maximum(step, -max_step), max_step)
         worse = (p_now < p_start) | (np.abs(nu - nu0) > 4.0 * max_step)
         return np.where(worse, nu0, nu)
 
@@ -796,7 +803,7 @@ class FmcwDbfRadar(RadarFrontEnd):
                    - np.repeat(np.cumsum(count) - count, count)]
         same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
                 & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
-        ang_o = np.degrees(np.arcsin(np.clip(np.nan_to_num(u_all[oi]), -1, 1)))
+        ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
         near = same & (ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])
         far = same & ~near
         lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
@@ -814,7 +821,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         jr = np.argmax(remainder, axis=1)
         sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
 
-        proj = np.broadcast_to(np.eye(k, dtype=complex), (nq, k, k)).copy()
+        proj = np.repeat(np.eye(k, dtype=complex)[None], nq, axis=0)
         if np.any(far):
             qf = qi[far]
             nf = np.bincount(qf, minlength=nq)
@@ -822,7 +829,11 @@ class FmcwDbfRadar(RadarFrontEnd):
             b = np.zeros((nq, k, int(nf.max())), complex)
             b[qf, :, slot] = np.exp(2j * np.pi * np.outer(u_all[oi[far]], self._elem))
             has = nf > 0
-            proj[has] -= b[has] @ np.linalg.pinv(b[has])
+            # P = I - B B^+ = I - U U^H over the singular vectors B^+ keeps (as pinv).
+            left, sv, _ = np.linalg.svd(b[has], full_matrices=False)
+            rtol = max(b.shape[1:]) * np.finfo(float).eps
+            left = left * (sv > rtol * sv.max(axis=1, keepdims=True))[:, None, :]
+            proj[has] -= left @ left.conj().transpose(0, 2, 1)
         yp = (proj @ y.astype(complex)[..., None])[..., 0]
         # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.
         n_grid = np.maximum(np.ceil((hi_deg + 1e-9 - lo_deg) / _SPLIT_GRID_DEG), 0).astype(int)
@@ -1051,7 +1062,7 @@ def _cis(cycles: np.ndarray, reduce: bool = True) -> np.ndarray:
     cosine and sine (accurate to 1e-6, and far cheaper than complex128 exponentials)."""
     if reduce:
         cycles = cycles - np.rint(cycles)
-    phase = np.multiply(cycles, 2.0 * np.pi, dtype=np.float32)
+    phase = (cycles * _TWO_PI).astype(np.float32)
     out = np.empty(phase.shape, np.complex64)
     np.cos(phase, out=out.real)
     np.sin(phase, out=out.imag)

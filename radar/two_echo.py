@@ -173,6 +173,14 @@ def _pair_power(s1, an1, b1, s2, an2, b2):
 
 
 def ls_amplitudes(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, us: np.ndarray) -> np.ndarray:
-    """Least-squares complex amplitudes (Q, E) of echoes at us (Q, E) in snapshots y (Q, K)."""
+    """Least-squares complex amplitudes (Q, E) of E = 1 or 2 echoes at us (Q, E) in
+    snapshots y (Q, K): the normal equations, solved in closed form."""
     a = proj @ steering(elem, us)
-    return (np.linalg.pinv(a) @ y[..., None])[..., 0]
+    ah = a.conj().transpose(0, 2, 1)
+    gram = ah @ a
+    rhs = (ah @ y[..., None])[..., 0]
+    if us.shape[1] == 1:
+        return rhs / np.maximum(gram[:, :, 0].real, 1e-300)
+    det = np.maximum(gram[:, 0, 0].real * gram[:, 1, 1].real - np.abs(gram[:, 0, 1]) ** 2, 1e-300)
+    return np.stack([gram[:, 1, 1] * rhs[:, 0] - gram[:, 0, 1] * rhs[:, 1],
+                     gram[:, 0, 0] * rhs[:, 1] - gram[:, 1, 0] * rhs[:, 0]], axis=1) / det[:, None]
