@@ -44,25 +44,26 @@ class PairFit(NamedTuple):
 
 
 def steering(elem: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U).
+    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U), complex128.
 
-    For evenly spaced elements a running product of the element-to-element
-    factor (two exponentials per angle instead of K; accurate to 1e-14).
+    For element positions symmetric about the centre (m_(K-1-k) = -m_k) only
+    half the exponentials are computed; the other half are their conjugates.
     """
-    step = _even_step(tuple(elem.tolist()))
-    if step is None:
+    half = _symmetric_half(tuple(elem.tolist()))
+    if half is None:
         return np.exp(2j * np.pi * elem[:, None] * u[..., None, :])
-    out = np.empty(u.shape[:-1] + (elem.size, u.shape[-1]), complex)
-    out[..., 0, :] = np.exp(2j * np.pi * elem[0] * u)
-    out[..., 1:, :] = np.exp(2j * np.pi * step * u)[..., None, :]
-    return np.cumprod(out, axis=-2, out=out)
+    right = np.exp(2j * np.pi * elem[half:, None] * u[..., None, :])
+    left = right[..., ::-1, :].conj() if 2 * half == elem.size else right[..., :0:-1, :].conj()
+    return np.concatenate([left, right], axis=-2)
 
 
 @lru_cache(maxsize=16)
-def _even_step(elem: tuple[float, ...]) -> float | None:
-    """The spacing of evenly spaced element positions (None if they are not)."""
-    d = np.diff(np.asarray(elem))
-    return float(d[0]) if d.size >= 2 and np.all(d == d[0]) else None
+def _symmetric_half(elem: tuple[float, ...]) -> int | None:
+    """Index of the first non-negative position if positions are symmetric, else None."""
+    m = np.asarray(elem)
+    if m.size < 2 or not np.array_equal(m, -m[::-1]) or not np.all(np.diff(m) > 0):
+        return None
+    return m.size // 2
 
 
 def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndarray,
