@@ -50,6 +50,7 @@ from scipy.special import gammainccinv
 from radar import two_echo
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
+from radar.phasors import cis
 from radar.registry import register_radar
 from radar.scene import Scene, batch_scatterers
 from radar.validation import (
@@ -60,7 +61,6 @@ from radar.validation import (
 )
 
 C_MPS = 299_792_458.0
-_TWO_PI = 2.0 * math.pi
 BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0  # k T0, the thermal noise density at 290 K
 
 INTERVALS = ("up", "down")
@@ -427,14 +427,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         slot = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]  # frames are sorted
         smax = int(counts.max())
         nu = beats / cfg.sample_rate_hz
-        coarse = _cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
+        coarse = cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
         coarse *= amp_iv[..., None].astype(np.float32)
         tones = np.zeros((b, smax, 2, self._synth_coarse.size, self._synth_fine.size),
                          np.complex64)
-        tones[frame, slot] = coarse[..., :, None] * _cis(nu[..., None] * self._synth_fine)[
+        tones[frame, slot] = coarse[..., :, None] * cis(nu[..., None] * self._synth_fine)[
             ..., None, :]
         space = np.zeros((b, 1, k, smax), np.complex64)
-        space[frame, 0, :, slot] = _cis(np.outer(np.sin(az), self._elem))
+        space[frame, 0, :, slot] = cis(np.outer(np.sin(az), self._elem))
         tones = tones.reshape(b, smax, 2, n).transpose(0, 2, 1, 3)  # (B, 2, S, N)
         signal += np.matmul(space, tones)
         return signal
@@ -671,7 +671,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         return np.where(worse, nu0, nu)
 
     def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``_cis``).
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``radar.phasors.cis``).
 
         For a multiple of 16 samples only a coarse (every 16th) and a fine
         (first 16) factor of the time phasors are computed; their outer
@@ -679,12 +679,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         need no reduction.
         """
         if pos is not self._time:
-            return _cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
-        cis = _cis(np.multiply.outer(nu, self._time_cycles))
+            return cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
+        ph = cis(np.multiply.outer(nu, self._time_cycles))
         nc = self._time_coarse
         if not nc:
-            return cis
-        return (cis[:, :nc, None] * cis[:, None, nc:]).reshape(nu.size, self._time.size)
+            return ph
+        return (ph[:, :nc, None] * ph[:, None, nc:]).reshape(nu.size, self._time.size)
 
     def _refine(self, signals, g) -> dict[str, np.ndarray]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
@@ -709,31 +709,37 @@ class FmcwDbfRadar(RadarFrontEnd):
         # Slot of each live group: its (frame, interval), and there a block of
         # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
         # order). Every product has the same shape whatever the batch, so a frame's
-        # numbers do not depend on the other frames of its batch.
-        x = signals.reshape(1, nb * 2, k, n)
+        # numbers do not depend on the other frames of its batch. A (frame,
+        # interval) with more groups than one block adds slots for the rest.
+        x = signals.reshape(nb * 2, k, n)
         fi = gf * 2 + gi
         per_fi = np.bincount(fi, minlength=nb * 2)
-        rank = np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi]
-        block, col = np.divmod(rank, _SLOT_WIDTH)
-        slots = (int(block.max(initial=0)) + 1, nb * 2)
+        block, col = np.divmod(np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi],
+                               _SLOT_WIDTH)
+        slot = fi
+        if np.any(block):
+            more, slot_more = np.unique(block * (nb * 2) + fi, return_inverse=True)
+            slot = np.where(block > 0, nb * 2 + slot_more - np.count_nonzero(more < nb * 2), fi)
+            x = np.concatenate([x, x[more[more >= nb * 2] % (nb * 2)]])
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
         for steps in (3, 2):
-            steer = np.zeros((*slots, _SLOT_WIDTH, k), np.complex64)
-            steer[block, fi, col] = self._phasors(u, self._elem)
-            zt = np.matmul(steer, x)[block, fi, col]  # (G, N): the samples beamed at u
+            steer = np.zeros((x.shape[0], _SLOT_WIDTH, k), np.complex64)
+            steer[slot, col] = self._phasors(u, self._elem)
+            zt = np.matmul(steer, x)[slot, col]  # (G, N): the samples beamed at u
             nu = self._newton_tone(zt, self._time, self._deriv_time, nu, t_step, steps)
             e = self._phasors(nu, self._time)
             # Snapshots at the beat: rectangular (for the ML angle) and, last, Hann
             # weighted (for the split test, little leakage from other bins).
             last = steps == 2
-            tones = np.zeros((*slots, n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH), np.complex64)
-            tones[block, fi, :, col] = e
+            tones = np.zeros((x.shape[0], n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH),
+                             np.complex64)
+            tones[slot, :, col] = e
             if last:
-                tones[block, fi, :, _SLOT_WIDTH + col] = e * self._window32
+                tones[slot, :, _SLOT_WIDTH + col] = e * self._window32
             snap = np.matmul(x, tones)
-            y = snap[block, fi, :, col]  # (G, K)
+            y = snap[slot, :, col]  # (G, K)
             u = self._newton_tone(y, self._elem, self._deriv_elem, u, u_step, steps)
-        yh = snap[block, fi, :, _SLOT_WIDTH + col]
+        yh = snap[slot, :, _SLOT_WIDTH + col]
         a_conj = self._phasors(u, self._elem)
         amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
         snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
@@ -1054,19 +1060,6 @@ class FmcwDbfRadar(RadarFrontEnd):
             peaks_up=peaks[0], peaks_down=peaks[1], groups=tuple(groups), echoes=echoes,
             pairs=tuple((emap[a], emap[b]) for a, b in pairs),
         )
-
-
-def _cis(cycles: np.ndarray, reduce: bool = True) -> np.ndarray:
-    """exp(j 2 pi cycles) as complex64: the phase reduced to +-1/2 cycle in float64
-    (unless ``reduce`` is False, for phases of a few cycles at most), then float32
-    cosine and sine (accurate to 1e-6, and far cheaper than complex128 exponentials)."""
-    if reduce:
-        cycles = cycles - np.rint(cycles)
-    phase = (cycles * _TWO_PI).astype(np.float32)
-    out = np.empty(phase.shape, np.complex64)
-    np.cos(phase, out=out.real)
-    np.sin(phase, out=out.imag)
-    return out
 
 
 def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
