@@ -1,0 +1,478 @@
+"""Time-multiplexed CW front end shared by the multi-frequency radars (mfcw, dual2f).
+
+A *channel* is one (antenna, carrier) combination. The transmitter steps
+through the channels in a fixed order, one dwell ``dt`` each; one pass through
+all active slots is one *sample period* ``Ts = n_slots * dt``. Channel j's
+n-th sample is taken at ``t = t_n + tau_j`` with the centred grids::
+
+    t_n   = (n - (N - 1) / 2) * Ts            (n = 0 .. N-1)
+    tau_j = (s_j - (n_slots - 1) / 2) * dt    (s_j the channel's slot in the period)
+
+so ``t = 0`` is the centre of the cycle; the scene describes the geometry at
+that instant. A scatterer at range R(t) = R0 + Rdot * t from the channel's
+antenna returns ``a * exp(-j 4 pi f_j R(t) / c)``: a Doppler tone at
+``fd_j = -2 f_j Rdot / c`` (positive when closing). Samples are in units of the
+receiver noise rms, so the complex white noise has unit variance per sample and
+``a**2`` is the per-sample SNR from the radar equation (amplitude ~ sqrt(sigma)
+/ R^2).
+
+Processing, vectorised over the batch: a low-sidelobe window and a zero-padded
+FFT per channel; the non-coherent sum over the detection channels, normalised
+to the noise floor, against a threshold set by the false-alarm probability;
+local maxima; Gaussian interpolation then Newton steps on the windowed
+periodogram (the maximum of a single tone's periodogram is exactly its
+frequency), then Newton steps on each peak's rectangular periodogram with the
+frame's other peaks subtracted (maximum likelihood, at the Cramer-Rao bound);
+then a joint least-squares fit of all peaks of a frame
+(rectangular basis, the maximum-likelihood amplitudes given the frequencies,
+which also removes the leakage between peaks) and the compensation of the
+Doppler rotation ``2 pi fd_j tau_j`` that time multiplexing puts between
+channels. The result per peak is one complex value per channel referred to the
+common time origin: the input of the multi-frequency range solvers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+from scipy.signal import windows
+from scipy.stats import gamma
+
+C_MPS = 299_792_458.0
+#: Thermal noise density kT0 at 290 K.
+KT0_DBM_PER_HZ = -173.98
+#: Four-term Blackman-Harris: -92 dB sidelobes, so a 90 dB-SNR target at 2 m
+#: raises no sidelobe peaks; its noise bandwidth is 2.0 bins.
+WINDOW = "blackmanharris"
+#: Peaks weaker than the frame's strongest by more than this are window
+#: sidelobes, not targets (the window's sidelobe level less a margin).
+SIDELOBE_GUARD_DB = 85.0
+ZERO_PAD = 2
+NEWTON_STEPS = 2  # per stage: windowed, then maximum likelihood
+#: Relative carrier spread below which channels share a least-squares basis:
+#: at +-83 kHz Doppler and a 3 ms record the residual phase ramp reaches about
+#: 0.01 cycle at the record ends (zero-mean over the centred record).
+BASIS_SCALE_TOL = 1e-4
+#: Synthesis works on (frames, scatterers, channels, samples) blocks of at most this size.
+SYNTH_CHUNK_ELEMENTS = 1 << 21
+
+
+@dataclass(frozen=True)
+class LinkBudget:
+    """Monostatic radar equation and receiver noise floor, in dB units.
+
+    Per-sample SNR = Pt G^2 lambda^2 sigma / ((4 pi)^3 R^4 L) / (k T0 B F).
+    """
+
+    tx_power_dbm: float
+    antenna_gain_dbi: float
+    noise_figure_db: float
+    system_loss_db: float
+    noise_bandwidth_hz: float
+
+    @property
+    def noise_floor_dbm(self) -> float:
+        """Receiver noise power per complex sample."""
+        return KT0_DBM_PER_HZ + 10.0 * math.log10(self.noise_bandwidth_hz) + self.noise_figure_db
+
+    def snr_per_sample_db(self, range_m, rcs_m2, carrier_hz) -> np.ndarray:
+        """Per-sample SNR (dB) of a point scatterer (arrays broadcast)."""
+        r = np.asarray(range_m, dtype=float)
+        lam = C_MPS / np.asarray(carrier_hz, dtype=float)
+        rcs_db = 10.0 * np.log10(np.maximum(np.asarray(rcs_m2, dtype=float), 1e-30))
+        received_dbm = (
+            self.tx_power_dbm
+            + 2.0 * self.antenna_gain_dbi
+            + 20.0 * np.log10(lam)
+            + rcs_db
+            - 30.0 * math.log10(4.0 * math.pi)
+            - 40.0 * np.log10(r)
+            - self.system_loss_db
+        )
+        return received_dbm - self.noise_floor_dbm
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """Carrier, antenna position and slot of each channel of one cycle.
+
+    By default channel j uses slot j of a period of ``n_channels`` slots;
+    ``slot_index`` and ``slots_per_period`` describe a subset of a longer
+    period (one antenna of the dual radar).
+    """
+
+    carrier_hz: np.ndarray  # (n_ch,)
+    antenna_y_m: np.ndarray  # (n_ch,) antenna lateral position (x = 0)
+    dwell_s: float
+    n_samples: int
+    slot_index: np.ndarray | None = None
+    slots_per_period: int | None = None
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.carrier_hz.size)
+
+    @property
+    def period_slots(self) -> int:
+        return self.n_channels if self.slots_per_period is None else int(self.slots_per_period)
+
+    @property
+    def sample_period_s(self) -> float:
+        return self.period_slots * self.dwell_s
+
+    @property
+    def record_s(self) -> float:
+        """Duration of the cycle: slots x samples x dwell."""
+        return self.n_samples * self.sample_period_s
+
+    @property
+    def sample_times_s(self) -> np.ndarray:
+        n = self.n_samples
+        return (np.arange(n) - (n - 1) / 2.0) * self.sample_period_s
+
+    @property
+    def slot_offsets_s(self) -> np.ndarray:
+        j = np.arange(self.n_channels) if self.slot_index is None else self.slot_index
+        return (j - (self.period_slots - 1) / 2.0) * self.dwell_s
+
+    def subset(self, channels: np.ndarray) -> ChannelPlan:
+        """The plan of some channels, keeping their slots in the full period."""
+        ch = np.asarray(channels, dtype=int)
+        slots = (np.arange(self.n_channels) if self.slot_index is None else self.slot_index)[ch]
+        return ChannelPlan(self.carrier_hz[ch], self.antenna_y_m[ch], self.dwell_s,
+                           self.n_samples, slots, self.period_slots)
+
+    @property
+    def doppler_bin_hz(self) -> float:
+        return 1.0 / self.record_s
+
+    @property
+    def max_doppler_hz(self) -> float:
+        """Unambiguous Doppler: complex samples cover (-1/(2 Ts), 1/(2 Ts))."""
+        return 0.5 / self.sample_period_s
+
+
+@dataclass(frozen=True)
+class ScattererBatch:
+    """Point scatterers of a batch padded to (batch, S); padding has rcs 0.
+
+    ``range_offset_m`` shifts each scattering centre along the line of sight
+    for this cycle only (see ``scintillate``).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    rcs_m2: np.ndarray
+    range_offset_m: np.ndarray | None = None
+
+    @classmethod
+    def from_scenes(cls, scenes, fov_rad: float) -> ScattererBatch:
+        """Gather each scene's scatterers; those outside the beam are dropped.
+
+        The beam is flat inside +-``fov_rad`` of boresight and zero outside.
+        There is no range gate: every scatterer in the beam is synthesised
+        (range aliasing is the radar's physics, not ours to hide).
+        """
+        per = []
+        for s in scenes:
+            sc = s.scatterers()
+            keep = np.abs(sc.azimuth_rad) <= fov_rad
+            per.append((sc.x[keep], sc.y[keep], sc.vx[keep], sc.vy[keep], sc.rcs_m2[keep]))
+        width = max([p[0].size for p in per] + [1])
+        arrays = [np.zeros((len(per), width)) for _ in range(5)]
+        arrays[0][:] = 1.0  # padding sits at 1 m with zero RCS
+        for b, p in enumerate(per):
+            k = p[0].size
+            for a, v in zip(arrays, p, strict=True):
+                a[b, :k] = v
+        return cls(*arrays)
+
+    def select(self, idx: np.ndarray) -> ScattererBatch:
+        off = None if self.range_offset_m is None else self.range_offset_m[idx]
+        return ScattererBatch(self.x[idx], self.y[idx], self.vx[idx], self.vy[idx],
+                              self.rcs_m2[idx], off)
+
+    def scintillate(
+        self, rng: np.random.Generator, fluctuation_db: float, jitter_m: float
+    ) -> ScattererBatch:
+        """This cycle's draw of target scintillation, independent per scatterer and cycle.
+
+        A vehicle's scattering centres wander with aspect and body motion: the
+        RCS varies (log-normal, ``fluctuation_db`` standard deviation) and each
+        centre moves along the line of sight (Gaussian, ``jitter_m``; 1 mm is
+        3 rad of carrier phase at 76 GHz but 3e-5 rad of the 750 kHz range
+        step). It is what makes two same-speed targets beat from cycle to cycle
+        (the patent's "multipath or the like"); a single target keeps its range.
+        """
+        shape = self.x.shape
+        rcs = self.rcs_m2
+        if fluctuation_db > 0:
+            rcs = rcs * 10.0 ** (rng.normal(0.0, fluctuation_db, shape) / 10.0)
+        off = rng.normal(0.0, jitter_m, shape) if jitter_m > 0 else np.zeros(shape)
+        return ScattererBatch(self.x, self.y, self.vx, self.vy, rcs, off)
+
+
+def synthesize_frames(
+    scat: ScattererBatch,
+    plan: ChannelPlan,
+    link: LinkBudget,
+    rng: np.random.Generator,
+    n_rows: int | None = None,
+) -> np.ndarray:
+    """Raw samples (batch, n_rows, N) complex64; rows past the plan's channels stay 0.
+
+    Unused rows are channels that were not transmitted this cycle (the
+    adaptive MFCW radar's two-frequency cycles in a three-frequency frame).
+    The carrier phase -4 pi f R0 / c is reduced mod 2 pi in float64; the
+    Doppler ramp (at most ~1e3 rad over a record) is accurate to ~1e-4 rad
+    in float32, below the noise of a 60 dB per-sample SNR.
+    """
+    n_batch, n_scat = scat.x.shape
+    n_ch = plan.n_channels
+    rows = n_ch if n_rows is None else n_rows
+    n = plan.n_samples
+    f = plan.carrier_hz[None, None, :]  # (1, 1, C)
+    k = 4.0 * np.pi * f / C_MPS
+    tau = plan.slot_offsets_s[None, None, :]
+    t = plan.sample_times_s.astype(np.float32)
+    out = np.zeros((n_batch, rows, n), dtype=np.complex64)
+    chunk = max(1, SYNTH_CHUNK_ELEMENTS // max(1, n_scat * n_ch * n))
+    for lo in range(0, n_batch, chunk):
+        sl = slice(lo, min(n_batch, lo + chunk))
+        dx = scat.x[sl, :, None]
+        dy = scat.y[sl, :, None] - plan.antenna_y_m[None, None, :]
+        r = np.hypot(dx, dy)  # (b, S, C)
+        rdot = (dx * scat.vx[sl, :, None] + dy * scat.vy[sl, :, None]) / r
+        rcs = scat.rcs_m2[sl, :, None]
+        amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
+        if scat.range_offset_m is not None:
+            r = r + scat.range_offset_m[sl, :, None]
+        omega = -k * rdot  # (b, S, C) rad/s
+        phasor = amp * np.exp(1j * np.mod(-k * r + omega * tau, 2.0 * np.pi))
+        ramp = _cis_f32(omega.astype(np.float32)[..., None] * t)  # (b, S, C, N)
+        out[sl, :n_ch] = np.einsum("bsc,bscn->bcn", phasor.astype(np.complex64), ramp)
+    noise = rng.standard_normal((n_batch, n_ch, n, 2), dtype=np.float32)
+    noise *= np.float32(math.sqrt(0.5))
+    out[:, :n_ch] += noise.view(np.complex64)[..., 0]
+    return out
+
+
+def _cis_f32(phase: np.ndarray) -> np.ndarray:
+    """exp(j phase) as complex64 from a float32 phase of moderate size."""
+    out = np.empty(phase.shape, dtype=np.complex64)
+    np.cos(phase, out=out.real)
+    np.sin(phase, out=out.imag)
+    return out
+
+
+@dataclass(frozen=True)
+class DopplerPeaks:
+    """Doppler peaks of a batch, flat over (frame, peak).
+
+    ``values[p, j]`` is the least-squares complex amplitude of peak p in channel
+    j at t = 0 after the time-multiplexing compensation (noise units);
+    ``value_var[p]`` its noise variance (complex, per channel).
+    """
+
+    frame: np.ndarray  # (P,) int
+    doppler_hz: np.ndarray  # (P,) at the reference carrier
+    values: np.ndarray  # (P, n_ch) complex128
+    value_var: np.ndarray  # (P,)
+    detection_stat: np.ndarray  # (P,) summed power over the noise floor
+
+    def __len__(self) -> int:
+        return int(self.frame.size)
+
+
+class DopplerProcessor:
+    """Detection, frequency refinement and per-channel amplitudes at each Doppler peak."""
+
+    def __init__(
+        self, plan: ChannelPlan, detect_channels: np.ndarray, false_alarm_probability: float
+    ):
+        self.plan = plan
+        self.detect_channels = np.asarray(detect_channels, dtype=int)
+        self.reference_hz = float(np.mean(plan.carrier_hz[self.detect_channels]))
+        self.scale = plan.carrier_hz / self.reference_hz  # fd_j = scale_j * fd
+        # Channels whose Doppler scales agree to BASIS_SCALE_TOL share one
+        # least-squares basis (at the group's mean scale): the residual phase
+        # ramp is zero-mean over the centred record, so it biases no phase.
+        self.basis_groups: list[tuple[np.ndarray, float]] = []
+        left = list(np.argsort(self.scale))
+        while left:
+            first = left[0]
+            group = [j for j in left if self.scale[j] - self.scale[first] <= BASIS_SCALE_TOL]
+            left = [j for j in left if j not in group]
+            chans = np.array(sorted(group))
+            self.basis_groups.append((chans, float(np.mean(self.scale[chans]))))
+        n = plan.n_samples
+        self.window = windows.get_window(WINDOW, n, fftbins=True).astype(np.float32)
+        self.n_fft = scipy.fft.next_fast_len(ZERO_PAD * n)
+        self.bin_noise = float(np.sum(self.window.astype(float) ** 2))
+        # Sum of n_det unit exponentials (chi-square, 2 n_det dof) exceeds t with prob pfa.
+        self.threshold = float(gamma.isf(false_alarm_probability, self.detect_channels.size))
+        self.t = plan.sample_times_s
+        self.t32 = self.t.astype(np.float32)
+        self.tau = plan.slot_offsets_s
+
+    # -- detection -------------------------------------------------------
+    def spectrum(self, x: np.ndarray) -> np.ndarray:
+        """Summed windowed power over the detection channels / noise floor: (B, n_fft)."""
+        xd = x[:, self.detect_channels] * self.window
+        spec = scipy.fft.fft(xd, n=self.n_fft, axis=-1)
+        power = (spec.real**2 + spec.imag**2).sum(axis=1)
+        return power / np.float32(self.bin_noise)
+
+    def detect(self, stat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(frame, initial Doppler Hz, statistic) of the local maxima above the threshold."""
+        left = np.roll(stat, 1, axis=-1)
+        right = np.roll(stat, -1, axis=-1)
+        mask = (stat > self.threshold) & (stat > left) & (stat >= right)
+        strongest = stat.max(axis=-1, keepdims=True)
+        mask &= stat >= strongest * 10.0 ** (-SIDELOBE_GUARD_DB / 10.0)
+        frame, k = np.nonzero(mask)
+        p0 = np.log(np.maximum(stat[frame, k], 1e-30))
+        pl = np.log(np.maximum(left[frame, k], 1e-30))
+        pr = np.log(np.maximum(right[frame, k], 1e-30))
+        denom = pl - 2.0 * p0 + pr
+        delta = np.where(denom < 0, 0.5 * (pl - pr) / np.where(denom < 0, denom, -1.0), 0.0)
+        delta = np.clip(delta, -0.5, 0.5)
+        kk = (k + delta + self.n_fft / 2) % self.n_fft - self.n_fft / 2
+        f0 = kk / (self.n_fft * self.plan.sample_period_s)
+        return frame, f0, stat[frame, k].astype(float)
+
+    def refine(self, x: np.ndarray, frame: np.ndarray, f0: np.ndarray) -> np.ndarray:
+        """Newton steps to the maximum of the windowed periodogram summed over channels."""
+        if frame.size == 0:
+            return f0
+        xp = x[frame][:, self.detect_channels]
+        max_step = 0.5 / (self.n_fft * self.plan.sample_period_s)
+        return self._newton(xp, f0, self.window, max_step)
+
+    def refine_ml(
+        self, x: np.ndarray, frame: np.ndarray, f: np.ndarray, values: np.ndarray
+    ) -> np.ndarray:
+        """Maximum-likelihood frequencies: Newton steps on each peak's rectangular periodogram
+        after subtracting the frame's other fitted peaks (the windowed estimate costs
+        about 2x the Cramer-Rao bound in speed; this reaches it).
+        """
+        if frame.size == 0:
+            return f
+        det = self.detect_channels
+        tau = self.tau[det]
+        scale = self.scale[det]
+        coeff = values[:, det] * np.exp(2j * np.pi * f[:, None] * scale * tau)  # undo compensation
+        w = (2.0 * np.pi * f[:, None, None] * scale[None, :, None]).astype(np.float32)
+        own = coeff[:, :, None].astype(np.complex64) * _cis_f32(w * self.t32)  # (P, n_det, N)
+        starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
+        model = np.add.reduceat(own, starts, axis=0)  # peaks are grouped by frame
+        group = np.cumsum(np.r_[False, frame[1:] != frame[:-1]])
+        resid = x[frame][:, det] - model[group] + own
+        max_step = 0.25 / (self.plan.n_samples * self.plan.sample_period_s)
+        return self._newton(resid, f, None, max_step)
+
+    def _newton(self, xp: np.ndarray, f0: np.ndarray, window, max_step: float) -> np.ndarray:
+        """Maximise sum_ch |sum_n w x exp(-j 2 pi f t)|^2 for each peak's signals (P, ch, N)."""
+        xw = xp * window if window is not None else xp
+        t = self.t.astype(np.float64)
+        w1 = (-2j * np.pi * t).astype(np.complex64)
+        w2 = (-((2.0 * np.pi * t) ** 2)).astype(np.float32)
+        f = f0.astype(np.float64).copy()
+        for _ in range(NEWTON_STEPS):
+            e = _cis_f32((-2.0 * np.pi * f[:, None]).astype(np.float32) * self.t32)[:, None, :]
+            u = xw * e
+            y0 = u.sum(axis=-1)
+            y1 = (u * w1).sum(axis=-1)
+            y2 = (u * w2).sum(axis=-1)
+            d1 = 2.0 * np.real(np.conj(y0) * y1).sum(axis=-1)
+            d2 = 2.0 * (np.abs(y1) ** 2 + np.real(np.conj(y0) * y2)).sum(axis=-1)
+            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), 0.0)
+            f = f + np.clip(step, -max_step, max_step)
+        return f
+
+    # -- amplitudes ------------------------------------------------------
+    def amplitudes(
+        self, x: np.ndarray, frame: np.ndarray, doppler_hz: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint least-squares amplitudes of all peaks of each frame, compensated.
+
+        Returns (values (P, n_ch) complex128 at t = 0, noise variance (P,)).
+        """
+        n_peaks = frame.size
+        n_ch = self.plan.n_channels
+        if n_peaks == 0:
+            return np.zeros((0, n_ch), complex), np.zeros(0)
+        # Peaks come grouped by frame; slot = index of a peak within its frame.
+        first = np.r_[True, frame[1:] != frame[:-1]]
+        inverse = np.cumsum(first) - 1
+        starts = np.flatnonzero(first)
+        frames = frame[starts]
+        slot = np.arange(n_peaks) - starts[inverse]
+        k_max = int(slot.max()) + 1
+        n_fr = frames.size
+        freq = np.zeros((n_fr, k_max))
+        used = np.zeros((n_fr, k_max), dtype=bool)
+        freq[inverse, slot] = doppler_hz
+        used[inverse, slot] = True
+        # Unused (padding) columns are decoupled below: zero Gram entries, unit diagonal.
+        n = self.plan.n_samples
+        ts = self.plan.sample_period_s
+        xs = x[frames]  # (F, n_ch, N)
+        values = np.zeros((n_fr, k_max, n_ch), dtype=complex)
+        var = np.zeros((n_fr, k_max))
+        both_used = used[:, :, None] & used[:, None, :]
+        eye = np.eye(k_max, dtype=bool)[None]
+        for chans, scale in self.basis_groups:
+            fj = freq * scale
+            w = (-2.0 * np.pi * fj[:, :, None]).astype(np.float32)
+            basis = _cis_f32(w * self.t32)  # (F, K, N): the conjugate basis
+            rhs = np.einsum("fkn,fcn->fkc", basis, xs[:, chans]).astype(complex)
+            alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
+            gram = np.where(both_used, _dirichlet(alpha, n), 0.0)
+            gram = np.where(eye, float(n), gram)
+            inv = np.linalg.inv(gram)
+            sol = inv.astype(complex) @ rhs  # (F, K, C)
+            for c_local, j in enumerate(chans):
+                comp = np.exp(-2j * np.pi * freq * self.scale[j] * self.tau[j])
+                values[:, :, j] = sol[:, :, c_local] * comp
+            var += np.real(np.diagonal(inv, axis1=1, axis2=2)) * (len(chans) / n_ch)
+        return values[inverse, slot], var[inverse, slot]
+
+    def process(self, x: np.ndarray) -> tuple[DopplerPeaks, np.ndarray]:
+        """All peaks of a batch of frames (B, n_ch, N) and the detection statistic."""
+        stat = self.spectrum(x)
+        frame, f0, det = self.detect(stat)
+        f = self.refine(x, frame, f0)
+        keep = _dedupe(frame, f, det, self.plan.doppler_bin_hz * 0.5)
+        frame, f, det = frame[keep], f[keep], det[keep]
+        values, _ = self.amplitudes(x, frame, f)
+        f = self.refine_ml(x, frame, f, values)
+        values, var = self.amplitudes(x, frame, f)
+        return DopplerPeaks(frame, f, values, var, det), stat
+
+
+def _dirichlet(alpha: np.ndarray, n: int) -> np.ndarray:
+    """sum_n exp(j alpha (n - (N-1)/2)) = sin(N alpha / 2) / sin(alpha / 2) (real)."""
+    half = alpha / 2.0
+    s = np.sin(half)
+    small = np.abs(s) < 1e-12
+    return np.where(small, float(n), np.sin(n * half) / np.where(small, 1.0, s))
+
+
+def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) -> np.ndarray:
+    """Keep-mask dropping a peak that converged to within ``tol_hz`` of a stronger one."""
+    keep = np.ones(frame.size, dtype=bool)
+    if frame.size < 2:
+        return keep
+    order = np.lexsort((f, frame))
+    fr, ff, pw = frame[order], f[order], power[order]
+    close = (fr[1:] == fr[:-1]) & (np.abs(ff[1:] - ff[:-1]) < tol_hz)
+    for i in np.nonzero(close)[0]:  # rare: only near-coincident maxima
+        weaker = i if pw[i] < pw[i + 1] else i + 1
+        keep[order[weaker]] = False
+    return keep
