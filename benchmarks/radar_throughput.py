@@ -1,13 +1,26 @@
-"""Throughput of synthesize + process on one core: frames/s single and batched, latency, memory.
+"""Throughput of synthesize + process on one core: latency, frames/s single and batched, memory.
 
-Generic over radars: add a name to ``RADARS`` (any name ``make_radar`` knows).
-Two scenes: three point targets (a car ahead, a roadside object, a car in
-the next lane), and the same with the cars 1.8 m wide (extended echoes,
-which send groups through the slower two-echo split fit). Threads: BLAS and
-OpenMP pools are asked for one thread through the environment (effective
-when this module is imported before numpy, as with
+Generic over radars: every name ``radar.radar_names()`` knows is measured
+(``RADARS`` narrows it). Three scenes:
+
+- ``point``: three point targets (a car ahead, a roadside object, a car in
+  the next lane);
+- ``wide cars``: the same with the cars 1.8 m wide (extended echoes, which
+  send groups through the slower two-echo split fit);
+- ``env``: a typical RadarBrake-v0 frame: a 1.8 m wide car ahead, a wide car
+  in the adjacent lane and four -10 dBsm roadside posts.
+
+Targets (the env steps the radar once per step, so its budget is the
+single-frame latency): batch of 64 >= 5,000 frames/s for point targets and
+>= 2,000 for wide cars; single-frame ``observe`` <= 1 ms for the env scene.
+Ratios to the targets are printed (the machine may be shared: compare runs
+by ratio). A profile of the env scene (own time per function, cProfile) says
+what dominates now.
+
+Threads: BLAS and OpenMP pools are asked for one thread through the
+environment (effective when this module is imported before numpy, as with
 ``python -m benchmarks.radar_throughput``; threadpoolctl is used when it is
-installed). Target: 5,000 frames/s batched.
+installed).
 """
 
 from __future__ import annotations
@@ -18,7 +31,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import contextlib  # noqa: E402
+import cProfile  # noqa: E402
 import importlib.util  # noqa: E402
+import pstats  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 
@@ -27,9 +42,12 @@ import numpy as np  # noqa: E402
 import radar  # noqa: E402
 from radar import Scene, Target  # noqa: E402
 
-RADARS = ["fmcw_dbf"]
-TARGET_FPS = 5000.0
+RADARS: list[str] | None = None  # None: every registered radar
 BATCH = 64
+#: Batch frames/s targets per scene, and the single-frame latency target (ms) per scene.
+TARGET_BATCH_FPS = {"point": 5000.0, "wide cars": 2000.0}
+TARGET_LATENCY_MS = {"env": 1.0}
+PROFILE_TOP = 4
 
 
 def _one_thread():
@@ -48,44 +66,99 @@ def typical_scene(car_width_m: float = 0.0) -> Scene:
     ])
 
 
-def _time(fn, min_seconds: float) -> tuple[float, int]:
+def env_scene() -> Scene:
+    """Ego at 20 m/s: a wide car ahead, a wide car in the next lane, four posts by the road."""
+    cars = [Target(x=40.0, y=0.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8),
+            Target(x=25.0, y=3.5, vx=-2.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8)]
+    posts = [Target(x=x, y=-4.0, vx=-20.0, vy=0.0, rcs_dbsm=-10.0)
+             for x in (25.0, 40.0, 55.0, 70.0)]
+    return Scene(cars + posts)
+
+
+SCENES = {"point": lambda: typical_scene(0.0), "wide cars": lambda: typical_scene(1.8),
+          "env": env_scene}
+
+
+def _time(fn, min_seconds: float) -> float:
+    """Seconds per call: the best of three blocks of at least ``min_seconds / 3`` each
+    (the best block is the least disturbed by other processes on a shared machine)."""
     fn()  # warm up
-    n, start = 0, time.perf_counter()
-    while True:
-        fn()
-        n += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_seconds:
-            return elapsed / n, n
+    best = float("inf")
+    for _ in range(3):
+        n, start = 0, time.perf_counter()
+        while True:
+            fn()
+            n += 1
+            elapsed = time.perf_counter() - start
+            if elapsed >= min_seconds / 3:
+                break
+        best = min(best, elapsed / n)
+    return best
+
+
+def profile_note(rdr, scene: Scene, batch: int, calls: int) -> list[tuple[str, float]]:
+    """The functions with the most own time (share of the total) while observing ``scene``."""
+    rng = np.random.default_rng(1)
+    scenes = [scene] * batch
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(calls):
+        rdr.observe_batch(scenes, rng)
+    prof.disable()
+    stats = pstats.Stats(prof).stats
+    total = sum(v[2] for v in stats.values()) or 1.0
+    own = sorted(((v[2], f"{os.path.basename(k[0])}:{k[2]}") for k, v in stats.items()),
+                 reverse=True)
+    return [(name, t / total) for t, name in own[:PROFILE_TOP]]
 
 
 def run(quick: bool = False) -> dict:
     seconds = 1.0 if quick else 4.0
+    names = RADARS if RADARS is not None else radar.radar_names()
     out: dict[str, dict[str, float]] = {}
     print(f"threads env OMP={os.environ.get('OMP_NUM_THREADS')} "
-          f"OPENBLAS={os.environ.get('OPENBLAS_NUM_THREADS')}; target {TARGET_FPS:.0f} frames/s")
-    print(f"{'radar':>10} {'scene':>12} {'latency ms':>11} {'single fps':>11} {'batch fps':>10} "
+          f"OPENBLAS={os.environ.get('OPENBLAS_NUM_THREADS')}; batch {BATCH}; targets: batch "
+          + ", ".join(f"{s} {v:.0f} frames/s" for s, v in TARGET_BATCH_FPS.items())
+          + "; latency " + ", ".join(f"{s} {v:g} ms" for s, v in TARGET_LATENCY_MS.items()))
+    print(f"{'radar':>10} {'scene':>10} {'latency ms':>11} {'single fps':>11} {'batch fps':>10} "
           f"{'vs target':>9} {'peak MiB (batch)':>17}")
+    notes = []
     with _one_thread():
-        for name, (label, width) in (
-            (n, s) for n in RADARS for s in (("point", 0.0), ("wide cars", 1.8))
-        ):
-            scene = typical_scene(width)
+        for name in names:
+            for label, make in SCENES.items():
+                scene = make()
+                rdr = radar.make_radar(name)
+                rng = np.random.default_rng(0)
+                scenes = [scene] * BATCH
+                single = _time(lambda r=rdr, s=scene, g=rng: r.observe(s, g), seconds)
+                batch = _time(lambda r=rdr, s=scenes, g=rng: r.observe_batch(s, g), seconds)
+                tracemalloc.start()
+                rdr.observe_batch(scenes, rng)
+                peak = tracemalloc.get_traced_memory()[1]
+                tracemalloc.stop()
+                fps = BATCH / batch
+                row = {"latency_ms": single * 1e3, "single_fps": 1.0 / single,
+                       "batch_fps": fps, "batch": BATCH, "peak_mib_batch": peak / 2**20}
+                ratio = ""
+                if label in TARGET_BATCH_FPS:
+                    row["ratio_to_target"] = fps / TARGET_BATCH_FPS[label]
+                    ratio = f"{row['ratio_to_target']:.2f}"
+                if label in TARGET_LATENCY_MS:
+                    row["latency_ratio_to_target"] = TARGET_LATENCY_MS[label] / (single * 1e3)
+                    ratio = f"{row['latency_ratio_to_target']:.2f} (lat)"
+                print(f"{name:>10} {label:>10} {single * 1e3:11.3f} {1.0 / single:11.0f} "
+                      f"{fps:10.0f} {ratio:>9} {peak / 2**20:17.1f}")
+                out[f"{name}/{label}"] = row
+            scene = env_scene()
             rdr = radar.make_radar(name)
-            rng = np.random.default_rng(0)
-            scenes = [scene] * BATCH
-            single, _ = _time(lambda r=rdr, s=scene, g=rng: r.observe(s, g), seconds)
-            batch, _ = _time(lambda r=rdr, s=scenes, g=rng: r.observe_batch(s, g), seconds)
-            tracemalloc.start()
-            rdr.observe_batch(scenes, rng)
-            peak = tracemalloc.get_traced_memory()[1]
-            tracemalloc.stop()
-            fps = BATCH / batch
-            print(f"{name:>10} {label:>12} {single * 1e3:11.3f} {1.0 / single:11.0f} {fps:10.0f} "
-                  f"{fps / TARGET_FPS:9.2f} {peak / 2**20:17.1f}")
-            out[f"{name}/{label}"] = {"latency_ms": single * 1e3, "single_fps": 1.0 / single,
-                         "batch_fps": fps, "batch": BATCH, "ratio_to_target": fps / TARGET_FPS,
-                         "peak_mib_batch": peak / 2**20}
+            for batch_size, calls in ((1, 100 if quick else 300), (BATCH, 3 if quick else 10)):
+                top = profile_note(rdr, scene, batch_size, calls)
+                notes.append(f"{name}, env scene, batch {batch_size}: "
+                             + ", ".join(f"{fn} {share:.0%}" for fn, share in top))
+                out[f"{name}/profile_env_batch{batch_size}"] = dict(top)
+    print("profile (own time per function, cProfile; numpy work counts to its caller):")
+    for note in notes:
+        print("  " + note)
     return out
 
 

@@ -16,8 +16,9 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 5. Grouping: peaks of equal beat bin (+- ``group_tolerance_bins``, default 0:
    one echo peaks in the same bin in every beam, and a tolerance would chain
    neighbouring targets of adjacent beats together) in adjacent
-   beams (connected components over the whole batch); typical angle at the
-   highest peak, edge angles where the level has fallen ``edge_drop_db``.
+   beams (runs in the beam-last map; connected components over the whole
+   batch with a tolerance); typical angle at the highest peak, edge angles
+   where the level has fallen ``edge_drop_db``.
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
    raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
    from the interpolated map peak), which is what reaches the Cramer-Rao bound.
@@ -25,12 +26,21 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
-   channel snapshot at the peak bin, because echoes add as fields.
+   channel snapshot at the peak bin, because echoes add as fields (all
+   suspect groups of the batch at once, radar.two_echo).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
    one assignment per frame), or by beat-frequency rank for comparison;
    leftovers are dropped as noise. Range and speed from the paired beats:
    fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
    v = c fd / (2 f0).
+
+Speed (the radar is the observation model inside every environment step):
+every stage works on the whole batch in array operations, with no Python
+loop over frames, groups or peaks (only over the few frames with ambiguous
+pairings, and over repeat candidates). Phasors are float32 cosines and
+sines (radar.phasors), signals and maps complex64/float32, and every matrix
+product has a shape that does not depend on the rest of the batch, so a
+frame gives the same numbers alone or in any batch.
 """
 
 from __future__ import annotations
