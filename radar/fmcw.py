@@ -36,11 +36,13 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 
 Speed (the radar is the observation model inside every environment step):
 every stage works on the whole batch in array operations, with no Python
-loop over frames, groups or peaks (only over the few frames with ambiguous
-pairings, and over repeat candidates). Phasors are float32 cosines and
-sines (radar.phasors), signals and maps complex64/float32, and every matrix
-product has a shape that does not depend on the rest of the batch, so a
-frame gives the same numbers alone or in any batch.
+loop over groups or peaks (Python loops only build each frame's Detections,
+assign the few frames with ambiguous pairings and visit repeat candidates).
+Phasors are float32 cosines and sines (radar.phasors), signals and maps
+complex64/float32. Matrix products have shapes that do not depend on the
+rest of the batch, so a frame gives the same numbers alone or in any batch
+(bit for bit, except the split fit, whose padded pair matrices leave
+differences of order 1e-17).
 """
 
 from __future__ import annotations
