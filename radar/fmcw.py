@@ -501,7 +501,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         v = flat[c]
         peak = (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
         c, v = c[peak], v[peak]
-        f, i, m, j = np.unravel_index(c, power.shape)
+        rest, j = np.divmod(c, nbeam)
+        rest, m = np.divmod(rest, nbin)
+        f, i = np.divmod(rest, 2)
         return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
 
     def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -599,13 +601,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
         hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
         ang = self.beam_angles_deg
-        lp = np.log(np.maximum(profile, 1e-30))
         lf = np.log(floor)
 
         def cross(out, inner):
             valid = (out >= 0) & (out < nbeam)
             o = np.clip(out, 0, nbeam - 1)
-            a_out, a_in = lp[rows, o], lp[rows, inner]
+            # Log levels of the two beams only (not of the whole profile).
+            a_out, a_in = np.log(np.maximum(profile[rows[:, None], np.stack([o, inner], axis=1)],
+                                            1e-30)).T
             frac = np.where(valid, (a_in - lf) / np.maximum(a_in - a_out, 1e-12), 0.0)
             frac = np.clip(frac, 0.0, 1.0)
             return ang[inner] + frac * (ang[o] - ang[inner])
@@ -619,10 +622,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         nbeam = g["profile"].shape[1]
         rows = np.arange(g["n"])
         gj = g["beam"]
-        lb = np.log(np.maximum(g["profile"], 1e-30))
         jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
+        lb = np.log(np.maximum(g["profile"][rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
+                               1e-30))
         inner = (gj > 0) & (gj < nbeam - 1)
-        dj = np.where(inner, _parabolic(lb[rows, jlo], lb[rows, gj], lb[rows, jhi]), 0.0)
+        dj = np.where(inner, _parabolic(lb[:, 0], lb[:, 1], lb[:, 2]), 0.0)
         return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
 
     def _sidelobe_guard(self, g) -> np.ndarray:
