@@ -441,10 +441,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         nu = beats / cfg.sample_rate_hz
         coarse = cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
         coarse *= amp_iv[..., None].astype(np.float32)
-        tones = np.zeros((b, smax, 2, self._synth_coarse.size, self._synth_fine.size),
-                         np.complex64)
-        tones[frame, slot] = coarse[..., :, None] * cis(nu[..., None] * self._synth_fine)[
-            ..., None, :]
+        factors = np.zeros((b, smax, 2, self._synth_coarse.size + self._synth_fine.size),
+                           np.complex64)  # empty slots: zero amplitude
+        factors[frame, slot] = np.concatenate(
+            [coarse, cis(nu[..., None] * self._synth_fine)], axis=-1)
+        nc = self._synth_coarse.size
+        tones = factors[..., :nc, None] * factors[..., None, nc:]
         space = np.zeros((b, 1, k, smax), np.complex64)
         space[frame, 0, :, slot] = cis(np.outer(np.sin(az), self._elem))
         tones = tones.reshape(b, smax, 2, n).transpose(0, 2, 1, 3)  # (B, 2, S, N)
