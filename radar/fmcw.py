@@ -16,8 +16,9 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 5. Grouping: peaks of equal beat bin (+- ``group_tolerance_bins``, default 0:
    one echo peaks in the same bin in every beam, and a tolerance would chain
    neighbouring targets of adjacent beats together) in adjacent
-   beams (connected components over the whole batch); typical angle at the
-   highest peak, edge angles where the level has fallen ``edge_drop_db``.
+   beams (runs in the beam-last map; connected components over the whole
+   batch with a tolerance); typical angle at the highest peak, edge angles
+   where the level has fallen ``edge_drop_db``.
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
    raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
    from the interpolated map peak), which is what reaches the Cramer-Rao bound.
@@ -25,12 +26,23 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
-   channel snapshot at the peak bin, because echoes add as fields.
+   channel snapshot at the peak bin, because echoes add as fields (all
+   suspect groups of the batch at once, radar.two_echo).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
    one assignment per frame), or by beat-frequency rank for comparison;
    leftovers are dropped as noise. Range and speed from the paired beats:
    fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
    v = c fd / (2 f0).
+
+Speed (the radar is the observation model inside every environment step):
+every stage works on the whole batch in array operations, with no Python
+loop over groups or peaks (Python loops only build each frame's Detections,
+assign the few frames with ambiguous pairings and visit repeat candidates).
+Phasors are float32 cosines and sines (radar.phasors), signals and maps
+complex64/float32. Matrix products have shapes that do not depend on the
+rest of the batch, so a frame gives the same numbers alone or in any batch
+(bit for bit, except the split fit, whose padded pair matrices leave
+differences of order 1e-17).
 """
 
 from __future__ import annotations
@@ -47,10 +59,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
+from radar import two_echo
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
+from radar.phasors import cis
 from radar.registry import register_radar
-from radar.scene import SCATTERER_SPACING_M, Scene
+from radar.scene import Scene, batch_scatterers
 from radar.validation import (
     require_choice,
     require_int,
@@ -71,6 +85,12 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# Groups of one (frame, interval) refined together in one matrix product.
+_SLOT_WIDTH = 4
+# Newton on a tone: columns of s (sum, first, second derivative) whose products
+# s[L] conj(s[R]) are |s0|^2, conj(s0) s1, conj(s0) s2 and |s1|^2.
+_NEWTON_LEFT = np.array([0, 1, 2, 1])
+_NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 100.0
@@ -311,6 +331,26 @@ class FmcwDbfRadar(RadarFrontEnd):
         # Noise: complex white, variance k T0 fs F per sample; here in units of k T0 fs.
         self.noise_power = 10.0 ** (cfg.noise_figure_db / 10.0)
         self.noise_cell_power = self.noise_power * np.sum(self._window**2) * np.sum(self._taper**2)
+        # The beam former applied as (cells, K) @ (K, beams), scaled so that the
+        # power map comes out in units of the cell noise power.
+        self._dbf_scaled = (np.conj(steer * self._taper).T
+                            / math.sqrt(self.noise_cell_power)).astype(np.complex64)
+        self._window32 = self._window.astype(np.float32)
+        # Synthesis: sample index of the coarse (every 16th) and fine (first 16)
+        # factors of a tone (all samples as the coarse factor if N is no multiple of 16).
+        fine = 16 if n % 16 == 0 else 1
+        self._synth_coarse = np.arange(0, n, fine).astype(float)
+        self._synth_fine = np.arange(fine).astype(float)
+        # Phases in cycles per unit nu of the conjugate steering (-m_k) and of the
+        # time phasors (-t: the coarse sample times, then the first 16 offsets).
+        self._elem_cycles = -self._elem
+        self._time_coarse = n // 16 if n % 16 == 0 else 0
+        self._time_cycles = -(np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse
+                              else self._time)
+        # Newton on a tone over sample times or element positions: 1, -j w, -w^2 (w = 2 pi pos).
+        self._deriv_time, self._deriv_elem = (
+            np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
+            for w in ((2.0 * np.pi * pos).astype(np.float32) for pos in (self._time, self._elem)))
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -329,6 +369,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._std_du = np.linspace(-span, span, 4001)
         resp = np.abs(np.exp(2j * np.pi * np.outer(self._std_du, self._elem)) @ self._taper) ** 2
         self._std_resp = resp / resp.max()
+        # Row j: the standard distribution over the beams for an echo on beam j.
+        self._std_rows = np.stack([self.standard_distribution(self._beam_u, uj)
+                                   for uj in self._beam_u])
         centre = int(np.argmin(np.abs(self._std_du)))
         below = np.nonzero(self._std_resp < 0.5)[0]
         lo, hi = below[below < centre].max(), below[below > centre].min()
@@ -382,43 +425,52 @@ class FmcwDbfRadar(RadarFrontEnd):
         beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
         amp_iv = amp[:, None] * (np.abs(beats) <= cfg.anti_alias_cutoff_hz)  # anti-alias filter
         # Echo phase 4 pi f R / c at each interval's start (start frequencies
-        # f0 -+ df/2; the frame instant is the junction of the two intervals).
+        # f0 -+ df/2; the frame instant is the junction of the two intervals), in cycles.
         t_iv = np.array([-cfg.interval_s, 0.0])
         f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
         r_iv = rng_m[:, None] + rate[:, None] * t_iv
-        phase0 = np.mod(4.0 * np.pi * f_start * r_iv / C_MPS, 2.0 * np.pi)
-        # Time phasors exp(j (2 pi fb t + phase0)) built as an outer product of a
-        # coarse and a fine factor (n = 16 a + c) to save most of the exponentials.
-        nu = beats / cfg.sample_rate_hz
-        fine = 16 if n % 16 == 0 else 1
-        coarse_idx = np.arange(n // fine) * fine
-        ec = np.exp(1j * (2.0 * np.pi * nu[..., None] * coarse_idx + phase0[..., None]))
-        ef = np.exp(2j * np.pi * nu[..., None] * np.arange(fine))
-        time_ph = (ec[..., :, None] * ef[..., None, :]).reshape(len(frame), 2, n)
-        time_ph *= amp_iv[..., None]
-        space_ph = np.exp(2j * np.pi * np.outer(np.sin(az), self._elem))  # (S, K)
-        # Sum each frame's echoes: (B, K, Smax) @ (B, Smax, 2N).
+        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS, 1.0)
+        # Each echo is separable: amplitude x channel phasor (K) x time tone (N)
+        # per interval, the tone itself a coarse (every 16th sample, carrying the
+        # amplitude and start phase) times a fine (first 16 samples) factor.
+        # Factors are laid out in per-frame slots, so that one matrix product per
+        # frame and interval sums the frame's echoes.
         counts = np.bincount(frame, minlength=b)
+        slot = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]  # frames are sorted
         smax = int(counts.max())
-        order = np.argsort(frame, kind="stable")
-        slot = np.arange(frame.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        sp = np.zeros((b, smax, k), np.complex64)
-        tp = np.zeros((b, smax, 2 * n), np.complex64)
-        sp[frame[order], slot] = space_ph[order]
-        tp[frame[order], slot] = time_ph[order].reshape(-1, 2 * n)
-        echoes = np.matmul(sp.transpose(0, 2, 1), tp).reshape(b, k, 2, n).transpose(0, 2, 1, 3)
-        signal += echoes
+        nu = beats / cfg.sample_rate_hz
+        coarse = cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
+        coarse *= amp_iv[..., None].astype(np.float32)
+        factors = np.zeros((b, smax, 2, self._synth_coarse.size + self._synth_fine.size),
+                           np.complex64)  # empty slots: zero amplitude
+        factors[frame, slot] = np.concatenate(
+            [coarse, cis(nu[..., None] * self._synth_fine)], axis=-1)
+        nc = self._synth_coarse.size
+        tones = factors[..., :nc, None] * factors[..., None, nc:]
+        space = np.zeros((b, 1, k, smax), np.complex64)
+        space[frame, 0, :, slot] = cis(np.outer(np.sin(az), self._elem))
+        tones = tones.reshape(b, smax, 2, n).transpose(0, 2, 1, 3)  # (B, 2, S, N)
+        signal += np.matmul(space, tones)
         return signal
 
     # ----------------------------------------------------------- processing
     def _maps(self, signals: np.ndarray) -> np.ndarray:
-        """Beam x beat power maps (batch, 2, beams, bins) in units of the cell noise power."""
-        spec = scipy.fft.fft(signals * self._window.astype(np.float32), axis=-1)
-        band = spec[..., self._band]
-        beams = np.matmul(self._dbf, band)
-        power = beams.real**2 + beams.imag**2
-        power *= np.float32(1.0 / self.noise_cell_power)
-        return power
+        """Beat x beam power maps (batch, 2, bins, beams) in units of the cell noise power.
+
+        Beams are the last axis, so the peaks of one echo in adjacent beams are
+        neighbours in memory (grouping is a run-length pass) and a group's beam
+        profile is one row.
+        """
+        nb, _, k, _ = signals.shape
+        spec = scipy.fft.fft(signals * self._window32, axis=-1, overwrite_x=True, workers=1)
+        band = np.take(spec.transpose(0, 1, 3, 2), self._band, axis=2)  # (B, 2, bins, K)
+        # One product per frame (the same shape whatever the batch, so a frame's map
+        # does not depend on the other frames).
+        beams = np.matmul(band.reshape(nb, -1, k), self._dbf_scaled)
+        parts = beams.view(np.float32)
+        np.square(parts, out=parts)
+        power = parts[..., 0::2] + parts[..., 1::2]
+        return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         nb = signals.shape[0]
@@ -426,69 +478,118 @@ class FmcwDbfRadar(RadarFrontEnd):
         peaks = self._level_peaks(power)
         groups = self._group(power, peaks)
         echoes = self._refine(signals, groups)
-        dets, pairs_per_frame = self._pair_and_measure(echoes, nb)
+        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
         if not return_intermediate:
             return dets
+        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
+        by_beam = np.lexsort((peaks["bin"], peaks["beam"], peaks["interval"], peaks["frame"]))
         inter = [
-            self._intermediate(f, power, peaks, groups, echoes, pairs_per_frame[f])
+            self._intermediate(f, power, peaks, by_beam, groups, echoes, pairs_per_frame[f])
             for f in range(nb)
         ]
         return dets, inter
 
     def _level_peaks(self, power: np.ndarray) -> dict[str, np.ndarray]:
-        """Local maxima in beat frequency per beam above the threshold (whole batch at once)."""
-        mid = power[..., 1:-1]
-        is_peak = (mid > power[..., :-2]) & (mid >= power[..., 2:]) & (mid > self.threshold)
-        f, i, j, m = np.nonzero(is_peak)
-        m = m + 1
-        return {"frame": f, "interval": i, "beam": j, "bin": m, "level": power[f, i, j, m]}
+        """Local maxima in beat frequency per beam above the threshold (whole batch at once).
+
+        Only cells above the threshold are candidates, so the neighbour tests
+        run on a few thousand cells rather than the whole map.
+        """
+        nbin, nbeam = power.shape[2], power.shape[3]
+        flat = power.reshape(-1)
+        c = np.flatnonzero(flat > self.threshold)
+        m = (c // nbeam) % nbin
+        c = c[(m > 0) & (m < nbin - 1)]
+        v = flat[c]
+        peak = (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
+        c, v = c[peak], v[peak]
+        rest, j = np.divmod(c, nbeam)
+        rest, m = np.divmod(rest, nbin)
+        f, i = np.divmod(rest, 2)
+        return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
 
     def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Connected groups of peaks with about equal beat in adjacent beams, with their stats."""
-        cfg = self.config
+        """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
+
+        Groups are numbered by their first peak in (frame, interval, beam, bin)
+        order. With ``group_tolerance_bins`` = 0 a group is a run of adjacent
+        beams at one bin: consecutive cells of the beam-last map (no graph);
+        otherwise peaks link to the next beam within the tolerance and the
+        groups are the connected components of the whole batch's graph.
+        """
         npk = pk["frame"].size
-        nbeam, nbin = power.shape[2], power.shape[3]
+        nbin, nbeam = power.shape[2], power.shape[3]
         if npk == 0:
             e, z = np.zeros(0, int), np.zeros(0)
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
                     "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
-        idmap = np.full(power.shape, -1, np.int64)
-        ids = np.arange(npk)
-        idmap[pk["frame"], pk["interval"], pk["beam"], pk["bin"]] = ids
-        src, dst = [ids], [ids]
-        has_next = pk["beam"] + 1 < nbeam
-        for d in range(-cfg.group_tolerance_bins, cfg.group_tolerance_bins + 1):
-            mm = pk["bin"] + d
-            ok = has_next & (mm >= 0) & (mm < nbin)
-            nb = np.full(npk, -1)
-            nb[ok] = idmap[pk["frame"][ok], pk["interval"][ok], pk["beam"][ok] + 1, mm[ok]]
-            link = nb >= 0
-            src.append(ids[link])
-            dst.append(nb[link])
-        src_a, dst_a = np.concatenate(src), np.concatenate(dst)
-        graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
-        ng, label = connected_components(graph, directed=False)
-        order = np.lexsort((-pk["level"], label))
-        first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
-        top = order[first]  # highest peak of each group (groups numbered 0..ng-1 in order)
-        jmin = np.minimum.reduceat(pk["beam"][order], first)
-        jmax = np.maximum.reduceat(pk["beam"][order], first)
-        gf, gi, gj, gm = pk["frame"][top], pk["interval"][top], pk["beam"][top], pk["bin"][top]
+        f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
+        if self.config.group_tolerance_bins == 0:
+            start = np.ones(npk, bool)
+            start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
+            run = np.cumsum(start) - 1
+            first = np.flatnonzero(start)
+            last = np.r_[first[1:] - 1, npk - 1]
+            # Highest peak of each run (the first of equals, i.e. the lowest beam).
+            is_top = level == np.maximum.reduceat(level, first)[run]
+            cand = np.flatnonzero(is_top)
+            top = cand[np.r_[True, run[cand[1:]] != run[cand[:-1]]]]
+            key = ((f[first] * 2 + i[first]) * nbeam + j[first]) * nbin + m[first]
+            perm = np.argsort(key)
+            ng = first.size
+            rank = np.empty(ng, np.int64)
+            rank[perm] = np.arange(ng)
+            label = rank[run]
+            top, jmin, jmax = top[perm], j[first][perm], j[last][perm]
+        else:
+            label, ng, top, jmin, jmax = self._components(pk, nbin, nbeam)
+        gf, gi, gj, gm = f[top], i[top], j[top], m[top]
         # Beam profile at the typical bin (the group's level distribution) and the
         # beat spectrum around the typical bin at the typical beam.
-        profile = power[gf, gi, :, gm]  # (G, beams)
+        profile = power[gf, gi, gm]  # (G, beams)
         mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
-        lp_bins = power[gf[:, None], gi[:, None], gj[:, None], mm]
+        lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
         left, right = self._edges(profile, gj, jmin, jmax)
         g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
-             "level": pk["level"][top], "jmin": jmin, "jmax": jmax, "left_deg": left,
+             "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
              "right_deg": right, "width_deg": right - left, "profile": profile,
              "lp_bins": lp_bins}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
         return g
+
+    def _components(self, pk, nbin: int, nbeam: int):
+        """Groups as connected components when beats may differ by the grouping tolerance."""
+        tol = self.config.group_tolerance_bins
+        flat, j, m = pk["flat"], pk["beam"], pk["bin"]
+        npk = flat.size
+        ids = np.arange(npk)
+        src, dst = [ids], [ids]
+        for d in range(-tol, tol + 1):
+            ok = (j + 1 < nbeam) & (m + d >= 0) & (m + d < nbin)
+            target = flat + d * nbeam + 1
+            pos = np.minimum(np.searchsorted(flat, target), npk - 1)
+            link = ok & (flat[pos] == target)
+            src.append(ids[link])
+            dst.append(pos[link])
+        src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+        graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
+        ng, comp = connected_components(graph, directed=False)
+        # Number the components by their first peak in (frame, interval, beam, bin) order.
+        key = ((pk["frame"] * 2 + pk["interval"]) * nbeam + j) * nbin + m
+        first_key = np.full(ng, np.iinfo(np.int64).max)
+        np.minimum.at(first_key, comp, key)
+        rank = np.empty(ng, np.int64)
+        rank[np.argsort(first_key)] = np.arange(ng)
+        label = rank[comp]
+        order = np.lexsort((key, -pk["level"], label))
+        first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
+        top = order[first]
+        jmin = np.minimum.reduceat(j[order], first)
+        jmax = np.maximum.reduceat(j[order], first)
+        return label, ng, top, jmin, jmax
 
     def _edges(self, profile, gj, jmin, jmax):
         """Edge angles where the level falls edge_drop_db below the typical peak (interpolated)."""
@@ -502,13 +603,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
         hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
         ang = self.beam_angles_deg
-        lp = np.log(np.maximum(profile, 1e-30))
         lf = np.log(floor)
 
         def cross(out, inner):
             valid = (out >= 0) & (out < nbeam)
             o = np.clip(out, 0, nbeam - 1)
-            a_out, a_in = lp[rows, o], lp[rows, inner]
+            # Log levels of the two beams only (not of the whole profile).
+            a_out, a_in = np.log(np.maximum(profile[rows[:, None], np.stack([o, inner], axis=1)],
+                                            1e-30)).T
             frac = np.where(valid, (a_in - lf) / np.maximum(a_in - a_out, 1e-12), 0.0)
             frac = np.clip(frac, 0.0, 1.0)
             return ang[inner] + frac * (ang[o] - ang[inner])
@@ -522,10 +624,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         nbeam = g["profile"].shape[1]
         rows = np.arange(g["n"])
         gj = g["beam"]
-        lb = np.log(np.maximum(g["profile"], 1e-30))
         jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
+        lb = np.log(np.maximum(g["profile"][rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
+                               1e-30))
         inner = (gj > 0) & (gj < nbeam - 1)
-        dj = np.where(inner, _parabolic(lb[rows, jlo], lb[rows, gj], lb[rows, jhi]), 0.0)
+        dj = np.where(inner, _parabolic(lb[:, 0], lb[:, 1], lb[:, 2]), 0.0)
         return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
 
     def _sidelobe_guard(self, g) -> np.ndarray:
@@ -557,71 +660,107 @@ class FmcwDbfRadar(RadarFrontEnd):
         return out
 
     # ---------------------------------------------------------- refinement
-    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, nu: np.ndarray, max_step: float,
-                     steps: int) -> np.ndarray:
+    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
+                     max_step: float, steps: int) -> np.ndarray:
         """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu per row (vectorised Newton).
 
-        Steps are clipped to ``max_step``; a row whose result is worse than its
-        start, or wandered off the main lobe, keeps its start.
+        ``deriv`` (L, 3) holds 1, -j w, -w^2 (w = 2 pi pos): one product gives
+        the sum and its first two derivatives. Steps are clipped to
+        ``max_step``; a row whose result is worse than its start, or wandered
+        off the main lobe, keeps its start.
         """
-        w = (2.0 * np.pi * pos).astype(np.float32)
-        deriv = np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
-        nu0 = nu.copy()
-        p_start = None
-        for _ in range(steps + 1):
-            s = (z * self._phasors(nu, pos)) @ deriv
-            s0, s1, s2 = s[:, 0].astype(complex), s[:, 1].astype(complex), s[:, 2].astype(complex)
-            if p_start is None:
-                p_start = np.abs(s0) ** 2
-                p_now = p_start
-            p_now = np.abs(s0) ** 2
-            if _ == steps:
+        nu0 = nu
+        for it in range(steps + 1):
+            s = ((z * self._phasors(nu, pos)) @ deriv).astype(complex)
+            # |s0|^2, conj(s0) s1, conj(s0) s2, |s1|^2 in one product.
+            w = s[:, _NEWTON_LEFT] * np.conj(s[:, _NEWTON_RIGHT])
+            p_now = w[:, 0].real
+            if it == 0:
+                p_start = p_now
+            if it == steps:
                 break
-            d1 = 2.0 * np.real(np.conj(s0) * s1)
-            d2 = 2.0 * (np.abs(s1) ** 2 + np.real(np.conj(s0) * s2))
-            concave = d2 < 0.0
-            step = np.where(concave, -d1 / np.where(concave, d2, -1.0), np.sign(d1) * max_step)
-            nu = nu + np.clip(step, -max_step, max_step)
+            # Half the first and second derivatives of |s0|^2 (the factor cancels).
+            d1 = w[:, 1].real
+            d2 = w[:, 2].real + w[:, 3].real
+            step = np.sign(d1) * max_step
+            np.divide(-d1, d2, out=step, where=d2 < 0.0)  # Newton where concave
+            nu = nu + np.minimum(np.maximum(step, -max_step), max_step)
         worse = (p_now < p_start) | (np.abs(nu - nu0) > 4.0 * max_step)
         return np.where(worse, nu0, nu)
 
     def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L); evenly spaced positions use a
-        coarse x fine outer product, which needs far fewer exponentials."""
-        if pos.size % 16 or pos.size < 32:
-            return np.exp(-2j * np.pi * np.outer(nu, pos)).astype(np.complex64)
-        step = pos[1] - pos[0]
-        coarse = pos[0] + step * 16 * np.arange(pos.size // 16)
-        ec = np.exp(-2j * np.pi * np.outer(nu, coarse)).astype(np.complex64)
-        ef = np.exp(-2j * np.pi * np.outer(nu, step * np.arange(16))).astype(np.complex64)
-        return (ec[:, :, None] * ef[:, None, :]).reshape(nu.size, pos.size)
+        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``radar.phasors.cis``).
+
+        For a multiple of 16 samples only a coarse (every 16th) and a fine
+        (first 16) factor of the time phasors are computed; their outer
+        product is the rest. Steering phases stay within a few cycles and
+        need no reduction.
+        """
+        if pos is not self._time:
+            return cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
+        ph = cis(np.multiply.outer(nu, self._time_cycles))
+        nc = self._time_coarse
+        if not nc:
+            return ph
+        return (ph[:, :nc, None] * ph[:, None, nc:]).reshape(nu.size, self._time.size)
 
     def _refine(self, signals, g) -> dict[str, np.ndarray]:
-        """ML beat and angle per group, the split test, and splits: echoes of the batch."""
+        """ML beat and angle per group, the split test, and splits: echoes of the batch.
+
+        The contractions of the raw samples (K x N per interval) with the
+        groups' steering and time phasors are batched matrix products over
+        (frame, interval) slots: the groups of one slot share its samples, so
+        no per-group copy of the signal is made.
+        """
         cfg = self.config
         ng = g["n"]
         g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
         g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
         live = np.nonzero(~g["sidelobe"])[0]
+        nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
         gf, gi, gm = g["frame"][live], g["interval"][live], g["bin"][live]
         lp = np.log(np.maximum(g["lp_bins"][live], 1e-30))
         dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
         nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
         u = np.sin(np.radians(g["angle0_deg"][live]))
-        x = signals[gf, gi]  # (G, K, N) complex64
+        # Slot of each live group: its (frame, interval), and there a block of
+        # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
+        # order). Every product has the same shape whatever the batch, so a frame's
+        # numbers do not depend on the other frames of its batch. A (frame,
+        # interval) with more groups than one block adds slots for the rest.
+        x = signals.reshape(nb * 2, k, n)
+        fi = gf * 2 + gi
+        per_fi = np.bincount(fi, minlength=nb * 2)
+        block, col = np.divmod(np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi],
+                               _SLOT_WIDTH)
+        slot = fi
+        if np.any(block):
+            more, slot_more = np.unique(block * (nb * 2) + fi, return_inverse=True)
+            slot = np.where(block > 0, nb * 2 + slot_more - np.count_nonzero(more < nb * 2), fi)
+            x = np.concatenate([x, x[more[more >= nb * 2] % (nb * 2)]])
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
         for steps in (3, 2):
-            zt = np.einsum("gkn,gk->gn", x, self._phasors(u, self._elem))
-            nu = self._newton_tone(zt, self._time, nu, t_step, steps)
+            steer = np.zeros((x.shape[0], _SLOT_WIDTH, k), np.complex64)
+            steer[slot, col] = self._phasors(u, self._elem)
+            zt = np.matmul(steer, x)[slot, col]  # (G, N): the samples beamed at u
+            nu = self._newton_tone(zt, self._time, self._deriv_time, nu, t_step, steps)
             e = self._phasors(nu, self._time)
-            y = np.einsum("gkn,gn->gk", x, e)
-            u = self._newton_tone(y, self._elem, u, u_step, steps)
+            # Snapshots at the beat: rectangular (for the ML angle) and, last, Hann
+            # weighted (for the split test, little leakage from other bins).
+            last = steps == 2
+            tones = np.zeros((x.shape[0], n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH),
+                             np.complex64)
+            tones[slot, :, col] = e
+            if last:
+                tones[slot, :, _SLOT_WIDTH + col] = e * self._window32
+            snap = np.matmul(x, tones)
+            y = snap[slot, :, col]  # (G, K)
+            u = self._newton_tone(y, self._elem, self._deriv_elem, u, u_step, steps)
+        yh = snap[slot, :, _SLOT_WIDTH + col]
         a_conj = self._phasors(u, self._elem)
         amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
         snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
-        # Split test on the Hann-weighted snapshot (little leakage from other bins).
-        yh = np.einsum("gkn,gn->gk", x, e * self._window.astype(np.float32))
         s2 = self.noise_power * np.sum(self._window**2)
         ah = np.einsum("gk,gk->g", yh, a_conj)
         total = np.sum(np.abs(yh) ** 2, axis=1)
@@ -638,122 +777,134 @@ class FmcwDbfRadar(RadarFrontEnd):
         keep = ~suspect
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
-        touched = np.zeros(signals.shape[0], bool)
-        for q in np.nonzero(suspect)[0]:
-            gg = live[q]
-            touched[gf[q]] = True
-            srcs, g_sub[gg] = self._split_group(gg, g, yh[q], s2, g_u)
-            two = len(srcs) == 2
+        sus = np.nonzero(suspect)[0]
+        if sus.size:
+            gg = live[sus]
+            n_src, src_u, src_snr, g_sub[gg] = self._split_groups(gg, g, yh[sus], s2, g_u)
+            two = n_src == 2
             g_split[gg] = two
-            for su, ssnr in srcs:
-                parts.append({"group": np.array([gg]), "nu": np.array([nu[q]]),
-                              "u": np.array([su]), "snr": np.array([ssnr]),
-                              "width_deg": np.array([self.beamwidth_deg if two
-                                                     else g["width_deg"][gg]]),
-                              "split": np.array([two])})
+            take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
+            q_of = np.nonzero(take)[0]
+            parts.append({"group": gg[q_of], "nu": nu[sus][q_of], "u": src_u[take],
+                          "snr": src_snr[take],
+                          "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
+                          "split": two[q_of]})
         e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         e_out["frame"] = g["frame"][e_out["group"]]
         e_out["interval"] = g["interval"][e_out["group"]]
-        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub,
-                     touched=touched)
+        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
         return e_out
 
-    def _split_group(self, gg: int, g, y: np.ndarray, s2: float, u_all: np.ndarray):
-        """Fit one or two echoes to a suspect group's snapshot: ([(u, snr), ...], sub_deg).
+    def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
+        """Fit one or two echoes to each suspect group's snapshot, all groups at once.
 
-        Other groups at about the same beat but outside this group's angular
-        window are projected out (they are separate targets); the fit is
-        restricted to the window. The patent's power subtraction of the
-        standard distribution gives the second typical angle (``sub_deg``,
-        reported in the intermediate products); the coherent two-echo
-        least-squares fit then places both echoes. An empty list means the
-        group has no echo of its own (a leak of another target).
+        ``gg`` (Q,) are the suspect groups, ``y`` (Q, K) their Hann-weighted
+        snapshots at the refined beat. Other groups at about the same beat but
+        outside a group's angular window are projected out (they are separate
+        targets); the fit is restricted to the window. The patent's power
+        subtraction of the standard distribution gives the second typical angle
+        (``sub_deg``, reported in the intermediate products); the coherent
+        two-echo least-squares fit (radar.two_echo) then places both echoes.
+        Returns (n_src, u, snr, sub_deg): per group 0, 1 or 2 echoes (0: the
+        group has no echo of its own, a leak of another target) with their
+        sin(angle) and SNR in (Q, 2) arrays.
         """
         cfg = self.config
         k = cfg.n_channels
-        f, i, m = g["frame"][gg], g["interval"][gg], g["bin"][gg]
+        nq = gg.size
+        rows = np.arange(nq)
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
         lo_deg = g["left_deg"][gg] - half_bw
         hi_deg = g["right_deg"][gg] + half_bw
-        same = ((g["frame"] == f) & (g["interval"] == i) & np.isfinite(u_all)
-                & (np.abs(g["bin"] - m) <= cfg.group_tolerance_bins + 2))
-        same[gg] = False
-        ang_all = np.degrees(np.arcsin(np.clip(np.nan_to_num(u_all), -1, 1)))
-        near = same & (ang_all >= lo_deg) & (ang_all <= hi_deg)
+        # Every other group of the same frame and interval: (suspect, other) candidates.
+        key = g["frame"] * 2 + g["interval"]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        first = np.searchsorted(ks, key[gg], side="left")
+        count = np.searchsorted(ks, key[gg], side="right") - first
+        qi = np.repeat(rows, count)
+        oi = order[np.repeat(first, count) + np.arange(qi.size)
+                   - np.repeat(np.cumsum(count) - count, count)]
+        same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
+                & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
+        ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
+        near = same & (ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])
         far = same & ~near
-        if np.any(near):
-            lo_deg = min(lo_deg, g["left_deg"][near].min() - half_bw)
-            hi_deg = max(hi_deg, g["right_deg"][near].max() + half_bw)
+        lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
+        np.minimum.at(lo_deg, qi[near], g["left_deg"][oi[near]] - half_bw)
+        np.maximum.at(hi_deg, qi[near], g["right_deg"][oi[near]] + half_bw)
         fov = cfg.fov_half_angle_deg
-        lo_deg, hi_deg = max(lo_deg, -fov), min(hi_deg, fov)
+        lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
         # Patent step S21: subtract the standard distribution at the typical angle.
-        prof = g["profile"][gg].copy()
-        beams = np.arange(prof.size)
-        prof[(beams < g["jmin"][gg]) | (beams > g["jmax"][gg])] = 0.0
+        prof = g["profile"][gg]
+        beams = np.arange(prof.shape[1])
+        prof = np.where((beams < g["jmin"][gg][:, None]) | (beams > g["jmax"][gg][:, None]),
+                        np.float32(0.0), prof)
         jt = g["beam"][gg]
-        remainder = prof - prof[jt] * self.standard_distribution(self._beam_u, self._beam_u[jt])
-        jr = int(np.argmax(remainder))
-        sub_deg = float(self.beam_angles_deg[jr]) if remainder[jr] > self.threshold else math.nan
+        remainder = prof - prof[rows, jt][:, None] * self._std_rows[jt]
+        jr = np.argmax(remainder, axis=1)
+        sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
 
-        proj = np.eye(k, dtype=complex)
+        proj = np.repeat(np.eye(k, dtype=complex)[None], nq, axis=0)
         if np.any(far):
-            b = np.exp(2j * np.pi * np.outer(self._elem, u_all[far]))
-            proj = proj - b @ np.linalg.pinv(b)
-        yp = proj @ y.astype(complex)
-        grid = np.sin(np.radians(np.arange(lo_deg, hi_deg + 1e-9, _SPLIT_GRID_DEG)))
-        if grid.size < 2:
-            return [], sub_deg
-        a = proj @ np.exp(2j * np.pi * np.outer(self._elem, grid))  # (K, U)
-        j1, u1 = _best_single(a, yp, grid)
-        wsum2 = np.sum(self._window) ** 2
-        gain = self.processing_gain / self.noise_power
-
-        def snr_of(amp):
-            return np.abs(amp) ** 2 / wsum2 * gain
-
-        pair = _best_pair(self._elem, proj, yp, grid,
-                          math.radians(0.5 * cfg.min_split_separation_deg))
-        if pair is not None:
-            j2, us = pair
-            amps = _ls_amplitudes(self._elem, proj, yp, us)
-            snrs = snr_of(amps)
-            significant = (j2 - j1) / s2 > self._glrt_threshold
-            wide = g["width_deg"][gg] > cfg.max_group_width_deg
-            # Two large echoes that mostly cancel are a fitting artefact (of an
-            # extended target, say), not two targets.
-            cancel = k * np.sum(np.abs(amps) ** 2) / max(float(np.sum(np.abs(yp) ** 2)), 1e-30)
-            # The fit searched down to half the minimum separation: a best pair
-            # closer than the minimum is an artefact (of an extended target, say).
-            apart = abs(math.degrees(math.asin(us[1]) - math.asin(us[0])))
-            if ((significant or wide) and np.all(snrs > self.threshold)
-                    and cancel <= _MAX_SPLIT_CANCELLATION
-                    and apart >= cfg.min_split_separation_deg):
-                return [(float(us[0]), float(snrs[0])), (float(us[1]), float(snrs[1]))], sub_deg
-        snr1 = float(snr_of(_ls_amplitudes(self._elem, proj, yp, np.array([u1])))[0])
-        if snr1 <= self.threshold:
-            return [], sub_deg  # nothing of its own: a sidelobe or a leak
-        return [(u1, snr1)], sub_deg
+            qf = qi[far]
+            nf = np.bincount(qf, minlength=nq)
+            slot = np.arange(qf.size) - np.repeat(np.cumsum(nf) - nf, nf)  # qf is sorted
+            b = np.zeros((nq, k, int(nf.max())), complex)
+            b[qf, :, slot] = np.exp(2j * np.pi * np.outer(u_all[oi[far]], self._elem))
+            has = nf > 0
+            # P = I - B B^+ = I - U U^H over the singular vectors B^+ keeps (as pinv).
+            left, sv, _ = np.linalg.svd(b[has], full_matrices=False)
+            rtol = max(b.shape[1:]) * np.finfo(float).eps
+            left = left * (sv > rtol * sv.max(axis=1, keepdims=True))[:, None, :]
+            proj[has] -= left @ left.conj().transpose(0, 2, 1)
+        yp = (proj @ y.astype(complex)[..., None])[..., 0]
+        # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.
+        n_grid = np.maximum(np.ceil((hi_deg + 1e-9 - lo_deg) / _SPLIT_GRID_DEG), 0).astype(int)
+        delta = (lo_deg + _SPLIT_GRID_DEG) - lo_deg
+        idx = np.arange(max(int(n_grid.max()), 2))
+        grid_deg = lo_deg[:, None] + idx * delta[:, None]
+        grid_deg[:, 1] = lo_deg + _SPLIT_GRID_DEG
+        grid_deg = np.where(idx < n_grid[:, None], grid_deg, lo_deg[:, None])
+        fit = two_echo.fit_pairs(self._elem, proj, yp, np.sin(np.radians(grid_deg)), n_grid,
+                                 math.radians(0.5 * cfg.min_split_separation_deg))
+        gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
+        us = fit.pair_u
+        amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
+        snrs = np.abs(amps) ** 2 * gain
+        significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
+        wide = g["width_deg"][gg] > cfg.max_group_width_deg
+        # Two large echoes that mostly cancel are a fitting artefact (of an
+        # extended target, say), not two targets.
+        cancel = k * np.sum(np.abs(amps) ** 2, axis=1) / np.maximum(
+            np.sum(np.abs(yp) ** 2, axis=1), 1e-30)
+        # The fit searched down to half the minimum separation: a best pair
+        # closer than the minimum is an artefact (of an extended target, say).
+        apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
+        two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
+               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg))
+        snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
+                                             fit.single_u[:, None])[:, 0]) ** 2 * gain
+        # No echo of its own when the single fit is at the noise (a sidelobe or a
+        # leak), or when the window is too narrow for a grid.
+        n_src = np.where(two, 2, (snr1 > self.threshold).astype(int))
+        n_src[n_grid < 2] = 0
+        src_u = np.where(two[:, None], us, fit.single_u[:, None])
+        src_snr = np.where(two[:, None], snrs, snr1[:, None])
+        return n_src, src_u, src_snr, sub_deg
 
     # ------------------------------------------------------------- pairing
-    def _pair_and_measure(self, e, nb: int):
-        """Pair up and down echoes per frame, then range and speed from the paired beats."""
+    def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):
+        """Pair up and down echoes per frame, then range and speed from the paired beats.
+
+        Returns the detections per frame and, if ``want_pairs``, the (up, down)
+        echo indices of each frame's detections (else None).
+        """
         cfg = self.config
         beat = e["nu"] * cfg.sample_rate_hz
         ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
         level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
-        alive = np.ones(beat.size, bool)
-        # Frames where two echoes of one interval share a beat may hold duplicates
-        # (a split group's echo found again by a neighbour, or one target whose
-        # peaks straddle two bins): keep the stronger of each duplicate.
-        o = np.lexsort((beat, e["interval"], e["frame"]))
-        close = (np.diff(beat[o]) <= (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz) & (
-            np.diff(e["frame"][o]) == 0) & (np.diff(e["interval"][o]) == 0)
-        touched = e["touched"].copy()
-        touched[e["frame"][o][1:][close]] = True
-        for f in np.nonzero(touched)[0]:
-            idx = np.nonzero(e["frame"] == f)[0]
-            alive[idx] = False
-            alive[self._dedupe(idx, e["interval"], beat, ang, e["snr"])] = True
+        alive = self._unique_echoes(e, beat, ang)
         up = np.nonzero(alive & (e["interval"] == 0))[0]
         dn = np.nonzero(alive & (e["interval"] == 1))[0]
         up = up[np.argsort(e["frame"][up], kind="stable")]
@@ -789,12 +940,11 @@ class FmcwDbfRadar(RadarFrontEnd):
                 ri, rj = ci[sel] - su[f], cj[sel] - sd[f]
                 mat = np.full((cu[f], cd[f]), _INFEASIBLE)
                 mat[ri, rj] = cost[sel]
+                which = np.zeros(mat.shape, int)
+                which[ri, rj] = sel
                 rows, cols = linear_sum_assignment(mat)
                 good = mat[rows, cols] < _INFEASIBLE
-                lut = {(int(r), int(c)): int(s) for r, c, s in zip(ri, rj, sel, strict=True)}
-                chosen.append(np.array([lut[(int(r), int(c))]
-                                        for r, c in zip(rows[good], cols[good], strict=True)],
-                                       dtype=int))
+                chosen.append(which[rows[good], cols[good]])
             pick = np.concatenate(chosen)
         else:
             # Beat-frequency rank within the frame, up against down.
@@ -817,33 +967,67 @@ class FmcwDbfRadar(RadarFrontEnd):
         rate = -cfg.doppler_to_speed_mps(fdop)
         snr_db = 10.0 * np.log10((wu + wd) / 2.0)
         split = e["split"][pa] | e["split"][pb]
-        cuts = np.searchsorted(pf, np.arange(nb + 1))
-        dets, pairs = [], []
-        for f in range(nb):
-            s = slice(cuts[f], cuts[f + 1])
-            dets.append(Detections(rng_m[s], rate[s], az[s], snr_db[s],
-                                   {"beat_up_hz": beat[pa[s]], "beat_down_hz": beat[pb[s]],
-                                    "split": split[s]}))
-            pairs.append(list(zip(pa[s].tolist(), pb[s].tolist(), strict=True)))
+        cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
+        beat_up, beat_down = beat[pa], beat[pb]
+        dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
+                           {"beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s],
+                            "split": split[s]})
+                for s in (slice(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True))]
+        if not want_pairs:
+            return dets, None
+        pairs = [list(zip(pa[lo:hi].tolist(), pb[lo:hi].tolist(), strict=True))
+                 for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
 
-    def _dedupe(self, idx, interval, beat, ang, snr):
-        """Drop an echo that repeats a stronger one of the same interval (same beat and angle)."""
+    def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
+        """Which echoes survive dropping repeats of a stronger one (same frame, interval,
+        about the same beat and angle): a split group's echo found again by a
+        neighbour, or one target whose peaks straddle two bins.
+
+        Echoes are visited strongest first (ties by index); one is dropped when
+        a kept echo repeats it. Only echoes with a repeat candidate need the
+        visit, so the candidates are found in sorted beat order for the whole
+        batch and the (few) of them are visited in Python.
+        """
         cfg = self.config
-        idx = idx[np.argsort(-snr[idx], kind="stable")]
         tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        kept: list[int] = []
-        for q in idx:
-            if not any(interval[p] == interval[q] and abs(beat[p] - beat[q]) <= tol_hz
-                       and abs(ang[p] - ang[q]) <= tol_deg for p in kept):
-                kept.append(int(q))
-        return np.array(sorted(kept), dtype=int)
+        alive = np.ones(beat.size, bool)
+        o = np.lexsort((beat, e["interval"], e["frame"]))
+        key, bo = e["frame"][o] * 2 + e["interval"][o], beat[o]
+        first, second = [], []
+        for d in range(1, beat.size):
+            near = (key[d:] == key[:-d]) & (bo[d:] - bo[:-d] <= tol_hz)
+            if not np.any(near):
+                break
+            a, b = o[:-d][near], o[d:][near]
+            same = np.abs(ang[a] - ang[b]) <= tol_deg
+            first.append(a[same])
+            second.append(b[same])
+        if not first or not sum(x.size for x in first):
+            return alive
+        a, b = np.concatenate(first), np.concatenate(second)
+        repeats: dict[int, list[int]] = {}
+        for p, q in zip(a.tolist(), b.tolist(), strict=True):
+            repeats.setdefault(p, []).append(q)
+            repeats.setdefault(q, []).append(p)
+        nodes = np.array(sorted(repeats))
+        kept: set[int] = set()
+        for q in nodes[np.lexsort((nodes, -e["snr"][nodes]))].tolist():
+            if any(p in kept for p in repeats[q]):
+                alive[q] = False
+            else:
+                kept.add(q)
+        return alive
 
     # -------------------------------------------------------- intermediate
-    def _intermediate(self, f, power, pk, g, e, pairs) -> FmcwIntermediate:
+    def _intermediate(self, f, power, pk, by_beam, g, e, pairs) -> FmcwIntermediate:
         cfg = self.config
-        to_db = 10.0 * np.log10(np.maximum(power[f], 1e-30))
+        # Maps as (beams, bins), the way the patent draws them.
+        to_db = np.ascontiguousarray(
+            10.0 * np.log10(np.maximum(power[f].transpose(0, 2, 1), 1e-30)))
+        pk = {key: val[by_beam] for key, val in pk.items()}
+        pk["label"] = g["label"][by_beam]
         peaks = []
         for i in range(2):
             sel = (pk["frame"] == f) & (pk["interval"] == i)
@@ -860,7 +1044,7 @@ class FmcwDbfRadar(RadarFrontEnd):
 
         groups = []
         for q in gids:
-            sel = g["label"] == q
+            sel = pk["label"] == q
             groups.append(PeakGroup(
                 interval=INTERVALS[g["interval"][q]],
                 beams=pk["beam"][sel], bins=pk["bin"][sel],
@@ -896,95 +1080,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         )
 
 
-def batch_scatterers(scenes: Sequence[Scene]):
-    """Point scatterers of many scenes at once: (frame, range, range rate, azimuth, rcs_m2).
-
-    The same scatterers as ``Scene.scatterers()`` (a wide target is points
-    0.5 m apart across its rear face, RCS shared equally), computed for the
-    whole batch in a few array operations instead of per target.
-    """
-    rows = [(i, t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m)
-            for i, sc in enumerate(scenes) for t in sc.targets]
-    if not rows:
-        z = np.zeros(0)
-        return np.zeros(0, int), z, z, z, z
-    a = np.array(rows, dtype=float)
-    width = a[:, 6]
-    count = np.where(width > 0.0, np.ceil(width / SCATTERER_SPACING_M) + 1, 1).astype(int)
-    rep = np.repeat(np.arange(a.shape[0]), count)
-    q = np.arange(rep.size) - np.repeat(np.cumsum(count) - count, count)
-    span = np.where(count > 1, width / np.maximum(count - 1, 1), 0.0)
-    offset = -width[rep] / 2.0 + q * span[rep]
-    x0, y0 = a[rep, 1], a[rep, 2]
-    az0 = np.arctan2(y0, x0)
-    x = x0 - offset * np.sin(az0)
-    y = y0 + offset * np.cos(az0)
-    vx, vy = a[rep, 3], a[rep, 4]
-    r = np.hypot(x, y)
-    rcs = 10.0 ** (a[rep, 5] / 10.0) / count[rep]
-    return a[rep, 0].astype(int), r, (x * vx + y * vy) / r, np.arctan2(y, x), rcs
-
-
 def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Vertex offset (in samples, within +-0.5) of the parabola through (-1, a), (0, b), (1, c)."""
     den = a - 2.0 * b + c
     off = np.where(den < 0.0, 0.5 * (a - c) / np.where(den < 0.0, den, -1.0), 0.0)
     return np.clip(off, -0.5, 0.5)
-
-
-def _best_single(a: np.ndarray, y: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
-    """Best single echo on a grid of steering columns a (K, U): (explained power, u)."""
-    num = np.abs(a.conj().T @ y) ** 2
-    den = np.maximum(np.sum(np.abs(a) ** 2, axis=0), 1e-12)
-    j = num / den
-    q = int(np.argmax(j))
-    return float(j[q]), float(grid[q])
-
-
-def _pair_power(elem, proj, y, u1, u2):
-    """Power of y explained by two echoes at u1, u2 (arrays), with the nuisance projection."""
-    a1 = proj @ np.exp(2j * np.pi * np.outer(elem, u1))
-    a2 = proj @ np.exp(2j * np.pi * np.outer(elem, u2))
-    g11 = np.sum(np.abs(a1) ** 2, axis=0)
-    g22 = np.sum(np.abs(a2) ** 2, axis=0)
-    g12 = np.sum(a1.conj() * a2, axis=0)
-    c1 = a1.conj().T @ y
-    c2 = a2.conj().T @ y
-    det = np.maximum(g11 * g22 - np.abs(g12) ** 2, 1e-12)
-    return (g22 * np.abs(c1) ** 2 + g11 * np.abs(c2) ** 2
-            - 2.0 * np.real(np.conj(c1) * g12 * c2)) / det
-
-
-def _best_pair(elem, proj, y, grid, min_sep_rad):
-    """Two-echo least-squares fit: grid search over pairs, then two zooms around the best."""
-    q1, q2 = np.triu_indices(grid.size, k=1)
-    ang = np.arcsin(grid)
-    sep = ang[q2] - ang[q1] >= min_sep_rad
-    if not np.any(sep):
-        return None
-    q1, q2 = q1[sep], q2[sep]
-    j = _pair_power(elem, proj, y, grid[q1], grid[q2])
-    best = int(np.argmax(j))
-    u1, u2, jbest = grid[q1[best]], grid[q2[best]], j[best]
-    step = float(np.median(np.diff(grid)))
-    for _ in range(3):
-        d = np.linspace(-step, step, 11)
-        c1, c2 = np.meshgrid(u1 + d, u2 + d, indexing="ij")
-        c1, c2 = c1.ravel(), c2.ravel()
-        ok = np.arcsin(np.clip(c2, -1, 1)) - np.arcsin(np.clip(c1, -1, 1)) >= min_sep_rad
-        if not np.any(ok):
-            break
-        jj = _pair_power(elem, proj, y, c1[ok], c2[ok])
-        q = int(np.argmax(jj))
-        if jj[q] > jbest:
-            u1, u2, jbest = c1[ok][q], c2[ok][q], jj[q]
-        step = step / 5.0
-    return float(jbest), np.array([u1, u2])
-
-
-def _ls_amplitudes(elem, proj, y, us):
-    a = proj @ np.exp(2j * np.pi * np.outer(elem, us))
-    return np.linalg.lstsq(a, y, rcond=None)[0]
 
 
 register_radar("fmcw_dbf", lambda **kw: FmcwDbfRadar(FmcwDbfConfig(**kw)))
