@@ -1,10 +1,10 @@
 # PPO on RadarBrake-v0 (rl-zoo style). `radarbrake train --algo ppo` reads this file;
 # --timesteps, --n-envs and --seed override the values here.
 algo: ppo
-timesteps: 300000
-n_envs: 8
+timesteps: 800000
+n_envs: 32
 seed: 0
-vec_env: batched          # one process, one batched radar call for all 8 envs
+vec_env: batched          # one process, one batched radar call for all 32 envs
 env_kwargs:
   scenario: random        # the randomised training distribution over every family
   radar: fmcw_dbf
@@ -18,14 +18,14 @@ eval_scenarios:
   - FA_adjacent_stopped_80kph
   - FA_abreast_60kph
   - CutIn_80kph_50kph
-eval_freq: 25000
-checkpoint_freq: 50000
+eval_freq: 100000
+checkpoint_freq: 100000
 policy: MlpPolicy
 policy_kwargs:
   net_arch: [64, 64]
   log_std_init: -0.5
 hyperparams:
-  n_steps: 256
+  n_steps: 64               # x 32 envs = 2048 steps a rollout
   batch_size: 256
   n_epochs: 10
   learning_rate: 0.0003
