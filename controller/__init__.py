@@ -17,9 +17,11 @@ from controller.base import (
 )
 from controller.latch import BrakeLatch, LatchConfig
 from controller.oracle import OracleConfig, OracleController
+from controller.persistence import Persistence, PersistenceConfig
 from controller.stopping_distance import (
     StoppingDistanceConfig,
     StoppingDistanceController,
+    contact_offset_sigma,
     in_path,
     stopping_distance,
 )
@@ -32,11 +34,14 @@ __all__ = [
     "LatchConfig",
     "OracleConfig",
     "OracleController",
+    "Persistence",
+    "PersistenceConfig",
     "StoppingDistanceConfig",
     "StoppingDistanceController",
     "TtcAebConfig",
     "TtcAebController",
     "action_to_decel",
+    "contact_offset_sigma",
     "controller_names",
     "decel_to_action",
     "in_path",

@@ -7,7 +7,9 @@ For each confirmed track, with own speed Va and closing speed Vr = -dR/dt:
   object: own braking distance minus the object's, both braking at alpha; the
   two forms join at Vr = Va);
 - the in-path tests |theta| <= l_path / R and |d theta / dR| <= l_path / R^2
-  (both say "lateral offset within +-l_path");
+  (both say "lateral offset within +-l_path": the first now, the second at
+  contact, since R d theta/dR - theta R is minus the lateral offset that the
+  relative motion extrapolates to R = 0);
 - danger when both in-path tests hold and R <= Ra + margin. The OCR of the
   patent reads "R >= Ra"; physically the danger is the range at or inside the
   stopping distance, so this module implements R <= Ra (PATENT_NOTES.md says
@@ -17,6 +19,30 @@ On danger the controller warns and brakes at ``brake_decel_mps2`` (the car's
 full brake by default); a latch (``controller.latch``) holds the brake until
 standstill or until the threat is gone, because the memoryless rule would
 release as soon as braking harder than alpha made R > Ra again.
+
+Settings, and why (defaults):
+
+- ``l_path_m`` = 1.2 m. Euro NCAP's least overlap, 50 %, puts the target's
+  centre line half the ego's width (0.9 m) off the ego's; the corridor adds
+  0.3 m for the track's lateral error (0.1-0.3 m RMS, fmcw_dbf). It stays
+  well inside the 3.5 m of a car in the next lane, whose track keeps
+  |y| >= 1.8 m (p99 lateral error 1.3 m in FA_abreast).
+- The contact test tolerates the extrapolation's noise: the predicted offset
+  at contact, y + vy R / Vr, carries sigma^2 = sigma_y^2 + (R / Vr)^2 sigma_vy^2
+  from the track's lateral position and speed errors (``lateral_sigma_m``
+  0.2 m, ``lateral_speed_sigma_mps`` 0.3 m/s: the tracker's RMS errors on
+  fmcw_dbf; the observation carries no covariance), so the test reads
+  |d theta / dR| <= (l_path + k sigma) / R^2 with k = ``path_sigmas`` (2). A
+  lateral speed error of 0.3 m/s moves the extrapolated offset 0.6 m at TTC
+  2 s, which vetoed a 50 % overlap target (0.9 m) under the bare test half
+  the time; a target really leaving the path (1 m/s sideways) still fails.
+  The position test, which is what keeps adjacent-lane objects out, has no
+  tolerance.
+- Danger must hold in 2 of the last 3 cycles (``persistence``,
+  ``controller.persistence``) before the brake engages: one cycle (50 ms)
+  later for a real threat, never for a single-cycle excursion of a track.
+  ``alpha_mps2`` = 5 m/s^2 in Ra (half the dry-road limit) leaves room for it,
+  for the actuator's 0.1 s dead time and 0.3 s lag and for ``margin_m`` 2 m.
 
 Tracks whose angle the radar did not measure (``angle_valid`` = 0, e.g. a
 range-only multi-frequency CW radar) count as in path: the radar cannot tell
@@ -38,6 +64,7 @@ import numpy as np
 
 from controller.base import Controller, decel_to_action, max_brake_from_info, register_controller
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
+from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
 from radar.validation import require_range
 
@@ -68,13 +95,35 @@ def in_path(
     dtheta_dr: np.ndarray | float,
     r: np.ndarray | float,
     l_path: float,
+    contact_tolerance_m: np.ndarray | float = 0.0,
 ) -> np.ndarray:
-    """The patent's two in-path tests: |theta| <= l/R and |dtheta/dR| <= l/R^2."""
+    """The patent's two in-path tests: |theta| <= l/R and |dtheta/dR| <= (l + tol)/R^2.
+
+    ``contact_tolerance_m`` widens only the second (contact) test, by the
+    uncertainty of the extrapolated offset at contact; 0 is the patent's form.
+    """
     th = np.asarray(theta, dtype=float)
     dth = np.asarray(dtheta_dr, dtype=float)
     rr = np.asarray(r, dtype=float)
+    tol = np.asarray(contact_tolerance_m, dtype=float)
     with np.errstate(divide="ignore"):
-        return (np.abs(th) <= l_path / rr) & (np.abs(dth) <= l_path / (rr * rr))
+        return (np.abs(th) <= l_path / rr) & (np.abs(dth) <= (l_path + tol) / (rr * rr))
+
+
+def contact_offset_sigma(
+    r: np.ndarray | float,
+    closing_speed_mps: np.ndarray | float,
+    lateral_sigma_m: float,
+    lateral_speed_sigma_mps: float,
+) -> np.ndarray:
+    """One sigma (m) of the lateral offset extrapolated to contact, y + vy R / Vr.
+
+    sqrt(sigma_y^2 + (R / Vr)^2 sigma_vy^2); sigma_y where the object is not
+    closing (nothing to extrapolate to).
+    """
+    rr, vr = np.broadcast_arrays(np.asarray(r, dtype=float), np.asarray(closing_speed_mps, float))
+    ttc = np.divide(rr, vr, out=np.zeros(rr.shape), where=vr > 0.0)
+    return np.sqrt(lateral_sigma_m**2 + (ttc * lateral_speed_sigma_mps) ** 2)
 
 
 @dataclass(frozen=True)
@@ -85,17 +134,25 @@ class StoppingDistanceConfig:
     l_path_m: the lateral half-width of the path for the in-path tests.
     margin_m: danger when R <= Ra + margin_m (covers actuator lag).
     stationary_tolerance_mps: Vr within this of Va counts as a stationary object.
+    lateral_sigma_m, lateral_speed_sigma_mps, path_sigmas: the contact test's
+    tolerance, path_sigmas x the sigma of the extrapolated offset at contact
+    (module docstring); path_sigmas = 0 is the patent's bare test.
     brake_decel_mps2: braking applied on danger; None = the car's full brake.
     max_brake_mps2: what action +1 means; None = read from info["ego_vehicle"].
+    persistence: danger must hold in M of the last N cycles before braking.
     """
 
     alpha_mps2: float = 5.0
     l_path_m: float = 1.2
     margin_m: float = 2.0
     stationary_tolerance_mps: float = 1.0
+    lateral_sigma_m: float = 0.2
+    lateral_speed_sigma_mps: float = 0.3
+    path_sigmas: float = 2.0
     brake_decel_mps2: float | None = None
     max_brake_mps2: float | None = None
     latch: LatchConfig = field(default_factory=LatchConfig)
+    persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
 
     def __post_init__(self) -> None:
         owner = "StoppingDistanceConfig"
@@ -103,12 +160,19 @@ class StoppingDistanceConfig:
         require_range(owner, "l_path_m", self.l_path_m, 0.0, 5.0, lo_open=True)
         require_range(owner, "margin_m", self.margin_m, 0.0, 50.0)
         require_range(owner, "stationary_tolerance_mps", self.stationary_tolerance_mps, 0.0, 10.0)
+        require_range(owner, "lateral_sigma_m", self.lateral_sigma_m, 0.0, 5.0)
+        require_range(owner, "lateral_speed_sigma_mps", self.lateral_speed_sigma_mps, 0.0, 10.0)
+        require_range(owner, "path_sigmas", self.path_sigmas, 0.0, 10.0)
         if self.brake_decel_mps2 is not None:
             require_range(owner, "brake_decel_mps2", self.brake_decel_mps2, 0.0, 30.0, lo_open=True)
         if self.max_brake_mps2 is not None:
             require_range(owner, "max_brake_mps2", self.max_brake_mps2, 0.0, 30.0, lo_open=True)
         if not isinstance(self.latch, LatchConfig):
             raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
+        if not isinstance(self.persistence, PersistenceConfig):
+            raise ValueError(
+                f"{owner}.persistence must be a PersistenceConfig, got {self.persistence!r}"
+            )
 
 
 class StoppingDistanceController(Controller):
@@ -120,10 +184,12 @@ class StoppingDistanceController(Controller):
         super().__init__()
         self.config = StoppingDistanceConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
+        self._persistence = Persistence(self.config.persistence)
         self.danger = False
 
     def reset(self) -> None:
         self._latch.reset()
+        self._persistence.reset()
         self.warning = False
         self.danger = False
 
@@ -138,7 +204,10 @@ class StoppingDistanceController(Controller):
         r = t["range"]
         vr = -t["range_rate"]
         angle_valid = t["angle_valid"] > 0.5
-        path = in_path(t["azimuth"], t["dtheta_dr"], r, cfg.l_path_m) | ~angle_valid
+        tol = cfg.path_sigmas * contact_offset_sigma(
+            r, vr, cfg.lateral_sigma_m, cfg.lateral_speed_sigma_mps
+        )
+        path = in_path(t["azimuth"], t["dtheta_dr"], r, cfg.l_path_m, tol) | ~angle_valid
         candidate = confirmed & path
         ra = stopping_distance(o.ego_speed, vr, cfg.alpha_mps2, cfg.stationary_tolerance_mps)
         danger = candidate & (vr > 0.0) & (r <= ra + cfg.margin_m)
@@ -149,8 +218,9 @@ class StoppingDistanceController(Controller):
         o = decode(obs)
         danger, _ = self._assess(o)
         self.danger = bool(danger.any())
+        confirmed_danger = bool(self._persistence.update(self.danger))
         threat = threat_persists(o, cfg.latch)
-        braking = self._latch.update(self.danger, o.ego_speed, threat)
+        braking = self._latch.update(confirmed_danger, o.ego_speed, threat)
         self.warning = braking
         max_brake = max_brake_from_info(info, cfg.max_brake_mps2)
         if not braking:

@@ -23,7 +23,16 @@ needed.
 TTC = R / (-dR/dt) of a confirmed track that closes faster than
 ``min_closing_speed_mps`` and is in path: lateral offset |y| <= ``half_width_m``;
 a track without a measured angle (``angle_valid`` = 0) counts as in path, the
-radar cannot place it. Braking stages latch (``controller.latch``): the stage
+radar cannot place it. ``half_width_m`` = 1.2 m: Euro NCAP's least overlap,
+50 %, puts the target's centre line half the ego's width (0.9 m) off the
+ego's, plus 0.3 m for the track's lateral error (0.1-0.3 m RMS, fmcw_dbf); a
+car in the next lane (3.5 m) keeps its track beyond 1.8 m.
+
+A stage counts once it held in 2 of the last 3 cycles (``persistence``,
+``controller.persistence``): the highest stage reached in at least M of the
+last N cycles. A threat that holds is acted on one cycle (50 ms) later; a
+single-cycle excursion of a track (a wide car's detections wandering across
+its face) never is. Braking stages latch (``controller.latch``): the stage
 only escalates, and the brake holds until standstill or the threat is gone.
 """
 
@@ -37,6 +46,7 @@ import numpy as np
 
 from controller.base import Controller, decel_to_action, max_brake_from_info, register_controller
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
+from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
 from radar.validation import require_range
 
@@ -59,6 +69,7 @@ class TtcAebConfig:
     min_closing_speed_mps: float = 0.1
     max_brake_mps2: float | None = None
     latch: LatchConfig = field(default_factory=LatchConfig)
+    persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
 
     def __post_init__(self) -> None:
         owner = "TtcAebConfig"
@@ -74,6 +85,10 @@ class TtcAebConfig:
             require_range(owner, "max_brake_mps2", self.max_brake_mps2, 0.0, 30.0, lo_open=True)
         if not isinstance(self.latch, LatchConfig):
             raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
+        if not isinstance(self.persistence, PersistenceConfig):
+            raise ValueError(
+                f"{owner}.persistence must be a PersistenceConfig, got {self.persistence!r}"
+            )
 
     def stage_decels(self, max_brake_mps2: float) -> np.ndarray:
         """Deceleration per braking stage (PB1, PB2, FB), capped by the car."""
@@ -118,11 +133,13 @@ class TtcAebController(Controller):
         super().__init__()
         self.config = TtcAebConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
+        self._persistence = Persistence(self.config.persistence)
         self.stage = NONE
         self.min_ttc_s = np.inf
 
     def reset(self) -> None:
         self._latch.reset()
+        self._persistence.reset()
         self.stage = NONE
         self.warning = False
         self.min_ttc_s = np.inf
@@ -144,7 +161,9 @@ class TtcAebController(Controller):
         )
         ttc = np.where(candidate, ttc, np.inf)
         self.min_ttc_s = float(ttc.min()) if ttc.size else np.inf
-        now = stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake))
+        now = self._persistence.update(
+            stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake))
+        )
 
         threat = threat_persists(o, cfg.latch)
         latched_before = self._latch.engaged

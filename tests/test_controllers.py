@@ -25,10 +25,14 @@ from controller import (
     max_brake_from_info,
     stopping_distance,
 )
+from controller.persistence import Persistence, PersistenceConfig
+from controller.stopping_distance import contact_offset_sigma
 from controller.ttc import FB, FCW, NONE, PB1, PB2, stage_thresholds, time_to_collision
 from env.observation import EGO_DECEL, EGO_SPEED, EMPTY_RANGE_M, obs_size, track_index
 
 MAX_BRAKE = 9.81
+#: The rules alone: act on the first cycle a threat holds (no M-of-N persistence).
+NOW = PersistenceConfig(m=1, n=1)
 
 
 def make_obs(ego_speed: float, tracks: list[dict], k: int = 4, ego_decel: float = 0.0):
@@ -163,9 +167,68 @@ def test_in_path_rejects_a_stopped_car_in_the_adjacent_lane_and_accepts_one_ahea
     assert abs(theta) > 1.2 / r and abs(dth) > 1.2 / r**2
 
 
+def test_contact_test_tolerates_lateral_speed_noise_but_not_a_target_leaving():
+    # A stopped car at 50 % overlap (centre line 0.9 m off), 30 m ahead at 15 m/s
+    # (TTC 2 s). A lateral speed error of +0.3 m/s (the tracker's RMS) moves the
+    # offset extrapolated to contact to 1.5 m: the bare patent test (l = 1.2 m)
+    # vetoes it; with the tolerance (2 sigma of the extrapolation, 1.3 m) it passes.
+    x, y, v = 30.0, 0.9, 15.0
+    r = math.hypot(x, y)
+    theta = math.atan2(y, x)
+
+    def dtheta_dr(vy):
+        return (x * vy - y * -v) / (r * r * ((x * -v + y * vy) / r))
+
+    sig = contact_offset_sigma(r, v, 0.2, 0.3)
+    assert sig == pytest.approx(math.hypot(0.2, r / v * 0.3))
+    noisy = dtheta_dr(0.3)
+    assert not in_path(theta, noisy, r, 1.2)
+    assert in_path(theta, noisy, r, 1.2, 2.0 * sig)
+    # Really leaving the path at 1.5 m/s: extrapolated 3.9 m off, rejected either way.
+    assert not in_path(theta, dtheta_dr(1.5), r, 1.2, 2.0 * sig)
+    # The tolerance never admits an object outside the corridor now (the position test).
+    assert not in_path(math.atan2(3.5, x), 0.0, math.hypot(x, 3.5), 1.2, 10.0)
+    # Not closing: nothing to extrapolate, sigma_y alone.
+    assert contact_offset_sigma(30.0, -1.0, 0.2, 0.3) == pytest.approx(0.2)
+
+
+def test_patent_rule_with_tolerance_brakes_for_a_50pct_overlap_car_despite_noise():
+    # 22 m ahead at 15 m/s: inside Ra + margin = 24.5 m; +0.3 m/s of lateral speed
+    # error extrapolates the 0.9 m offset to 1.34 m at contact.
+    obs = make_obs(15.0, [{"x": 22.0, "y": 0.9, "vx": -15.0, "vy": 0.3}])
+    bare = StoppingDistanceConfig(path_sigmas=0.0, max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    assert not StoppingDistanceController(bare).assess(obs)[1].any()  # noise vetoes
+    tolerant = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    danger, _ = StoppingDistanceController(tolerant).assess(obs)
+    assert danger.any()
+
+
+def test_persistence_is_the_mth_largest_level_of_the_window():
+    p = Persistence(PersistenceConfig(m=2, n=3))
+    assert [p.update(x) for x in (4, 0, 0, 3, 2, 0, 1, 1)] == [0, 0, 0, 0, 2, 2, 1, 1]
+    p.reset()
+    assert p.update(True) == 0 and p.update(True) == 1
+    with pytest.raises(ValueError, match="PersistenceConfig.m"):
+        PersistenceConfig(m=4, n=3)
+
+
+def test_rules_ignore_a_single_cycle_threat_and_act_on_one_that_holds():
+    danger = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])  # TTC 1.5 s, inside Ra + margin
+    clear = make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}])
+    for make in (
+        lambda: StoppingDistanceController(StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE)),
+        lambda: TtcAebController(TtcAebConfig(max_brake_mps2=MAX_BRAKE)),
+    ):
+        c = make()
+        assert [c.act(o, INFO)[0] > 0 for o in (danger, clear, clear, danger, clear)] == [
+            False] * 5
+        c = make()
+        assert [c.act(o, INFO)[0] > 0 for o in (danger, danger, clear)] == [False, True, True]
+
+
 def test_patent_rule_brakes_for_the_car_ahead_not_the_one_in_the_next_lane():
     cfg = StoppingDistanceConfig(
-        alpha_mps2=5.0, l_path_m=1.2, margin_m=2.0, max_brake_mps2=MAX_BRAKE
+        alpha_mps2=5.0, l_path_m=1.2, margin_m=2.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
     )
     # Ego 20 m/s: Ra = 40 m, danger inside 42 m.
     for y, expect in ((3.5, False), (0.3, True)):
@@ -182,14 +245,16 @@ def test_patent_rule_brakes_for_the_car_ahead_not_the_one_in_the_next_lane():
 
 
 def test_patent_rule_treats_a_track_without_angle_as_in_path():
-    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE)
+    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
     c = StoppingDistanceController(cfg)
     obs = make_obs(20.0, [{"x": 40.0, "y": 3.5, "vx": -20.0, "angle_valid": False}])
     assert c.act(obs, INFO)[0] > 0
 
 
 def test_patent_rule_uses_the_moving_form_for_a_slower_lead():
-    cfg = StoppingDistanceConfig(alpha_mps2=5.0, margin_m=0.0, max_brake_mps2=MAX_BRAKE)
+    cfg = StoppingDistanceConfig(
+        alpha_mps2=5.0, margin_m=0.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
+    )
     # Va = 20, lead at 10 m/s (Vr = 10): Ra = 30 m. At 31 m no danger, at 29 m danger.
     assert (
         StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 31.0, "vx": -10.0}]), {})[0] < 0
@@ -200,7 +265,9 @@ def test_patent_rule_uses_the_moving_form_for_a_slower_lead():
 
 
 def test_patent_rule_latches_until_standstill_for_a_stopped_car():
-    cfg = StoppingDistanceConfig(alpha_mps2=5.0, margin_m=2.0, max_brake_mps2=MAX_BRAKE)
+    cfg = StoppingDistanceConfig(
+        alpha_mps2=5.0, margin_m=2.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
+    )
     c = StoppingDistanceController(cfg)
     assert c.act(make_obs(20.0, [{"x": 40.0, "vx": -20.0}]), INFO)[0] > 0
     # Braking hard: now Ra = 5^2/10 = 2.5 m << 20 m, but the latch holds.
@@ -212,7 +279,9 @@ def test_patent_rule_latches_until_standstill_for_a_stopped_car():
 
 
 def test_patent_rule_releases_once_a_slower_lead_is_matched():
-    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=2))
+    cfg = StoppingDistanceConfig(
+        max_brake_mps2=MAX_BRAKE, persistence=NOW, latch=LatchConfig(release_cycles=2)
+    )
     c = StoppingDistanceController(cfg)
     assert c.act(make_obs(20.0, [{"x": 20.0, "vx": -10.0}]), INFO)[0] > 0
     matched = make_obs(10.1, [{"x": 12.0, "vx": -0.1}])
@@ -221,7 +290,9 @@ def test_patent_rule_releases_once_a_slower_lead_is_matched():
 
 
 def test_latch_holds_while_the_track_wanders_but_not_for_the_next_lane():
-    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=2))
+    cfg = StoppingDistanceConfig(
+        max_brake_mps2=MAX_BRAKE, persistence=NOW, latch=LatchConfig(release_cycles=2)
+    )
     c = StoppingDistanceController(cfg)
     assert c.act(make_obs(20.0, [{"x": 40.0, "y": 0.2, "vx": -20.0}]), INFO)[0] > 0
     # Close in, the track of a wide car wanders 1.6 m sideways: outside the trigger
@@ -276,9 +347,12 @@ def test_ttc_stages_trigger_in_order_on_a_closing_track():
         first_ttc.setdefault(c.stage, x / v)
     assert stages == sorted(stages)  # only escalates
     assert [s for s in (FCW, PB1, PB2, FB) if s in first_ttc] == [FCW, PB1, PB2, FB]
+    # Each stage holds from the cycle its threshold is crossed; 2-of-3 persistence
+    # acts on the second such cycle, dt later.
+    lag = (cfg.persistence.m - 1) * dt
     for stage in (FCW, PB1, PB2, FB):
         ttc = first_ttc[stage]
-        assert thresholds[stage - 1] - dt <= ttc < thresholds[stage - 1]
+        assert thresholds[stage - 1] - dt - lag <= ttc < thresholds[stage - 1] - lag
     # Demands follow the stages: FB at 9.8 of 9.81.
     assert action_to_decel(c.act(make_obs(v, [{"x": 5.0, "vx": -v}]), INFO), MAX_BRAKE) == (
         pytest.approx(9.8)
@@ -286,7 +360,7 @@ def test_ttc_stages_trigger_in_order_on_a_closing_track():
 
 
 def test_ttc_ignores_the_adjacent_lane_and_warns_before_braking():
-    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE)
+    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
     c = TtcAebController(cfg)
     assert c.act(make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}]), INFO)[0] == NO_BRAKE
     assert c.stage == NONE and not c.warning
@@ -296,7 +370,9 @@ def test_ttc_ignores_the_adjacent_lane_and_warns_before_braking():
 
 
 def test_ttc_latch_holds_then_releases_when_the_track_is_gone():
-    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=3))
+    cfg = TtcAebConfig(
+        max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=3), persistence=NOW
+    )
     c = TtcAebController(cfg)
     c.act(make_obs(20.0, [{"x": 70.0, "vx": -20.0}]), INFO)  # TTC 3.5 s: PB2
     assert c.stage == PB2
@@ -521,3 +597,46 @@ def test_rules_avoid_a_stopped_car_and_the_oracle_brakes_last(v0_kph):
     assert oracle_onset < records["ttc"]["brake_onset_ttc_s"]
     # The staged AEB warns before it brakes.
     assert records["ttc"]["warning_ttc_s"] >= records["ttc"]["brake_onset_ttc_s"]
+
+
+# --- through the radar and the tracker ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "scenario", ["FA_adjacent_stopped_80kph", "FA_abreast_60kph", "FA_parked_cars_80kph"]
+)
+def test_rules_do_not_brake_for_cars_beside_the_path_seen_by_the_radar(scenario):
+    # The whole chain (fmcw_dbf radar, tracker, observation). The run is driven
+    # without braking and both rules are asked every cycle: if neither ever
+    # brakes, that is the run each of them would have had. Cars in the next
+    # lane used to become phantom tracks at |y| ~ 1 m (a wide car's detections
+    # spread over its face, taken for its centre), and the staged AEB braked.
+    from env.brake_env import RadarBrakeEnv
+
+    env = RadarBrakeEnv(scenario=scenario)
+    rules = [StoppingDistanceController(), TtcAebController()]
+    obs, info = env.reset(seed=0)
+    done = False
+    while not done:
+        for rule in rules:
+            assert rule.act(obs, info)[0] == NO_BRAKE, (rule.name, info["time_s"])
+        obs, _, terminated, truncated, info = env.step(np.array([NO_BRAKE], np.float32))
+        done = terminated or truncated
+    assert not info["collision"]
+
+
+def test_patent_rule_avoids_a_50pct_overlap_stopped_car_seen_by_the_radar():
+    # CCRs at 55 km/h, 50 % overlap: the track used to sit on the target's outer
+    # half (0.5 m off its centre line, outside the 1.2 m corridor) and the rule
+    # braked too late (impact at 20-50 km/h).
+    from env.brake_env import RadarBrakeEnv
+
+    env = RadarBrakeEnv(scenario="CCRs_55kph_50pct")
+    rule = StoppingDistanceController()
+    obs, info = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(rule.act(obs, info))
+        done = terminated or truncated
+    assert not info["collision"]
+    assert info["truth"]["ego_speed_mps"] == 0.0
