@@ -31,4 +31,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) demo_out bench_out .pytest_cache .hypothesis
+	rm -rf $(VENV) demo_out bench_out benchmark_out baseline_out .pytest_cache .hypothesis
