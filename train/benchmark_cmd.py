@@ -5,17 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from train.cli import positive_int
+
 SUITES = ("euroncap", "fmvss127", "false_activation", "all")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def add_common_arguments(
@@ -42,12 +34,12 @@ def add_common_arguments(
     )
     parser.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         help="seeds per scenario and controller (default 1)",
     )
     parser.add_argument(
-        "--workers", type=_positive_int, default=None, help="worker processes (default: every core)"
+        "--workers", type=positive_int, default=None, help="worker processes (default: every core)"
     )
     parser.add_argument(
         "--model",

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import platform
 import re
 import subprocess
@@ -292,7 +293,7 @@ def train(
             "torch": torch.__version__,
             "gymnasium": gymnasium.__version__,
         },
-        "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
     }
     (out / METADATA_FILE).write_text(json.dumps(metadata, indent=2, default=str))
     return out / POLICY_FILE
@@ -301,28 +302,18 @@ def train(
 # --------------------------------------------------------------------------- command line
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(float(text)) if "e" in text.lower() else int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
 def add_arguments(parser) -> None:
     """``radarbrake train`` flags; unset flags keep the YAML config's values."""
+    from train.cli import positive_int
+
     parser.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm (default ppo)")
     parser.add_argument(
         "--config", default=None, help="YAML config (default train/configs/<algo>.yaml)"
     )
     parser.add_argument(
-        "--timesteps", type=_positive_int, default=None, help="total environment steps"
+        "--timesteps", type=positive_int, default=None, help="total environment steps"
     )
-    parser.add_argument("--n-envs", type=_positive_int, default=None, help="parallel envs")
+    parser.add_argument("--n-envs", type=positive_int, default=None, help="parallel envs")
     parser.add_argument("--seed", type=int, default=None, help="random seed")
     parser.add_argument("--out", default="runs/policy", help="output directory")
     parser.add_argument(
