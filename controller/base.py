@@ -48,6 +48,24 @@ def max_brake_from_info(info: Mapping[str, Any] | None, setting: float | None = 
     return require_positive("controller", "max_brake_mps2", limit)
 
 
+def brake_delay_from_info(info: Mapping[str, Any] | None, setting: float | None = None) -> float:
+    """How long (s) the ego's brake takes to deliver a demand: dead time + lag constant.
+
+    ``setting`` wins when given; otherwise ``info["ego_vehicle"].params``
+    (``dead_time_s + actuator_tau_s``: a first-order lag covers most of a step
+    in one time constant), which a real car knows about itself; 0 when the
+    info has no vehicle.
+    """
+    if setting is not None:
+        return require_real("controller", "brake_delay_s", setting)
+    vehicle = None if info is None else info.get("ego_vehicle")
+    params = getattr(vehicle, "params", None)
+    if params is None:
+        return 0.0
+    dead = float(getattr(params, "dead_time_s", 0.0))
+    return dead + float(getattr(params, "actuator_tau_s", 0.0))
+
+
 def decel_to_action(decel_mps2: float, max_brake_mps2: float) -> np.ndarray:
     """The action that demands ``decel_mps2`` (>= 0; saturates at max_brake).
 

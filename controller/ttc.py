@@ -8,9 +8,17 @@ in-path track falls below its stopping time plus a margin (0.1 s):
 
     stage      deceleration             trigger: TTC <
     FCW        (warning only)           t_react + v / a_driver + margin
-    PB1        3.8 m/s^2                v / 3.8 + margin
-    PB2        5.3 m/s^2                v / 5.3 + margin
-    FB         9.8 m/s^2 (car's limit)  v / min(9.8, limit) + margin
+    PB1        3.8 m/s^2                L + v / 3.8 + margin
+    PB2        5.3 m/s^2                L + v / 5.3 + margin
+    FB         9.8 m/s^2 (car's limit)  L + v / min(9.8, limit) + margin
+
+Unlike the example, whose brake acts at once, each stopping time also
+includes the car's brake delay L (``brake_delay_s``; default: the car's own
+dead time + actuator lag constant, 0.1 + 0.3 s): the stage's deceleration
+is only there after L. With the example's 0.1 s margin alone the stages came
+too late whenever the cascade had no time to escalate: creeping up to a
+stopped car at 1.5 m/s, PB1 triggered at TTC 0.5 s, 0.75 m out, and the
+brake had not built up at contact.
 
 The forward collision warning leaves the driver a reaction time (1.2 s) plus
 the time to stop braking at a driver's deceleration a_driver (4 m/s^2 in the
@@ -21,8 +29,20 @@ closing speed, so a slower lead triggers the stages earlier than strictly
 needed.
 
 TTC = R / (-dR/dt) of a confirmed track that closes faster than
-``min_closing_speed_mps`` and is in path: lateral offset |y| <= ``half_width_m``;
-a track without a measured angle (``angle_valid`` = 0) counts as in path, the
+``min_closing_speed_mps`` and is in path: lateral offset |y| <= ``half_width_m``.
+When the closing speed of the most threatening track grows (a lead that
+brakes) faster than ``min_closing_accel_mps2``, the time to collision under
+that constant relative acceleration a (the "enhanced TTC": the first t with
+R + R' t + a t^2 / 2 = 0) is used when it is shorter. a is d(dR/dt)/dt of that
+track, differenced over the radar cycle ``cycle_time_s`` and smoothed
+(``accel_smoothing``), restarted when the most threatening track changes.
+Plain TTC takes a braking lead for one at constant speed and reaches the
+thresholds late: behind a lead braking at 0.3 g from 12 m (FMVSS 127) the
+stages engaged at TTC 3.2 s with the closing speed still growing, PB1's
+3.8 m/s^2 could not match the lead, and full braking came too late (contact
+at 2-4 km/h at 50 and 80 km/h).
+
+A track without a measured angle (``angle_valid`` = 0) counts as in path, the
 radar cannot place it. ``half_width_m`` = 1.2 m: Euro NCAP's least overlap,
 50 %, puts the target's centre line half the ego's width (0.9 m) off the
 ego's, plus 0.3 m for the track's lateral error (0.1-0.3 m RMS, fmcw_dbf); a
@@ -38,13 +58,20 @@ only escalates, and the brake holds until standstill or the threat is gone.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from controller.base import Controller, decel_to_action, max_brake_from_info, register_controller
+from controller.base import (
+    Controller,
+    brake_delay_from_info,
+    decel_to_action,
+    max_brake_from_info,
+    register_controller,
+)
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
@@ -67,6 +94,10 @@ class TtcAebConfig:
     time_margin_s: float = 0.1
     half_width_m: float = 1.2
     min_closing_speed_mps: float = 0.1
+    min_closing_accel_mps2: float = 1.0
+    accel_smoothing: float = 0.3
+    cycle_time_s: float = 0.05
+    brake_delay_s: float | None = None
     max_brake_mps2: float | None = None
     latch: LatchConfig = field(default_factory=LatchConfig)
     persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
@@ -81,6 +112,11 @@ class TtcAebConfig:
         require_range(owner, "time_margin_s", self.time_margin_s, 0.0, 2.0)
         require_range(owner, "half_width_m", self.half_width_m, 0.0, 5.0, lo_open=True)
         require_range(owner, "min_closing_speed_mps", self.min_closing_speed_mps, 0.0, 10.0)
+        require_range(owner, "min_closing_accel_mps2", self.min_closing_accel_mps2, 0.0, math.inf)
+        require_range(owner, "accel_smoothing", self.accel_smoothing, 0.0, 1.0, lo_open=True)
+        require_range(owner, "cycle_time_s", self.cycle_time_s, 0.0, 1.0, lo_open=True)
+        if self.brake_delay_s is not None:
+            require_range(owner, "brake_delay_s", self.brake_delay_s, 0.0, 5.0)
         if self.max_brake_mps2 is not None:
             require_range(owner, "max_brake_mps2", self.max_brake_mps2, 0.0, 30.0, lo_open=True)
         if not isinstance(self.latch, LatchConfig):
@@ -97,12 +133,15 @@ class TtcAebConfig:
 
 
 def stage_thresholds(
-    ego_speed_mps: float, config: TtcAebConfig, max_brake_mps2: float
+    ego_speed_mps: float, config: TtcAebConfig, max_brake_mps2: float, brake_delay_s: float = 0.0
 ) -> np.ndarray:
-    """TTC thresholds (s) of FCW, PB1, PB2, FB at own speed ``ego_speed_mps``."""
+    """TTC thresholds (s) of FCW, PB1, PB2, FB at own speed ``ego_speed_mps``.
+
+    ``brake_delay_s`` (the car's brake delay L) is added to the braking stages.
+    """
     v = max(float(ego_speed_mps), 0.0)
     fcw = config.reaction_time_s + v / config.driver_decel_mps2
-    braking = v / config.stage_decels(max_brake_mps2)
+    braking = brake_delay_s + v / config.stage_decels(max_brake_mps2)
     return np.concatenate(([fcw], braking)) + config.time_margin_s
 
 
@@ -116,6 +155,57 @@ def time_to_collision(
     ok = closing > max(min_closing_speed_mps, 0.0)
     np.divide(r, closing, out=out, where=ok)
     return out
+
+
+def time_to_collision_accel(range_m: float, range_rate_mps: float, accel_mps2: float) -> float:
+    """First t > 0 with R + R' t + a t^2 / 2 = 0 (inf if never), a = d(dR/dt)/dt.
+
+    a = 0 is the plain TTC R / (-R'). A stopping lead is extrapolated past its
+    stop, so the result errs early, on the safe side.
+    """
+    r, v, a = float(range_m), float(range_rate_mps), float(accel_mps2)
+    if a == 0.0:
+        return r / -v if v < 0.0 else math.inf
+    disc = v * v - 2.0 * a * r
+    if disc < 0.0:
+        return math.inf  # the closing stops before contact
+    root = math.sqrt(disc)
+    # Roots (-v -+ root) / a; the smallest positive one.
+    times = [t for t in ((-v - root) / a, (-v + root) / a) if t > 0.0]
+    return min(times) if times else math.inf
+
+
+class ClosingAcceleration:
+    """Smoothed d(dR/dt)/dt of the most threatening track, from its range rate over cycles.
+
+    A new object (its range more than ``jump_m`` from where the previous one
+    was predicted to be) restarts the estimate at 0.
+    """
+
+    jump_m = 1.0
+
+    def __init__(self, cycle_time_s: float, smoothing: float) -> None:
+        self.dt = cycle_time_s
+        self.smoothing = smoothing
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev: tuple[float, float] | None = None
+        self.accel_mps2 = 0.0
+
+    def update(self, range_m: float | None, range_rate_mps: float = 0.0) -> float:
+        """This cycle's (range, range rate) of the threat, or None when there is none."""
+        if range_m is None:
+            self.reset()
+            return 0.0
+        prev = self._prev
+        if prev is None or abs(range_m - (prev[0] + prev[1] * self.dt)) > self.jump_m:
+            self.accel_mps2 = 0.0
+        else:
+            raw = (range_rate_mps - prev[1]) / self.dt
+            self.accel_mps2 += self.smoothing * (raw - self.accel_mps2)
+        self._prev = (float(range_m), float(range_rate_mps))
+        return self.accel_mps2
 
 
 def stage_for_ttc(ttc_s: float, thresholds: np.ndarray) -> int:
@@ -134,12 +224,16 @@ class TtcAebController(Controller):
         self.config = TtcAebConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
         self._persistence = Persistence(self.config.persistence)
+        self._closing_accel = ClosingAcceleration(
+            self.config.cycle_time_s, self.config.accel_smoothing
+        )
         self.stage = NONE
         self.min_ttc_s = np.inf
 
     def reset(self) -> None:
         self._latch.reset()
         self._persistence.reset()
+        self._closing_accel.reset()
         self.stage = NONE
         self.warning = False
         self.min_ttc_s = np.inf
@@ -160,14 +254,23 @@ class TtcAebController(Controller):
             o.tracks["range"], o.tracks["range_rate"], cfg.min_closing_speed_mps
         )
         ttc = np.where(candidate, ttc, np.inf)
-        self.min_ttc_s = float(ttc.min()) if ttc.size else np.inf
+        threat = int(np.argmin(ttc)) if ttc.size and np.isfinite(ttc.min()) else None
+        self.min_ttc_s = np.inf if threat is None else float(ttc[threat])
+        if threat is None:
+            self._closing_accel.update(None)
+        else:
+            r, rr = float(o.tracks["range"][threat]), float(o.tracks["range_rate"][threat])
+            accel = self._closing_accel.update(r, rr)
+            if accel < -cfg.min_closing_accel_mps2:
+                self.min_ttc_s = min(self.min_ttc_s, time_to_collision_accel(r, rr, accel))
+        delay = brake_delay_from_info(info, cfg.brake_delay_s)
         now = self._persistence.update(
-            stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake))
+            stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake, delay))
         )
 
-        threat = threat_persists(o, cfg.latch)
+        holding = threat_persists(o, cfg.latch)
         latched_before = self._latch.engaged
-        braking = self._latch.update(now >= PB1, o.ego_speed, threat)
+        braking = self._latch.update(now >= PB1, o.ego_speed, holding)
         if braking:
             self.stage = max(now, self.stage if latched_before else NONE, PB1)
         else:

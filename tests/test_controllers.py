@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,9 +26,19 @@ from controller import (
     max_brake_from_info,
     stopping_distance,
 )
+from controller.base import brake_delay_from_info
 from controller.persistence import Persistence, PersistenceConfig
 from controller.stopping_distance import contact_offset_sigma
-from controller.ttc import FB, FCW, NONE, PB1, PB2, stage_thresholds, time_to_collision
+from controller.ttc import (
+    FB,
+    FCW,
+    NONE,
+    PB1,
+    PB2,
+    stage_thresholds,
+    time_to_collision,
+    time_to_collision_accel,
+)
 from env.observation import EGO_DECEL, EGO_SPEED, EMPTY_RANGE_M, obs_size, track_index
 
 MAX_BRAKE = 9.81
@@ -329,6 +340,48 @@ def test_stage_thresholds_hand_computed():
     # On a slippery road (limit 5 m/s^2) full braking is capped and must start earlier.
     assert stage_thresholds(20.0, cfg, 5.0)[3] == pytest.approx(20 / 5.0 + 0.1)
     np.testing.assert_allclose(time_to_collision([40.0, 40.0], [-20.0, 1.0]), [2.0, np.inf])
+
+
+def test_stage_thresholds_include_the_brake_delay():
+    cfg = TtcAebConfig()
+    plain = stage_thresholds(20.0, cfg, 9.81)
+    delayed = stage_thresholds(20.0, cfg, 9.81, 0.4)
+    np.testing.assert_allclose(delayed - plain, [0.0, 0.4, 0.4, 0.4])  # FCW: the driver's
+    from env.vehicle import EgoVehicle, VehicleParams
+
+    info = {"ego_vehicle": EgoVehicle(VehicleParams(), 0.05, 20.0)}
+    assert brake_delay_from_info(info) == pytest.approx(0.1 + 0.3)
+    assert brake_delay_from_info(info, 0.25) == 0.25
+    assert brake_delay_from_info({}) == 0.0
+
+
+def test_enhanced_ttc_solves_constant_relative_acceleration():
+    # R = 20 m, closing at 5 m/s and closing faster by 2 m/s^2: 20 - 5 t - t^2 = 0.
+    assert time_to_collision_accel(20.0, -5.0, -2.0) == pytest.approx((-5 + math.sqrt(105)) / 2)
+    assert time_to_collision_accel(20.0, -5.0, 0.0) == pytest.approx(4.0)
+    assert time_to_collision_accel(20.0, -5.0, 1.0) == math.inf  # closing stops at 12.5 m
+    # Closing slows by 0.5 m/s^2 but not enough: 20 - 5 t + t^2 / 4 = 0, t = 10 - 2 sqrt(5).
+    assert time_to_collision_accel(20.0, -5.0, 0.5) == pytest.approx(10.0 - 2.0 * math.sqrt(5.0))
+
+
+def test_ttc_sees_a_braking_lead_coming_through_its_closing_acceleration():
+    # Both at 20 m/s, 15 m apart; the lead brakes at 4 m/s^2. The range rate grows
+    # by 0.2 m/s per cycle: plain TTC (R / closing) stays above PB1's threshold
+    # (5.4 s) for 0.5 s, the enhanced TTC crosses it within a few cycles.
+    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    plain = TtcAebController(replace(cfg, min_closing_accel_mps2=1e9))
+    enhanced = TtcAebController(cfg)
+    first = {}
+    x, closing = 15.0, 0.0
+    for k in range(12):
+        obs = make_obs(20.0, [{"x": x, "vx": -closing}])
+        for c in (plain, enhanced):
+            if c.act(obs, INFO)[0] > 0:
+                first.setdefault(c, k)
+        closing += 4.0 * 0.05
+        x -= closing * 0.05
+    assert enhanced in first and first[enhanced] <= 5
+    assert plain not in first
 
 
 def test_ttc_stages_trigger_in_order_on_a_closing_track():
