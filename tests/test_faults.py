@@ -1,0 +1,209 @@
+"""Radar faults and the interference model: settings, draws, physics limits, mitigation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from radar.faults import (
+    FAULT_PRESETS,
+    FaultInjector,
+    Interferer,
+    RadarFaults,
+    fault_preset,
+    mirrored_scene,
+    parse_fault_presets,
+)
+from radar.interference import (
+    MitigationConfig,
+    VictimRamp,
+    chirp_crossings,
+    crossing_burst,
+    interference_row,
+    mitigate,
+)
+from radar.scene import Scene, Target
+
+
+# ------------------------------------------------------------------ settings
+@pytest.mark.parametrize("kwargs, field", [
+    ({"dropout_prob": 1.0}, "dropout_prob"),
+    ({"dropout_prob": -0.1}, "dropout_prob"),
+    ({"dropout_burst_cycles": 0}, "dropout_burst_cycles"),
+    ({"blockage_db": -1.0}, "blockage_db"),
+    ({"blockage_db": (0.0, 70.0)}, r"blockage_db\[1\]"),
+    ({"blockage_db": ()}, "blockage_db"),
+    ({"interferers": (3,)}, "interferers"),
+    ({"multipath_ghost": 1}, "multipath_ghost"),
+    ({"guardrail_y_m": 0.2}, "guardrail_y_m"),
+    ({"noise_burst_prob": float("nan")}, "noise_burst_prob"),
+    ({"frozen_frame_prob": 2.0}, "frozen_frame_prob"),
+])
+def test_bad_settings_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=f"RadarFaults.{field}"):
+        RadarFaults(**kwargs)
+
+
+def test_interferer_validation_and_friis():
+    with pytest.raises(ValueError, match="Interferer.range_m"):
+        Interferer(range_m=0.0)
+    with pytest.raises(ValueError, match="Interferer.period_s"):
+        Interferer(chirp_s=50e-6, period_s=40e-6)
+    near, far = Interferer(range_m=10.0), Interferer(range_m=20.0)
+    lam = 3e8 / 76.5e9
+    ratio = near.received_power_w(lam, 10.0) / far.received_power_w(lam, 10.0)
+    assert ratio == pytest.approx(4.0)  # one way: 1 / R^2
+
+
+def test_presets_and_dict_roundtrip():
+    assert fault_preset("none").healthy
+    assert not fault_preset("dropout30").healthy
+    for name, f in FAULT_PRESETS.items():
+        assert RadarFaults.from_dict(f.to_dict()) == f, name
+    assert [n for n, _ in parse_fault_presets("none, dropout30,none")] == ["none", "dropout30"]
+    with pytest.raises(ValueError, match="unknown radar fault preset 'dust'"):
+        parse_fault_presets("none,dust")
+    with pytest.raises(ValueError, match="no field"):
+        RadarFaults.from_dict({"dropout": 0.3})
+
+
+def test_channel_gain():
+    assert np.allclose(RadarFaults(blockage_db=20.0).channel_gain(4), 0.1)
+    g = RadarFaults(blockage_db=(0.0, 6.0)).channel_gain(2)
+    assert g[0] == 1.0 and g[1] == pytest.approx(10 ** (-6 / 20), rel=1e-6)
+    with pytest.raises(ValueError, match="channels"):
+        RadarFaults(blockage_db=(0.0, 6.0)).channel_gain(8)
+
+
+# ------------------------------------------------------------------ draws
+def test_same_seed_same_faults_and_bursts():
+    inj = FaultInjector(RadarFaults(dropout_prob=0.2, dropout_burst_cycles=4,
+                                    noise_burst_prob=0.3))
+    runs = []
+    for _ in range(2):
+        inj.reset()
+        rng = np.random.default_rng(7)
+        runs.append([inj.draw(3, rng) for _ in range(200)])
+    for a, b in zip(*runs, strict=True):
+        assert np.array_equal(a.dropped, b.dropped) and np.array_equal(a.noise_gain, b.noise_gain)
+    drops = np.array([c.dropped for c in runs[0]])  # (cycles, slots)
+    # Every loss lasts a whole burst of 4 cycles (runs can chain when a new burst starts at once).
+    for s in range(3):
+        col = np.r_[0, drops[:, s].astype(int), 0]
+        starts, ends = np.flatnonzero(np.diff(col) == 1), np.flatnonzero(np.diff(col) == -1)
+        lengths = ends - starts
+        assert lengths.size > 3 and np.all(lengths[:-1] % 4 == 0)
+    # The long-run loss share matches the Gilbert chain: p B / (1 + p (B - 1))... within noise.
+    p, b = 0.2, 4
+    assert drops.mean() == pytest.approx(p * b / (1 + p * b - p), abs=0.08)
+
+
+def test_frozen_frame_repeats_previous_signal():
+    inj = FaultInjector(RadarFaults(frozen_frame_prob=0.5))
+    rng = np.random.default_rng(1)
+    prev = None
+    seen_frozen = False
+    for k in range(40):
+        cyc = inj.draw(2, rng)
+        sig = np.full((2, 3), k, np.complex64)
+        out = inj.freeze(sig, cyc)
+        for i in range(2):
+            if cyc.frozen[i]:
+                seen_frozen = True
+                assert np.array_equal(out[i], prev[i])
+            else:
+                assert np.all(out[i] == k)
+        prev = out.copy()
+    assert seen_frozen
+
+
+def test_multipath_image():
+    s = Scene([Target(x=40.0, y=0.0, vx=-5.0, vy=0.5, rcs_dbsm=10.0, width_m=1.8)])
+    m = mirrored_scene(s, guardrail_y_m=-4.0, loss_db=6.0)
+    assert len(m) == 2
+    img = list(m)[1]
+    assert (img.x, img.y, img.vy, img.rcs_dbsm) == (40.0, -8.0, -0.5, 4.0)
+    assert img.range_m > list(s)[0].range_m
+    beyond = Scene([Target(x=40.0, y=-6.0, vx=0.0, vy=0.0, rcs_dbsm=0.0)])
+    assert len(mirrored_scene(beyond, -4.0, 6.0)) == 1
+
+
+# ------------------------------------------------------------------ physics
+def test_slow_crossing_passes_with_its_amplitude():
+    # |alpha| tiny against B^2: the chirp passes the filter unchanged while in band.
+    alpha, b = 1e6, 1e4  # B^2 / alpha = 100
+    tau = np.linspace(-0.5 * b / alpha, 0.5 * b / alpha, 101)
+    y = crossing_burst(tau, alpha, b, amplitude=2.0)
+    assert np.allclose(np.abs(y), 2.0, rtol=0.1)
+    far = crossing_burst(np.array([5 * b / alpha]), alpha, b, amplitude=2.0)
+    assert abs(far[0]) < 0.2
+
+
+def test_fast_crossing_energy_and_width():
+    # A fast chirp (alpha = 7.4e12 Hz/s) through a 77 kHz filter: energy A^2 2B/|alpha|.
+    alpha, b, a = 7.41e12, 77e3, 3.0
+    fs = 2e6
+    tau = np.arange(-200e-6, 200e-6, 1 / fs)
+    y = crossing_burst(tau, alpha, b, a)
+    energy = np.sum(np.abs(y) ** 2) / fs
+    assert energy == pytest.approx(a**2 * 2 * b / alpha, rel=0.03)
+    # sinc pulse: the peak is 2 B A / sqrt(|alpha|), half power within ~1/(2B).
+    assert np.abs(y).max() == pytest.approx(2 * b * a / math.sqrt(alpha), rel=0.02)
+    width = np.sum(np.abs(y) ** 2 > 0.5 * np.abs(y).max() ** 2) / fs
+    assert 0.5 / (2 * b) < width < 1.5 / (2 * b)
+
+
+def test_crossings_of_a_chirp_train():
+    victim = VictimRamp(f_start_hz=76.5e9 - 28.8e6, slope_hz_per_s=57.6e6 / 0.64e-3,
+                        t_start_s=-0.64e-3)
+    tc = chirp_crossings(victim, 0.64e-3, 76.2e9, 600e6 / 40e-6, 40e-6, 50e-6, t0_s=3e-6)
+    # one crossing per interferer ramp whose sweep covers the victim's frequency: 640/50
+    assert 12 <= tc.size <= 13
+    assert np.all(np.diff(tc) == pytest.approx(50e-6, rel=0.01))
+    assert np.all((tc >= -0.64e-3) & (tc < 0.0))
+    # An interferer far out of band never crosses.
+    assert chirp_crossings(victim, 0.64e-3, 77.5e9, 100e6 / 40e-6, 40e-6, 50e-6, 0.0).size == 0
+
+
+def _victim_row(rng, amplitude, n=128):
+    victim = VictimRamp(76.5e9 - 28.8e6, 57.6e6 / 0.64e-3, -0.64e-3)
+    return interference_row(victim, 200e3, n, 77e3, amplitude, 76.2e9, 600e6 / 40e-6, 40e-6,
+                            50e-6, float(rng.uniform(0, 50e-6)), rng)
+
+
+def test_interference_raises_floor_and_mitigation_restores_it():
+    rng = np.random.default_rng(3)
+    n, k, rows = 128, 8, 200
+    noise_power = 1.0
+    window = np.hanning(n)
+    floors = {"clean": [], "hit": [], "zero": [], "taper": []}
+    for _ in range(rows):
+        noise = (rng.standard_normal((k, n)) + 1j * rng.standard_normal((k, n))) * math.sqrt(0.5)
+        burst = _victim_row(rng, amplitude=300.0, n=n)
+        steer = np.exp(2j * np.pi * np.arange(k) * 0.1)
+        hit = noise + steer[:, None] * burst[None, :]
+        for key, sig in (("clean", noise), ("hit", hit)):
+            floors[key].append(np.median(np.abs(np.fft.fft(sig * window, axis=-1)) ** 2))
+        for method in ("zero", "taper"):
+            cleaned, frac = mitigate(hit.astype(np.complex64), MitigationConfig(method=method))
+            assert cleaned.dtype == np.complex64 and 0.0 < frac < 0.5
+            floors[method].append(np.median(np.abs(np.fft.fft(cleaned * window, axis=-1)) ** 2))
+    clean = np.mean(floors["clean"])
+    raised_db = 10 * np.log10(np.mean(floors["hit"]) / clean)
+    assert raised_db > 10.0  # the bursts raise the whole range floor
+    for method in ("zero", "taper"):
+        back_db = 10 * np.log10(np.mean(floors[method]) / clean)
+        assert abs(back_db) < 1.5, (method, back_db)
+    assert noise_power == 1.0
+
+
+def test_mitigation_leaves_clean_noise_alone():
+    rng = np.random.default_rng(4)
+    x = ((rng.standard_normal((50, 8, 128)) + 1j * rng.standard_normal((50, 8, 128)))
+         * math.sqrt(0.5)).astype(np.complex64)
+    cleaned, frac = mitigate(x, MitigationConfig(method="zero"))
+    assert frac.mean() < 1e-3
+    off, frac_off = mitigate(x, MitigationConfig())
+    assert off is x and np.all(frac_off == 0)
+    with pytest.raises(ValueError, match="MitigationConfig.method"):
+        MitigationConfig(method="clip")
