@@ -61,6 +61,7 @@ from scipy.special import gammainccinv
 
 from radar import two_echo
 from radar.base import RadarFrontEnd
+from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
 from radar.phasors import cis
 from radar.registry import register_radar
@@ -72,9 +73,6 @@ from radar.validation import (
     require_range,
 )
 
-C_MPS = 299_792_458.0
-BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0  # k T0, the thermal noise density at 290 K
-
 INTERVALS = ("up", "down")
 # Pairing cost: angle mismatch (in units of the tolerance) and level mismatch
 # (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
@@ -85,6 +83,10 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
+_ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
+# Beat offsets (bins) searched for each echo of a split before its Newton refinement.
+_SPLIT_BEAT_GRID_BINS = np.arange(-2.0, 2.01, 0.25)
 # Groups of one (frame, interval) refined together in one matrix product.
 _SLOT_WIDTH = 4
 # Newton on a tone: columns of s (sum, first, second derivative) whose products
@@ -93,7 +95,7 @@ _NEWTON_LEFT = np.array([0, 1, 2, 1])
 _NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
-_MAX_SPLIT_CANCELLATION = 100.0
+_MAX_SPLIT_CANCELLATION = 10.0
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,7 @@ class FmcwDbfConfig:
     pfa: float = 1e-5
     group_tolerance_bins: int = 0
     edge_drop_db: float = 3.0
+    group_valley_db: float = 6.0
     max_group_width_deg: float = 4.6
     sidelobe_margin_db: float = 3.0
     split_pfa: float = 1e-3
@@ -184,6 +187,7 @@ class FmcwDbfConfig:
         require_range(o, "pfa", self.pfa, 0.0, 0.1, lo_open=True)
         require_int(o, "group_tolerance_bins", self.group_tolerance_bins, 0, 8)
         require_range(o, "edge_drop_db", self.edge_drop_db, 0.5, 20.0)
+        require_range(o, "group_valley_db", self.group_valley_db, 1.0, 60.0)
         require_range(o, "max_group_width_deg", self.max_group_width_deg, 0.1, 90.0)
         require_range(o, "sidelobe_margin_db", self.sidelobe_margin_db, 0.0, 30.0)
         require_range(o, "split_pfa", self.split_pfa, 0.0, 0.5, lo_open=True)
@@ -377,10 +381,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         lo, hi = below[below < centre].max(), below[below > centre].min()
         #: -3 dB width of the tapered beam on boresight.
         self.beamwidth_deg = math.degrees(self._std_du[hi - 1] - self._std_du[lo + 1])
-        # Sidelobe envelope: the largest response at or beyond each |du|.
+        # Sidelobe envelope: the largest response at or beyond each |du|, over the
+        # offsets a beam and an echo inside the field of view can have (|du| up to
+        # max |u_beam| + sin(fov)); the grating lobe beyond that can never be seen.
         pos = self._std_du >= 0.0
         self._env_du = self._std_du[pos]
-        self._env_resp = np.maximum.accumulate(self._std_resp[pos][::-1])[::-1]
+        reach = abs(self._beam_u).max() + math.sin(math.radians(cfg.fov_half_angle_deg))
+        resp = np.where(self._env_du <= reach, self._std_resp[pos], 0.0)
+        self._env_resp = np.maximum.accumulate(resp[::-1])[::-1]
         # Only true sidelobes count: inside the first null the envelope is zero.
         r = self._std_resp[pos]
         first_null = int(np.argmax((r[1:-1] <= r[:-2]) & (r[1:-1] < r[2:]))) + 1
@@ -529,6 +537,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
             start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
+            start |= self._valleys(level, start)
             run = np.cumsum(start) - 1
             first = np.flatnonzero(start)
             last = np.r_[first[1:] - 1, npk - 1]
@@ -559,6 +568,33 @@ class FmcwDbfRadar(RadarFrontEnd):
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
         return g
+
+    def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Peaks where a run of adjacent beams must break: a beam-profile valley.
+
+        Within a run (``start`` marks each run's first peak), a peak lower than
+        its left neighbour and no higher than its right one is a valley when the
+        highest peak on each side of it (within the run) is more than
+        ``group_valley_db`` above it: one echo's main lobe has no such dip, so
+        the run holds separate lobes (two targets, or a target and its
+        sidelobes at high SNR) and the right side starts a new group.
+        """
+        npk = level.size
+        if npk < 3:
+            return np.zeros(npk, bool)
+        run = np.cumsum(start) - 1
+        lv = np.log10(np.maximum(level, 1e-30))
+        # Running maxima inside each run: runs are offset so that no maximum leaks across.
+        offset = run * (2.0 * (np.abs(lv).max() + 1.0))
+        left_max = np.maximum.accumulate(lv + offset) - offset
+        right_max = (np.maximum.accumulate((lv - offset)[::-1]) + offset[::-1])[::-1]
+        same_prev = np.r_[False, ~start[1:]]
+        same_next = np.r_[~start[1:], False]
+        prev_lv = np.r_[np.inf, lv[:-1]]
+        next_lv = np.r_[lv[1:], -np.inf]
+        dip = same_prev & same_next & (lv < prev_lv) & (lv <= next_lv)
+        depth = np.minimum(np.r_[-np.inf, left_max[:-1]], np.r_[right_max[1:], -np.inf]) - lv
+        return dip & (depth > self.config.group_valley_db / 10.0)
 
     def _components(self, pk, nbin: int, nbeam: int):
         """Groups as connected components when beats may differ by the grouping tolerance."""
@@ -658,6 +694,45 @@ class FmcwDbfRadar(RadarFrontEnd):
         out = np.zeros(g["n"], bool)
         out[a[explained]] = True
         return out
+
+    def _echo_sidelobes(self, e: dict[str, np.ndarray], g) -> np.ndarray:
+        """Echoes that the sidelobes of stronger echoes of other groups explain.
+
+        The group guard compares beam-map peaks; after the split, the echoes'
+        own angles and levels are known, and two echoes of one split group (two
+        cars abreast, in antiphase) put more into their sidelobes, relative to
+        their summed peak, than one echo does. An echo is a sidelobe when its
+        SNR is within ``sidelobe_margin_db`` of the in-phase sum of the beam
+        responses (main lobe and sidelobes: the standard distribution) of the
+        stronger echoes of other groups at the same beat (+-1 bin) of its frame
+        and interval at its angle: (sum_b sqrt(snr_b std(u_a - u_b)))^2. Only
+        echoes at least 6 dB stronger count, so that two resolved echoes of
+        about equal level (two cars abreast) never explain each other.
+        """
+        n = e["u"].size
+        out = np.zeros(n, bool)
+        if n < 2:
+            return out
+        key = e["frame"] * 2 + e["interval"]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.searchsorted(ks, ks, side="left")
+        counts = np.searchsorted(ks, ks, side="right") - starts
+        a = np.repeat(order, counts)
+        b = order[np.repeat(starts, counts) + np.arange(a.size)
+                  - np.repeat(np.cumsum(counts) - counts, counts)]
+        gb = g["bin"]
+        cand = ((e["group"][a] != e["group"][b])
+                & (e["snr"][b] > e["snr"][a] * _ECHO_GUARD_MIN_RATIO)
+                & (np.abs(gb[e["group"][b]] - gb[e["group"][a]])
+                   <= max(self.config.group_tolerance_bins, 1)))
+        a, b = a[cand], b[cand]
+        if a.size == 0:
+            return out
+        resp = np.interp(e["u"][a] - e["u"][b], self._std_du, self._std_resp)
+        field = np.bincount(a, weights=np.sqrt(e["snr"][b] * resp), minlength=n)
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        return (field > 0.0) & (e["snr"] <= field**2 * margin)
 
     # ---------------------------------------------------------- refinement
     def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
@@ -785,15 +860,50 @@ class FmcwDbfRadar(RadarFrontEnd):
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
             q_of = np.nonzero(take)[0]
-            parts.append({"group": gg[q_of], "nu": nu[sus][q_of], "u": src_u[take],
+            # Each echo of a split gets its own beat (its own range and rate).
+            src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
+            if np.any(two):
+                src_nu[two] = self._split_beats(x[slot[sus][two]], src_u[two], nu[sus][two],
+                                                t_step)
+            parts.append({"group": gg[q_of], "nu": src_nu[take], "u": src_u[take],
                           "snr": src_snr[take],
                           "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
                           "split": two[q_of]})
         e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         e_out["frame"] = g["frame"][e_out["group"]]
         e_out["interval"] = g["interval"][e_out["group"]]
+        keep = ~self._echo_sidelobes(e_out, g)
+        e_out = {key: val[keep] for key, val in e_out.items()}
         e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
         return e_out
+
+    def _split_beats(self, x: np.ndarray, u: np.ndarray, nu: np.ndarray,
+                     t_step: float) -> np.ndarray:
+        """The beat of each echo of split groups, with the other echo nulled.
+
+        ``x`` (Q, K, N) are the raw samples of each split group's interval, ``u``
+        (Q, 2) its two echoes' sin(angle), ``nu`` (Q,) the group's common beat.
+        Echo i is beamed with a(u_i) made orthogonal to a(u_j) (the other echo
+        contributes nothing), and its beat refined by Newton from the group's:
+        two cars at one range but different speeds then keep their own rates.
+        """
+        k = self.config.n_channels
+        c = self._phasors(u.reshape(-1), self._elem).reshape(-1, 2, k)  # conj(a(u)), (Q, 2, K)
+        other = c[:, ::-1]
+        # w_i^H = a_i^H - (a_i^H a_j / K) a_j^H.
+        overlap = np.sum(c * np.conj(other), axis=2, keepdims=True) / k
+        w = c - overlap * other
+        z = np.einsum("qik,qkn->qin", w.astype(np.complex64), x).reshape(-1, x.shape[2])
+        # The echo's beat may be up to a couple of bins from the group's (an echo
+        # of a neighbouring bin seen in this group's snapshot): a coarse search
+        # first, so that Newton starts on the echo's own main lobe.
+        n = self.config.n_samples
+        grid = np.repeat(nu, 2)[:, None] + _SPLIT_BEAT_GRID_BINS[None, :] / n
+        tone = self._phasors(grid.reshape(-1), self._time).reshape(grid.shape + (n,))
+        best = np.argmax(np.abs(np.einsum("qn,qgn->qg", z, tone)), axis=1)
+        start = grid[np.arange(grid.shape[0]), best]
+        nu2 = self._newton_tone(z, self._time, self._deriv_time, start, t_step, 3)
+        return nu2.reshape(-1, 2)
 
     def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
         """Fit one or two echoes to each suspect group's snapshot, all groups at once.
@@ -814,8 +924,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         nq = gg.size
         rows = np.arange(nq)
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
-        lo_deg = g["left_deg"][gg] - half_bw
-        hi_deg = g["right_deg"][gg] + half_bw
+        # The window spans the group's beams (two lobes in one run, say two cars
+        # abreast with no valley between them) or its -3 dB edges, whichever is wider.
+        ang = self.beam_angles_deg
+        left_all = np.minimum(g["left_deg"], ang[g["jmin"]])
+        right_all = np.maximum(g["right_deg"], ang[g["jmax"]])
+        lo_deg = left_all[gg] - half_bw
+        hi_deg = right_all[gg] + half_bw
         # Every other group of the same frame and interval: (suspect, other) candidates.
         key = g["frame"] * 2 + g["interval"]
         order = np.argsort(key, kind="stable")
@@ -828,11 +943,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
                 & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
         ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
-        near = same & (ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])
+        # Near: inside the window, or a lobe of the same run that a valley cut off
+        # (its beams touch this group's): one fit must explain both.
+        touch = (g["bin"][oi] == g["bin"][gg[qi]]) & (
+            (g["jmin"][oi] == g["jmax"][gg[qi]] + 1) | (g["jmax"][oi] + 1 == g["jmin"][gg[qi]]))
+        near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
         far = same & ~near
         lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
-        np.minimum.at(lo_deg, qi[near], g["left_deg"][oi[near]] - half_bw)
-        np.maximum.at(hi_deg, qi[near], g["right_deg"][oi[near]] + half_bw)
+        np.minimum.at(lo_deg, qi[near], left_all[oi[near]] - half_bw)
+        np.maximum.at(hi_deg, qi[near], right_all[oi[near]] + half_bw)
         fov = cfg.fov_half_angle_deg
         lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
         # Patent step S21: subtract the standard distribution at the typical angle.

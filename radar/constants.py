@@ -1,0 +1,12 @@
+"""Physical constants shared by the radars (one home, STYLE.md)."""
+
+from __future__ import annotations
+
+#: Speed of light in vacuum, m/s (exact, SI).
+C_MPS = 299_792_458.0
+#: Boltzmann constant, J/K (exact, SI).
+BOLTZMANN_J_PER_K = 1.380649e-23
+#: Standard noise temperature T0, K.
+T0_K = 290.0
+#: k T0, the thermal noise density at 290 K, W/Hz.
+BOLTZMANN_T0_W_PER_HZ = BOLTZMANN_J_PER_K * T0_K
