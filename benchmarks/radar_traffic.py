@@ -21,7 +21,9 @@ per frame (the rest), the p95 of the in-lane rate error (nearest detection in
 range and lateral window, rate not gated), and for the parked pair the rate of
 frames where both cars are reported. Then the pairing error rate of random 3-6
 target scenes (benchmarks.fmcw_pairing) and Pd against range of the dead-ahead
-car beside the Swerling 0 and Swerling 1 predictions for its RCS (a PNG).
+car beside the single-cell predictions of the radar equation for its RCS (a
+PNG): Swerling 0, Swerling 1 and the scene's extended-target model (half the
+RCS steady, half fluctuating: Rician, K = 0 dB).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 from scipy import stats
 
 from radar import FmcwDbfRadar, Scene, Target, testing
+from radar.scene import DOMINANT_RCS_FRACTION
 from radar.scene import Target as _TargetClass
 
 EGO_MPS = 20.0
@@ -150,11 +153,15 @@ def pairing_error_rate(radar: FmcwDbfRadar, n_scenes: int) -> float:
 
 
 def swerling_pd(radar: FmcwDbfRadar, ranges: np.ndarray, rcs_dbsm: float) -> dict[str, np.ndarray]:
-    """Single-cell Pd of the radar equation's SNR for a Swerling 0 and a Swerling 1 target."""
+    """Single-cell Pd at the radar equation's SNR: Swerling 0 (steady), Swerling 1
+    (exponential power) and the scene's extended-target model (a steady dominant
+    part of ``DOMINANT_RCS_FRACTION`` plus a complex Gaussian rest: Rician)."""
     snr = 10.0 ** (np.asarray(radar.point_target_snr_db(ranges, rcs_dbsm)) / 10.0)
     thr = radar.threshold  # -ln(pfa), in units of the cell noise power
+    dom, diffuse = snr * DOMINANT_RCS_FRACTION, snr * (1.0 - DOMINANT_RCS_FRACTION)
     return {"swerling0": stats.ncx2.sf(2.0 * thr, 2, 2.0 * snr),
-            "swerling1": np.exp(-thr / (1.0 + snr))}
+            "swerling1": np.exp(-thr / (1.0 + snr)),
+            "rician": stats.ncx2.sf(2.0 * thr / (1.0 + diffuse), 2, 2.0 * dom / (1.0 + diffuse))}
 
 
 def _plot(ranges, pd, pred, path: Path) -> None:
@@ -165,6 +172,7 @@ def _plot(ranges, pd, pred, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ranges, pd, "o-", label="measured (car dead ahead, 10 dBsm, 1.8 m)")
+    ax.plot(ranges, pred["rician"], "-", label="model: dominant + diffuse (Rician K=0 dB)")
     ax.plot(ranges, pred["swerling1"], "--", label="Swerling 1, radar equation")
     ax.plot(ranges, pred["swerling0"], ":", label="Swerling 0 (steady), radar equation")
     ax.set_xlabel("range (m)")
@@ -220,7 +228,9 @@ def run(quick: bool = False) -> dict:
     pd = np.array([results["dead ahead"][r]["pd"] for r in near])
     pred = swerling_pd(radar, ranges, 10.0)
     _plot(ranges, pd, pred, OUT_DIR / "radar_traffic_pd.png")
-    summary["pd_vs_swerling1_at_100m"] = [float(pd[-1]), float(pred["swerling1"][-1])]
+    summary["dead_ahead_pd_vs_model"] = {
+        int(r): [float(p), float(q)] for r, p, q in zip(near, pd, pred["rician"], strict=True)
+        if r >= 60.0}
     for key, val in summary.items():
         print(f"{key}: {val}")
     print(f"plot: {OUT_DIR / 'radar_traffic_pd.png'}")

@@ -122,6 +122,14 @@ class FmcwDbfConfig:
       Grating lobes sit at +-30 deg; the element/radome pattern is modelled
       as flat inside ``fov_half_angle_deg`` and zero outside, so nothing
       outside the field of view (or beyond ``max_range_m``) is seen.
+    - Elevation: ``elevation_beamwidth_deg`` = 6 deg (-3 dB, one way; public
+      77 GHz long-range datasheets give about 4-14 deg), a Gaussian beam
+      without tilt, ``mount_height_m`` = 0.5 m (bumper; 0.4-0.8 m is usual).
+      A car's return centre (``Target.z_m`` = 0.5 m) sits on the beam axis;
+      a gantry 5.5 m up is 2.9 deg above it at 100 m (-5.5 dB two way) and
+      14 deg at 20 m (on the sidelobe floor ``elevation_sidelobe_db`` = 20 dB
+      one way, -40 dB two way); a road plate (z = 0) is 1.4 deg below it at
+      20 m (-1.4 dB) and 5.7 deg at 5 m (-22 dB). Range is the slant range.
     - Link budget: ``tx_power_dbm`` 10, ``tx_gain_dbi`` 20, ``rx_gain_dbi`` 10
       per element, ``system_loss_db`` 6, ``noise_figure_db`` 14. Noise per
       complex sample is k T0 fs F. A 10 dBsm point at 50 m on a beam then has
@@ -141,6 +149,9 @@ class FmcwDbfConfig:
     beam_max_deg: float = 10.0
     beam_step_deg: float = 0.5
     fov_half_angle_deg: float = 10.0
+    elevation_beamwidth_deg: float = 6.0
+    mount_height_m: float = 0.5
+    elevation_sidelobe_db: float = 20.0
     anti_alias_cutoff_hz: float = 77e3
     max_range_m: float = 110.0
     tx_power_dbm: float = 10.0
@@ -173,6 +184,9 @@ class FmcwDbfConfig:
         require_range(o, "beam_max_deg", self.beam_max_deg, self.beam_min_deg, 60.0, lo_open=True)
         require_range(o, "beam_step_deg", self.beam_step_deg, 0.01, 10.0)
         require_range(o, "fov_half_angle_deg", self.fov_half_angle_deg, 0.1, 60.0)
+        require_range(o, "elevation_beamwidth_deg", self.elevation_beamwidth_deg, 1.0, 60.0)
+        require_range(o, "mount_height_m", self.mount_height_m, 0.1, 3.0)
+        require_range(o, "elevation_sidelobe_db", self.elevation_sidelobe_db, 3.0, 80.0)
         require_range(
             o, "anti_alias_cutoff_hz", self.anti_alias_cutoff_hz, 0.0, self.sample_rate_hz / 2,
             lo_open=True,
@@ -413,13 +427,22 @@ class FmcwDbfRadar(RadarFrontEnd):
         power = self._budget * sigma / np.asarray(range_m, dtype=float) ** 4
         return 10.0 * np.log10(power * self.processing_gain / self.noise_power)
 
+    def elevation_gain(self, elevation_rad: np.ndarray) -> np.ndarray:
+        """One-way power gain of the elevation beam: Gaussian (-3 dB at half the
+        beamwidth) down to a sidelobe floor ``elevation_sidelobe_db`` below the peak."""
+        cfg = self.config
+        half = math.radians(cfg.elevation_beamwidth_deg) / 2.0
+        main = np.exp(-math.log(2.0) * (np.asarray(elevation_rad) / half) ** 2)
+        return np.maximum(main, 10.0 ** (-cfg.elevation_sidelobe_db / 10.0))
+
     # ------------------------------------------------------------ synthesis
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         cfg = self.config
         b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
-        frame, rng_m, rate, az, rcs = batch_scatterers(scenes)
-        seen = (np.abs(az) <= math.radians(cfg.fov_half_angle_deg)) & (rng_m <= cfg.max_range_m)
-        frame, rng_m, rate, az, rcs = frame[seen], rng_m[seen], rate[seen], az[seen], rcs[seen]
+        sc = batch_scatterers(scenes, cfg.mount_height_m)
+        seen = ((np.abs(sc.azimuth_rad) <= math.radians(cfg.fov_half_angle_deg))
+                & (sc.range_m <= cfg.max_range_m) & (sc.rcs_m2 > 0.0))
+        frame, rng_m, rate, az, rcs, elev, fluct = (v[seen] for v in sc)
 
         noise = rng.standard_normal((b, 2, k, n, 2), dtype=np.float32)
         noise *= np.float32(math.sqrt(self.noise_power / 2.0))
@@ -427,7 +450,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         if frame.size == 0:
             return signal
 
-        amp = np.sqrt(self._budget * rcs) / rng_m**2
+        # Two-way elevation pattern (amplitude = one-way power gain), then the radar equation.
+        amp = np.sqrt(self._budget * rcs) / rng_m**2 * self.elevation_gain(elev)
+        # Extended targets: an independent phase per scatterer and cycle (Swerling 1).
+        phase = np.zeros(frame.size)
+        phase[fluct] = rng.random(int(np.count_nonzero(fluct)))
         fr = cfg.range_to_beat_hz(rng_m)
         fd = cfg.speed_to_doppler_hz(-rate)
         beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
@@ -437,7 +464,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         t_iv = np.array([-cfg.interval_s, 0.0])
         f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
         r_iv = rng_m[:, None] + rate[:, None] * t_iv
-        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS, 1.0)
+        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS + phase[:, None], 1.0)
         # Each echo is separable: amplitude x channel phasor (K) x time tone (N)
         # per interval, the tone itself a coarse (every 16th sample, carrying the
         # amplitude and start phase) times a fine (first 16 samples) factor.
@@ -532,7 +559,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
+                    "angle0_deg": z, "sidelobe": np.zeros(0, bool), "touch": np.zeros(0, bool)}
         f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
@@ -567,7 +594,29 @@ class FmcwDbfRadar(RadarFrontEnd):
              "lp_bins": lp_bins}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
+        g["touch"] = self._touching(g)
         return g
+
+    def _touching(self, g) -> np.ndarray:
+        """Live groups whose beams abut those of another live group of the same frame
+        and interval at about the same beat (bins +-1)."""
+        n = g["n"]
+        out = np.zeros(n, bool)
+        live = np.nonzero(~g["sidelobe"])[0]
+        if live.size < 2:
+            return out
+        key = g["frame"][live] * 2 + g["interval"][live]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.searchsorted(ks, ks, side="left")
+        counts = np.searchsorted(ks, ks, side="right") - starts
+        a = live[np.repeat(order, counts)]
+        b = live[order[np.repeat(starts, counts) + np.arange(int(counts.sum()))
+                       - np.repeat(np.cumsum(counts) - counts, counts)]]
+        hit = ((a != b) & (np.abs(g["bin"][a] - g["bin"][b]) <= 1)
+               & ((g["jmin"][b] == g["jmax"][a] + 1) | (g["jmax"][b] + 1 == g["jmin"][a])))
+        out[a[hit]] = True
+        return out
 
     def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Peaks where a run of adjacent beams must break: a beam-profile valley.
@@ -846,7 +895,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
         wide = g["width_deg"][live] > cfg.max_group_width_deg
-        suspect = misfit | wide
+        # Groups whose beams abut another's at about the same beat (+-1 bin) are
+        # lobes of overlapping echoes (two cars within a beam and a bin, whose
+        # peaks interleave across the beams): the split decides one or two.
+        suspect = misfit | wide | g["touch"][live]
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         keep = ~suspect
@@ -945,7 +997,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
         # Near: inside the window, or a lobe of the same run that a valley cut off
         # (its beams touch this group's): one fit must explain both.
-        touch = (g["bin"][oi] == g["bin"][gg[qi]]) & (
+        touch = (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= 1) & (
             (g["jmin"][oi] == g["jmax"][gg[qi]] + 1) | (g["jmax"][oi] + 1 == g["jmin"][gg[qi]]))
         near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
         far = same & ~near

@@ -222,7 +222,11 @@ def test_batch_and_single_agree():
 def test_batch_scatterers_are_the_scenes_scatterers():
     scenes = [Scene([Target(30, 2, -3, 0.5, 10, width_m=1.8), Target(50, -4, 0, 0, 0)]), Scene(),
               Scene([Target(12, 1, 1, 0, 5, width_m=0.7)])]
-    frame, r, rate, az, rcs = batch_scatterers(scenes)
+    frame, r, rate, az, rcs, elev, fluct = batch_scatterers(scenes)
+    # Return centres at the mount height: slant range is ground range, elevation zero.
+    np.testing.assert_allclose(elev, 0.0)
+    # The wide cars' face scatterers fluctuate; their dominant one and the point are steady.
+    np.testing.assert_array_equal(fluct, [True] * 5 + [False, False] + [True] * 3 + [False])
     for i, sc in enumerate(scenes):
         ref = sc.scatterers()
         sel = frame == i

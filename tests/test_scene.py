@@ -19,8 +19,9 @@ def test_target_geometry_follows_the_frame_convention():
 def test_wide_target_spreads_rcs_over_scatterers_across_the_line_of_sight():
     t = Target(x=50.0, y=0.0, vx=0.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8)
     sc = Scene([t]).scatterers()
-    assert len(sc) == 5
+    assert len(sc) == 6  # five across the face, then the dominant one at its centre
     assert sc.rcs_m2.sum() == pytest.approx(10.0)
+    assert sc.rcs_m2[-1] == pytest.approx(5.0) and sc.y[-1] == 0.0
     assert np.allclose(sc.x, 50.0) and sc.y.min() == pytest.approx(-0.9)
 
 
