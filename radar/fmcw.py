@@ -83,6 +83,9 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# A single echo's refined SNR may exceed its map peak by straddle and taper losses
+# (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
+_MAX_REFINED_OVER_MAP = 4.0
 # The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
@@ -136,6 +139,10 @@ class FmcwDbfConfig:
       a detection SNR (peak cell over the noise floor after FFT and beam
       former) of 29.8 dB; ``FmcwDbfRadar.point_target_snr_db`` gives it for
       any range and RCS. Amplitude follows the radar equation sqrt(sigma) / R^2.
+    - ``min_range_m`` = 1.5 m: the array's far-field distance 2 D^2 / lambda
+      (D = 7 x 2 lambda); nearer, plane-wave beams do not hold and the beat is
+      within a bin of DC, so nearer pairs are not reported (a very close
+      object's range sidelobes are removed by the range sidelobe guard).
     - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
     """
 
@@ -154,6 +161,7 @@ class FmcwDbfConfig:
     elevation_sidelobe_db: float = 20.0
     anti_alias_cutoff_hz: float = 77e3
     max_range_m: float = 110.0
+    min_range_m: float = 1.5
     tx_power_dbm: float = 10.0
     tx_gain_dbi: float = 20.0
     rx_gain_dbi: float = 10.0
@@ -191,7 +199,18 @@ class FmcwDbfConfig:
             o, "anti_alias_cutoff_hz", self.anti_alias_cutoff_hz, 0.0, self.sample_rate_hz / 2,
             lo_open=True,
         )
-        require_positive(o, "max_range_m", self.max_range_m)
+        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
+        require_range(o, "min_range_m", self.min_range_m, 0.0, self.max_range_m / 2)
+        # The sweep must resolve the road: at least 8 range cells out to max_range_m,
+        # and no finer than a centimetre.
+        resolution = C_MPS / (2.0 * self.sweep_width_hz)
+        if not 0.01 <= resolution <= self.max_range_m / 8.0:
+            raise ValueError(
+                f"{o}.sweep_width_hz = {self.sweep_width_hz!r} gives a range resolution "
+                f"c / (2 sweep_width_hz) of {resolution:.4g} m; it must be within "
+                f"[0.01, max_range_m / 8 = {self.max_range_m / 8.0:g}] m, i.e. sweep_width_hz in "
+                f"[{C_MPS / (2.0 * self.max_range_m / 8.0):.4g}, {C_MPS / 0.02:.4g}] Hz"
+            )
         require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 50.0)
         require_range(o, "tx_gain_dbi", self.tx_gain_dbi, -10.0, 50.0)
         require_range(o, "rx_gain_dbi", self.rx_gain_dbi, -10.0, 50.0)
@@ -407,6 +426,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         r = self._std_resp[pos]
         first_null = int(np.argmax((r[1:-1] <= r[:-2]) & (r[1:-1] < r[2:]))) + 1
         self._env_resp[:first_null] = 0.0
+        # Range sidelobe envelope of the beat window: the largest power response
+        # (relative to the peak) at d - 1/2 bins or beyond, for whole-bin offsets d.
+        pad = 32
+        wspec = np.abs(scipy.fft.fft(self._window, n * pad)) ** 2
+        wspec = wspec[: n * pad // 2] / wspec[0]
+        run_max = np.maximum.accumulate(wspec[::-1])[::-1]
+        d_bins = np.arange(n // 2)
+        self._range_env = run_max[np.clip((d_bins - 0.5) * pad, 0, wspec.size - 1).astype(int)]
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
         self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
 
@@ -508,6 +535,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
+        cfg = self.config
+        want = (2, cfg.n_channels, cfg.n_samples)
+        if tuple(signals.shape[1:]) != want:
+            raise ValueError(
+                f"signal must have shape (2 intervals, n_channels = {cfg.n_channels}, "
+                f"n_samples = {cfg.n_samples}) = {want}, or a batch of them; got a frame of "
+                f"shape {tuple(signals.shape[1:])}"
+            )
         nb = signals.shape[0]
         power = self._maps(signals)
         peaks = self._level_peaks(power)
@@ -540,8 +575,44 @@ class FmcwDbfRadar(RadarFrontEnd):
         c, v = c[peak], v[peak]
         rest, j = np.divmod(c, nbeam)
         rest, m = np.divmod(rest, nbin)
+        keep = ~self._range_sidelobes(rest * nbeam + j, m, v)
+        c, v, rest, j, m = c[keep], v[keep], rest[keep], j[keep], m[keep]
         f, i = np.divmod(rest, 2)
         return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
+
+    def _range_sidelobes(self, key: np.ndarray, m: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Peaks that the beat window's sidelobes of a stronger peak of the same beam explain.
+
+        ``key`` is each peak's (frame, interval, beam), ``m`` its bin, ``v`` its
+        level. The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an
+        octave) of a very strong echo (a car at a few metres, 60-120 dB) rise
+        above the threshold for many bins and would pair into ghosts. A peak
+        ``d`` >= 2 bins from a stronger one is a sidelobe when its level is
+        within ``sidelobe_margin_db`` of that one's times the window's envelope
+        at ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
+        Only peaks whose sidelobes can reach the threshold are sources.
+        """
+        out = np.zeros(v.size, bool)
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        src = np.nonzero(v * self._range_env[2] * margin > self.threshold)[0]
+        if src.size == 0:
+            return out
+        # Peaks are in (frame, interval, bin, beam) order: sort by (key, bin) to find a
+        # source's beam mates with searchsorted.
+        order = np.lexsort((m, key))
+        ks = key[order]
+        lo = np.searchsorted(ks, key[src], side="left")
+        hi = np.searchsorted(ks, key[src], side="right")
+        count = hi - lo
+        b = np.repeat(src, count)
+        a = order[np.repeat(lo, count) + np.arange(int(count.sum()))
+                  - np.repeat(np.cumsum(count) - count, count)]
+        d = np.abs(m[a] - m[b])
+        cand = (d >= 2) & (v[b] > v[a])
+        a, b, d = a[cand], b[cand], d[cand]
+        env = self._range_env[np.minimum(d, self._range_env.size - 1)]
+        out[a[v[a] <= v[b] * env * margin]] = True
+        return out
 
     def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
@@ -901,7 +972,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         suspect = misfit | wide | g["touch"][live]
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
-        keep = ~suspect
+        # The refined (rectangular) estimate of a single echo cannot be much above
+        # the group's (Hann) map peak; when it is, the group is a noise peak and the
+        # estimate the slow sinc leakage of a far stronger echo in another bin.
+        leak = snr > g["level"][live] * _MAX_REFINED_OVER_MAP
+        keep = ~suspect & ~leak
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
         sus = np.nonzero(suspect)[0]
@@ -1042,6 +1117,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         us = fit.pair_u
         amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
+        # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
+        # they come out as inf and fail the cancellation test below.
+        amps = np.where(np.isfinite(amps) & (np.abs(amps) < 1e100), amps, np.inf)
         snrs = np.abs(amps) ** 2 * gain
         significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
         wide = g["width_deg"][gg] > cfg.max_group_width_deg
@@ -1092,7 +1170,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         a, b = up[ci], dn[cj]
         rr = cfg.beat_to_range_m((beat[a] + beat[b]) / 2.0)
         r_max = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
-        ok = (rr >= 0.0) & (rr <= r_max)
+        ok = (rr >= cfg.min_range_m) & (rr <= r_max)
         if cfg.pairing == "angle":
             dang = np.abs(ang[a] - ang[b])
             ok &= dang <= cfg.pair_angle_tolerance_deg
