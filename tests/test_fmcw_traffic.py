@@ -1,0 +1,191 @@
+"""The FMCW-DBF radar in traffic: regressions of D1-D4 (issue 13), elevation fades, occlusion.
+
+Each multi-frame test states the rate main's radar reached before the fix.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from radar import FmcwDbfRadar, Scene, Target
+from radar.scene import batch_scatterers
+
+RADAR = FmcwDbfRadar()
+EGO = 20.0  # m/s
+
+
+def _found(dets, t: Target, range_tol=1.0, rate_tol=0.3, lateral_tol=None) -> bool:
+    lat = t.width_m / 2.0 + 0.75 if lateral_tol is None else lateral_tol
+    y = dets.range_m * np.sin(dets.azimuth_rad)
+    return bool(np.any((np.abs(dets.range_m - t.range_m) <= range_tol)
+                       & (np.abs(dets.range_rate_mps - t.range_rate_mps) <= rate_tol)
+                       & (np.abs(y - t.y) <= lat)))
+
+
+def _rate(scenes, which, rng, **tol) -> float:
+    dets = RADAR.observe_batch(scenes, rng)
+    return float(np.mean([_found(d, s.targets[which], **tol) for s, d in zip(scenes, dets,
+                                                                            strict=True)]))
+
+
+def test_d1_split_echoes_keep_their_own_rates():
+    # A stopped in-lane object beside a next-lane one at the same range closing 2 m/s
+    # faster: one group in each interval, split in two; each echo needs its own beat.
+    # Main: the in-lane echo took the shared beat, right in about half the frames.
+    rng = np.random.default_rng(1)
+    scenes = [Scene([Target(r, 0.0, -EGO, 0.0, 10.0), Target(r, 3.5, -EGO - 2.0, 0.0, 10.0)])
+              for r in rng.uniform(40.0, 50.0, 60)]
+    assert _rate(scenes, 0, rng) >= 0.95
+    assert _rate(scenes, 1, rng) >= 0.95
+
+
+def test_d3_parked_pair_both_reported():
+    # Two parked cars at y = +-3.15 m: main's guard (with the grating lobe in its
+    # envelope) reported both in 0 of 200 frames at 18-50 m.
+    rng = np.random.default_rng(2)
+    scenes = [Scene([Target(r, 3.15, -EGO, 0.0, 10.0, width_m=1.8),
+                     Target(r, -3.15, -EGO, 0.0, 10.0, width_m=1.8)])
+              for r in rng.uniform(22.0, 40.0, 60)]
+    dets = RADAR.observe_batch(scenes, rng)
+    both = [all(_found(d, t, range_tol=1.5, rate_tol=0.5) for t in s)
+            for s, d in zip(scenes, dets, strict=True)]
+    assert np.mean(both) >= 0.85
+
+
+def test_d2_high_snr_target_is_one_group_and_its_sidelobes_are_not_targets():
+    # 60 dB point target: main's group spanned all 41 beams.
+    rng = np.random.default_rng(3)
+    scene = Scene([Target(6.0, 0.3, -3.0, 0.0, 10.0)])
+    dets, inter = RADAR.process(RADAR.synthesize(scene, rng), return_intermediate=True)
+    assert RADAR.point_target_snr_db(6.0, 10.0) > 60.0
+    live = [g for g in inter.groups if not g.sidelobe]
+    assert max(g.beams.max() - g.beams.min() + 1 for g in live) < 20
+    assert len(dets) == 1 and _found(dets, scene.targets[0], lateral_tol=0.3)
+
+
+def test_d2_two_strong_same_beat_targets_13_deg_apart_are_both_reported():
+    # Main: both reported in 62 % of frames at 46 dB and 4 % at 51 dB.
+    rng = np.random.default_rng(4)
+    scenes = []
+    for r in rng.uniform(18.0, 22.0, 40):
+        a = math.radians(6.5)
+        scenes.append(Scene([Target(r * math.cos(a), r * math.sin(a), -EGO * math.cos(a), 0.0,
+                                    10.0),
+                             Target(r * math.cos(a), -r * math.sin(a), -EGO * math.cos(a), 0.0,
+                                    10.0)]))
+    assert RADAR.point_target_snr_db(20.0, 10.0) > 45.0
+    dets = RADAR.observe_batch(scenes, rng)
+    both = [all(_found(d, t, lateral_tol=0.5) for t in s)
+            for s, d in zip(scenes, dets, strict=True)]
+    assert np.mean(both) >= 0.95
+
+
+def test_d4_car_dead_ahead_is_detected_close_in():
+    # A 1.8 m car dead ahead at 5-16 m: main missed 14-29 % of frames (mirror-image
+    # split angles in the up and down intervals).
+    rng = np.random.default_rng(5)
+    scenes = [Scene([Target(r, 0.0, -EGO, 0.0, 10.0, width_m=1.8)])
+              for r in rng.uniform(5.0, 16.0, 100)]
+    assert _rate(scenes, 0, rng, range_tol=1.5, rate_tol=0.5) >= 0.97
+
+
+def _snr_loss_db(target: Target, frames: int, rng) -> float:
+    """Median of (detected SNR - the radar equation's SNR for the target's RCS), dB;
+    -inf when it is not detected in most frames."""
+    dets = RADAR.observe_batch([Scene([target])] * frames, rng)
+    best = []
+    for d in dets:
+        near = np.abs(d.range_m - target.range_m) <= 1.5
+        best.append(d.snr_db[near].max() if np.any(near) else -np.inf)
+    ref = RADAR.point_target_snr_db(target.range_m, target.rcs_dbsm)
+    return float(np.median(best) - ref)
+
+
+@pytest.mark.parametrize("kind", ["gantry", "plate"])
+def test_overhead_gantry_and_road_plate_fade_up_close_a_stopped_car_does_not(kind):
+    rng = np.random.default_rng(6)
+    if kind == "gantry":
+        def obj(r):
+            return Target(r, 0.0, -EGO, 0.0, 30.0, width_m=4.0, z_m=5.5, height_m=1.0)
+        far, near = 100.0, 20.0
+    else:
+        def obj(r):
+            return Target(r, 0.0, -EGO, 0.0, 5.0, width_m=2.4, z_m=0.0, height_m=0.02)
+        far, near = 50.0, 5.0
+
+    def car(r):
+        return Target(r, 0.0, -EGO, 0.0, 10.0, width_m=1.8)
+
+    # Far away the object is a strong stationary return, inside the elevation beam.
+    far_loss = _snr_loss_db(obj(far), 20, rng)
+    near_loss = _snr_loss_db(obj(near), 20, rng)
+    car_near_loss = _snr_loss_db(car(near), 20, rng)
+    assert far_loss > -12.0
+    assert near_loss < far_loss - 15.0  # left the elevation beam
+    assert car_near_loss > -6.0  # the car's return centre stays on the beam axis
+
+
+def test_stopped_car_behind_a_lead_is_shadowed_and_revealed_by_the_cut_out():
+    rng = np.random.default_rng(7)
+    stopped = Target(60.0, 0.0, -EGO, 0.0, 10.0, width_m=1.8)
+
+    def lead_at(y):
+        return Target(30.0, y, -2.0, 0.0, 10.0, width_m=1.8)
+
+    def seen(y):
+        scenes = [Scene([lead_at(y), stopped])] * 40
+        return _rate(scenes, 1, rng, range_tol=1.5, rate_tol=0.5)
+
+    assert seen(0.0) <= 0.05  # hidden behind the lead
+    assert seen(3.5) >= 0.85  # the lead has cut out
+    # Half covered: the lateral scatterers in the clear survive.
+    row_t = batch_scatterers([Scene([lead_at(1.0), stopped])])
+    behind = row_t.range_m > 50.0
+    full = batch_scatterers([Scene([stopped])]).rcs_m2
+    kept = row_t.rcs_m2[behind].sum() / full.sum()
+    assert 0.1 < kept < 0.9
+
+
+def test_occlusion_needs_the_line_of_sight_through_the_body():
+    # A gantry above a lead car is not shadowed by it; a road plate behind it is.
+    lead = Target(20.0, 0.0, -2.0, 0.0, 10.0, width_m=1.8)
+    gantry = Target(60.0, 0.0, -EGO, 0.0, 30.0, width_m=4.0, z_m=5.5)
+    plate = Target(60.0, 0.0, -EGO, 0.0, 5.0, width_m=2.4, z_m=0.0, height_m=0.02)
+    for obj, clear in ((gantry, True), (plate, False)):
+        alone = batch_scatterers([Scene([obj])]).rcs_m2.sum()
+        sc = batch_scatterers([Scene([lead, obj])])
+        kept = sc.rcs_m2[sc.range_m > 40.0].sum() / alone
+        assert (kept > 0.99) if clear else (kept < 0.01)
+
+
+def test_target_height_defaults_keep_existing_callers_unchanged():
+    t = Target(30.0, 1.0, -5.0, 0.0, 10.0)
+    assert (t.z_m, t.height_m, t.depth_m) == (0.5, 1.0, 0.0)
+    sc = batch_scatterers([Scene([t])])
+    assert sc.range_m[0] == pytest.approx(t.range_m) and sc.elevation_rad[0] == 0.0
+    with pytest.raises(ValueError, match="z_m"):
+        Target(30.0, 1.0, -5.0, 0.0, 10.0, z_m=100.0)
+    with pytest.raises(ValueError, match="height_m"):
+        Target(30.0, 1.0, -5.0, 0.0, 10.0, height_m=-1.0)
+
+
+def test_extended_target_fluctuates_from_cycle_to_cycle_a_point_does_not():
+    rng = np.random.default_rng(8)
+    car = Target(40.0, 0.0, -EGO, 0.0, 10.0, width_m=1.8)
+    point = Target(40.0, 0.0, -EGO, 0.0, 10.0)
+    spread = {}
+    for name, t in (("car", car), ("point", point)):
+        d = RADAR.observe_batch([Scene([t])] * 60, rng)
+        snr = np.array([x.snr_db.max() for x in d if len(x)])
+        spread[name] = np.std(snr)
+    assert spread["point"] < 0.7  # noise only at 36 dB
+    assert spread["car"] > 2.0  # Rician (K = 0 dB) power fluctuation
+
+
+def test_very_close_target_gives_no_ghosts():
+    # Issue 12: a target at 0.2-0.5 m gave 10-21 ghost detections per frame.
+    rng = np.random.default_rng(9)
+    for r in (0.2, 0.3, 0.5):
+        dets = RADAR.observe_batch([Scene([Target(r, 0.0, -1.0, 0.0, 10.0)])] * 10, rng)
+        assert np.mean([len(d) for d in dets]) <= 1.0
