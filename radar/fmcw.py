@@ -630,7 +630,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool), "touch": np.zeros(0, bool)}
+                    "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
         f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
@@ -665,29 +665,7 @@ class FmcwDbfRadar(RadarFrontEnd):
              "lp_bins": lp_bins}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
-        g["touch"] = self._touching(g)
         return g
-
-    def _touching(self, g) -> np.ndarray:
-        """Live groups whose beams abut those of another live group of the same frame
-        and interval at about the same beat (bins +-1)."""
-        n = g["n"]
-        out = np.zeros(n, bool)
-        live = np.nonzero(~g["sidelobe"])[0]
-        if live.size < 2:
-            return out
-        key = g["frame"][live] * 2 + g["interval"][live]
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.searchsorted(ks, ks, side="left")
-        counts = np.searchsorted(ks, ks, side="right") - starts
-        a = live[np.repeat(order, counts)]
-        b = live[order[np.repeat(starts, counts) + np.arange(int(counts.sum()))
-                       - np.repeat(np.cumsum(counts) - counts, counts)]]
-        hit = ((a != b) & (np.abs(g["bin"][a] - g["bin"][b]) <= 1)
-               & ((g["jmin"][b] == g["jmax"][a] + 1) | (g["jmax"][b] + 1 == g["jmin"][a])))
-        out[a[hit]] = True
-        return out
 
     def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Peaks where a run of adjacent beams must break: a beam-profile valley.
@@ -966,10 +944,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
         wide = g["width_deg"][live] > cfg.max_group_width_deg
-        # Groups whose beams abut another's at about the same beat (+-1 bin) are
-        # lobes of overlapping echoes (two cars within a beam and a bin, whose
-        # peaks interleave across the beams): the split decides one or two.
-        suspect = misfit | wide | g["touch"][live]
+        suspect = misfit | wide
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         # The refined (rectangular) estimate of a single echo cannot be much above
