@@ -89,7 +89,9 @@ _MAX_REFINED_OVER_MAP = 4.0
 # The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
-_SPLIT_BEAT_GRID_BINS = np.arange(-2.0, 2.01, 0.25)
+_SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.25)
+# A split echo whose beat lies farther than this (bins) from its group's is not its own.
+_SPLIT_MAX_BEAT_OFFSET = 1.0
 # Groups of one (frame, interval) refined together in one matrix product.
 _SLOT_WIDTH = 4
 # Newton on a tone: columns of s (sum, first, second derivative) whose products
@@ -967,6 +969,12 @@ class FmcwDbfRadar(RadarFrontEnd):
             if np.any(two):
                 src_nu[two] = self._split_beats(x[slot[sus][two]], src_u[two], nu[sus][two],
                                                 t_step)
+                # An echo whose own beat lies more than a bin from its group's is the
+                # leak of another bin's echo (which that bin's group reports): not this
+                # group's.
+                off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
+                take &= ~(off & two[:, None])
+                q_of = np.nonzero(take)[0]
             parts.append({"group": gg[q_of], "nu": src_nu[take], "u": src_u[take],
                           "snr": src_snr[take],
                           "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
