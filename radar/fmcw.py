@@ -86,6 +86,8 @@ _INFEASIBLE = 1e9
 # A single echo's refined SNR may exceed its map peak by straddle and taper losses
 # (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
 _MAX_REFINED_OVER_MAP = 4.0
+# The two echoes of a split may differ by at most this power ratio (12 dB).
+_MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
 # The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
@@ -1113,8 +1115,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         # The fit searched down to half the minimum separation: a best pair
         # closer than the minimum is an artefact (of an extended target, say).
         apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
+        # A second echo far weaker than the first is what an extended, glinting face
+        # leaves after a point fit (its residual), not a second target.
+        balanced = np.min(snrs, axis=1) * _MAX_SPLIT_LEVEL_RATIO >= np.max(snrs, axis=1)
         two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
-               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg))
+               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg)
+               & balanced)
         snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
                                              fit.single_u[:, None])[:, 0]) ** 2 * gain
         # No echo of its own when the single fit is at the noise (a sidelobe or a
