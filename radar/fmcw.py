@@ -805,7 +805,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         cars abreast, in antiphase) put more into their sidelobes, relative to
         their summed peak, than one echo does. An echo is a sidelobe when its
         SNR is within ``sidelobe_margin_db`` of the in-phase sum of the beam
-        responses (main lobe and sidelobes: the standard distribution) of the
+        responses (main lobe and sidelobes: the standard distribution, its nulls
+        filled by the sidelobe envelope) of the
         stronger echoes of other groups at the same beat (+-1 bin) of its frame
         and interval at its angle: (sum_b sqrt(snr_b std(u_a - u_b)))^2. Only
         echoes at least 6 dB stronger count, so that two resolved echoes of
@@ -831,7 +832,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         a, b = a[cand], b[cand]
         if a.size == 0:
             return out
-        resp = np.interp(e["u"][a] - e["u"][b], self._std_du, self._std_resp)
+        du = e["u"][a] - e["u"][b]
+        # The pattern with its nulls filled by the sidelobe envelope: an extended face
+        # (a car, several scatterers) fills the nulls of a point's pattern.
+        resp = np.maximum(np.interp(du, self._std_du, self._std_resp),
+                          np.interp(np.abs(du), self._env_du, self._env_resp))
         field = np.bincount(a, weights=np.sqrt(e["snr"][b] * resp), minlength=n)
         margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
         return (field > 0.0) & (e["snr"] <= field**2 * margin)
