@@ -9,7 +9,7 @@ Scene families (ego at 20 m/s unless stated; range jittered +-1 m per frame):
 - ``motorcycle``: a 0.5 m, 5 dBsm motorcycle in lane beside a car in the next
   lane at the same range and speed;
 - ``abreast``: two cars at y = +-1.8 m (both count as in lane);
-- ``posts V``: roadside posts (-10 dBsm, every 20 m at y = +-4.5 m) seen at
+- ``posts V``: guardrail posts (-5 dBsm, every 10 m at y = +-3.8 m) seen at
   ego speed V = 50, 80, 120 km/h, with a stopped car in lane;
 - ``gantry``, ``plate``: an overhead gantry (z = 5.5 m) or a steel road plate
   (z = 0) beside a stopped car at the same range (needs ``Target.z_m``).
@@ -54,10 +54,10 @@ def _car(x: float, y: float, vx: float, width: float = 1.8, rcs: float = 10.0,
 
 def _posts(r: float, ego: float) -> list[Target]:
     out = []
-    for x in np.arange(10.0, 130.0, 20.0) + (r % 20.0):
-        for y in (-4.5, 4.5):
+    for x in np.arange(5.0, 115.0, 10.0) + (r % 10.0):
+        for y in (-3.8, 3.8):
             if abs(math.degrees(math.atan2(y, x))) <= 9.5:
-                out.append(Target(float(x), y, -ego, 0.0, rcs_dbsm=-10.0))
+                out.append(Target(float(x), y, -ego, 0.0, rcs_dbsm=-5.0))
     return out
 
 

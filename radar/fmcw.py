@@ -83,6 +83,14 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
 _INFEASIBLE = 1e9
+# Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
+# range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
+# (in units of the angle tolerance) of a consistent candidate.
+_STATIONARY_BIN_MPS = 0.25
+_STATIONARY_MAX_MPS = 70.0
+_STATIONARY_MIN_VOTES = 3
+_STATIONARY_TOL_MPS = 0.3
+_STATIONARY_BONUS = 1.0
 # A single echo's refined SNR may exceed its map peak by straddle and taper losses
 # (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
 _MAX_REFINED_OVER_MAP = 4.0
@@ -1172,6 +1180,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                     + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
                     + np.abs(e["width_deg"][a] - e["width_deg"][b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
+            cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
+                e["frame"][a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -1221,6 +1231,47 @@ class FmcwDbfRadar(RadarFrontEnd):
         pairs = [list(zip(pa[lo:hi].tolist(), pb[lo:hi].tolist(), strict=True))
                  for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
+
+    def _stationary_consistent(self, frame: np.ndarray, beat_up: np.ndarray,
+                               beat_down: np.ndarray, ang_deg: np.ndarray,
+                               nb: int) -> np.ndarray:
+        """Candidate pairs consistent with the frame's stationary world (radar-internal).
+
+        A stationary object seen at azimuth theta closes at v_ego cos(theta), so
+        the correct pairs of all the posts, parked cars and signs of a frame
+        share one value of s = -rate / cos(theta) (the ego speed), while a
+        mispairing of two neighbouring posts is off by the range difference's
+        beat (a 10 m gap: about 6 m/s). s is histogrammed over the frame's
+        candidates (0.25 m/s bins, summed over three); a peak of at least
+        ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
+        ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
+        assignment. The radar needs no ego speed for this; moving targets are
+        not affected, as their pairs do not fall into the peak.
+        """
+        cfg = self.config
+        out = np.zeros(frame.size, bool)
+        if frame.size < _STATIONARY_MIN_VOTES:
+            return out
+        rate = -cfg.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
+        speed = -rate / np.cos(np.radians(ang_deg))
+        nbin = int(_STATIONARY_MAX_MPS / _STATIONARY_BIN_MPS) + 2
+        sb = np.floor(speed / _STATIONARY_BIN_MPS).astype(np.int64)
+        inside = (sb >= 0) & (sb < nbin)
+        votes = np.bincount(frame[inside] * nbin + sb[inside], minlength=nb * nbin)
+        votes = votes.reshape(nb, nbin).astype(float)
+        smooth = votes + np.pad(votes[:, 1:], ((0, 0), (0, 1))) + np.pad(votes[:, :-1],
+                                                                         ((0, 0), (1, 0)))
+        peak = np.argmax(smooth, axis=1)
+        strong = smooth[np.arange(nb), peak] >= _STATIONARY_MIN_VOTES
+        centre = (peak + 0.5) * _STATIONARY_BIN_MPS
+        near = inside & strong[frame] & (np.abs(speed - centre[frame])
+                                         <= 1.5 * _STATIONARY_BIN_MPS)
+        # The stationary speed: the mean of the peak's candidates.
+        total = np.bincount(frame[near], weights=speed[near], minlength=nb)
+        count = np.bincount(frame[near], minlength=nb)
+        v_stat = total / np.maximum(count, 1)
+        out = inside & strong[frame] & (np.abs(speed - v_stat[frame]) <= _STATIONARY_TOL_MPS)
+        return out
 
     def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,

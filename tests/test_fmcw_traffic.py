@@ -189,3 +189,25 @@ def test_very_close_target_gives_no_ghosts():
     for r in (0.2, 0.3, 0.5):
         dets = RADAR.observe_batch([Scene([Target(r, 0.0, -1.0, 0.0, 10.0)])] * 10, rng)
         assert np.mean([len(d) for d in dets]) <= 1.0
+
+
+def test_guardrail_posts_pair_without_many_ghosts():
+    # Posts every 10 m on both sides at 80 km/h: main mispaired neighbouring posts into
+    # 1.3 ghosts per frame (rates off by about 6 m/s).
+    rng = np.random.default_rng(10)
+    ego = 80.0 / 3.6
+    scenes = []
+    for off in rng.uniform(0.0, 10.0, 50):
+        scenes.append(Scene([Target(float(x), y, -ego, 0.0, -5.0)
+                             for x in np.arange(5.0, 110.0, 10.0) + off for y in (-3.8, 3.8)
+                             if abs(math.degrees(math.atan2(y, x))) <= 9.5]))
+    ghosts = 0
+    for scene, dets in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+        explained = np.zeros(len(dets), bool)
+        for t in scene:
+            y = dets.range_m * np.sin(dets.azimuth_rad)
+            explained |= ((np.abs(dets.range_m - t.range_m) <= 1.5)
+                          & (np.abs(dets.range_rate_mps - t.range_rate_mps) <= 0.5)
+                          & (np.abs(y - t.y) <= 0.75))
+        ghosts += int(np.sum(~explained))
+    assert ghosts / len(scenes) <= 0.5
