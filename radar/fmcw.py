@@ -4,7 +4,10 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 
 1. ``synthesize``: the complex baseband beat signal of a triangular sweep,
    shape (batch, 2 intervals, channels, samples), from geometry and the radar
-   equation, plus complex white noise at the receiver's noise floor.
+   equation (slant range from the mount, the elevation beam's two-way gain,
+   occlusion, and for extended targets a steady dominant scatterer plus
+   scatterers with a fresh random phase each cycle: radar.scene), plus
+   complex white noise at the receiver's noise floor.
 2. Window (Hann) and FFT per channel (scipy.fft, complex64).
 3. DBF: one matrix product with the 41 tapered steering vectors gives the
    beam x beat power map of each interval, in units of the noise floor of one
@@ -12,13 +15,18 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 4. Level peaks: local maxima in beat frequency per beam above the
    noise-referenced threshold ``-ln(pfa) x noise power`` (per-cell false-alarm
    probability ``pfa`` for complex Gaussian noise, whose cell power is
-   exponentially distributed).
+   exponentially distributed); peaks that the Hann window's range sidelobes
+   of a stronger peak of the same beam explain are dropped.
 5. Grouping: peaks of equal beat bin (+- ``group_tolerance_bins``, default 0:
    one echo peaks in the same bin in every beam, and a tolerance would chain
    neighbouring targets of adjacent beats together) in adjacent
    beams (runs in the beam-last map; connected components over the whole
-   batch with a tolerance); typical angle at the highest peak, edge angles
-   where the level has fallen ``edge_drop_db``.
+   batch with a tolerance); a run breaks at a beam-profile valley deeper than
+   ``group_valley_db`` (separate lobes: two targets, or a strong target's
+   sidelobes); typical angle at the highest peak, edge angles where the level
+   has fallen ``edge_drop_db``. The sidelobe guard drops groups that a
+   stronger group's sidelobe envelope explains, the envelope taken over the
+   offsets reachable inside the field of view (not the grating lobe).
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
    raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
    from the interpolated map peak), which is what reaches the Cramer-Rao bound.
@@ -26,13 +34,19 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
-   channel snapshot at the peak bin, because echoes add as fields (all
-   suspect groups of the batch at once, radar.two_echo).
+   channel snapshot at the peak bin over the group's beams and the lobes a
+   valley cut off, because echoes add as fields (all suspect groups of the
+   batch at once, radar.two_echo). Each echo of a split then gets its own
+   beat (beamed with the other echo nulled), so two targets of one group keep
+   their own ranges and rates; an echo whose beat is another bin's is dropped.
+   An echo-level guard drops echoes that stronger echoes' beam patterns
+   explain (the lobes of a split pair).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
-   one assignment per frame), or by beat-frequency rank for comparison;
-   leftovers are dropped as noise. Range and speed from the paired beats:
-   fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
-   v = c fd / (2 f0).
+   one assignment per frame, preferring pairs that fit the frame's stationary
+   world), or by beat-frequency rank for comparison; leftovers are dropped as
+   noise, and pairs nearer than ``min_range_m`` are not reported. Range and
+   speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
+   R = c fr / (4 df fm), v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
 every stage works on the whole batch in array operations, with no Python
