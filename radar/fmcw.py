@@ -96,6 +96,8 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.2
+# ... from the group's edges at this drop below its peak (dB).
+_SPLIT_WINDOW_DROP_DB = 12.0
 _INFEASIBLE = 1e9
 # Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
 # range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
@@ -656,7 +658,8 @@ class FmcwDbfRadar(RadarFrontEnd):
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
+                    "angle0_deg": z, "sidelobe": np.zeros(0, bool),
+                    "wide_left_deg": z, "wide_right_deg": z}
         f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
@@ -684,11 +687,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         profile = power[gf, gi, gm]  # (G, beams)
         mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
         lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
-        left, right = self._edges(profile, gj, jmin, jmax)
+        left, right = self._edges(profile, gj, jmin, jmax, self.config.edge_drop_db)
+        # The split's search window: where the level has fallen _SPLIT_WINDOW_DROP_DB
+        # (it holds both lobes of a group of two echoes, whose dip is shallower).
+        wide_left, wide_right = self._edges(profile, gj, jmin, jmax, _SPLIT_WINDOW_DROP_DB)
         g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
              "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
              "right_deg": right, "width_deg": right - left, "profile": profile,
-             "lp_bins": lp_bins}
+             "lp_bins": lp_bins, "wide_left_deg": wide_left, "wide_right_deg": wide_right}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
         return g
@@ -751,14 +757,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         jmax = np.maximum.reduceat(j[order], first)
         return label, ng, top, jmin, jmax
 
-    def _edges(self, profile, gj, jmin, jmax):
-        """Edge angles where the level falls edge_drop_db below the typical peak (interpolated)."""
-        cfg = self.config
+    def _edges(self, profile, gj, jmin, jmax, drop_db: float):
+        """Edge angles where the level falls ``drop_db`` below the typical peak (interpolated)."""
         ng, nbeam = profile.shape
         rows = np.arange(ng)
         jj = np.arange(nbeam)[None, :]
         peak = profile[rows, gj]
-        floor = peak * 10.0 ** (-cfg.edge_drop_db / 10.0)
+        floor = peak * 10.0 ** (-drop_db / 10.0)
         below = (profile < floor[:, None]) | (jj < jmin[:, None] - 1) | (jj > jmax[:, None] + 1)
         lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
         hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
@@ -1063,11 +1068,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         nq = gg.size
         rows = np.arange(nq)
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
-        # The window spans the group's beams (two lobes in one run, say two cars
-        # abreast with no valley between them) or its -3 dB edges, whichever is wider.
-        ang = self.beam_angles_deg
-        left_all = np.minimum(g["left_deg"], ang[g["jmin"]])
-        right_all = np.maximum(g["right_deg"], ang[g["jmax"]])
+        # The window spans the group's wide edges (two lobes in one run, say two cars
+        # abreast with no valley between them).
+        left_all, right_all = g["wide_left_deg"], g["wide_right_deg"]
         lo_deg = left_all[gg] - half_bw
         hi_deg = right_all[gg] + half_bw
         # Every other group of the same frame and interval: (suspect, other) candidates.
