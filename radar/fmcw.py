@@ -95,7 +95,7 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 # A split's two-source search looks this far (in beam widths) beyond the group's edges,
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
-_SPLIT_GRID_DEG = 0.2
+_SPLIT_GRID_DEG = 0.3
 # ... from the group's edges at this drop below its peak (dB).
 _SPLIT_WINDOW_DROP_DB = 12.0
 _INFEASIBLE = 1e9
@@ -115,7 +115,7 @@ _MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
 # The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
-_SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.25)
+_SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
 # Groups of one (frame, interval) refined together in one matrix product.
