@@ -98,6 +98,8 @@ _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.3
 # ... from the group's edges at this drop below its peak (dB).
 _SPLIT_WINDOW_DROP_DB = 12.0
+# Misfit groups narrower than this (in -3 dB beam widths) are fragments, not split.
+_MIN_SPLIT_WIDTH_BEAMS = 0.5
 _INFEASIBLE = 1e9
 # Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
 # range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
@@ -980,14 +982,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
         wide = g["width_deg"][live] > cfg.max_group_width_deg
-        suspect = misfit | wide
+        # A group narrower than half a beam that one echo does not explain is a noise
+        # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
+        # weak real echo is narrow too (its flanks under the threshold) but fits.
+        fragment = misfit & ~wide & (
+            g["width_deg"][live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
+        suspect = (misfit | wide) & ~fragment
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         # The refined (rectangular) estimate of a single echo cannot be much above
         # the group's (Hann) map peak; when it is, the group is a noise peak and the
         # estimate the slow sinc leakage of a far stronger echo in another bin.
         leak = snr > g["level"][live] * _MAX_REFINED_OVER_MAP
-        keep = ~suspect & ~leak
+        keep = ~suspect & ~leak & ~fragment
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
         sus = np.nonzero(suspect)[0]
