@@ -261,3 +261,19 @@ def test_intermediate_products_describe_the_frame():
     assert group.left_edge_deg < 3.0 < group.right_edge_deg
     assert group.width_deg == pytest.approx(RADAR.beamwidth_deg, abs=0.5)
     assert len(inter.peaks_up) >= 3  # the echo shows in several adjacent beams
+
+
+def test_wrong_frame_shape_and_unresolving_sweep_are_refused():
+    # Issue 12: a wrong-shape signal gave a numpy broadcast error; a 1 Hz sweep was accepted.
+    for shape in [(2, 8, 64), (2, 4, 128), (3, 8, 128), (5, 2, 8, 100)]:
+        with pytest.raises(ValueError, match=r"shape \(2 intervals, n_channels = 8"):
+            RADAR.process(np.zeros(shape, np.complex64))
+    with pytest.raises(ValueError, match="sweep_width_hz = 1.0 gives a range resolution"):
+        FmcwDbfConfig(sweep_width_hz=1.0)
+    with pytest.raises(ValueError, match="min_range_m"):
+        FmcwDbfConfig(min_range_m=100.0)
+    cfg = FmcwDbfConfig()
+    assert cfg.min_range_m == 1.5
+    # The default array's far-field distance 2 D^2 / lambda is about that.
+    aperture = (cfg.n_channels - 1) * cfg.element_spacing_wavelengths * cfg.wavelength_m
+    assert 2.0 * aperture**2 / cfg.wavelength_m == pytest.approx(cfg.min_range_m, rel=0.05)
