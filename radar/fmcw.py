@@ -689,10 +689,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         profile = power[gf, gi, gm]  # (G, beams)
         mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
         lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
-        left, right = self._edges(profile, gj, jmin, jmax, self.config.edge_drop_db)
-        # The split's search window: where the level has fallen _SPLIT_WINDOW_DROP_DB
-        # (it holds both lobes of a group of two echoes, whose dip is shallower).
-        wide_left, wide_right = self._edges(profile, gj, jmin, jmax, _SPLIT_WINDOW_DROP_DB)
+        # Edges at edge_drop_db, and the split's search window where the level has
+        # fallen _SPLIT_WINDOW_DROP_DB (it holds both lobes of a group of two echoes,
+        # whose dip is shallower): one call over the rows twice.
+        ng = gj.size
+        drop = np.r_[np.full(ng, self.config.edge_drop_db), np.full(ng, _SPLIT_WINDOW_DROP_DB)]
+        left2, right2 = self._edges(np.concatenate([profile, profile]), np.r_[gj, gj],
+                                    np.r_[jmin, jmin], np.r_[jmax, jmax], drop)
+        left, wide_left = left2[:ng], left2[ng:]
+        right, wide_right = right2[:ng], right2[ng:]
         g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
              "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
              "right_deg": right, "width_deg": right - left, "profile": profile,
@@ -759,8 +764,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         jmax = np.maximum.reduceat(j[order], first)
         return label, ng, top, jmin, jmax
 
-    def _edges(self, profile, gj, jmin, jmax, drop_db: float):
-        """Edge angles where the level falls ``drop_db`` below the typical peak (interpolated)."""
+    def _edges(self, profile, gj, jmin, jmax, drop_db: np.ndarray):
+        """Edge angles where the level falls ``drop_db`` (per row) below the typical peak
+        (interpolated)."""
         ng, nbeam = profile.shape
         rows = np.arange(ng)
         jj = np.arange(nbeam)[None, :]
