@@ -4,7 +4,10 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 
 1. ``synthesize``: the complex baseband beat signal of a triangular sweep,
    shape (batch, 2 intervals, channels, samples), from geometry and the radar
-   equation, plus complex white noise at the receiver's noise floor.
+   equation (slant range from the mount, the elevation beam's two-way gain,
+   occlusion, and for extended targets a steady dominant scatterer plus
+   scatterers with a fresh random phase each cycle: radar.scene), plus
+   complex white noise at the receiver's noise floor.
 2. Window (Hann) and FFT per channel (scipy.fft, complex64).
 3. DBF: one matrix product with the 41 tapered steering vectors gives the
    beam x beat power map of each interval, in units of the noise floor of one
@@ -12,13 +15,18 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
 4. Level peaks: local maxima in beat frequency per beam above the
    noise-referenced threshold ``-ln(pfa) x noise power`` (per-cell false-alarm
    probability ``pfa`` for complex Gaussian noise, whose cell power is
-   exponentially distributed).
+   exponentially distributed); peaks that the Hann window's range sidelobes
+   of a stronger peak of the same beam explain are dropped.
 5. Grouping: peaks of equal beat bin (+- ``group_tolerance_bins``, default 0:
    one echo peaks in the same bin in every beam, and a tolerance would chain
    neighbouring targets of adjacent beats together) in adjacent
    beams (runs in the beam-last map; connected components over the whole
-   batch with a tolerance); typical angle at the highest peak, edge angles
-   where the level has fallen ``edge_drop_db``.
+   batch with a tolerance); a run breaks at a beam-profile valley deeper than
+   ``group_valley_db`` (separate lobes: two targets, or a strong target's
+   sidelobes); typical angle at the highest peak, edge angles where the level
+   has fallen ``edge_drop_db``. The sidelobe guard drops groups that a
+   stronger group's sidelobe envelope explains, the envelope taken over the
+   offsets reachable inside the field of view (not the grating lobe).
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
    raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
    from the interpolated map peak), which is what reaches the Cramer-Rao bound.
@@ -26,13 +34,19 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
-   channel snapshot at the peak bin, because echoes add as fields (all
-   suspect groups of the batch at once, radar.two_echo).
+   channel snapshot at the peak bin over the group's beams and the lobes a
+   valley cut off, because echoes add as fields (all suspect groups of the
+   batch at once, radar.two_echo). Each echo of a split then gets its own
+   beat (beamed with the other echo nulled), so two targets of one group keep
+   their own ranges and rates; an echo whose beat is another bin's is dropped.
+   An echo-level guard drops echoes that stronger echoes' beam patterns
+   explain (the lobes of a split pair).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
-   one assignment per frame), or by beat-frequency rank for comparison;
-   leftovers are dropped as noise. Range and speed from the paired beats:
-   fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
-   v = c fd / (2 f0).
+   one assignment per frame, preferring pairs that fit the frame's stationary
+   world), or by beat-frequency rank for comparison; leftovers are dropped as
+   noise, and pairs nearer than ``min_range_m`` are not reported. Range and
+   speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
+   R = c fr / (4 df fm), v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
 every stage works on the whole batch in array operations, with no Python
@@ -61,6 +75,7 @@ from scipy.special import gammainccinv
 
 from radar import two_echo
 from radar.base import RadarFrontEnd
+from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
 from radar.phasors import cis
 from radar.registry import register_radar
@@ -72,9 +87,6 @@ from radar.validation import (
     require_range,
 )
 
-C_MPS = 299_792_458.0
-BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0  # k T0, the thermal noise density at 290 K
-
 INTERVALS = ("up", "down")
 # Pairing cost: angle mismatch (in units of the tolerance) and level mismatch
 # (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
@@ -83,8 +95,31 @@ _PAIR_WIDTH_SCALE_DEG = 10.0
 # A split's two-source search looks this far (in beam widths) beyond the group's edges,
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
-_SPLIT_GRID_DEG = 0.2
+_SPLIT_GRID_DEG = 0.3
+# ... from the group's edges at this drop below its peak (dB).
+_SPLIT_WINDOW_DROP_DB = 12.0
+# Misfit groups narrower than this (in -3 dB beam widths) are fragments, not split.
+_MIN_SPLIT_WIDTH_BEAMS = 0.5
 _INFEASIBLE = 1e9
+# Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
+# range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
+# (in units of the angle tolerance) of a consistent candidate.
+_STATIONARY_BIN_MPS = 0.25
+_STATIONARY_MAX_MPS = 70.0
+_STATIONARY_MIN_VOTES = 3
+_STATIONARY_TOL_MPS = 0.3
+_STATIONARY_BONUS = 1.0
+# A single echo's refined SNR may exceed its map peak by straddle and taper losses
+# (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
+_MAX_REFINED_OVER_MAP = 4.0
+# The two echoes of a split may differ by at most this power ratio (12 dB).
+_MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
+# The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
+_ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
+# Beat offsets (bins) searched for each echo of a split before its Newton refinement.
+_SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
+# A split echo whose beat lies farther than this (bins) from its group's is not its own.
+_SPLIT_MAX_BEAT_OFFSET = 1.0
 # Groups of one (frame, interval) refined together in one matrix product.
 _SLOT_WIDTH = 4
 # Newton on a tone: columns of s (sum, first, second derivative) whose products
@@ -93,7 +128,7 @@ _NEWTON_LEFT = np.array([0, 1, 2, 1])
 _NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
-_MAX_SPLIT_CANCELLATION = 100.0
+_MAX_SPLIT_CANCELLATION = 10.0
 
 
 @dataclass(frozen=True)
@@ -120,12 +155,24 @@ class FmcwDbfConfig:
       Grating lobes sit at +-30 deg; the element/radome pattern is modelled
       as flat inside ``fov_half_angle_deg`` and zero outside, so nothing
       outside the field of view (or beyond ``max_range_m``) is seen.
+    - Elevation: ``elevation_beamwidth_deg`` = 6 deg (-3 dB, one way; public
+      77 GHz long-range datasheets give about 4-14 deg), a Gaussian beam
+      without tilt, ``mount_height_m`` = 0.5 m (bumper; 0.4-0.8 m is usual).
+      A car's return centre (``Target.z_m`` = 0.5 m) sits on the beam axis;
+      a gantry 5.5 m up is 2.9 deg above it at 100 m (-5.5 dB two way) and
+      14 deg at 20 m (on the sidelobe floor ``elevation_sidelobe_db`` = 20 dB
+      one way, -40 dB two way); a road plate (z = 0) is 1.4 deg below it at
+      20 m (-1.4 dB) and 5.7 deg at 5 m (-22 dB). Range is the slant range.
     - Link budget: ``tx_power_dbm`` 10, ``tx_gain_dbi`` 20, ``rx_gain_dbi`` 10
       per element, ``system_loss_db`` 6, ``noise_figure_db`` 14. Noise per
       complex sample is k T0 fs F. A 10 dBsm point at 50 m on a beam then has
       a detection SNR (peak cell over the noise floor after FFT and beam
       former) of 29.8 dB; ``FmcwDbfRadar.point_target_snr_db`` gives it for
       any range and RCS. Amplitude follows the radar equation sqrt(sigma) / R^2.
+    - ``min_range_m`` = 1.5 m: the array's far-field distance 2 D^2 / lambda
+      (D = 7 x 2 lambda); nearer, plane-wave beams do not hold and the beat is
+      within a bin of DC, so nearer pairs are not reported (a very close
+      object's range sidelobes are removed by the range sidelobe guard).
     - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
     """
 
@@ -139,8 +186,12 @@ class FmcwDbfConfig:
     beam_max_deg: float = 10.0
     beam_step_deg: float = 0.5
     fov_half_angle_deg: float = 10.0
+    elevation_beamwidth_deg: float = 6.0
+    mount_height_m: float = 0.5
+    elevation_sidelobe_db: float = 20.0
     anti_alias_cutoff_hz: float = 77e3
     max_range_m: float = 110.0
+    min_range_m: float = 1.5
     tx_power_dbm: float = 10.0
     tx_gain_dbi: float = 20.0
     rx_gain_dbi: float = 10.0
@@ -150,6 +201,7 @@ class FmcwDbfConfig:
     pfa: float = 1e-5
     group_tolerance_bins: int = 0
     edge_drop_db: float = 3.0
+    group_valley_db: float = 6.0
     max_group_width_deg: float = 4.6
     sidelobe_margin_db: float = 3.0
     split_pfa: float = 1e-3
@@ -170,11 +222,25 @@ class FmcwDbfConfig:
         require_range(o, "beam_max_deg", self.beam_max_deg, self.beam_min_deg, 60.0, lo_open=True)
         require_range(o, "beam_step_deg", self.beam_step_deg, 0.01, 10.0)
         require_range(o, "fov_half_angle_deg", self.fov_half_angle_deg, 0.1, 60.0)
+        require_range(o, "elevation_beamwidth_deg", self.elevation_beamwidth_deg, 1.0, 60.0)
+        require_range(o, "mount_height_m", self.mount_height_m, 0.1, 3.0)
+        require_range(o, "elevation_sidelobe_db", self.elevation_sidelobe_db, 3.0, 80.0)
         require_range(
             o, "anti_alias_cutoff_hz", self.anti_alias_cutoff_hz, 0.0, self.sample_rate_hz / 2,
             lo_open=True,
         )
-        require_positive(o, "max_range_m", self.max_range_m)
+        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
+        require_range(o, "min_range_m", self.min_range_m, 0.0, self.max_range_m / 2)
+        # The sweep must resolve the road: at least 8 range cells out to max_range_m,
+        # and no finer than a centimetre.
+        resolution = C_MPS / (2.0 * self.sweep_width_hz)
+        if not 0.01 <= resolution <= self.max_range_m / 8.0:
+            raise ValueError(
+                f"{o}.sweep_width_hz = {self.sweep_width_hz!r} gives a range resolution "
+                f"c / (2 sweep_width_hz) of {resolution:.4g} m; it must be within "
+                f"[0.01, max_range_m / 8 = {self.max_range_m / 8.0:g}] m, i.e. sweep_width_hz in "
+                f"[{C_MPS / (2.0 * self.max_range_m / 8.0):.4g}, {C_MPS / 0.02:.4g}] Hz"
+            )
         require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 50.0)
         require_range(o, "tx_gain_dbi", self.tx_gain_dbi, -10.0, 50.0)
         require_range(o, "rx_gain_dbi", self.rx_gain_dbi, -10.0, 50.0)
@@ -184,6 +250,7 @@ class FmcwDbfConfig:
         require_range(o, "pfa", self.pfa, 0.0, 0.1, lo_open=True)
         require_int(o, "group_tolerance_bins", self.group_tolerance_bins, 0, 8)
         require_range(o, "edge_drop_db", self.edge_drop_db, 0.5, 20.0)
+        require_range(o, "group_valley_db", self.group_valley_db, 1.0, 60.0)
         require_range(o, "max_group_width_deg", self.max_group_width_deg, 0.1, 90.0)
         require_range(o, "sidelobe_margin_db", self.sidelobe_margin_db, 0.0, 30.0)
         require_range(o, "split_pfa", self.split_pfa, 0.0, 0.5, lo_open=True)
@@ -377,14 +444,26 @@ class FmcwDbfRadar(RadarFrontEnd):
         lo, hi = below[below < centre].max(), below[below > centre].min()
         #: -3 dB width of the tapered beam on boresight.
         self.beamwidth_deg = math.degrees(self._std_du[hi - 1] - self._std_du[lo + 1])
-        # Sidelobe envelope: the largest response at or beyond each |du|.
+        # Sidelobe envelope: the largest response at or beyond each |du|, over the
+        # offsets a beam and an echo inside the field of view can have (|du| up to
+        # max |u_beam| + sin(fov)); the grating lobe beyond that can never be seen.
         pos = self._std_du >= 0.0
         self._env_du = self._std_du[pos]
-        self._env_resp = np.maximum.accumulate(self._std_resp[pos][::-1])[::-1]
+        reach = abs(self._beam_u).max() + math.sin(math.radians(cfg.fov_half_angle_deg))
+        resp = np.where(self._env_du <= reach, self._std_resp[pos], 0.0)
+        self._env_resp = np.maximum.accumulate(resp[::-1])[::-1]
         # Only true sidelobes count: inside the first null the envelope is zero.
         r = self._std_resp[pos]
         first_null = int(np.argmax((r[1:-1] <= r[:-2]) & (r[1:-1] < r[2:]))) + 1
         self._env_resp[:first_null] = 0.0
+        # Range sidelobe envelope of the beat window: the largest power response
+        # (relative to the peak) at d - 1/2 bins or beyond, for whole-bin offsets d.
+        pad = 32
+        wspec = np.abs(scipy.fft.fft(self._window, n * pad)) ** 2
+        wspec = wspec[: n * pad // 2] / wspec[0]
+        run_max = np.maximum.accumulate(wspec[::-1])[::-1]
+        d_bins = np.arange(n // 2)
+        self._range_env = run_max[np.clip((d_bins - 0.5) * pad, 0, wspec.size - 1).astype(int)]
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
         self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
 
@@ -405,13 +484,22 @@ class FmcwDbfRadar(RadarFrontEnd):
         power = self._budget * sigma / np.asarray(range_m, dtype=float) ** 4
         return 10.0 * np.log10(power * self.processing_gain / self.noise_power)
 
+    def elevation_gain(self, elevation_rad: np.ndarray) -> np.ndarray:
+        """One-way power gain of the elevation beam: Gaussian (-3 dB at half the
+        beamwidth) down to a sidelobe floor ``elevation_sidelobe_db`` below the peak."""
+        cfg = self.config
+        half = math.radians(cfg.elevation_beamwidth_deg) / 2.0
+        main = np.exp(-math.log(2.0) * (np.asarray(elevation_rad) / half) ** 2)
+        return np.maximum(main, 10.0 ** (-cfg.elevation_sidelobe_db / 10.0))
+
     # ------------------------------------------------------------ synthesis
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         cfg = self.config
         b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
-        frame, rng_m, rate, az, rcs = batch_scatterers(scenes)
-        seen = (np.abs(az) <= math.radians(cfg.fov_half_angle_deg)) & (rng_m <= cfg.max_range_m)
-        frame, rng_m, rate, az, rcs = frame[seen], rng_m[seen], rate[seen], az[seen], rcs[seen]
+        sc = batch_scatterers(scenes, cfg.mount_height_m)
+        seen = ((np.abs(sc.azimuth_rad) <= math.radians(cfg.fov_half_angle_deg))
+                & (sc.range_m <= cfg.max_range_m) & (sc.rcs_m2 > 0.0))
+        frame, rng_m, rate, az, rcs, elev, fluct = (v[seen] for v in sc)
 
         noise = rng.standard_normal((b, 2, k, n, 2), dtype=np.float32)
         noise *= np.float32(math.sqrt(self.noise_power / 2.0))
@@ -419,7 +507,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         if frame.size == 0:
             return signal
 
-        amp = np.sqrt(self._budget * rcs) / rng_m**2
+        # Two-way elevation pattern (amplitude = one-way power gain), then the radar equation.
+        amp = np.sqrt(self._budget * rcs) / rng_m**2 * self.elevation_gain(elev)
+        # Extended targets: an independent phase per scatterer and cycle (Swerling 1).
+        phase = np.zeros(frame.size)
+        phase[fluct] = rng.random(int(np.count_nonzero(fluct)))
         fr = cfg.range_to_beat_hz(rng_m)
         fd = cfg.speed_to_doppler_hz(-rate)
         beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
@@ -429,7 +521,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         t_iv = np.array([-cfg.interval_s, 0.0])
         f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
         r_iv = rng_m[:, None] + rate[:, None] * t_iv
-        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS, 1.0)
+        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS + phase[:, None], 1.0)
         # Each echo is separable: amplitude x channel phasor (K) x time tone (N)
         # per interval, the tone itself a coarse (every 16th sample, carrying the
         # amplitude and start phase) times a fine (first 16 samples) factor.
@@ -473,6 +565,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
+        cfg = self.config
+        want = (2, cfg.n_channels, cfg.n_samples)
+        if tuple(signals.shape[1:]) != want:
+            raise ValueError(
+                f"signal must have shape (2 intervals, n_channels = {cfg.n_channels}, "
+                f"n_samples = {cfg.n_samples}) = {want}, or a batch of them; got a frame of "
+                f"shape {tuple(signals.shape[1:])}"
+            )
         nb = signals.shape[0]
         power = self._maps(signals)
         peaks = self._level_peaks(power)
@@ -505,8 +605,44 @@ class FmcwDbfRadar(RadarFrontEnd):
         c, v = c[peak], v[peak]
         rest, j = np.divmod(c, nbeam)
         rest, m = np.divmod(rest, nbin)
+        keep = ~self._range_sidelobes(rest * nbeam + j, m, v)
+        c, v, rest, j, m = c[keep], v[keep], rest[keep], j[keep], m[keep]
         f, i = np.divmod(rest, 2)
         return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
+
+    def _range_sidelobes(self, key: np.ndarray, m: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Peaks that the beat window's sidelobes of a stronger peak of the same beam explain.
+
+        ``key`` is each peak's (frame, interval, beam), ``m`` its bin, ``v`` its
+        level. The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an
+        octave) of a very strong echo (a car at a few metres, 60-120 dB) rise
+        above the threshold for many bins and would pair into ghosts. A peak
+        ``d`` >= 2 bins from a stronger one is a sidelobe when its level is
+        within ``sidelobe_margin_db`` of that one's times the window's envelope
+        at ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
+        Only peaks whose sidelobes can reach the threshold are sources.
+        """
+        out = np.zeros(v.size, bool)
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        src = np.nonzero(v * self._range_env[2] * margin > self.threshold)[0]
+        if src.size == 0:
+            return out
+        # Peaks are in (frame, interval, bin, beam) order: sort by (key, bin) to find a
+        # source's beam mates with searchsorted.
+        order = np.lexsort((m, key))
+        ks = key[order]
+        lo = np.searchsorted(ks, key[src], side="left")
+        hi = np.searchsorted(ks, key[src], side="right")
+        count = hi - lo
+        b = np.repeat(src, count)
+        a = order[np.repeat(lo, count) + np.arange(int(count.sum()))
+                  - np.repeat(np.cumsum(count) - count, count)]
+        d = np.abs(m[a] - m[b])
+        cand = (d >= 2) & (v[b] > v[a])
+        a, b, d = a[cand], b[cand], d[cand]
+        env = self._range_env[np.minimum(d, self._range_env.size - 1)]
+        out[a[v[a] <= v[b] * env * margin]] = True
+        return out
 
     def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
@@ -524,11 +660,13 @@ class FmcwDbfRadar(RadarFrontEnd):
             return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
                     "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
                     "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool)}
+                    "angle0_deg": z, "sidelobe": np.zeros(0, bool),
+                    "wide_left_deg": z, "wide_right_deg": z}
         f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
             start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
+            start |= self._valleys(level, start)
             run = np.cumsum(start) - 1
             first = np.flatnonzero(start)
             last = np.r_[first[1:] - 1, npk - 1]
@@ -551,14 +689,49 @@ class FmcwDbfRadar(RadarFrontEnd):
         profile = power[gf, gi, gm]  # (G, beams)
         mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
         lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
-        left, right = self._edges(profile, gj, jmin, jmax)
+        # Edges at edge_drop_db, and the split's search window where the level has
+        # fallen _SPLIT_WINDOW_DROP_DB (it holds both lobes of a group of two echoes,
+        # whose dip is shallower): one call over the rows twice.
+        ng = gj.size
+        drop = np.r_[np.full(ng, self.config.edge_drop_db), np.full(ng, _SPLIT_WINDOW_DROP_DB)]
+        left2, right2 = self._edges(np.concatenate([profile, profile]), np.r_[gj, gj],
+                                    np.r_[jmin, jmin], np.r_[jmax, jmax], drop)
+        left, wide_left = left2[:ng], left2[ng:]
+        right, wide_right = right2[:ng], right2[ng:]
         g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
              "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
              "right_deg": right, "width_deg": right - left, "profile": profile,
-             "lp_bins": lp_bins}
+             "lp_bins": lp_bins, "wide_left_deg": wide_left, "wide_right_deg": wide_right}
         g["angle0_deg"] = self._interp_angle(g)
         g["sidelobe"] = self._sidelobe_guard(g)
         return g
+
+    def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Peaks where a run of adjacent beams must break: a beam-profile valley.
+
+        Within a run (``start`` marks each run's first peak), a peak lower than
+        its left neighbour and no higher than its right one is a valley when the
+        highest peak on each side of it (within the run) is more than
+        ``group_valley_db`` above it: one echo's main lobe has no such dip, so
+        the run holds separate lobes (two targets, or a target and its
+        sidelobes at high SNR) and the right side starts a new group.
+        """
+        npk = level.size
+        if npk < 3:
+            return np.zeros(npk, bool)
+        run = np.cumsum(start) - 1
+        lv = np.log10(np.maximum(level, 1e-30))
+        # Running maxima inside each run: runs are offset so that no maximum leaks across.
+        offset = run * (2.0 * (np.abs(lv).max() + 1.0))
+        left_max = np.maximum.accumulate(lv + offset) - offset
+        right_max = (np.maximum.accumulate((lv - offset)[::-1]) + offset[::-1])[::-1]
+        same_prev = np.r_[False, ~start[1:]]
+        same_next = np.r_[~start[1:], False]
+        prev_lv = np.r_[np.inf, lv[:-1]]
+        next_lv = np.r_[lv[1:], -np.inf]
+        dip = same_prev & same_next & (lv < prev_lv) & (lv <= next_lv)
+        depth = np.minimum(np.r_[-np.inf, left_max[:-1]], np.r_[right_max[1:], -np.inf]) - lv
+        return dip & (depth > self.config.group_valley_db / 10.0)
 
     def _components(self, pk, nbin: int, nbeam: int):
         """Groups as connected components when beats may differ by the grouping tolerance."""
@@ -591,14 +764,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         jmax = np.maximum.reduceat(j[order], first)
         return label, ng, top, jmin, jmax
 
-    def _edges(self, profile, gj, jmin, jmax):
-        """Edge angles where the level falls edge_drop_db below the typical peak (interpolated)."""
-        cfg = self.config
+    def _edges(self, profile, gj, jmin, jmax, drop_db: np.ndarray):
+        """Edge angles where the level falls ``drop_db`` (per row) below the typical peak
+        (interpolated)."""
         ng, nbeam = profile.shape
         rows = np.arange(ng)
         jj = np.arange(nbeam)[None, :]
         peak = profile[rows, gj]
-        floor = peak * 10.0 ** (-cfg.edge_drop_db / 10.0)
+        floor = peak * 10.0 ** (-drop_db / 10.0)
         below = (profile < floor[:, None]) | (jj < jmin[:, None] - 1) | (jj > jmax[:, None] + 1)
         lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
         hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
@@ -658,6 +831,50 @@ class FmcwDbfRadar(RadarFrontEnd):
         out = np.zeros(g["n"], bool)
         out[a[explained]] = True
         return out
+
+    def _echo_sidelobes(self, e: dict[str, np.ndarray], g) -> np.ndarray:
+        """Echoes that the sidelobes of stronger echoes of other groups explain.
+
+        The group guard compares beam-map peaks; after the split, the echoes'
+        own angles and levels are known, and two echoes of one split group (two
+        cars abreast, in antiphase) put more into their sidelobes, relative to
+        their summed peak, than one echo does. An echo is a sidelobe when its
+        SNR is within ``sidelobe_margin_db`` of the in-phase sum of the beam
+        responses (main lobe and sidelobes: the standard distribution, its nulls
+        filled by the sidelobe envelope) of the
+        stronger echoes of other groups at the same beat (+-1 bin) of its frame
+        and interval at its angle: (sum_b sqrt(snr_b std(u_a - u_b)))^2. Only
+        echoes at least 6 dB stronger count, so that two resolved echoes of
+        about equal level (two cars abreast) never explain each other.
+        """
+        n = e["u"].size
+        out = np.zeros(n, bool)
+        if n < 2:
+            return out
+        key = e["frame"] * 2 + e["interval"]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.searchsorted(ks, ks, side="left")
+        counts = np.searchsorted(ks, ks, side="right") - starts
+        a = np.repeat(order, counts)
+        b = order[np.repeat(starts, counts) + np.arange(a.size)
+                  - np.repeat(np.cumsum(counts) - counts, counts)]
+        gb = g["bin"]
+        cand = ((e["group"][a] != e["group"][b])
+                & (e["snr"][b] > e["snr"][a] * _ECHO_GUARD_MIN_RATIO)
+                & (np.abs(gb[e["group"][b]] - gb[e["group"][a]])
+                   <= max(self.config.group_tolerance_bins, 1)))
+        a, b = a[cand], b[cand]
+        if a.size == 0:
+            return out
+        du = e["u"][a] - e["u"][b]
+        # The pattern with its nulls filled by the sidelobe envelope: an extended face
+        # (a car, several scatterers) fills the nulls of a point's pattern.
+        resp = np.maximum(np.interp(du, self._std_du, self._std_resp),
+                          np.interp(np.abs(du), self._env_du, self._env_resp))
+        field = np.bincount(a, weights=np.sqrt(e["snr"][b] * resp), minlength=n)
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        return (field > 0.0) & (e["snr"] <= field**2 * margin)
 
     # ---------------------------------------------------------- refinement
     def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
@@ -771,10 +988,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
         wide = g["width_deg"][live] > cfg.max_group_width_deg
-        suspect = misfit | wide
+        # A group narrower than half a beam that one echo does not explain is a noise
+        # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
+        # weak real echo is narrow too (its flanks under the threshold) but fits.
+        fragment = misfit & ~wide & (
+            g["width_deg"][live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
+        suspect = (misfit | wide) & ~fragment
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
-        keep = ~suspect
+        # The refined (rectangular) estimate of a single echo cannot be much above
+        # the group's (Hann) map peak; when it is, the group is a noise peak and the
+        # estimate the slow sinc leakage of a far stronger echo in another bin.
+        leak = snr > g["level"][live] * _MAX_REFINED_OVER_MAP
+        keep = ~suspect & ~leak & ~fragment
         parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
                   "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
         sus = np.nonzero(suspect)[0]
@@ -785,15 +1011,56 @@ class FmcwDbfRadar(RadarFrontEnd):
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
             q_of = np.nonzero(take)[0]
-            parts.append({"group": gg[q_of], "nu": nu[sus][q_of], "u": src_u[take],
+            # Each echo of a split gets its own beat (its own range and rate).
+            src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
+            if np.any(two):
+                src_nu[two] = self._split_beats(x[slot[sus][two]], src_u[two], nu[sus][two],
+                                                t_step)
+                # An echo whose own beat lies more than a bin from its group's is the
+                # leak of another bin's echo (which that bin's group reports): not this
+                # group's.
+                off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
+                take &= ~(off & two[:, None])
+                q_of = np.nonzero(take)[0]
+            parts.append({"group": gg[q_of], "nu": src_nu[take], "u": src_u[take],
                           "snr": src_snr[take],
                           "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
                           "split": two[q_of]})
         e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         e_out["frame"] = g["frame"][e_out["group"]]
         e_out["interval"] = g["interval"][e_out["group"]]
+        keep = ~self._echo_sidelobes(e_out, g)
+        e_out = {key: val[keep] for key, val in e_out.items()}
         e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
         return e_out
+
+    def _split_beats(self, x: np.ndarray, u: np.ndarray, nu: np.ndarray,
+                     t_step: float) -> np.ndarray:
+        """The beat of each echo of split groups, with the other echo nulled.
+
+        ``x`` (Q, K, N) are the raw samples of each split group's interval, ``u``
+        (Q, 2) its two echoes' sin(angle), ``nu`` (Q,) the group's common beat.
+        Echo i is beamed with a(u_i) made orthogonal to a(u_j) (the other echo
+        contributes nothing), and its beat refined by Newton from the group's:
+        two cars at one range but different speeds then keep their own rates.
+        """
+        k = self.config.n_channels
+        c = self._phasors(u.reshape(-1), self._elem).reshape(-1, 2, k)  # conj(a(u)), (Q, 2, K)
+        other = c[:, ::-1]
+        # w_i^H = a_i^H - (a_i^H a_j / K) a_j^H.
+        overlap = np.sum(c * np.conj(other), axis=2, keepdims=True) / k
+        w = c - overlap * other
+        z = np.einsum("qik,qkn->qin", w.astype(np.complex64), x).reshape(-1, x.shape[2])
+        # The echo's beat may be up to a couple of bins from the group's (an echo
+        # of a neighbouring bin seen in this group's snapshot): a coarse search
+        # first, so that Newton starts on the echo's own main lobe.
+        n = self.config.n_samples
+        grid = np.repeat(nu, 2)[:, None] + _SPLIT_BEAT_GRID_BINS[None, :] / n
+        tone = self._phasors(grid.reshape(-1), self._time).reshape(grid.shape + (n,))
+        best = np.argmax(np.abs(np.einsum("qn,qgn->qg", z, tone)), axis=1)
+        start = grid[np.arange(grid.shape[0]), best]
+        nu2 = self._newton_tone(z, self._time, self._deriv_time, start, t_step, 3)
+        return nu2.reshape(-1, 2)
 
     def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
         """Fit one or two echoes to each suspect group's snapshot, all groups at once.
@@ -814,8 +1081,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         nq = gg.size
         rows = np.arange(nq)
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
-        lo_deg = g["left_deg"][gg] - half_bw
-        hi_deg = g["right_deg"][gg] + half_bw
+        # The window spans the group's wide edges (two lobes in one run, say two cars
+        # abreast with no valley between them).
+        left_all, right_all = g["wide_left_deg"], g["wide_right_deg"]
+        lo_deg = left_all[gg] - half_bw
+        hi_deg = right_all[gg] + half_bw
         # Every other group of the same frame and interval: (suspect, other) candidates.
         key = g["frame"] * 2 + g["interval"]
         order = np.argsort(key, kind="stable")
@@ -828,11 +1098,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
                 & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
         ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
-        near = same & (ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])
+        # Near: inside the window, or a lobe of the same run that a valley cut off
+        # (its beams touch this group's): one fit must explain both.
+        touch = (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= 1) & (
+            (g["jmin"][oi] == g["jmax"][gg[qi]] + 1) | (g["jmax"][oi] + 1 == g["jmin"][gg[qi]]))
+        near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
         far = same & ~near
         lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
-        np.minimum.at(lo_deg, qi[near], g["left_deg"][oi[near]] - half_bw)
-        np.maximum.at(hi_deg, qi[near], g["right_deg"][oi[near]] + half_bw)
+        np.minimum.at(lo_deg, qi[near], left_all[oi[near]] - half_bw)
+        np.maximum.at(hi_deg, qi[near], right_all[oi[near]] + half_bw)
         fov = cfg.fov_half_angle_deg
         lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
         # Patent step S21: subtract the standard distribution at the typical angle.
@@ -871,6 +1145,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         us = fit.pair_u
         amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
+        # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
+        # they come out as inf and fail the cancellation test below.
+        amps = np.where(np.isfinite(amps) & (np.abs(amps) < 1e100), amps, np.inf)
         snrs = np.abs(amps) ** 2 * gain
         significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
         wide = g["width_deg"][gg] > cfg.max_group_width_deg
@@ -881,8 +1158,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         # The fit searched down to half the minimum separation: a best pair
         # closer than the minimum is an artefact (of an extended target, say).
         apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
+        # A second echo far weaker than the first is what an extended, glinting face
+        # leaves after a point fit (its residual), not a second target.
+        balanced = np.min(snrs, axis=1) * _MAX_SPLIT_LEVEL_RATIO >= np.max(snrs, axis=1)
         two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
-               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg))
+               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg)
+               & balanced)
         snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
                                              fit.single_u[:, None])[:, 0]) ** 2 * gain
         # No echo of its own when the single fit is at the noise (a sidelobe or a
@@ -921,7 +1202,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         a, b = up[ci], dn[cj]
         rr = cfg.beat_to_range_m((beat[a] + beat[b]) / 2.0)
         r_max = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
-        ok = (rr >= 0.0) & (rr <= r_max)
+        ok = (rr >= cfg.min_range_m) & (rr <= r_max)
         if cfg.pairing == "angle":
             dang = np.abs(ang[a] - ang[b])
             ok &= dang <= cfg.pair_angle_tolerance_deg
@@ -929,6 +1210,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                     + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
                     + np.abs(e["width_deg"][a] - e["width_deg"][b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
+            cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
+                e["frame"][a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -978,6 +1261,47 @@ class FmcwDbfRadar(RadarFrontEnd):
         pairs = [list(zip(pa[lo:hi].tolist(), pb[lo:hi].tolist(), strict=True))
                  for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
+
+    def _stationary_consistent(self, frame: np.ndarray, beat_up: np.ndarray,
+                               beat_down: np.ndarray, ang_deg: np.ndarray,
+                               nb: int) -> np.ndarray:
+        """Candidate pairs consistent with the frame's stationary world (radar-internal).
+
+        A stationary object seen at azimuth theta closes at v_ego cos(theta), so
+        the correct pairs of all the posts, parked cars and signs of a frame
+        share one value of s = -rate / cos(theta) (the ego speed), while a
+        mispairing of two neighbouring posts is off by the range difference's
+        beat (a 10 m gap: about 6 m/s). s is histogrammed over the frame's
+        candidates (0.25 m/s bins, summed over three); a peak of at least
+        ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
+        ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
+        assignment. The radar needs no ego speed for this; moving targets are
+        not affected, as their pairs do not fall into the peak.
+        """
+        cfg = self.config
+        out = np.zeros(frame.size, bool)
+        if frame.size < _STATIONARY_MIN_VOTES:
+            return out
+        rate = -cfg.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
+        speed = -rate / np.cos(np.radians(ang_deg))
+        nbin = int(_STATIONARY_MAX_MPS / _STATIONARY_BIN_MPS) + 2
+        sb = np.floor(speed / _STATIONARY_BIN_MPS).astype(np.int64)
+        inside = (sb >= 0) & (sb < nbin)
+        votes = np.bincount(frame[inside] * nbin + sb[inside], minlength=nb * nbin)
+        votes = votes.reshape(nb, nbin).astype(float)
+        smooth = votes + np.pad(votes[:, 1:], ((0, 0), (0, 1))) + np.pad(votes[:, :-1],
+                                                                         ((0, 0), (1, 0)))
+        peak = np.argmax(smooth, axis=1)
+        strong = smooth[np.arange(nb), peak] >= _STATIONARY_MIN_VOTES
+        centre = (peak + 0.5) * _STATIONARY_BIN_MPS
+        near = inside & strong[frame] & (np.abs(speed - centre[frame])
+                                         <= 1.5 * _STATIONARY_BIN_MPS)
+        # The stationary speed: the mean of the peak's candidates.
+        total = np.bincount(frame[near], weights=speed[near], minlength=nb)
+        count = np.bincount(frame[near], minlength=nb)
+        v_stat = total / np.maximum(count, 1)
+        out = inside & strong[frame] & (np.abs(speed - v_stat[frame]) <= _STATIONARY_TOL_MPS)
+        return out
 
     def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,
