@@ -1,29 +1,33 @@
 """A trained stable-baselines3 policy behind the controller interface.
 
-``LearnedController.load(path)`` takes the policy (.zip, PPO or SAC) and the
-VecNormalize statistics (.pkl) it was trained with. The statistics are frozen
-(``training=False``, ``norm_reward=False``) and applied by hand each step,
-exactly as VecNormalize does::
+``LearnedController.load(path)`` reads a policy directory in the plain-weights
+format (``controller.policy_io``): the policy's state_dict (``policy.pt``,
+read with ``torch.load(weights_only=True)``), the VecNormalize statistics
+(``vecnormalize.json``) and ``metadata.json``, from which the SB3 policy is
+rebuilt. Nothing is unpickled. The statistics are frozen and applied by hand
+each step, exactly as VecNormalize does::
 
     obs_n = clip((obs - obs_rms.mean) / sqrt(obs_rms.var + epsilon), -clip_obs, clip_obs)
 
 so acting needs no VecEnv. Actions are deterministic (the policy's mean) and
 clipped to the action space [-1, 1].
 
-``path`` is either the .zip itself (the statistics then come from
-``vecnormalize_path`` or the single .pkl beside it) or a directory holding a
-model and its statistics: ``metadata.json`` may name them ("model",
-"vecnormalize", "algo"); otherwise ``model.zip``/``policy.zip``/the only .zip
-and ``vecnormalize.pkl``/the only .pkl are used. The algorithm comes from
-``algo``, then the metadata, then the policy class recorded in the .zip
-(``stable_baselines3.sac.policies`` is SAC, an actor-critic policy with PPO's
-clip range is PPO), and as a last resort each of PPO and SAC is tried.
+An older pickled model (an SB3 ``.zip`` and a VecNormalize ``.pkl``) loads
+only with ``trust_pickle=True`` (``--trust-pickle`` on the command line) and a
+warning, since unpickling can run arbitrary code; ``radarbrake
+convert-policy`` turns one into the plain format. For such a model ``path`` is
+the .zip itself (the statistics then come from ``vecnormalize_path`` or the
+single .pkl beside it) or a directory holding both; ``metadata.json`` may name
+them ("model", "vecnormalize", "algo"). The algorithm comes from ``algo``,
+then the metadata, then the policy class recorded in the .zip, and as a last
+resort each of PPO and SAC is tried.
 """
 
 from __future__ import annotations
 
 import json
 import pickle
+import warnings
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from controller import policy_io
 from controller.base import Controller
 from radar.validation import require_choice, require_positive
 
@@ -56,6 +61,10 @@ def detect_algo(model_path: str | Path) -> str | None:
     if module == "stable_baselines3.common.policies" and "clip_range" in data:
         return "ppo"
     return None
+
+
+def _has_pickled_files(directory: Path) -> bool:
+    return any(directory.glob("*.zip")) or any(directory.glob("*.pkl"))
 
 
 def _only(directory: Path, pattern: str, preferred: tuple[str, ...]) -> Path | None:
@@ -150,12 +159,80 @@ class LearnedController(Controller):
         algo: str | None = None,
         normalize: bool = True,
         device: str = "cpu",
+        trust_pickle: bool = False,
     ) -> LearnedController:
-        """A controller from a saved model and its VecNormalize statistics (module docstring).
+        """A controller from a policy directory in the plain-weights format (module docstring).
 
-        ``normalize=False`` acts on raw observations (for a policy trained without
-        VecNormalize); otherwise missing statistics are an error.
+        An older pickled model (SB3 .zip + VecNormalize .pkl) is refused unless
+        ``trust_pickle=True``, which loads it with a warning: unpickling a file
+        can run arbitrary code. ``normalize=False`` acts on raw observations.
         """
+        if not isinstance(trust_pickle, bool):
+            raise ValueError(f"LearnedController.trust_pickle must be a bool, got {trust_pickle!r}")
+        p = Path(path)
+        if p.is_dir() and (p / policy_io.METADATA_FILE).is_file() and (
+            policy_io.is_plain_policy_dir(p) or not _has_pickled_files(p)
+        ):
+            return cls._load_plain(p, algo, normalize, device, vecnormalize_path)
+        if not p.exists():
+            raise ValueError(f"LearnedController.path {p} does not exist")
+        if not trust_pickle:
+            raise ValueError(
+                f"LearnedController.path {p} is not a plain-weights policy directory "
+                f"(no {policy_io.METADATA_FILE} declaring {policy_io.FORMAT!r}); a pickled "
+                "SB3 model can run arbitrary code when loaded. Convert it once with "
+                f"`radarbrake convert-policy {p} --out DIR --trust-pickle`, or pass "
+                "--trust-pickle (trust_pickle=True) if you trust where it came from"
+            )
+        return cls._load_pickled(p, vecnormalize_path, algo, normalize, device)
+
+    @classmethod
+    def _load_plain(
+        cls,
+        path: Path,
+        algo: str | None,
+        normalize: bool,
+        device: str,
+        vecnormalize_path: str | Path | None,
+    ) -> LearnedController:
+        if vecnormalize_path is not None:
+            raise ValueError(
+                "LearnedController.vecnormalize_path applies to pickled models only; a "
+                f"plain-weights directory carries its own {policy_io.STATS_FILE}"
+            )
+        policy, stats, meta = policy_io.read_policy_dir(path, device=device)
+        used = meta["policy"]["algo"]
+        if algo is not None and str(algo).lower() != used:
+            raise ValueError(
+                f"LearnedController.algo {algo!r} does not match the policy's {used!r}"
+            )
+        mean = var = None
+        if normalize and stats["norm_obs"]:
+            mean, var = stats["mean"], stats["var"]
+        out = cls(
+            policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used
+        )
+        out.source = {
+            "model": str(path / policy_io.WEIGHTS_FILE),
+            "vecnormalize": str(path / policy_io.STATS_FILE) if normalize else None,
+            "metadata": meta,
+        }
+        return out
+
+    @classmethod
+    def _load_pickled(
+        cls,
+        path: Path,
+        vecnormalize_path: str | Path | None,
+        algo: str | None,
+        normalize: bool,
+        device: str,
+    ) -> LearnedController:
+        warnings.warn(
+            f"LearnedController: unpickling {path} (trust_pickle=True); pickled models can run "
+            "arbitrary code. Convert it with `radarbrake convert-policy` to stop needing this",
+            stacklevel=3,
+        )
         model_path, stats_path, meta = resolve_files(path, vecnormalize_path)
         candidates: list[str]
         chosen = algo or meta.get("algo") or detect_algo(model_path)
@@ -172,7 +249,7 @@ class LearnedController(Controller):
                 used = name
                 break
             except Exception as exc:  # noqa: BLE001 - try the next algorithm, report all
-                errors.append(f"{name}: {exc}")
+                errors.append(f"{name}: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}")
         if model is None or used is None:
             raise ValueError(f"LearnedController could not load {model_path}: {'; '.join(errors)}")
 
@@ -184,13 +261,19 @@ class LearnedController(Controller):
                     f"LearnedController.vecnormalize_path: no VecNormalize .pkl found for "
                     f"{model_path}; pass vecnormalize_path or normalize=False"
                 )
-            with open(stats_path, "rb") as f:
-                stats = pickle.load(f)
-            stats.training = False
-            stats.norm_reward = False
-            if getattr(stats, "norm_obs", True):
-                mean, var = stats.obs_rms.mean, stats.obs_rms.var
-            clip_obs, epsilon = float(stats.clip_obs), float(stats.epsilon)
+            try:
+                with open(stats_path, "rb") as f:
+                    stats = pickle.load(f)
+                obs_rms = stats.obs_rms
+                norm_obs = bool(getattr(stats, "norm_obs", True))
+                clip_obs, epsilon = float(stats.clip_obs), float(stats.epsilon)
+            except Exception as exc:  # noqa: BLE001 - any unpickling failure is a bad file
+                raise ValueError(
+                    f"LearnedController.vecnormalize_path {stats_path} is not a VecNormalize "
+                    f"pickle: {type(exc).__name__}: {exc}"
+                ) from None
+            if norm_obs:
+                mean, var = obs_rms.mean, obs_rms.var
         out = cls(model, mean, var, clip_obs=clip_obs, epsilon=epsilon, algo=used)
         out.source = {
             "model": str(model_path),

@@ -20,11 +20,9 @@ import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from env.traffic import (
     CAR_LENGTH_M,
@@ -199,41 +197,6 @@ def _require_side(owner: str, field_name: str, value: float) -> int:
     if value not in (-1.0, 1.0):
         raise ValueError(f"{owner}.{field_name} must be -1 or +1, got {value!r}")
     return int(value)
-
-
-def dump_scenarios(scenarios: Iterable[Scenario]) -> str:
-    """YAML text of full specs (``load_scenarios`` reads it back to equal Scenarios)."""
-    docs = [s.to_dict() for s in scenarios]
-    return yaml.safe_dump({"scenarios": docs}, sort_keys=False)
-
-
-def load_scenarios(source: str | Path) -> list[Scenario]:
-    """Scenarios from a YAML file or YAML text.
-
-    The document is a list, or a mapping with a ``scenarios`` list, or one
-    scenario mapping. Each entry is a full spec, ``{family, params}``,
-    ``{name}`` of a library scenario, or ``{suite: name}`` for a whole suite.
-    """
-    if isinstance(source, Path) or (
-        isinstance(source, str) and "\n" not in source and source.endswith((".yaml", ".yml"))
-    ):
-        text = Path(source).read_text()
-    else:
-        text = str(source)
-    doc = yaml.safe_load(text)
-    if isinstance(doc, Mapping) and "scenarios" in doc:
-        doc = doc["scenarios"]
-    entries = doc if isinstance(doc, list) else [doc]
-    out: list[Scenario] = []
-    for i, entry in enumerate(entries):
-        if isinstance(entry, Mapping) and set(entry) == {"suite"}:
-            out.extend(suite(entry["suite"]))
-            continue
-        try:
-            out.append(Scenario.from_dict(entry))
-        except ValueError as exc:
-            raise ValueError(f"scenarios[{i}]: {exc}") from None
-    return out
 
 
 # --------------------------------------------------------------------------- families
@@ -768,3 +731,7 @@ __all__ = [
     "load_scenarios",
     "dump_scenarios",
 ]
+
+# The YAML loader and dumper live in env/scenario_io.py; re-exported here so that
+# ``from env.scenarios import load_scenarios`` keeps working.
+from env.scenario_io import dump_scenarios, load_scenarios  # noqa: E402

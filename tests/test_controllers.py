@@ -507,7 +507,7 @@ def test_learned_controller_saves_reloads_and_acts_like_the_policy(tmp_path, alg
 
     model, venv = _train_tiny(tmp_path, algo)
     assert detect_algo(tmp_path / "model.zip") == algo
-    ctrl = LearnedController.load(tmp_path)
+    ctrl = LearnedController.load(tmp_path, trust_pickle=True)  # an SB3 pickle: ours
     assert ctrl.algo == algo
     rng = np.random.default_rng(1)
     for _ in range(5):
@@ -528,14 +528,14 @@ def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(
     from controller.learned import LearnedController
 
     _train_tiny(tmp_path, "ppo")
-    by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo")
-    by_name = make_controller("learned", path=tmp_path)
+    by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo", trust_pickle=True)
+    by_name = make_controller("learned", path=tmp_path, trust_pickle=True)
     obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])
     np.testing.assert_array_equal(by_zip.act(obs, {}), by_name.act(obs, {}))
     (tmp_path / "vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="vecnormalize"):
-        LearnedController.load(tmp_path)
-    raw = LearnedController.load(tmp_path, normalize=False)
+        LearnedController.load(tmp_path, trust_pickle=True)
+    raw = LearnedController.load(tmp_path, normalize=False, trust_pickle=True)
     np.testing.assert_array_equal(raw.normalize(obs), obs)
 
 

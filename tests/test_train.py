@@ -55,7 +55,10 @@ def test_training_smoke_run_saves_resumes_reloads_and_acts(tmp_path):
     assert meta["timesteps"] == 512 and meta["seed"] == 3
     assert meta["training_distribution"]["scenario"] == "random"
     assert {"command", "git_revision", "wall_time_s"} <= set(meta)
-    assert latest_checkpoint(out)[2] == 512
+    assert meta["format"] == "radarbrake-policy/1"
+    assert latest_checkpoint(out).steps == 512
+    assert json.loads((out / "run.json").read_text())["status"] == "finished"
+    assert not list(out.rglob("*.zip")) and not list(out.rglob("*.pkl"))  # nothing pickled
 
     # Resume continues from the newest checkpoint: the step count goes on, not over.
     train(tiny_config(timesteps=768), out, resume=True, progress_bar=False)
@@ -83,8 +86,153 @@ def test_config_files_load_and_bad_values_name_the_field(tmp_path):
     bad.write_text("algo: ppo\nlearning_rate: 0.1\n")
     with pytest.raises(ValueError, match="learning_rate"):
         load_config("ppo", bad)
-    with pytest.raises(ValueError, match="no checkpoint"):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="not a training run directory"):
         train(tiny_config(), tmp_path / "empty", resume=True, progress_bar=False)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        train(tiny_config(), tmp_path / "absent", resume=True, progress_bar=False)
+
+
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        (dict(hyperparams={"n_steps": 64, "learning_rat": 0.1}), "learning_rat"),
+        (dict(policy_kwargs={"net_arc": [8]}), "net_arc"),
+        (dict(normalize={"norm_obs": True, "clip": 5.0}), "clip"),
+        (dict(env_kwargs=5), "env_kwargs"),
+        (dict(env_kwargs={"scenario": "CCRs", "radr": "mfcw"}), "radr"),
+        (dict(eval_scenarios="CCRs"), "eval_scenarios"),
+        (dict(timesteps=10**400), "timesteps"),
+        (dict(policy="CnnPolicy"), "policy"),
+    ],
+)
+def test_unknown_hyperparameters_and_bad_sections_are_errors_naming_the_key(changes, key):
+    with pytest.raises(ValueError, match=key):
+        tiny_config(**changes)
+
+
+def test_algo_flag_contradicting_the_config_file_is_a_usage_error(tmp_path, capsys):
+    from train.train import CONFIG_DIR, ConfigMismatch
+
+    with pytest.raises(ConfigMismatch, match="sac"):
+        load_config("ppo", CONFIG_DIR / "sac.yaml")
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algo", "ppo", "--config", str(CONFIG_DIR / "sac.yaml"),
+                  "--out", str(tmp_path / "o")])
+    assert exit_info.value.code == 2
+    assert "contradicts" in capsys.readouterr().err
+
+
+def test_a_fresh_run_refuses_a_non_empty_out_unless_forced(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    (out / "checkpoints").mkdir()
+    with pytest.raises(ValueError, match="not empty.*--resume.*--force"):
+        train(tiny_config(), out, progress_bar=False)
+    train(tiny_config(timesteps=256), out, force=True, progress_bar=False)
+    assert (out / "notes.txt").read_text() == "mine"  # --force clears only the run's own files
+    assert latest_checkpoint(out).steps == 256
+
+
+def test_resume_skips_a_corrupt_checkpoint_for_the_previous_complete_one(tmp_path):
+    from train.train import CHECKPOINT_PARAMS, read_run
+
+    out = tmp_path / "run"
+    train(tiny_config(timesteps=512, checkpoint_freq=256), out, progress_bar=False)
+    ckpts = sorted((out / "checkpoints").glob("step_*"))
+    assert [p.name for p in ckpts][-2:] == ["step_000000000256", "step_000000000512"]
+    newest = ckpts[-1] / CHECKPOINT_PARAMS
+    newest.write_bytes(newest.read_bytes()[:100])  # a full disk truncated it
+    with pytest.warns(UserWarning, match="skipping checkpoint.*truncated"):
+        assert latest_checkpoint(out).steps == 256
+    # A stray half-written temporary directory is never taken for a checkpoint.
+    (out / "checkpoints" / ".tmp-step_000000000768-x").mkdir()
+    with pytest.warns(UserWarning):
+        train(read_run(out)["config"], out, resume=True, progress_bar=False)
+    assert json.loads((out / "metadata.json").read_text())["resumed_from_steps"] == 256
+
+
+def _tiny_yaml(path, **kw) -> str:
+    import dataclasses
+
+    import yaml
+
+    cfg = dataclasses.asdict(tiny_config(**kw))
+    cfg["eval_scenarios"] = list(cfg["eval_scenarios"])
+    path.write_text(yaml.safe_dump(cfg))
+    return str(path)
+
+
+def _spawn_training(args, cwd):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "train.cli", "train", *args, "--no-progress"],
+        cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def _wait_for_checkpoint(out, proc, timeout_s=60.0):
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if list((out / "checkpoints").glob("step_*")):
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"training ended early: {proc.communicate()}")
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("no checkpoint appeared")
+
+
+def test_training_killed_with_sigkill_resumes_to_the_same_steps_and_config(tmp_path):
+    import signal
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=2048, checkpoint_freq=256,
+                        eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
+                                                      "n_epochs": 1})
+    out = tmp_path / "run"
+    proc = _spawn_training(["--config", config, "--out", str(out)], root)
+    _wait_for_checkpoint(out, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    recorded = json.loads((out / "run.json").read_text())
+    assert recorded["status"] == "running" and recorded["config"]["timesteps"] == 2048
+    assert not (out / "metadata.json").exists()
+    start = latest_checkpoint(out).steps
+    assert 256 <= start < 2048
+
+    assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["timesteps"] == 2048 and meta["resumed_from_steps"] == start
+    assert meta["config"] == recorded["config"]  # the run's own config, not the default
+
+
+def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
+    import signal
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=100_000, checkpoint_freq=256,
+                        eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
+                                                      "n_epochs": 1})
+    out = tmp_path / "run"
+    proc = _spawn_training(["--config", config, "--out", str(out)], root)
+    _wait_for_checkpoint(out, proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    last = latest_checkpoint(out)
+    assert last.steps > 256 or len(list((out / "checkpoints").glob("step_*"))) >= 2
 
 
 @pytest.mark.parametrize("command", [None, "radar", "train", "benchmark", "baseline", "demo"])

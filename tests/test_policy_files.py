@@ -1,0 +1,148 @@
+"""The plain-weights policy format: exact conversion, nothing unpickled, pickles only on trust."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from controller import policy_io
+from controller.learned import LearnedController
+
+SHIPPED = Path(__file__).resolve().parents[1] / "train" / "models"
+#: Observations (160 from shipped-policy rollouts of 5 library scenarios, 96 uniform in the
+#: observation box) and the pickled policy's outputs on them, recorded once from
+#: train/models/policy.zip + vecnormalize.pkl before they were converted and removed.
+REFERENCE = Path(__file__).resolve().parent / "data" / "shipped_policy_reference.npz"
+
+
+def test_shipped_policy_is_plain_weights_and_acts_exactly_as_the_pickled_one():
+    assert not list(SHIPPED.glob("*.zip")) and not list(SHIPPED.glob("*.pkl"))
+    ref = np.load(REFERENCE)
+    policy = LearnedController.load(SHIPPED)
+    normalized = np.array([policy.normalize(o) for o in ref["obs"]])
+    np.testing.assert_array_equal(normalized, ref["normalized"])
+    with torch.no_grad():
+        mean = policy.model.get_distribution(torch.as_tensor(normalized)).mode().numpy()
+    np.testing.assert_array_equal(mean, ref["mean_actions"])
+    actions = np.array([policy.act(o, {}) for o in ref["obs"]])
+    np.testing.assert_array_equal(actions, ref["actions"])
+    assert 0.2 < float(np.mean(ref["actions"] > 0)) < 0.8  # the batch exercises both outcomes
+
+
+def test_weights_are_read_with_weights_only_so_a_pickle_payload_never_runs(tmp_path):
+    d = tmp_path / "evil"
+    shutil.copytree(SHIPPED, d)
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    torch.save({"x": Payload()}, d / policy_io.WEIGHTS_FILE)
+    meta = json.loads((d / policy_io.METADATA_FILE).read_text())
+    meta["files"][policy_io.WEIGHTS_FILE] = policy_io.sha256_file(d / policy_io.WEIGHTS_FILE)
+    (d / policy_io.METADATA_FILE).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="not a torch weights file"):
+        LearnedController.load(d)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda d: (d / "policy.pt").write_bytes(b"garbage"), "digest"),
+        (lambda d: (d / "vecnormalize.json").unlink(), "missing vecnormalize.json"),
+        (lambda d: (d / "metadata.json").write_text("{not json"), "not valid JSON"),
+        (lambda d: (d / "metadata.json").write_text('{"format": "other"}'), "format"),
+    ],
+)
+def test_a_damaged_policy_directory_is_one_clear_error(tmp_path, damage, message):
+    d = tmp_path / "m"
+    shutil.copytree(SHIPPED, d)
+    damage(d)
+    with pytest.raises(ValueError, match=message):
+        LearnedController.load(d)
+
+
+def _pickled_model(tmp_path: Path) -> Path:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import env  # noqa: F401
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("RadarBrake-v0", scenario="CCRs")]))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, policy_kwargs={"net_arch": [8]})
+    d = tmp_path / "old"
+    d.mkdir()
+    model.save(str(d / "policy.zip"))
+    venv.save(str(d / "vecnormalize.pkl"))
+    return d
+
+
+def test_a_pickled_model_loads_only_with_trust_pickle_and_a_warning(tmp_path):
+    d = _pickled_model(tmp_path)
+    with pytest.raises(ValueError, match="trust-pickle"):
+        LearnedController.load(d)
+    with pytest.warns(UserWarning, match="unpickling"):
+        old = LearnedController.load(d, trust_pickle=True)
+    # Converting keeps the actions exactly.
+    from train import cli
+
+    argv = ["convert-policy", str(d), "--out", str(tmp_path / "new"), "--trust-pickle"]
+    assert cli.main(argv) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the converted policy loads without any warning
+        new = LearnedController.load(tmp_path / "new")
+    rng = np.random.default_rng(0)
+    space = new.model.observation_space
+    for obs in rng.uniform(space.low, space.high, size=(32, space.shape[0])).astype(np.float32):
+        np.testing.assert_array_equal(old.act(obs, {}), new.act(obs, {}))
+
+
+def test_a_garbage_model_file_is_a_clear_error_even_when_trusted(tmp_path):
+    bad = tmp_path / "model.zip"
+    bad.write_bytes(b"\x00not a zip")
+    with pytest.raises(ValueError, match="pickled SB3 model"):
+        LearnedController.load(bad)
+    (tmp_path / "vecnormalize.pkl").write_bytes(b"garbage")
+    with pytest.warns(UserWarning), pytest.raises(ValueError, match="could not load"):
+        LearnedController.load(bad, trust_pickle=True)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_a_saved_plain_policy_rebuilds_the_same_network_for_ppo_and_sac(tmp_path, algo):
+    import gymnasium as gym
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import env  # noqa: F401
+    from train.policy_export import save_policy_dir
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("RadarBrake-v0", scenario="CCRs")]))
+    kwargs = {"net_arch": [16, 8], "activation_fn": torch.nn.ReLU}
+    if algo == "ppo":
+        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0,
+                    policy_kwargs=kwargs)
+        model.learn(64)
+    else:
+        model = SAC("MlpPolicy", venv, learning_starts=16, batch_size=16, seed=0,
+                    policy_kwargs=kwargs)
+        model.learn(32)
+    save_policy_dir(tmp_path, model, policy_io.stats_to_json(venv), algo, {"note": "test"})
+    ctrl = LearnedController.load(tmp_path)
+    assert ctrl.algo == algo and ctrl.source["metadata"]["note"] == "test"
+    venv.training = False
+    rng = np.random.default_rng(2)
+    space = model.observation_space
+    for obs in rng.uniform(space.low, space.high, size=(16, space.shape[0])).astype(np.float32):
+        np.testing.assert_array_equal(ctrl.normalize(obs), venv.normalize_obs(obs))
+        expect, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+        np.testing.assert_array_equal(ctrl.act(obs, {}), np.clip(expect, -1, 1).reshape(1))
