@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from train.cli import positive_int
+
 DEMO_SUITE = "euroncap,fmvss127,false_activation"
 DEMO_CONTROLLERS = "stopping_distance,ttc,learned,oracle"
 
@@ -21,7 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", default="demo_out", type=Path, help="output directory (default demo_out)"
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="benchmark worker processes (default: every core)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="benchmark worker processes (default: every core)",
     )
     parser.add_argument(
         "--suite", default=DEMO_SUITE, help=f"benchmark suite (default {DEMO_SUITE})"

@@ -32,12 +32,25 @@ def demo_scene() -> Scene:
     ])
 
 
+def _save_png(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG atomically (a kill mid-write leaves the previous file)."""
+    import matplotlib.pyplot as plt
+
+    from train.atomic_io import atomic_write_with
+
+    atomic_write_with(path, lambda f: fig.savefig(f, format="png"))
+    plt.close(fig)
+    return path
+
+
 NAMES = ("car ahead", "roadside post", "car abreast (left)", "car abreast (right)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from train.cli import non_negative_int
+
     parser.add_argument("--out", required=True, type=Path, help="directory for the PNGs")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
         print(table)
         if pairing == "angle":
             fig = plots.beam_beat_maps(inter, "FMCW-DBF beam x beat maps (patent Figs. 3A/3B)")
-            written.append(plots.save(fig, out / "beam_beat_maps.png"))
-        written.append(plots.save(plots.detections_over_truth(
+            written.append(_save_png(fig, out / "beam_beat_maps.png"))
+        written.append(_save_png(plots.detections_over_truth(
             scene, dets, radar.config.fov_half_angle_deg, radar.config.max_range_m,
             f"pairing by {pairing.replace('_', ' ')}"), out / f"birdseye_{pairing}.png"))
     print("\nwrote " + ", ".join(str(p) for p in written))

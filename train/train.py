@@ -561,6 +561,23 @@ def _build_model(config: TrainConfig, venv: Any, out: Path, verbose: int):
     )
 
 
+def open_run(out_dir: str | Path, *, resume: bool, force: bool) -> tuple[dict, Checkpoint | None]:
+    """Check the run directory before any work: (run record so far, checkpoint to resume).
+
+    A fresh run refuses a non-empty directory unless ``force`` (which clears the
+    old run's files); ``resume`` needs the run's ``run.json`` and a complete checkpoint.
+    """
+    out = Path(out_dir)
+    if resume:
+        run_info = read_run(out)
+        ckpt = latest_checkpoint(out)
+        if ckpt is None:
+            raise ValueError(f"--resume: no complete checkpoint under {out / CHECKPOINT_DIR}")
+        return run_info, ckpt
+    _prepare_fresh_dir(out, force)
+    return {"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, None
+
+
 def train(
     config: TrainConfig,
     out_dir: str | Path,
@@ -578,6 +595,22 @@ def train(
     ``resume`` continues from the newest complete checkpoint. SIGINT saves a
     checkpoint and raises ``train.cli.Interrupted``.
     """
+    run_info, ckpt = open_run(out_dir, resume=resume, force=force)
+    return run_training(config, Path(out_dir), run_info, ckpt, progress_bar=progress_bar,
+                        command=command, verbose=verbose)
+
+
+def run_training(
+    config: TrainConfig,
+    out: Path,
+    run_info: dict[str, Any],
+    ckpt: Checkpoint | None,
+    *,
+    progress_bar: bool = True,
+    command: str | None = None,
+    verbose: int = 0,
+) -> Path:
+    """The work of ``train`` once ``open_run`` has accepted the directory."""
     import torch
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -588,18 +621,8 @@ def train(
     from train.policy_export import save_policy_dir
 
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give here
-    out = Path(out_dir)
     start = time.perf_counter()
-    if resume:
-        run_info = read_run(out)
-        ckpt = latest_checkpoint(out)
-        if ckpt is None:
-            raise ValueError(f"--resume: no complete checkpoint under {out / CHECKPOINT_DIR}")
-        previous_wall = float(run_info.get("wall_time_s", 0.0))
-    else:
-        _prepare_fresh_dir(out, force)
-        ckpt, previous_wall = None, 0.0
-        run_info = {"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    previous_wall = float(run_info.get("wall_time_s", 0.0)) if ckpt is not None else 0.0
     run_info.update(
         status="running",
         command=command or " ".join(sys.argv),
