@@ -6,6 +6,7 @@ prints its own table. The collected figures go to ``bench_out/results.json``.
     python -m benchmarks                 # all, full size
     python -m benchmarks --quick         # all, small sizes
     python -m benchmarks fmcw_accuracy   # one
+    python -m benchmarks env_soak        # 100,000 random-action env steps, no NaN/exception
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 from pathlib import Path
 
 import benchmarks
+from train.atomic_io import atomic_write_text
 
 
 def available() -> list[str]:
@@ -49,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         results[name] = importlib.import_module(f"benchmarks.{name}").run(quick=args.quick)
         print(f"({name}: {time.perf_counter() - start:.1f} s)", flush=True)
     path = out / "results.json"
-    path.write_text(json.dumps(results, indent=2, default=float))
+    atomic_write_text(path, json.dumps(results, indent=2, default=float))
     print(f"\nwrote {path}")
     return 0
 

@@ -96,8 +96,10 @@ def _fake_run(out: Path) -> None:
 
 
 @pytest.fixture
-def stubs(monkeypatch):
-    """Replace the long-running work with stubs that record that they ran."""
+def stubs(monkeypatch, tmp_path):
+    """Replace the long-running work with stubs that record that they ran; work in a
+    scratch directory, since default and fuzzed relative --out paths get created."""
+    monkeypatch.chdir(tmp_path)
     import train.benchmark as benchmark
     import train.convert_cmd as convert_cmd  # noqa: F401
     import train.policy_export as policy_export
@@ -231,6 +233,8 @@ _FLAGS = {
     "convert-policy": ["--out", "--trust-pickle", "--algo"],
 }
 _SWITCHES = {"--force", "--no-progress", "--trust-pickle"}
+#: Free text, kept relative (the test runs in a scratch directory): no absolute or parent paths.
+_TEXT = st.text(max_size=6).filter(lambda t: not t.startswith(("/", "~")) and ".." not in t)
 
 
 @st.composite
@@ -247,7 +251,7 @@ def _argv(draw, files):
         if draw(st.booleans()):
             argv.append(str(files[draw(st.sampled_from(_FILE_KEYS))]))
         elif draw(st.integers(0, 9)) > 0:
-            argv.append(draw(st.sampled_from(_VALUES) | st.text(max_size=6)))
+            argv.append(draw(st.sampled_from(_VALUES) | _TEXT))
     return argv
 
 

@@ -195,7 +195,7 @@ def test_training_killed_with_sigkill_resumes_to_the_same_steps_and_config(tmp_p
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=2048, checkpoint_freq=256,
+    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=640, checkpoint_freq=128,
                         eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
                                                       "n_epochs": 1})
     out = tmp_path / "run"
@@ -204,14 +204,14 @@ def test_training_killed_with_sigkill_resumes_to_the_same_steps_and_config(tmp_p
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     recorded = json.loads((out / "run.json").read_text())
-    assert recorded["status"] == "running" and recorded["config"]["timesteps"] == 2048
+    assert recorded["status"] == "running" and recorded["config"]["timesteps"] == 640
     assert not (out / "metadata.json").exists()
     start = latest_checkpoint(out).steps
-    assert 256 <= start < 2048
+    assert 128 <= start < 640
 
     assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0
     meta = json.loads((out / "metadata.json").read_text())
-    assert meta["timesteps"] == 2048 and meta["resumed_from_steps"] == start
+    assert meta["timesteps"] == 640 and meta["resumed_from_steps"] == start
     assert meta["config"] == recorded["config"]  # the run's own config, not the default
 
 
@@ -220,7 +220,7 @@ def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=100_000, checkpoint_freq=256,
+    config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=100_000, checkpoint_freq=128,
                         eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
                                                       "n_epochs": 1})
     out = tmp_path / "run"
@@ -231,8 +231,9 @@ def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
-    last = latest_checkpoint(out)
-    assert last.steps > 256 or len(list((out / "checkpoints").glob("step_*"))) >= 2
+    # The periodic checkpoint that was waited for, plus the one saved on SIGINT.
+    assert latest_checkpoint(out).steps >= 128
+    assert len(list((out / "checkpoints").glob("step_*"))) >= 2
 
 
 @pytest.mark.parametrize("command", [None, "radar", "train", "benchmark", "baseline", "demo"])
@@ -292,3 +293,38 @@ def test_benchmark_over_two_scenarios_writes_json_that_matches_the_schema(tmp_pa
     for name in ("benchmark.md", "outcome_grid.png", "time_series.png", "metrics.png"):
         assert (out / name).stat().st_size > 0
     assert "| controller |" in capsys.readouterr().out
+
+
+def test_a_failed_checkpoint_write_leaves_the_previous_checkpoint_whole(tmp_path, monkeypatch):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from train.train import CHECKPOINT_STATS, make_vec_env, save_checkpoint
+
+    config = tiny_config()
+    venv = VecNormalize(make_vec_env(config))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, policy_kwargs={"net_arch": [8]})
+    model.num_timesteps = 256
+    first = save_checkpoint(tmp_path, model, venv, "ppo")
+    before = {p.name: p.read_bytes() for p in first.path.iterdir()}
+
+    def full_disk(obj, f, *a, **k):
+        f.write(b"half a checkpoint")
+        raise OSError(28, "No space left on device")
+
+    model.num_timesteps = 512
+    monkeypatch.setattr(torch, "save", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        save_checkpoint(tmp_path, model, venv, "ppo")
+    monkeypatch.undo()
+    assert [p.name for p in (tmp_path / "checkpoints").iterdir()] == [first.path.name]
+    assert {p.name: p.read_bytes() for p in first.path.iterdir()} == before
+    assert latest_checkpoint(tmp_path).steps == 256
+
+    # A unit whose statistics are missing (killed between writes, in the old layout) is
+    # never resumed with fresh statistics: it is skipped, and with none left it is an error.
+    (first.path / CHECKPOINT_STATS).unlink()
+    with pytest.warns(UserWarning, match="vecnormalize.json is missing"):
+        assert latest_checkpoint(tmp_path) is None
+    venv.close()
