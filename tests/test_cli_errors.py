@@ -188,8 +188,7 @@ def test_the_issue_cases_are_each_one_clean_line_with_the_right_exit_code(files,
         code, err = _run(argv, capsys)
         last = err.strip().splitlines()[-1] if err.strip() else ""
         ok = code == want and text in last and last.startswith("radarbrake")
-        if want == 1:  # our own errors are exactly one line
-            ok = ok and len(err.strip().splitlines()) == 1
+        ok = ok and len(err.strip().splitlines()) == 1  # one line, usage errors included
         if not ok:
             failures.append((argv, code, err))
     assert not failures, failures
@@ -271,10 +270,10 @@ def test_fuzzed_argument_lists_never_give_a_traceback(files, stubs, capsys):
         code, err = _run(argv, capsys)
         assert code in (0, 1, 2), (argv, code, err)
         if code:
-            # argparse echoes the argument, which may itself hold a newline.
+            # One line (an echoed argument's own newlines are folded into it).
             lines = err.strip().split("\n")
-            assert any(line.startswith("radarbrake") and "error:" in line for line in lines), (
-                argv, err)
+            assert len(lines) == 1 and lines[0].startswith("radarbrake"), (argv, err)
+            assert "error:" in lines[0], (argv, err)
         codes[code] = codes.get(code, 0) + 1
 
     check()

@@ -104,11 +104,23 @@ def test_config_files_load_and_bad_values_name_the_field(tmp_path):
         (dict(eval_scenarios="CCRs"), "eval_scenarios"),
         (dict(timesteps=10**400), "timesteps"),
         (dict(policy="CnnPolicy"), "policy"),
+        (dict(normalize={"clip_obs": "abc"}), "clip_obs"),
+        (dict(normalize={"norm_obs": "yes"}), "norm_obs"),
     ],
 )
 def test_unknown_hyperparameters_and_bad_sections_are_errors_naming_the_key(changes, key):
     with pytest.raises(ValueError, match=key):
         tiny_config(**changes)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [dict(hyperparams={"n_steps": 0}), dict(hyperparams={"learning_rate": "fast"}),
+     dict(env_kwargs={"scenario": "random", "radar_overrides": {"foo": 1}})],
+)
+def test_values_that_sb3_or_the_env_reject_are_one_value_error(tmp_path, changes):
+    with pytest.raises(ValueError, match="do not fit"):
+        train(tiny_config(**changes), tmp_path / "run", progress_bar=False)
 
 
 def test_algo_flag_contradicting_the_config_file_is_a_usage_error(tmp_path, capsys):

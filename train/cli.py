@@ -14,6 +14,7 @@ import math
 import os
 import sys
 import tempfile
+import typing
 from pathlib import Path
 
 # name -> (module, one-line help)
@@ -123,9 +124,17 @@ def _expected(exc: BaseException) -> bool:
     return pickle is not None and isinstance(exc, pickle.UnpicklingError)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (the problem and where to find help)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        text = " ".join(message.split("\n"))
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; only ``command``'s module is imported to add its arguments."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="radarbrake", description="Signal-level radar and emergency-braking laboratory."
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

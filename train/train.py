@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from radar.validation import require_choice, require_int
+from radar.validation import require_choice, require_int, require_positive
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 ALGOS = ("ppo", "sac")
@@ -164,6 +164,13 @@ class TrainConfig:
 
             require_choice("TrainConfig", "policy_kwargs.activation_fn", act, ACTIVATIONS)
         set_(self, "normalize", _check_mapping("normalize", self.normalize, list(_NORMALIZE_KEYS)))
+        for key, value in self.normalize.items():
+            if key.startswith("norm_"):
+                if not isinstance(value, bool):
+                    raise ValueError(f"TrainConfig.normalize.{key} must be true or false, "
+                                     f"got {value!r}")
+            else:
+                require_positive("TrainConfig", f"normalize.{key}", value)
         set_(self, "env_kwargs", _check_mapping(
             "env_kwargs", self.env_kwargs, _allowed(RadarBrakeEnv, {"self", "render_mode"})))
         try:
@@ -639,19 +646,41 @@ def run_training(
         atomic_write_json(out / RUN_FILE, run_info, indent=2, default=str)
 
     write_run()
-    venv = VecNormalize(
-        make_vec_env(config), gamma=config.hyperparams.get("gamma", 0.99), **config.normalize
-    )
-    model = _build_model(config, venv, out, verbose)
+    # The config reaches RadarBrakeEnv and SB3 here; what they reject (some with
+    # TypeError or a bare assert) is a bad config, reported as one ValueError.
+    try:
+        venv = VecNormalize(
+            make_vec_env(config), gamma=config.hyperparams.get("gamma", 0.99), **config.normalize
+        )
+    except TypeError as exc:
+        raise ValueError(f"TrainConfig.env_kwargs/normalize do not fit: {exc}") from None
+    try:
+        model = _build_model(config, venv, out, verbose)
+    except (TypeError, AssertionError) as exc:
+        venv.close()
+        raise ValueError(
+            f"TrainConfig.hyperparams/policy_kwargs do not fit {config.algo}: {exc}"
+        ) from None
     if ckpt is not None:
-        load_checkpoint_into(ckpt, model, venv)
+        try:
+            load_checkpoint_into(ckpt, model, venv)
+        except (RuntimeError, KeyError, ValueError) as exc:
+            venv.close()
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
+            raise ValueError(
+                f"checkpoint {ckpt.path} does not fit the run's config: {first}"
+            ) from None
 
     def save() -> None:
         save_checkpoint(out, model, venv, config.algo)
         write_run(wall_time_s=round(previous_wall + time.perf_counter() - start, 1),
                   checkpoint_steps=int(model.num_timesteps))
 
-    eval_env, n_eval = _make_eval_env(config)
+    try:
+        eval_env, n_eval = _make_eval_env(config)
+    except TypeError as exc:
+        venv.close()
+        raise ValueError(f"TrainConfig.env_kwargs/eval_scenarios do not fit: {exc}") from None
     eval_env = VecNormalize(
         eval_env, training=False, norm_reward=False, clip_obs=config.normalize.get("clip_obs", 10.0)
     )
