@@ -16,29 +16,58 @@ from controller import policy_io
 from controller.learned import LearnedController
 
 SHIPPED = Path(__file__).resolve().parents[1] / "train" / "models"
-#: Observations (160 from shipped-policy rollouts of 5 library scenarios, 96 uniform in the
+DATA = Path(__file__).resolve().parent / "data"
+#: The 800k-step PPO policy shipped until the plain format, as `radarbrake convert-policy`
+#: wrote it (a copy, so the check survives a new shipped policy).
+CONVERTED = DATA / "ppo_800k_converted"
+#: Observations (160 from policy rollouts of 5 library scenarios, 96 uniform in the
 #: observation box) and the pickled policy's outputs on them, recorded once from
 #: train/models/policy.zip + vecnormalize.pkl before they were converted and removed.
-REFERENCE = Path(__file__).resolve().parent / "data" / "shipped_policy_reference.npz"
+REFERENCE = DATA / "shipped_policy_reference.npz"
+PICKLED_SHA256 = "33971100cc5ecb1862001942603fa24479f5ef47373f8766b9f3a0c3f592643d"
 
 
-def test_shipped_policy_is_plain_weights_and_acts_exactly_as_the_pickled_one():
-    assert not list(SHIPPED.glob("*.zip")) and not list(SHIPPED.glob("*.pkl"))
+def act(ctrl: LearnedController, obs: np.ndarray) -> np.ndarray:
+    """``ctrl.act`` whether it takes (obs) or (obs, info)."""
+    import inspect
+
+    n = len(inspect.signature(ctrl.act).parameters)
+    return ctrl.act(obs) if n == 1 else ctrl.act(obs, {})
+
+
+def test_the_converted_policy_acts_exactly_as_the_pickled_one_did():
     ref = np.load(REFERENCE)
-    policy = LearnedController.load(SHIPPED)
+    policy = LearnedController.load(CONVERTED)
+    assert policy.source["metadata"]["converted_from"]["files"]["policy.zip"] == PICKLED_SHA256
     normalized = np.array([policy.normalize(o) for o in ref["obs"]])
     np.testing.assert_array_equal(normalized, ref["normalized"])
     with torch.no_grad():
         mean = policy.model.get_distribution(torch.as_tensor(normalized)).mode().numpy()
     np.testing.assert_array_equal(mean, ref["mean_actions"])
-    actions = np.array([policy.act(o, {}) for o in ref["obs"]])
+    actions = np.array([act(policy, o) for o in ref["obs"]])
     np.testing.assert_array_equal(actions, ref["actions"])
     assert 0.2 < float(np.mean(ref["actions"] > 0)) < 0.8  # the batch exercises both outcomes
 
 
+def test_the_shipped_policy_is_plain_weights_and_loads_without_unpickling(monkeypatch):
+    import pickle
+
+    assert not list(SHIPPED.glob("*.zip")) and not list(SHIPPED.glob("*.pkl"))
+
+    def refuse(*a, **k):
+        raise AssertionError("pickle.load was called")
+
+    monkeypatch.setattr(pickle, "load", refuse)
+    monkeypatch.setattr(pickle, "loads", refuse)
+    policy = LearnedController.load(SHIPPED)
+    ref = np.load(REFERENCE)
+    actions = np.array([act(policy, o) for o in ref["obs"]])
+    assert np.all(np.isfinite(actions)) and np.all(np.abs(actions) <= 1.0)
+
+
 def test_weights_are_read_with_weights_only_so_a_pickle_payload_never_runs(tmp_path):
     d = tmp_path / "evil"
-    shutil.copytree(SHIPPED, d)
+    shutil.copytree(CONVERTED, d)
     marker = tmp_path / "pwned"
 
     class Payload:
@@ -65,7 +94,7 @@ def test_weights_are_read_with_weights_only_so_a_pickle_payload_never_runs(tmp_p
 )
 def test_a_damaged_policy_directory_is_one_clear_error(tmp_path, damage, message):
     d = tmp_path / "m"
-    shutil.copytree(SHIPPED, d)
+    shutil.copytree(CONVERTED, d)
     damage(d)
     with pytest.raises(ValueError, match=message):
         LearnedController.load(d)
@@ -104,7 +133,7 @@ def test_a_pickled_model_loads_only_with_trust_pickle_and_a_warning(tmp_path):
     rng = np.random.default_rng(0)
     space = new.model.observation_space
     for obs in rng.uniform(space.low, space.high, size=(32, space.shape[0])).astype(np.float32):
-        np.testing.assert_array_equal(old.act(obs, {}), new.act(obs, {}))
+        np.testing.assert_array_equal(act(old, obs), act(new, obs))
 
 
 def test_a_garbage_model_file_is_a_clear_error_even_when_trusted(tmp_path):
@@ -145,4 +174,4 @@ def test_a_saved_plain_policy_rebuilds_the_same_network_for_ppo_and_sac(tmp_path
     for obs in rng.uniform(space.low, space.high, size=(16, space.shape[0])).astype(np.float32):
         np.testing.assert_array_equal(ctrl.normalize(obs), venv.normalize_obs(obs))
         expect, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
-        np.testing.assert_array_equal(ctrl.act(obs, {}), np.clip(expect, -1, 1).reshape(1))
+        np.testing.assert_array_equal(act(ctrl, obs), np.clip(expect, -1, 1).reshape(1))

@@ -68,8 +68,11 @@ def test_training_smoke_run_saves_resumes_reloads_and_acts(tmp_path):
     policy = LearnedController.load(out)
     e = gym.make("RadarBrake-v0", scenario="CCRs_30kph_100pct")
     obs, info = e.reset(seed=0)
+    import inspect
+
+    one_arg = len(inspect.signature(policy.act).parameters) == 1  # act(obs) or act(obs, info)
     for _ in range(5):
-        action = policy.act(obs, info)
+        action = policy.act(obs) if one_arg else policy.act(obs, info)
         assert action.shape == (1,) and np.all(np.abs(action) <= 1.0)
         obs, _, terminated, truncated, info = e.step(action)
         if terminated or truncated:
