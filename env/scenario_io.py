@@ -43,7 +43,12 @@ _UnionType = type(int | None)
 # --------------------------------------------------------------------------- YAML
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+#: libyaml's parser when PyYAML has it (the same safe constructors, several times faster).
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_SafeDumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+class _UniqueKeyLoader(_SafeLoader):
     """PyYAML's SafeLoader, except that a key given twice in one mapping is an error."""
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -303,7 +308,7 @@ def load_scenarios(source: str | Path) -> list[Scenario]:
 def dump_scenarios(scenarios: Iterable[Scenario]) -> str:
     """YAML text of full specs (``load_scenarios`` reads it back to equal Scenarios)."""
     docs = [s.to_dict() for s in scenarios]
-    return yaml.safe_dump({"scenarios": docs}, sort_keys=False)
+    return yaml.dump({"scenarios": docs}, Dumper=_SafeDumper, sort_keys=False)
 
 
 __all__ = ["load_scenarios", "dump_scenarios", "safe_load_yaml", "read_yaml_file"]

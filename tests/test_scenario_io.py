@@ -117,6 +117,7 @@ _VALUES = st.recursive(
 )
 _BASE = dump_scenarios([get_scenario("CutIn_80kph_50kph"), get_scenario("CCRb_50kph_12m_6mps2")])
 _BASE_DOC = yaml.safe_load(_BASE)
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 _PATHS = [
     ("name",), ("ego_speed_kph",), ("mu",), ("agents",), ("agents", 0), ("agents", 0, "x_m"),
     ("agents", 0, "behaviour"), ("agents", 0, "behaviour", "type"),
@@ -174,9 +175,10 @@ def test_fuzzed_yaml_documents_load_or_give_a_clean_value_error(data):
     if kind == "mutated":
         path = data.draw(st.sampled_from(_PATHS))
         doc = _mutate(_BASE_DOC, path, data.draw(_VALUES))
-        text = yaml.safe_dump(doc)
+        text = yaml.dump(doc, Dumper=_DUMPER)
     elif kind == "random":
-        text = yaml.safe_dump(data.draw(st.one_of(_VALUES, st.lists(_VALUES, max_size=3))))
+        doc = data.draw(st.one_of(_VALUES, st.lists(_VALUES, max_size=3)))
+        text = yaml.dump(doc, Dumper=_DUMPER)
     else:
         text = _text_mutation(data)
     _check_clean(text)

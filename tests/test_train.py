@@ -154,18 +154,20 @@ def test_resume_skips_a_corrupt_checkpoint_for_the_previous_complete_one(tmp_pat
     from train.train import CHECKPOINT_PARAMS, read_run
 
     out = tmp_path / "run"
-    train(tiny_config(timesteps=512, checkpoint_freq=256), out, progress_bar=False)
+    fast = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    train(tiny_config(timesteps=256, checkpoint_freq=128, hyperparams=fast), out,
+          progress_bar=False)
     ckpts = sorted((out / "checkpoints").glob("step_*"))
-    assert [p.name for p in ckpts][-2:] == ["step_000000000256", "step_000000000512"]
+    assert [p.name for p in ckpts] == ["step_000000000128", "step_000000000256"]
     newest = ckpts[-1] / CHECKPOINT_PARAMS
     newest.write_bytes(newest.read_bytes()[:100])  # a full disk truncated it
     with pytest.warns(UserWarning, match="skipping checkpoint.*truncated"):
-        assert latest_checkpoint(out).steps == 256
+        assert latest_checkpoint(out).steps == 128
     # A stray half-written temporary directory is never taken for a checkpoint.
-    (out / "checkpoints" / ".tmp-step_000000000768-x").mkdir()
+    (out / "checkpoints" / ".tmp-step_000000000384-x").mkdir()
     with pytest.warns(UserWarning):
         train(read_run(out)["config"], out, resume=True, progress_bar=False)
-    assert json.loads((out / "metadata.json").read_text())["resumed_from_steps"] == 256
+    assert json.loads((out / "metadata.json").read_text())["resumed_from_steps"] == 128
 
 
 def _tiny_yaml(path, **kw) -> str:
@@ -230,25 +232,35 @@ def test_training_killed_with_sigkill_resumes_to_the_same_steps_and_config(tmp_p
     assert meta["config"] == recorded["config"]  # the run's own config, not the default
 
 
-def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
+def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, capsys):
+    import os
     import signal
-    from pathlib import Path
+    import threading
+    import time
 
-    root = Path(__file__).resolve().parents[1]
     config = _tiny_yaml(tmp_path / "tiny.yaml", timesteps=100_000, checkpoint_freq=128,
                         eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
                                                       "n_epochs": 1})
     out = tmp_path / "run"
-    proc = _spawn_training(["--config", config, "--out", str(out)], root)
-    _wait_for_checkpoint(out, proc)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+
+    def interrupt_after_first_checkpoint():
+        # A checkpoint exists only inside learn(), where the run's SIGINT handler is set.
+        deadline = time.monotonic() + 60.0
+        while not list((out / "checkpoints").glob("step_*")) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_after_first_checkpoint, daemon=True).start()
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--config", config, "--out", str(out), "--no-progress"])
+    assert exit_info.value.code == 130
+    err = capsys.readouterr().err
+    assert err.startswith("radarbrake train: interrupted: saved a checkpoint") and "--resume" in err
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
     # The periodic checkpoint that was waited for, plus the one saved on SIGINT.
     assert latest_checkpoint(out).steps >= 128
     assert len(list((out / "checkpoints").glob("step_*"))) >= 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
 
 
 @pytest.mark.parametrize("command", [None, "radar", "train", "benchmark", "baseline", "demo"])
