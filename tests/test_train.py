@@ -230,6 +230,8 @@ def test_training_killed_with_sigkill_resumes_to_the_same_steps_and_config(tmp_p
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["timesteps"] == 640 and meta["resumed_from_steps"] == start
     assert meta["config"] == recorded["config"]  # the run's own config, not the default
+    assert "--config" in meta["command"] and "--resume" not in meta["command"]
+    assert "--resume" in json.loads((out / "run.json").read_text())["resume_commands"][0]
 
 
 def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, capsys):

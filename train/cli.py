@@ -157,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     command = next((a for a in args_list if a in COMMANDS), None)
     parser = build_parser(command)
     args = parser.parse_args(args_list)  # SystemExit(2) with a usage line on bad arguments
+    args.argv = args_list  # the command as given, for what a run records
     prefix = f"radarbrake {args.command}: error:"
     try:
         if getattr(args, "out", None) is not None:

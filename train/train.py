@@ -630,9 +630,12 @@ def run_training(
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give here
     start = time.perf_counter()
     previous_wall = float(run_info.get("wall_time_s", 0.0)) if ckpt is not None else 0.0
+    this_command = command or " ".join(sys.argv)
+    if "command" in run_info:  # a resume: the run's command stays the one that started it
+        run_info["resume_commands"] = [*run_info.get("resume_commands", []), this_command]
     run_info.update(
         status="running",
-        command=command or " ".join(sys.argv),
+        command=run_info.get("command", this_command),
         git_revision=_git_revision(),
         config=dataclasses.asdict(config),
         versions=_versions(),
@@ -799,7 +802,7 @@ def run(args) -> int:
     config = _config_from_args(args)
     if not args.resume:
         prepare_out_dir(out)
-    command = "radarbrake " + " ".join(sys.argv[1:]) if sys.argv else None
+    command = "radarbrake " + " ".join(getattr(args, "argv", sys.argv[1:]))
     path = train(
         config,
         out,
