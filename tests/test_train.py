@@ -357,3 +357,41 @@ def test_a_failed_checkpoint_write_leaves_the_previous_checkpoint_whole(tmp_path
     with pytest.warns(UserWarning, match="vecnormalize.json is missing"):
         assert latest_checkpoint(tmp_path) is None
     venv.close()
+
+
+_CFG_KEYS = ["algo", "timesteps", "n_envs", "seed", "vec_env", "env_kwargs", "eval_scenarios",
+             "eval_freq", "checkpoint_freq", "policy", "policy_kwargs", "hyperparams",
+             "normalize", "scenario", "radar", "net_arch", "n_steps", "gamma", "clip_obs",
+             "norm_obs", "learning_rate", "activation_fn", "bogus"]
+
+
+def test_fuzzed_training_configs_load_or_give_a_clean_value_error(tmp_path):
+    import yaml
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    scalars = st.one_of(st.none(), st.booleans(), st.integers(-(10**20), 10**20), st.floats(),
+                        st.text(max_size=5))
+    values = st.recursive(
+        scalars,
+        lambda inner: st.one_of(st.lists(inner, max_size=3),
+                                st.dictionaries(st.sampled_from(_CFG_KEYS), inner, max_size=4)),
+        max_leaves=10,
+    )
+    path = tmp_path / "config.yaml"
+    outcomes = {"loaded": 0, "error": 0}
+
+    @settings(max_examples=200, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.dictionaries(st.sampled_from(_CFG_KEYS), values, max_size=6),
+           st.sampled_from([None, "ppo", "sac"]))
+    def check(doc, algo):
+        path.write_text(yaml.safe_dump(doc))
+        try:
+            load_config(algo, path)
+            outcomes["loaded"] += 1
+        except ValueError:
+            outcomes["error"] += 1
+
+    check()
+    assert sum(outcomes.values()) >= 200 and outcomes["error"] > 0
