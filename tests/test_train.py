@@ -124,6 +124,7 @@ def test_unknown_hyperparameters_and_bad_sections_are_errors_naming_the_key(chan
 def test_values_that_sb3_or_the_env_reject_are_one_value_error(tmp_path, changes):
     with pytest.raises(ValueError, match="do not fit"):
         train(tiny_config(**changes), tmp_path / "run", progress_bar=False)
+    assert list((tmp_path / "run").iterdir()) == []  # so a corrected retry needs no --force
 
 
 def test_algo_flag_contradicting_the_config_file_is_a_usage_error(tmp_path, capsys):

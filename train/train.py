@@ -648,7 +648,6 @@ def run_training(
         run_info.update(changes)
         atomic_write_json(out / RUN_FILE, run_info, indent=2, default=str)
 
-    write_run()
     # The config reaches RadarBrakeEnv and SB3 here; what they reject (some with
     # TypeError or a bare assert) is a bad config, reported as one ValueError.
     try:
@@ -688,6 +687,8 @@ def run_training(
         eval_env, training=False, norm_reward=False, clip_obs=config.normalize.get("clip_obs", 10.0)
     )
     per_call = max(config.n_envs, 1)  # EvalCallback counts vectorised steps
+    # Everything accepted the config: the run starts, and says so before it learns.
+    write_run()
     try:
         with _SigintFlag() as stop:
             callbacks = CallbackList([
