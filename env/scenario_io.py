@@ -158,7 +158,7 @@ def _check_number_map(path: str, value: Any) -> None:
     for k, v in value.items():
         if not isinstance(k, str):
             raise ValueError(f"{path}: keys must be strings, got {k!r}")
-        _check_scalar(f"{path}.{k}", v, float)
+        _check_scalar(f"{path}.{k}" if k.isidentifier() else f"{path}[{k!r}]", v, float)
 
 
 def _check_behaviour(path: str, b: Any) -> None:
