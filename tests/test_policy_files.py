@@ -175,3 +175,31 @@ def test_a_saved_plain_policy_rebuilds_the_same_network_for_ppo_and_sac(tmp_path
         np.testing.assert_array_equal(ctrl.normalize(obs), venv.normalize_obs(obs))
         expect, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
         np.testing.assert_array_equal(act(ctrl, obs), np.clip(expect, -1, 1).reshape(1))
+
+
+def test_a_failed_policy_write_leaves_the_previous_policy_loadable(tmp_path, monkeypatch):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import env  # noqa: F401
+    import train.atomic_io as atomic_io
+    from train.policy_export import save_policy_dir
+
+    d = tmp_path / "m"
+    shutil.copytree(CONVERTED, d)
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("RadarBrake-v0", scenario="CCRs")]))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, policy_kwargs={"net_arch": [8]})
+
+    def full_disk(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(atomic_io.os, "fsync", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        save_policy_dir(d, model, policy_io.stats_to_json(venv), "ppo")
+    monkeypatch.undo()
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before  # no temporary file left
+    ref = np.load(REFERENCE)
+    policy = LearnedController.load(d)
+    np.testing.assert_array_equal(np.array([act(policy, o) for o in ref["obs"]]), ref["actions"])
