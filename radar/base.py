@@ -7,6 +7,7 @@ one, never a second implementation.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Any
@@ -14,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from radar.detections import Detections
+from radar.faults import FaultInjector, RadarFaults, mirrored_scene
 from radar.scene import Scene
 from radar.validation import require_generator
 
@@ -23,6 +25,11 @@ class RadarFrontEnd(ABC):
 
     #: Dimensions of one frame's raw signal (without the batch axis).
     signal_ndim: int
+    #: Axis of the receive channels within one frame (None: no array), for per-channel blockage.
+    channel_axis: int | None = None
+    #: The faults this radar suffers (``radar.faults``); a radar sets them with ``_init_faults``.
+    faults: RadarFaults = RadarFaults()
+    _injector: FaultInjector | None = None
 
     @property
     @abstractmethod
@@ -39,17 +46,91 @@ class RadarFrontEnd(ABC):
     ) -> list[Detections] | tuple[list[Detections], list[Any]]:
         """Detections per frame (and the intermediate products if asked)."""
 
+    @property
+    def sample_noise_power(self) -> float:
+        """Receiver noise power per complex sample, in the signal's own units."""
+        raise NotImplementedError(f"{type(self).__name__} does not state its sample noise power, "
+                                  "so it cannot model blockage or noise bursts")
+
+    def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
+        """The interferers' contribution to ``n_frames`` raw frames (``faults.interferers``)."""
+        raise ValueError(f"{type(self).__name__} does not model mutual interference")
+
+    def _init_faults(self, faults: RadarFaults | None) -> None:
+        """Adopt ``faults`` (None: a healthy radar); called from each radar's ``__init__``."""
+        faults = RadarFaults() if faults is None else faults
+        if not isinstance(faults, RadarFaults):
+            raise ValueError(f"faults must be a radar.RadarFaults, got {type(faults).__name__}")
+        if (not isinstance(faults.blockage_db, float) and self.channel_axis is None):
+            raise ValueError(f"{type(self).__name__} has no receive array: RadarFaults.blockage_db "
+                             "must be one number, not per channel")
+        self.faults = faults
+        self._injector = None if faults.healthy else FaultInjector(faults)
+
+    @property
+    def keeps_state(self) -> bool:
+        """True when a cycle's output depends on earlier cycles (so instances are not shared)."""
+        return type(self).reset is not RadarFrontEnd.reset or self.faults.has_memory
+
     def reset(self) -> None:
-        """Forget state kept across cycles (none by default)."""
-        return None
+        """Forget state kept across cycles (the fault process's memory; a subclass adds its own)."""
+        if self._injector is not None:
+            self._injector.reset()
 
     def synthesize(self, scene: Scene | Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes."""
         require_generator(rng)
         if isinstance(scene, Scene):
-            return self._synthesize_batch([_check_scene(scene, "scene")], rng)[0]
+            return self._synthesize_with_faults([_check_scene(scene, "scene")], rng)[0][0]
         scenes = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scene)]
-        return self._synthesize_batch(scenes, rng)
+        return self._synthesize_with_faults(scenes, rng)[0]
+
+    def _synthesize_with_faults(
+        self, scenes: list[Scene], rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Raw signals with this cycle's faults, each where it happens; and the dropped flags.
+
+        Order of the physics: guardrail images join the scene; echoes and
+        interference reach the radome together, where a blockage attenuates
+        both; then the receiver adds its noise (raised in a noise-burst cycle);
+        a frozen buffer finally repeats the previous cycle's samples.
+        """
+        inj = self._injector
+        if inj is None:
+            return self._synthesize_batch(scenes, rng), None
+        f = self.faults
+        cycle = inj.draw(len(scenes), rng)
+        if f.multipath_ghost:
+            scenes = [mirrored_scene(s, f.guardrail_y_m, f.multipath_loss_db) for s in scenes]
+        signals = self._synthesize_batch(scenes, rng)
+        if f.interferers:
+            signals += self._interference(len(scenes), rng).astype(np.complex64, copy=False)
+        extra = np.zeros(signals.shape[0], np.float32)  # noise power to add, per frame
+        if f.blockage_db != 0.0:
+            # Echoes (and interference) through the dirty radome lose X dB; the
+            # receiver noise behind it does not: scale all, then top the noise up.
+            gain = self._blockage_gain(signals.ndim)
+            signals *= gain
+            signals += _noise(rng, signals.shape, self.sample_noise_power) * np.sqrt(1 - gain**2)
+        extra += (cycle.noise_gain**2 - 1.0) * self.sample_noise_power
+        burst = np.flatnonzero(extra > 0.0)
+        if burst.size:
+            signals[burst] += _noise(rng, signals[burst].shape, 1.0) * np.sqrt(
+                extra[burst]).reshape((-1,) + (1,) * (signals.ndim - 1))
+        return inj.freeze(signals, cycle), cycle.dropped
+
+    def _blockage_gain(self, ndim: int) -> np.ndarray:
+        """Amplitude factor of the blockage, broadcastable over a batch of frames."""
+        b = self.faults.blockage_db
+        if isinstance(b, float):
+            return np.float32(10.0 ** (-b / 20.0))
+        n_ch = self._channel_count()
+        shape = [1] * ndim
+        shape[1 + self.channel_axis] = n_ch
+        return self.faults.channel_gain(n_ch).reshape(shape)
+
+    def _channel_count(self) -> int:
+        return int(self.config.n_channels)
 
     def process(self, signal: np.ndarray, return_intermediate: bool = False):
         """Detections from a raw signal; a leading batch axis gives a list of them.
@@ -76,15 +157,33 @@ class RadarFrontEnd(ABC):
         return out[0] if single else out
 
     def observe_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> list[Detections]:
-        """Synthesize and process many scenes in one vectorised call."""
-        scenes = list(scenes)
+        """Synthesize and process many scenes in one vectorised call.
+
+        A cycle lost to ``faults.dropout_prob`` gives no detections (the one
+        fault that is not at signal level); its frame is still synthesised, so
+        the random stream does not depend on which cycles drop.
+        """
+        require_generator(rng)
+        scenes = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scenes)]
         if not scenes:
             return []
-        return self.process(self.synthesize(scenes, rng))
+        signals, dropped = self._synthesize_with_faults(scenes, rng)
+        dets = self._process_batch(signals, False)
+        if dropped is not None:
+            for i in np.flatnonzero(dropped):
+                dets[i] = Detections.empty()
+        return dets
 
     def observe(self, scene: Scene, rng: np.random.Generator) -> Detections:
         """One scene: the batch path with a batch of one."""
         return self.observe_batch([_check_scene(scene, "scene")], rng)[0]
+
+
+def _noise(rng: np.random.Generator, shape: tuple[int, ...], power: float) -> np.ndarray:
+    """Complex white noise of ``power`` per sample, complex64."""
+    out = rng.standard_normal((*shape, 2), dtype=np.float32)
+    out *= np.float32(math.sqrt(power / 2.0))
+    return out.view(np.complex64)[..., 0]
 
 
 def _check_scene(scene: object, name: str) -> Scene:

@@ -123,7 +123,8 @@ def interference_row(
 
     Each crossing gets an independent uniform phase (the two oscillators are not
     locked). Crossings up to a few filter ring-down times before or after the
-    row still leak into it and are included.
+    row still leak into it and are included. The random draws are one per
+    crossing, so the Generator's use depends only on the geometry.
     """
     t = ramp.t_start_s + np.arange(n_samples) / sample_rate_hz
     guard = 8.0 / cutoff_hz
@@ -131,13 +132,12 @@ def interference_row(
                        ramp.t_start_s - guard, ramp.conjugated)
     tc = chirp_crossings(early, n_samples / sample_rate_hz + 2.0 * guard, f_start_hz,
                          slope_hz_per_s, chirp_s, period_s, t0_s)
-    alpha = slope_hz_per_s - ramp.slope_hz_per_s
-    out = np.zeros(n_samples, np.complex128)
     if tc.size == 0:
-        return out
+        return np.zeros(n_samples, np.complex128)
+    alpha = slope_hz_per_s - ramp.slope_hz_per_s
     phases = np.exp(2j * np.pi * rng.random(tc.size))
-    for c, ph in zip(tc, phases, strict=True):
-        out += ph * crossing_burst(t - c, alpha, cutoff_hz, amplitude)
+    bursts = crossing_burst(t[None, :] - tc[:, None], alpha, cutoff_hz, amplitude)
+    out = phases @ bursts
     return np.conj(out) if ramp.conjugated else out
 
 
