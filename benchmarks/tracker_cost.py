@@ -22,6 +22,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import ExtendedKalmanFilter
 
 from radar.detections import Detections
+from radar.ekf import measure, measurement_jacobian
 from radar.tracking import KalmanTracker, TrackerConfig
 
 DT = 0.05
@@ -91,24 +92,6 @@ def filterpy_ekf_us_per_track(n_updates: int) -> float:
     ekf.R = np.diag([0.01, 0.01, 0.0026**2])
     ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
 
-    def hx(s: np.ndarray) -> np.ndarray:
-        x, y, vx, vy = s[:, 0]
-        r = math.hypot(x, y)
-        return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
-
-    def jac(s: np.ndarray) -> np.ndarray:
-        x, y, vx, vy = s[:, 0]
-        r2 = x * x + y * y
-        r = math.sqrt(r2)
-        rr = (x * vx + y * vy) / r
-        return np.array(
-            [
-                [x / r, y / r, 0, 0],
-                [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
-                [-y / r2, x / r2, 0, 0],
-            ]
-        )
-
     best = math.inf
     for _ in range(5):
         ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
@@ -116,7 +99,7 @@ def filterpy_ekf_us_per_track(n_updates: int) -> float:
         t0 = time.perf_counter()
         for _ in range(n_updates):
             ekf.predict()
-            ekf.update(hx(ekf.x), jac, hx)
+            ekf.update(measure(ekf.x), measurement_jacobian, measure)
         best = min(best, (time.perf_counter() - t0) / n_updates * 1e6)
     return best
 

@@ -41,15 +41,13 @@ detection alone would lock a track onto one half of the car: near the ego, a
 50 % overlap target's track then sat 0.5 m off its centre line, outside a
 1.2 m path corridor.
 
-Speed. The environment steps the tracker every 50 ms cycle inside a ~500 us
-budget. filterpy's ``ExtendedKalmanFilter`` object costs ~100 us per track
-per update (Python overhead and a deepcopy per call), and on this hardware a
-numpy call costs 1-3 us, so an EKF batched over tracks (over a hundred small
-array operations) costs ~350 us even for one track. So each track's EKF runs
-on plain Python floats with the CV model's and H's sparsity written out
-(~10 us per track per cycle), while the work that grows with tracks x
-detections - the gating - is one set of numpy operations; filterpy supplies
-the process-noise model and is the reference the tests check the filter against.
+Compiled. The tracks live in fixed-capacity arrays, and each stage - the
+EKF's predict and linearisation over all tracks (radar/ekf.py), the gates,
+the extent cap, the join of extra detections, the correction, management,
+births and merging - is a numba function over all of them; only the
+assignment of ambiguous gates is scipy's ``linear_sum_assignment``.
+filterpy supplies the process-noise model and is the reference the tests
+check the filter against.
 """
 
 from __future__ import annotations
@@ -58,11 +56,20 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
+from numba import njit
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from radar.detections import Detections
+from radar.ekf import (
+    EkfCache,
+    inverse_sym,
+    new_update_scratch,
+    predict_all,
+    update_one,
+    white_accel_q,
+    wrap_angle,
+)
 from radar.validation import require_int, require_positive, require_range
 
 _OWNER = "TrackerConfig"
@@ -230,6 +237,13 @@ class Tracks:
             )
 
     @classmethod
+    def _trusted(cls, *columns: np.ndarray) -> Tracks:
+        """Tracks from columns the tracker built consistent (no re-validation)."""
+        out = object.__new__(cls)
+        out.__dict__.update(zip(_TRACK_FIELDS, columns, strict=True))
+        return out
+
+    @classmethod
     def empty(cls) -> Tracks:
         """No tracks (a shared instance: its zero-length arrays hold nothing to change)."""
         return _EMPTY_TRACKS
@@ -275,74 +289,502 @@ def _empty_tracks() -> Tracks:
 _EMPTY_TRACKS = _empty_tracks()
 
 
-def _white_accel_q(dt: float, sigma_mps2: float) -> tuple[float, float, float]:
-    """(q_pp, q_pv, q_vv) of filterpy's discrete white-noise-acceleration Q, per axis."""
-    q = Q_discrete_white_noise(dim=2, dt=dt, var=sigma_mps2 * sigma_mps2)
-    return float(q[0, 0]), float(q[0, 1]), float(q[1, 1])
+@dataclass
+class _TrackTable:
+    """The live tracks' state, rows 0..n-1 of fixed-capacity arrays (numba works on them).
+
+    ``x`` (x, y, vx, vy), ``p`` the 4 x 4 covariance, ``lat`` 1 with a lateral
+    state and 0 for a range-only track, ``nis`` the averaged NIS per
+    measurement dimension; ``born`` the cycle of birth, ``hits`` / ``misses``
+    counts, ``confirmed`` and ``has_az`` flags.
+    """
+
+    x: np.ndarray
+    p: np.ndarray
+    lat: np.ndarray
+    nis: np.ndarray
+    ids: np.ndarray
+    born: np.ndarray
+    hits: np.ndarray
+    misses: np.ndarray
+    confirmed: np.ndarray
+    has_az: np.ndarray
+    n: int = 0
+
+    @classmethod
+    def with_capacity(cls, cap: int) -> _TrackTable:
+        f, i, b = np.zeros(cap), np.zeros(cap, np.int64), np.zeros(cap, bool)
+        return cls(np.zeros((cap, 4)), np.zeros((cap, 4, 4)), f.copy(), f.copy(), i.copy(),
+                   i.copy(), i.copy(), i.copy(), b.copy(), b.copy())
 
 
-def _sym3_inv(
-    s00: float, s01: float, s02: float, s11: float, s12: float, s22: float
-) -> tuple[float, float, float, float, float, float, float]:
-    """Inverse (6 unique entries) and determinant of a symmetric 3x3 matrix, by cofactors."""
-    c00 = s11 * s22 - s12 * s12
-    c01 = s02 * s12 - s01 * s22
-    c02 = s01 * s12 - s02 * s11
-    det = s00 * c00 + s01 * c01 + s02 * c02
-    r = 1.0 / det
-    return (
-        c00 * r,
-        c01 * r,
-        c02 * r,
-        (s00 * s22 - s02 * s02) * r,
-        (s01 * s02 - s00 * s12) * r,
-        (s00 * s11 - s01 * s01) * r,
-        det,
-    )
+# ------------------------------------------------------------------ compiled kernels
 
 
-def _wrap(a: float) -> float:
-    if -math.pi <= a <= math.pi:
-        return a
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+@njit(cache=True)
+def _check_measurements(rng: np.ndarray, rate: np.ndarray, az: np.ndarray) -> tuple:
+    """(z (m, 3) with azimuth 0 where NaN, has-azimuth flags, error code).
+
+    Error code 0: valid; 1: a range not finite or <= 0, or a range rate not
+    finite; 2: an azimuth infinite or outside [-pi, pi].
+    """
+    m = rng.shape[0]
+    z = np.empty((m, 3))
+    has = np.empty(m, np.bool_)
+    for j in range(m):
+        if not (math.isfinite(rng[j]) and rng[j] > 0.0 and math.isfinite(rate[j])):
+            return z, has, 1
+        a = az[j]
+        has[j] = not math.isnan(a)
+        if has[j] and not -math.pi <= a <= math.pi:
+            return z, has, 2
+        z[j, 0], z[j, 1], z[j, 2] = rng[j], rate[j], a if has[j] else 0.0
+    return z, has, 0
 
 
-# A track's symmetric 4x4 covariance is kept as its 10 unique entries:
-# (p00, p01, p02, p03, p11, p12, p13, p22, p23, p33) over (x, y, vx, vy).
-_UPPER = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
+@njit(cache=True)
+def _gate(
+    n: int, z: np.ndarray, det_has: np.ndarray, has_az: np.ndarray, misses: np.ndarray,
+    h: np.ndarray, s: np.ndarray, dman: np.ndarray, gate2: float, gate3: float,
+) -> tuple:
+    """Chi-square gates of every track x detection pair: (d2, cost, gated), each (n, m).
+
+    Gate covariance: S plus one manoeuvre step D per cycle since the track's
+    last hit, so a target that starts to brake, or one that has coasted, stays
+    gated. 3-dof where both track and detection have an azimuth, else 2-dof
+    (range, range rate). Cost d^2 + ln|gate covariance| for the assignment.
+    """
+    m = z.shape[0]
+    d2 = np.empty((n, m))
+    cost = np.empty((n, m))
+    gated = np.zeros((n, m), np.bool_)
+    g = np.empty((3, 3))
+    ginv = np.empty((3, 3))
+    for i in range(n):
+        extra = 1.0 + misses[i]
+        for a in range(3):
+            for b in range(3):
+                g[a, b] = s[i, a, b] + extra * dman[i, a, b]
+        det3 = inverse_sym(g, 3, ginv)
+        logdet3 = math.log(max(det3, 1e-300))
+        det2 = g[0, 0] * g[1, 1] - g[0, 1] * g[0, 1]
+        for j in range(m):
+            e0 = z[j, 0] - h[i, 0]
+            e1 = z[j, 1] - h[i, 1]
+            if has_az[i] and det_has[j]:
+                e2 = wrap_angle(z[j, 2] - h[i, 2])
+                dd = (ginv[0, 0] * e0 * e0 + ginv[1, 1] * e1 * e1 + ginv[2, 2] * e2 * e2
+                      + 2.0 * (ginv[0, 1] * e0 * e1 + ginv[0, 2] * e0 * e2
+                               + ginv[1, 2] * e1 * e2))
+                d2[i, j] = dd
+                cost[i, j] = dd + logdet3
+                gated[i, j] = dd <= gate3
+            else:
+                dd = (g[1, 1] * e0 * e0 - 2.0 * g[0, 1] * e0 * e1 + g[0, 0] * e1 * e1) / det2
+                d2[i, j] = dd
+                cost[i, j] = dd + math.log(det2)
+                gated[i, j] = dd <= gate2
+    return d2, cost, gated
 
 
-class _Track:
-    """One track's filter state (plain floats: the scalar EKF is cheaper than numpy here)."""
+@njit(cache=True)
+def _cap(
+    gated: np.ndarray, z: np.ndarray, det_has: np.ndarray, has_az: np.ndarray, x: np.ndarray,
+    max_lateral_m: float,
+) -> None:
+    """The extent bound: a detection farther than ``max_lateral_m`` laterally from a
+    track's predicted position is outside its gate (both with azimuth)."""
+    n, m = gated.shape
+    for i in range(n):
+        if not has_az[i]:
+            continue
+        for j in range(m):
+            if gated[i, j] and det_has[j]:
+                if abs(z[j, 0] * math.sin(z[j, 2]) - x[i, 1]) > max_lateral_m:
+                    gated[i, j] = False
 
-    __slots__ = (
-        "id", "born", "hits", "misses", "confirmed", "has_az", "nis", "lat",
-        "x", "y", "vx", "vy", "p", "lin",
-    )  # fmt: skip
 
-    def __init__(self, track_id: int, born: int) -> None:
-        self.id = track_id
-        self.born = born
-        self.hits = 1
-        self.misses = 0
-        self.confirmed = False
-        self.has_az = True
-        self.nis = 1.0
-        self.lat = 1.0  # 1 with a lateral state, 0 for a range-only track
-        self.x = self.y = self.vx = self.vy = 0.0
-        self.p = (0.0,) * 10
-        self.lin = ()
+@njit(cache=True)
+def _unambiguous(gated: np.ndarray) -> bool:
+    """True when every track and every detection is in at most one gate."""
+    n, m = gated.shape
+    col = np.zeros(m, np.int64)
+    for i in range(n):
+        row = 0
+        for j in range(m):
+            if gated[i, j]:
+                row += 1
+                col[j] += 1
+        if row > 1:
+            return False
+    for j in range(m):
+        if col[j] > 1:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _join(
+    assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
+    det_has: np.ndarray, has_az: np.ndarray,
+) -> tuple:
+    """Each track's measurement: its assigned detection and the joining ones, averaged.
+
+    A gated detection no track was assigned joins the assigned track it is
+    nearest to (smallest d^2) among those of the same angle status (track and
+    its assigned detection both with azimuth, or both without); the track is
+    updated with the mean (the face's centroid; azimuths averaged as
+    differences from the assigned one). Returns (zt (n, 3), births (bool, m):
+    detections outside every gate).
+    """
+    n, m = gated.shape
+    taken = np.zeros(m, np.bool_)
+    for i in range(n):
+        if assigned[i] >= 0:
+            taken[assigned[i]] = True
+    owner = np.full(m, -1)
+    births = np.ones(m, np.bool_)
+    for j in range(m):
+        best = math.inf
+        for i in range(n):
+            if not gated[i, j]:
+                continue
+            births[j] = False
+            a = assigned[i]
+            if taken[j] or a < 0 or has_az[i] != det_has[j] or det_has[a] != det_has[j]:
+                continue
+            if d2[i, j] < best:
+                best = d2[i, j]
+                owner[j] = i
+    zt = np.zeros((n, 3))
+    count = np.zeros(n)
+    for i in range(n):
+        a = assigned[i]
+        if a >= 0:
+            zt[i] = z[a]
+            count[i] = 1.0
+    for j in range(m):
+        i = owner[j]
+        if i >= 0:
+            a = assigned[i]
+            zt[i, 0] += z[j, 0]
+            zt[i, 1] += z[j, 1]
+            zt[i, 2] += wrap_angle(z[j, 2] - z[a, 2])
+            count[i] += 1.0
+    for i in range(n):
+        if count[i] > 1.0:
+            a = assigned[i]
+            zt[i, 0] /= count[i]
+            zt[i, 1] /= count[i]
+            zt[i, 2] = wrap_angle(z[a, 2] + (zt[i, 2] - z[a, 2]) / count[i])
+    return zt, births
+
+
+@njit(cache=True)
+def _init_state(
+    x: np.ndarray, p: np.ndarray, rng: float, rate: float, az: float, has_az: bool,
+    r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+) -> None:
+    """State and covariance from one detection.
+
+    With azimuth: position from polar (azimuth variance with the target's
+    extent, as in ``TrackerConfig.azimuth_variance``); vx from the range rate
+    under the prior vy ~ N(0, lateral_speed_var) (road users mostly move along
+    the road); the covariance is the measurement covariance carried through
+    the Jacobian of that map. Without: x = range, vx = range rate, no lateral part.
+    """
+    sr2, sv2 = r_diag[0], r_diag[1]
+    sa2 = r_diag[2] + extent2 / (rng * rng)
+    p[:] = 0.0
+    if not has_az:
+        x[0], x[1], x[2], x[3] = rng, 0.0, rate, 0.0
+        p[0, 0], p[2, 2] = sr2, sv2
+        return
+    c = max(math.cos(az), 0.1)  # vx = rate / cos(az) needs az away from 90 deg
+    s = math.sin(az)
+    rs, rc = rng * s, rng * c
+    x[0], x[1], x[2], x[3] = rc, rs, rate / c, 0.0
+    p[0, 0] = c * c * sr2 + rs * rs * sa2
+    p[0, 1] = p[1, 0] = c * s * sr2 - rs * rc * sa2
+    p[1, 1] = s * s * sr2 + rc * rc * sa2
+    p[2, 2] = (sv2 + s * s * lateral_speed_var) / (c * c)
+    p[2, 3] = p[3, 2] = -s / c * lateral_speed_var
+    p[3, 3] = lateral_speed_var
+
+
+@njit(cache=True)
+def _correct(
+    n: int, assigned: np.ndarray, zt: np.ndarray, det_has: np.ndarray,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, hits: np.ndarray,
+    misses: np.ndarray, has_az: np.ndarray, dq: np.ndarray, r_diag: np.ndarray, extent2: float,
+    lateral_speed_var: float, nis_smoothing: float, nis_threshold: float,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> None:
+    """Update every assigned track with its measurement ``zt[i]``.
+
+    A range-only track that meets an angle measurement restarts its state from
+    it (keeping its id); a full track met by a detection without azimuth is
+    updated in range and range rate only.
+    """
+    scratch = new_update_scratch()
+    for i in range(n):
+        a = assigned[i]
+        if a < 0:
+            continue
+        hits[i] += 1
+        misses[i] = 0
+        if not has_az[i] and det_has[a]:
+            has_az[i] = True
+            lat[i] = 1.0
+            nis[i] = 1.0
+            _init_state(x[i], p[i], zt[i, 0], zt[i, 1], zt[i, 2], True, r_diag, extent2,
+                        lateral_speed_var)
+            continue
+        update_one(i, zt[i], det_has[a] and has_az[i], x, p, lat, nis, dq, nis_smoothing,
+                   nis_threshold, h, jac, pht, s, dman, scratch)
+
+
+@njit(cache=True)
+def _compact(
+    n: int, gone: np.ndarray, x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray,
+    ids: np.ndarray, born: np.ndarray, hits: np.ndarray, misses: np.ndarray,
+    confirmed: np.ndarray, has_az: np.ndarray,
+) -> int:
+    """Drop the rows where ``gone``, keeping order; returns the new n."""
+    k = 0
+    for i in range(n):
+        if gone[i]:
+            continue
+        if k != i:
+            x[k], p[k], lat[k], nis[k], ids[k] = x[i], p[i], lat[i], nis[i], ids[i]
+            born[k], hits[k], misses[k] = born[i], hits[i], misses[i]
+            confirmed[k], has_az[k] = confirmed[i], has_az[i]
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def _manage(
+    n: int, assigned: np.ndarray, cycle: int, confirm_m: int, confirm_n: int, max_miss: int,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+) -> int:
+    """Misses, M-of-N confirmation and deletion; compacts the table, returns the new n.
+
+    A confirmed track goes after more than ``max_miss`` consecutive misses; a
+    tentative one as soon as it can no longer reach M hits within its first N
+    cycles (the birth cycle is the first).
+    """
+    gone = np.zeros(n, np.bool_)
+    for i in range(n):
+        if assigned[i] < 0:
+            misses[i] += 1
+        if confirmed[i]:
+            gone[i] = misses[i] > max_miss
+        elif hits[i] >= confirm_m:
+            confirmed[i] = True
+        else:
+            gone[i] = hits[i] + (confirm_n - 1 - (cycle - born[i])) < confirm_m
+    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
+
+
+@njit(cache=True)
+def _birth(
+    n: int, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, next_id: int, cycle: int,
+    confirmed_at_birth: bool, r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+) -> int:
+    """Tentative tracks at rows n.. from detections ``births`` (indices); returns the new n."""
+    for j in births:
+        has = det_has[j]
+        _init_state(x[n], p[n], z[j, 0], z[j, 1], z[j, 2], has, r_diag, extent2,
+                    lateral_speed_var)
+        lat[n] = 1.0 if has else 0.0
+        nis[n] = 1.0
+        ids[n] = next_id
+        next_id += 1
+        born[n] = cycle
+        hits[n] = 1
+        misses[n] = 0
+        confirmed[n] = confirmed_at_birth
+        has_az[n] = has
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _merge(
+    n: int, lateral_m: float, range_m: float, range_rate_mps: float,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+) -> int:
+    """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
+
+    Candidates: tracks with azimuth within ``range_m``, ``range_rate_mps`` and
+    ``lateral_m`` of each other; pairs are merged oldest first, each track at
+    most once per cycle. The merged estimate matches the two tracks' mean and
+    spread (equal weights): x = (x1 + x2) / 2, P = (P1 + P2) / 2 + d d^T / 4,
+    d = x1 - x2. Compacts the table; returns the new n.
+    """
+    rr = np.empty(n)
+    rad = np.full(n, math.inf)
+    for i in range(n):
+        if has_az[i]:
+            r = math.hypot(x[i, 0], x[i, 1])
+            if r == 0.0:
+                r = 1e-9
+            rad[i] = r
+            rr[i] = (x[i, 0] * x[i, 2] + x[i, 1] * x[i, 3]) / r
+    order = np.argsort(rad, kind="mergesort")  # by range: only neighbours within range_m
+    pa = np.empty(n * n, np.int64)
+    pb = np.empty(n * n, np.int64)
+    k = 0
+    for u in range(n):
+        i = order[u]
+        if not has_az[i]:
+            break
+        for v in range(u + 1, n):
+            j = order[v]
+            if not has_az[j] or rad[j] - rad[i] > range_m:
+                break
+            if abs(rr[i] - rr[j]) <= range_rate_mps and abs(x[i, 1] - x[j, 1]) <= lateral_m:
+                older = born[i] < born[j] or (born[i] == born[j] and ids[i] < ids[j])
+                pa[k], pb[k] = (i, j) if older else (j, i)
+                k += 1
+    if k == 0:
+        return n
+    key = np.empty(k, np.int64)
+    for u in range(k):
+        key[u] = ids[pa[u]]  # ids grow with the birth cycle: id order is (born, id) order
+    gone = np.zeros(n, np.bool_)
+    for u in np.argsort(key, kind="mergesort"):
+        a, b = pa[u], pb[u]
+        if gone[a] or gone[b]:
+            continue
+        d = x[a] - x[b]
+        for r in range(4):
+            x[a, r] = 0.5 * (x[a, r] + x[b, r])
+            for c in range(4):
+                p[a, r, c] = 0.5 * (p[a, r, c] + p[b, r, c]) + 0.25 * d[r] * d[c]
+        hits[a] = max(hits[a], hits[b])
+        misses[a] = min(misses[a], misses[b])
+        confirmed[a] = confirmed[a] or confirmed[b]
+        gone[b] = True
+    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
+
+
+@njit(cache=True)
+def _kinematics(n: int, x: np.ndarray, min_rate: float) -> np.ndarray:
+    """(8, n): x, y, vx, vy, range, range rate, azimuth, d theta / dR of each track.
+
+    d theta / dR = (d theta / dt) / (dR / dt) = (x vy - y vx) / (R^2 dR/dt),
+    reported as 0 while |dR/dt| < ``min_rate``.
+    """
+    out = np.empty((8, n))
+    for i in range(n):
+        px, py, vx, vy = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        r = math.sqrt(px * px + py * py)
+        if r == 0.0:
+            r = 1e-9
+        rr = (px * vx + py * vy) / r
+        out[0, i], out[1, i], out[2, i], out[3, i] = px, py, vx, vy
+        out[4, i], out[5, i], out[6, i] = r, rr, math.atan2(py, px)
+        out[7, i] = 0.0 if abs(rr) < min_rate else (px * vy - py * vx) / (r * r * rr)
+    return out
+
+
+@njit(cache=True)
+def _predict_and_gate(
+    n: int, dt: float, z: np.ndarray, det_has: np.ndarray, q: np.ndarray, dq: np.ndarray,
+    r_diag: np.ndarray, extent2: float, gate2: float, gate3: float, max_lateral_m: float,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, misses: np.ndarray, has_az: np.ndarray,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> tuple:
+    """Predict and linearise every track, gate, cap: (d2, cost, gated, assigned, ambiguous).
+
+    ``assigned[i]`` is the detection assigned to track i (-1: none). When no
+    track or detection is in two gates the assignment is immediate and done
+    here; otherwise ``ambiguous`` is True and the caller assigns (``_assign``).
+    """
+    assigned = np.full(n, -1)
+    predict_all(n, dt, x, p, lat, q, dq, r_diag, extent2, h, jac, pht, s, dman)
+    d2, cost, gated = _gate(n, z, det_has, has_az, misses, h, s, dman, gate2, gate3)
+    _cap(gated, z, det_has, has_az, x, max_lateral_m)
+    ambiguous = not _unambiguous(gated)
+    if not ambiguous:
+        for i in range(n):
+            for j in range(z.shape[0]):
+                if gated[i, j]:
+                    assigned[i] = j
+    return d2, cost, gated, assigned, ambiguous
+
+
+@njit(cache=True)
+def _correct_and_manage(
+    n: int, assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
+    det_has: np.ndarray, cycle: int, confirm_m: int, confirm_n: int, max_miss: int,
+    dq: np.ndarray, r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+    nis_smoothing: float, nis_threshold: float,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> tuple:
+    """Join, correct, manage: (births: the detections outside every gate, the new n)."""
+    zt, births = _join(assigned, gated, d2, z, det_has, has_az)
+    _correct(n, assigned, zt, det_has, x, p, lat, nis, hits, misses, has_az, dq, r_diag,
+             extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman)
+    n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, x, p, lat, nis, ids, born,
+                hits, misses, confirmed, has_az)
+    return np.flatnonzero(births), n
+
+
+@njit(cache=True)
+def _merge_and_snapshot(
+    n: int, merge_lateral_m: float, merge_range_m: float, merge_range_rate_mps: float,
+    min_rate: float, cycle: int,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+) -> tuple:
+    """Merge, then the snapshot's columns: (n, kinematics (8, n), counts (4, n: id, age,
+    hits, misses), flags (2, n: confirmed, has azimuth), covariance (n, 4, 4))."""
+    if n > 1 and merge_lateral_m > 0.0:
+        n = _merge(n, merge_lateral_m, merge_range_m, merge_range_rate_mps, x, p, lat, nis,
+                   ids, born, hits, misses, confirmed, has_az)
+    counts = np.empty((4, n), np.int64)
+    flags = np.empty((2, n), np.bool_)
+    for i in range(n):
+        counts[0, i], counts[1, i], counts[2, i], counts[3, i] = (
+            ids[i], cycle - born[i], hits[i], misses[i])
+        flags[0, i], flags[1, i] = confirmed[i], has_az[i]
+    return n, _kinematics(n, x, min_rate), counts, flags, p[:n].copy()
+
+
+# ------------------------------------------------------------------ the tracker
 
 
 class KalmanTracker:
     """EKF multi-target tracker; call ``update(detections)`` once per radar cycle.
 
-    ``dt`` is the radar cycle time (s). Each track's EKF runs on plain Python
-    floats with the sparsity of the CV model and of H written out (a numpy
-    call costs 1-3 us here, and a batched-over-tracks EKF needs over a hundred
-    of them; the scalar update is ~10 us per track); association is one set of
-    numpy operations over all tracks x detections and one
-    ``linear_sum_assignment``. Each update returns a fresh ``Tracks``.
+    ``dt`` is the radar cycle time (s). The tracks live in fixed-capacity
+    arrays (``max_tracks`` rows); every stage - predict and linearise, gate,
+    the extent cap, join, correct, manage, birth, merge - is a compiled
+    function over all tracks; only the assignment of ambiguous gates is
+    scipy's ``linear_sum_assignment``. Each update returns a fresh ``Tracks``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from radar.detections import Detections
+    >>> tracker = KalmanTracker(dt=0.05)
+    >>> tracks = tracker.update(Detections([40.0], [-5.0], [0.01], [20.0]))
+    >>> len(tracks), bool(tracks.confirmed[0])
+    (1, False)
     """
 
     def __init__(self, dt: float = 0.05, config: TrackerConfig | None = None) -> None:
@@ -352,20 +794,24 @@ class KalmanTracker:
             raise ValueError(f"config must be a TrackerConfig, got {type(config).__name__}")
         self.dt = require_range("KalmanTracker", "dt", dt, 0.0, 2.0, lo_open=True)
         self.config = cfg = config
-        self._q = _white_accel_q(self.dt, cfg.process_accel_sigma_mps2)
-        man = _white_accel_q(self.dt, cfg.maneuver_accel_sigma_mps2)
-        self._dq = tuple(m - q for m, q in zip(man, self._q, strict=True))
-        self._r = (cfg.range_sigma_m**2, cfg.range_rate_sigma_mps**2, cfg.azimuth_sigma_rad**2)
+        self._q = white_accel_q(self.dt, cfg.process_accel_sigma_mps2)
+        self._dq = white_accel_q(self.dt, cfg.maneuver_accel_sigma_mps2) - self._q
+        self._r = np.array(
+            [cfg.range_sigma_m**2, cfg.range_rate_sigma_mps**2, cfg.azimuth_sigma_rad**2]
+        )
         self._ext2 = cfg.extent_sigma_m**2
+        self._lat_var = cfg.init_lateral_speed_sigma_mps**2
         self._gate2 = cfg.gate_threshold(2)
         self._gate3 = cfg.gate_threshold(3)
+        self._tab = _TrackTable.with_capacity(cfg.max_tracks)
+        self._cache = EkfCache.with_capacity(cfg.max_tracks)
         self.reset()
 
     # ------------------------------------------------------------------ API
 
     def reset(self) -> None:
         """Forget every track; ids start again from 1."""
-        self._live: list[_Track] = []
+        self._tab.n = 0
         self._next_id = 1
         self._cycle = 0
         self._tracks = Tracks.empty()
@@ -376,514 +822,113 @@ class KalmanTracker:
         return self._tracks
 
     def __len__(self) -> int:
-        return len(self._live)
+        return self._tab.n
 
     def update(self, dets: Detections) -> Tracks:
-        """Predict every track one cycle, associate ``dets``, update, manage, return tracks."""
-        z, zl, det_az, wide = self._measurements(dets)
+        """Predict every track one cycle, associate ``dets``, update, manage, return tracks.
+
+        Parameters
+        ----------
+        dets : Detections
+            This cycle's detections (NaN azimuth: no angle measured).
+
+        Returns
+        -------
+        Tracks
+            Every live track after the update (a snapshot: later updates do not
+            change it).
+        """
+        z, det_has = self._measurements(dets)
         self._cycle += 1
-        live = self._live
-        births = range(len(zl))
-        if live:
-            gate_rows = [self._predict_and_linearise(t) for t in live]
-            assigned: set[int] = set()
-            if zl:
-                pairs, births = self._associate(gate_rows, z, zl, det_az, wide)
-                for t_i, d_list in pairs:
-                    d_i = d_list[0]
-                    has = True if det_az is None else det_az[d_i]
-                    zd = zl[d_i] if len(d_list) == 1 else self._centroid(zl, d_list)
-                    self._correct(live[t_i], zd, has)
-                    assigned.add(t_i)
-            self._manage(assigned)
-        if births:
-            self._birth(births, zl, det_az, dets.snr_db)
-        if len(self._live) > 1 and self.config.merge_lateral_m > 0.0:
-            self._merge()
-        self._tracks = self._snapshot()
+        tab, cfg = self._tab, self.config
+        if tab.n:
+            births = self._predict_associate_correct(z, det_has)
+        else:
+            births = np.arange(z.shape[0])
+        if births.size:
+            self._birth(births, z, det_has, dets.snr_db)
+        n, kin, counts, flags, cov = _merge_and_snapshot(
+            tab.n, cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
+            cfg.dtheta_dr_min_range_rate_mps, self._cycle, *self._columns())
+        tab.n = n
+        self._tracks = Tracks._trusted(
+            counts[0], *kin, counts[1], counts[2], counts[3], flags[0], flags[1], cov
+        ) if n else _EMPTY_TRACKS
         return self._tracks
 
     # ------------------------------------------------------------ internals
 
-    def _measurements(
-        self, dets: object
-    ) -> tuple[np.ndarray, list[tuple[float, float, float]], list[bool] | None, bool]:
-        """Measurements as an (m, 3) array and as tuples (range, range rate, azimuth or 0).
+    def _columns(self) -> tuple[np.ndarray, ...]:
+        t = self._tab
+        return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az)
 
-        Also the per-detection azimuth flags (None when every detection has an
-        azimuth, the common case) and whether any azimuth is beyond +-90 deg
-        (innovations then need wrapping). Checked in plain Python: for the
-        tens of detections of a radar cycle that is cheaper than numpy reductions.
-        """
+    def _measurements(self, dets: object) -> tuple[np.ndarray, np.ndarray]:
+        """Measurements as an (m, 3) array (azimuth 0 where NaN) and has-azimuth flags."""
         if not isinstance(dets, Detections):
             raise ValueError(
                 f"KalmanTracker.update needs a radar.Detections, got {type(dets).__name__}"
             )
-        rl = dets.range_m.tolist()
-        vl = dets.range_rate_mps.tolist()
-        al = dets.azimuth_rad.tolist()
-        if not rl:
-            return np.zeros((0, 3)), [], None, False
-        isfinite = math.isfinite
-        if not (all(map(isfinite, rl)) and min(rl) > 0.0 and all(map(isfinite, vl))):
+        z, has, err = _check_measurements(dets.range_m, dets.range_rate_mps, dets.azimuth_rad)
+        if err == 1:
             raise ValueError(
                 "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
                 f"range_m={dets.range_m!r}, range_rate_mps={dets.range_rate_mps!r}"
             )
-        det_az = None
-        if not all(map(isfinite, al)):  # NaN: no angle measured; inf is caught below
-            det_az = [a == a for a in al]
-            al = [a if has else 0.0 for a, has in zip(al, det_az, strict=True)]
-        max_az = max(map(abs, al))
-        if max_az > math.pi:
+        if err == 2:
             raise ValueError(
                 f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
             )
-        z = np.array((rl, vl, al)).T
-        return z, list(zip(rl, vl, al, strict=True)), det_az, max_az > 0.5 * math.pi
+        return z, has
 
-    @staticmethod
-    def _centroid(
-        zl: list[tuple[float, float, float]], d_list: list[int]
-    ) -> tuple[float, float, float]:
-        """Mean (range, range rate, azimuth) of one track's detections (azimuths unwrapped
-        about the first)."""
-        n = len(d_list)
-        r0, v0, a0 = zl[d_list[0]]
-        r, v, da = r0, v0, 0.0
-        for j in d_list[1:]:
-            rj, vj, aj = zl[j]
-            r += rj
-            v += vj
-            da += _wrap(aj - a0)
-        return r / n, v / n, _wrap(a0 + da / n)
-
-    def _predict_and_linearise(self, t: _Track) -> list[float]:
-        """Predict ``t`` one cycle; cache H, P H^T and S; return its gating row.
-
-        Gating row: predicted (range, range rate, azimuth), the inverse of the
-        gate covariance (row-major 3x3), its log-determinant, and the gate
-        covariance's (range, range rate) block (3 entries) for 2-dof gating.
-        """
-        dt = self.dt
-        L = t.lat
-        qpp, qpv, qvv = self._q
-        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = t.p
-        # x' = F x, P' = F P F^T + Q for the constant-velocity model, written out.
-        x = t.x + dt * t.vx
-        y = t.y + dt * t.vy
-        vx, vy = t.vx, t.vy
-        t.x, t.y = x, y
-        p00, p01, p02, p03, p11, p12, p13, p22, p33 = (
-            p00 + dt * (2.0 * p02 + dt * p22) + qpp,
-            p01 + dt * (p03 + p12 + dt * p23),
-            p02 + dt * p22 + qpv,
-            p03 + dt * p23,
-            p11 + dt * (2.0 * p13 + dt * p33) + L * qpp,
-            p12 + dt * p23,
-            p13 + dt * p33 + L * qpv,
-            p22 + qvv,
-            p33 + L * qvv,
-        )
-        t.p = (p00, p01, p02, p03, p11, p12, p13, p22, p23, p33)
-        # Measurement model h = (range, range rate, azimuth) and its Jacobian
-        # H = [[ux, uy, 0, 0], [a, b, ux, uy], [c, d, 0, 0]].
-        r2 = x * x + y * y
-        if r2 < 1e-6:
-            r2 = 1e-6
-        r = math.sqrt(r2)
-        ux, uy = x / r, y / r
-        rr = ux * vx + uy * vy
-        az = math.atan2(y, x)
-        a, b = (vx - rr * ux) / r, (vy - rr * uy) / r
-        c, d = -y / r2, x / r2
-        # P H^T (4 x 3), column by column.
-        k00 = p00 * ux + p01 * uy
-        k10 = p01 * ux + p11 * uy
-        k20 = p02 * ux + p12 * uy
-        k30 = p03 * ux + p13 * uy
-        k01 = p00 * a + p01 * b + p02 * ux + p03 * uy
-        k11 = p01 * a + p11 * b + p12 * ux + p13 * uy
-        k21 = p02 * a + p12 * b + p22 * ux + p23 * uy
-        k31 = p03 * a + p13 * b + p23 * ux + p33 * uy
-        k02 = p00 * c + p01 * d
-        k12 = p01 * c + p11 * d
-        k22 = p02 * c + p12 * d
-        k32 = p03 * c + p13 * d
-        r0, r1, r2_az = self._r
-        r2_az += self._ext2 / r2  # the target's extent, seen from range r
-        s00 = ux * k00 + uy * k10 + r0
-        s01 = ux * k01 + uy * k11
-        s02 = ux * k02 + uy * k12
-        s11 = a * k01 + b * k11 + ux * k21 + uy * k31 + r1
-        s12 = a * k02 + b * k12 + ux * k22 + uy * k32
-        s22 = c * k02 + d * k12 + r2_az
-        # D = H dQ H^T: what one step of manoeuvre process noise adds to S.
-        dpp, dpv, dvv = self._dq
-        e0 = dpp * a + dpv * ux
-        e1 = L * (dpp * b + dpv * uy)
-        d00 = dpp * (ux * ux + L * uy * uy)
-        d01 = ux * e0 + uy * e1
-        d02 = dpp * (ux * c + L * uy * d)
-        d11 = a * e0 + b * e1 + ux * (dpv * a + dvv * ux) + L * uy * (dpv * b + dvv * uy)
-        d12 = dpp * (a * c + L * b * d) + dpv * (ux * c + L * uy * d)
-        d22 = dpp * (c * c + L * d * d)
-        t.lin = (
-            r, rr, az, ux, uy, a, b, c, d,
-            k00, k10, k20, k30, k01, k11, k21, k31, k02, k12, k22, k32,
-            s00, s01, s02, s11, s12, s22,
-            d00, d01, d02, d11, d12, d22,
-        )  # fmt: skip
-        # Gate covariance: one manoeuvre step more per cycle since the last hit,
-        # so a target that starts to brake, or one that has coasted, stays gated.
-        g = 1.0 + t.misses
-        g00, g01, g02 = s00 + g * d00, s01 + g * d01, s02 + g * d02
-        g11, g12, g22 = s11 + g * d11, s12 + g * d12, s22 + g * d22
-        i00, i01, i02, i11, i12, i22, det = _sym3_inv(g00, g01, g02, g11, g12, g22)
-        return [
-            r, rr, az, i00, i01, i02, i01, i11, i12, i02, i12, i22,
-            math.log(max(det, 1e-300)), g00, g01, g11,
-        ]  # fmt: skip
-
-    def _associate(
-        self,
-        gate_rows: list[list[float]],
-        z: np.ndarray,
-        zl: list[tuple[float, float, float]],
-        det_az: list[bool] | None,
-        wide: bool,
-    ) -> tuple[list[tuple[int, list[int]]], list[int]]:
-        """Chi-square gates over all track x detection pairs, then global nearest neighbour.
-
-        Returns (track, detections) for each updated track - the assigned
-        detection first, then the gated detections no track was assigned,
-        each joining the track it is nearest to (smallest d^2) among those with
-        the same angle status (both measured or both not) - and the detections
-        that lie outside every gate (the candidates for new tracks).
-        """
-        G = np.array(gate_rows)
-        n, m = G.shape[0], z.shape[0]
-        y = z[None, :, :] - G[:, None, 0:3]  # innovations (n, m, 3)
-        if wide or any(abs(row[2]) > 0.5 * math.pi for row in gate_rows):
-            y[:, :, 2] = (y[:, :, 2] + np.pi) % (2.0 * np.pi) - np.pi
-        s_inv = G[:, 3:12].reshape(n, 3, 3)
-        live = self._live
-        all_az = det_az is None and all(t.has_az for t in live)
-        if all_az:
-            d2 = ((y @ s_inv)[:, :, None, :] @ y[:, :, :, None])[:, :, 0, 0]
-            gated = d2 <= self._gate3
-            cost = d2 + G[:, 12:13]
+    def _predict_associate_correct(self, z: np.ndarray, det_has: np.ndarray) -> np.ndarray:
+        """Predict every track, then gate, cap, assign, join, correct and manage; returns
+        the detections outside every gate (the candidates for new tracks)."""
+        tab, c, cfg = self._tab, self._cache, self.config
+        n = tab.n
+        if z.shape[0] == 0:
+            predict_all(n, self.dt, tab.x, tab.p, tab.lat, self._q, self._dq, self._r,
+                        self._ext2, c.h, c.jac, c.pht, c.s, c.dman)
+            gated = np.zeros((n, 0), bool)
+            d2 = np.zeros((n, 0))
+            assigned = np.full(n, -1)
         else:
-            # 2-dof (range, range rate) where the track or the detection has no angle.
-            has_az = np.array([t.has_az for t in live])
-            det_has = np.ones(m, bool) if det_az is None else np.array(det_az)
-            use3 = has_az[:, None] & det_has[None, :]
-            y[:, :, 2] *= use3
-            d2_3 = ((y @ s_inv) * y).sum(axis=2)
-            g00, g01, g11 = G[:, 13:14], G[:, 14:15], G[:, 15:16]
-            det2 = g00 * g11 - g01 * g01
-            y0, y1 = y[:, :, 0], y[:, :, 1]
-            d2_2 = (g11 * y0 * y0 - 2.0 * g01 * y0 * y1 + g00 * y1 * y1) / det2
-            d2 = np.where(use3, d2_3, d2_2)
-            gated = d2 <= np.where(use3, self._gate3, self._gate2)
-            cost = d2 + np.where(use3, G[:, 12:13], np.log(det2))
-        gr, gc = np.nonzero(gated)
-        if gr.size == 0:
-            return [], list(range(m))
-        # The few gated pairs in plain Python: the extent bound on the lateral
-        # innovation (both with azimuth), then the assignment.
-        cap = self.config.max_lateral_innovation_m
-        cand = []  # (track, detection, d2, cost)
-        for r, c, dd, cc in zip(gr.tolist(), gc.tolist(), d2[gr, gc].tolist(),
-                                cost[gr, gc].tolist(), strict=True):
-            t = live[r]
-            if t.has_az and (det_az is None or det_az[c]):
-                zr, _, za = zl[c]
-                if abs(zr * math.sin(za) - t.y) > cap:
-                    continue
-            cand.append((r, c, dd, cc))
-        if not cand:
-            return [], list(range(m))
-        per_track = [0] * n
-        per_det = [0] * m
-        for r, c, _, _ in cand:
-            per_track[r] += 1
-            per_det[c] += 1
-        if all(per_track[r] == 1 and per_det[c] == 1 for r, c, _, _ in cand):
-            members = {r: [c] for r, c, _, _ in cand}  # no conflict: nothing to assign
-        else:
-            mat = np.full((n, m), _BIG_COST)
-            for r, c, _, cc in cand:
-                mat[r, c] = cc
-            rows, cols = linear_sum_assignment(mat)
-            ok = {(r, c) for r, c, _, _ in cand}
-            members = {r: [c] for r, c in zip(rows.tolist(), cols.tolist(), strict=True)
-                       if (r, c) in ok}
-            # Gated detections no track was assigned join the nearest assigned
-            # track of the same angle status (azimuth with azimuth, range-only
-            # with range-only).
-            taken = {mm[0] for mm in members.values()}
-            best: dict[int, tuple[float, int]] = {}
-            for r, c, dd, _ in cand:
-                if c in taken or r not in members:
-                    continue
-                if not all_az:
-                    same = live[r].has_az == (det_az is None or det_az[c])
-                    p = members[r][0]
-                    if not same or (det_az is not None and det_az[p] != det_az[c]):
-                        continue
-                if c not in best or dd < best[c][0]:
-                    best[c] = (dd, r)
-            for c in sorted(best):
-                members[best[c][1]].append(c)
-        inside = set(c for _, c, _, _ in cand)
-        return sorted(members.items()), [j for j in range(m) if j not in inside]
-
-    def _correct(self, t: _Track, zd: tuple[float, float, float], det_has_az: bool) -> None:
-        """EKF update of ``t`` with one detection (range, range rate, azimuth)."""
-        cfg = self.config
-        t.hits += 1
-        t.misses = 0
-        if not t.has_az and det_has_az:
-            # A range-only track meets an angle measurement: restart its state from it.
-            self._init_state(t, zd[0], zd[1], zd[2], True)
-            return
-        (
-            r, rr, az, ux, uy, a, b, c, d,
-            k00, k10, k20, k30, k01, k11, k21, k31, k02, k12, k22, k32,
-            s00, s01, s02, s11, s12, s22,
-            d00, d01, d02, d11, d12, d22,
-        ) = t.lin  # fmt: skip
-        r0, r1, r2_az = self._r
-        e0 = zd[0] - r
-        e1 = zd[1] - rr
-        use3 = det_has_az and t.has_az
-        if use3:
-            e2 = _wrap(zd[2] - az)
-            dof = 3.0
-        else:  # update in range and range rate only: drop H's azimuth row
-            e2 = 0.0
-            k02 = k12 = k22 = k32 = s02 = s12 = d02 = d12 = 0.0
-            s22 = r2_az
-            d22 = 0.0
-            dof = 2.0
-        i00, i01, i02, i11, i12, i22, _ = _sym3_inv(s00, s01, s02, s11, s12, s22)
-        w0 = i00 * e0 + i01 * e1 + i02 * e2
-        w1 = i01 * e0 + i11 * e1 + i12 * e2
-        w2 = i02 * e0 + i12 * e1 + i22 * e2
-        level = (1.0 - cfg.maneuver_nis_smoothing) * t.nis + cfg.maneuver_nis_smoothing * (
-            e0 * w0 + e1 * w1 + e2 * w2
-        ) / dof
-        t.nis = level
-        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = t.p
-        if level > cfg.maneuver_nis_threshold:
-            # Manoeuvre: this prediction gets the manoeuvre process noise (P + dQ).
-            L = t.lat
-            dpp, dpv, dvv = self._dq
-            p00, p02, p22 = p00 + dpp, p02 + dpv, p22 + dvv
-            p11, p13, p33 = p11 + L * dpp, p13 + L * dpv, p33 + L * dvv
-            k00, k10, k20, k30 = (
-                k00 + dpp * ux,
-                k10 + L * dpp * uy,
-                k20 + dpv * ux,
-                k30 + L * dpv * uy,
-            )
-            k01 += dpp * a + dpv * ux
-            k11 += L * (dpp * b + dpv * uy)
-            k21 += dpv * a + dvv * ux
-            k31 += L * (dpv * b + dvv * uy)
-            if use3:
-                k02, k12, k22, k32 = (
-                    k02 + dpp * c,
-                    k12 + L * dpp * d,
-                    k22 + dpv * c,
-                    k32 + L * dpv * d,
-                )
-            s00, s01, s02 = s00 + d00, s01 + d01, s02 + d02
-            s11, s12, s22 = s11 + d11, s12 + d12, s22 + d22
-            i00, i01, i02, i11, i12, i22, _ = _sym3_inv(s00, s01, s02, s11, s12, s22)
-            w0 = i00 * e0 + i01 * e1 + i02 * e2
-            w1 = i01 * e0 + i11 * e1 + i12 * e2
-            w2 = i02 * e0 + i12 * e1 + i22 * e2
-        # x += K e with K = P H^T S^-1, i.e. P H^T (S^-1 e).
-        t.x += k00 * w0 + k01 * w1 + k02 * w2
-        t.y += k10 * w0 + k11 * w1 + k12 * w2
-        t.vx += k20 * w0 + k21 * w1 + k22 * w2
-        t.vy += k30 * w0 + k31 * w1 + k32 * w2
-        # P -= K (P H^T)^T
-        g00 = k00 * i00 + k01 * i01 + k02 * i02
-        g01 = k00 * i01 + k01 * i11 + k02 * i12
-        g02 = k00 * i02 + k01 * i12 + k02 * i22
-        g10 = k10 * i00 + k11 * i01 + k12 * i02
-        g11 = k10 * i01 + k11 * i11 + k12 * i12
-        g12 = k10 * i02 + k11 * i12 + k12 * i22
-        g20 = k20 * i00 + k21 * i01 + k22 * i02
-        g21 = k20 * i01 + k21 * i11 + k22 * i12
-        g22 = k20 * i02 + k21 * i12 + k22 * i22
-        g30 = k30 * i00 + k31 * i01 + k32 * i02
-        g31 = k30 * i01 + k31 * i11 + k32 * i12
-        g32 = k30 * i02 + k31 * i12 + k32 * i22
-        t.p = (
-            p00 - (g00 * k00 + g01 * k01 + g02 * k02),
-            p01 - (g00 * k10 + g01 * k11 + g02 * k12),
-            p02 - (g00 * k20 + g01 * k21 + g02 * k22),
-            p03 - (g00 * k30 + g01 * k31 + g02 * k32),
-            p11 - (g10 * k10 + g11 * k11 + g12 * k12),
-            p12 - (g10 * k20 + g11 * k21 + g12 * k22),
-            p13 - (g10 * k30 + g11 * k31 + g12 * k32),
-            p22 - (g20 * k20 + g21 * k21 + g22 * k22),
-            p23 - (g20 * k30 + g21 * k31 + g22 * k32),
-            p33 - (g30 * k30 + g31 * k31 + g32 * k32),
-        )
-
-    def _manage(self, assigned: set[int]) -> None:
-        """Misses, M-of-N confirmation and deletion."""
-        cfg = self.config
-        m_hits, n_cycles, max_miss = cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses
-        cycle = self._cycle
-        keep = []
-        for i, t in enumerate(self._live):
-            if i not in assigned:
-                t.misses += 1
-            if t.confirmed:
-                if t.misses <= max_miss:
-                    keep.append(t)
-                continue
-            if t.hits >= m_hits:
-                t.confirmed = True
-                keep.append(t)
-            # A tentative track goes as soon as it can no longer reach M hits
-            # within its first N cycles (the birth cycle is the first).
-            elif t.hits + (n_cycles - 1 - (cycle - t.born)) >= m_hits:
-                keep.append(t)
-        self._live = keep
-
-    def _merge(self) -> None:
-        """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
-
-        The merged estimate matches the two tracks' mean and spread (equal
-        weights): x = (x1 + x2) / 2, P = (P1 + P2) / 2 + d d^T / 4, d = x1 - x2.
-        """
-        cfg = self.config
-        lat, dr_max, drr_max = cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps
-        rows = []
-        for t in self._live:
-            if t.has_az:
-                r = math.hypot(t.x, t.y) or 1e-9
-                rows.append((r, (t.x * t.vx + t.y * t.vy) / r, t))
-        rows.sort(key=lambda row: row[0])  # by range: only neighbours within dr_max compare
-        pairs = []
-        for i, (ri, vi, a) in enumerate(rows):
-            for rj, vj, b in rows[i + 1:]:
-                if rj - ri > dr_max:
-                    break
-                if abs(vi - vj) <= drr_max and abs(a.y - b.y) <= lat:
-                    pairs.append((a, b) if (a.born, a.id) < (b.born, b.id) else (b, a))
-        if not pairs:
-            return
-        gone: set[int] = set()
-        for a, b in sorted(pairs, key=lambda ab: (ab[0].born, ab[0].id)):  # oldest first
-            if id(a) in gone or id(b) in gone:
-                continue
-            d = (a.x - b.x, a.y - b.y, a.vx - b.vx, a.vy - b.vy)
-            a.x, a.y, a.vx, a.vy = (
-                0.5 * (a.x + b.x), 0.5 * (a.y + b.y), 0.5 * (a.vx + b.vx), 0.5 * (a.vy + b.vy)
-            )
-            a.p = tuple(
-                0.5 * (pa + pb) + 0.25 * d[u] * d[v]
-                for pa, pb, (u, v) in zip(a.p, b.p, _UPPER, strict=True)
-            )
-            a.hits = max(a.hits, b.hits)
-            a.misses = min(a.misses, b.misses)
-            a.confirmed = a.confirmed or b.confirmed
-            gone.add(id(b))
-        self._live = [t for t in self._live if id(t) not in gone]
-
-    def _init_state(self, t: _Track, rng: float, rate: float, az: float, has_az: bool) -> None:
-        """State and covariance of ``t`` from one detection.
-
-        With azimuth: position from polar (azimuth variance from
-        ``TrackerConfig.azimuth_variance``); vx from the range rate under the
-        prior vy ~ N(0, init_lateral_speed_sigma^2) (road users mostly move
-        along the road); the covariance is the measurement covariance carried
-        through the Jacobian of that map. Without: x = range, vx = range rate,
-        no lateral part.
-        """
-        cfg = self.config
-        sr2, sv2, sa2 = self._r
-        sa2 += self._ext2 / (rng * rng)
-        t.has_az = has_az
-        t.lat = 1.0 if has_az else 0.0
-        t.nis = 1.0
-        if not has_az:
-            t.x, t.y, t.vx, t.vy = rng, 0.0, rate, 0.0
-            t.p = (sr2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, sv2, 0.0, 0.0)
-            return
-        c = max(math.cos(az), 0.1)  # vx = rate / cos(az) needs az away from 90 deg
-        s = math.sin(az)
-        sl2 = cfg.init_lateral_speed_sigma_mps**2
-        rs, rc = rng * s, rng * c
-        t.x, t.y, t.vx, t.vy = rc, rs, rate / c, 0.0
-        t.p = (
-            c * c * sr2 + rs * rs * sa2,
-            c * s * sr2 - rs * rc * sa2,
-            0.0,
-            0.0,
-            s * s * sr2 + rc * rc * sa2,
-            0.0,
-            0.0,
-            (sv2 + s * s * sl2) / (c * c),
-            -s / c * sl2,
-            sl2,
-        )
+            d2, cost, gated, assigned, ambiguous = _predict_and_gate(
+                n, self.dt, z, det_has, self._q, self._dq, self._r, self._ext2, self._gate2,
+                self._gate3, cfg.max_lateral_innovation_m, tab.x, tab.p, tab.lat, tab.misses,
+                tab.has_az, c.h, c.jac, c.pht, c.s, c.dman)
+            if ambiguous:
+                _assign(gated, cost, assigned)
+        births, tab.n = _correct_and_manage(
+            n, assigned, gated, d2, z, det_has, self._cycle, cfg.confirm_m, cfg.confirm_n,
+            cfg.max_coast_misses, self._dq, self._r, self._ext2, self._lat_var,
+            cfg.maneuver_nis_smoothing, cfg.maneuver_nis_threshold, *self._columns(),
+            c.h, c.jac, c.pht, c.s, c.dman)
+        return births
 
     def _birth(
-        self,
-        births: list[int] | range,
-        zl: list[tuple[float, float, float]],
-        det_az: list[bool] | None,
-        snr: np.ndarray,
+        self, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, snr: np.ndarray
     ) -> None:
-        """Start tentative tracks from ``births`` (detections outside every gate)."""
-        room = self.config.max_tracks - len(self._live)
+        """Start tentative tracks from ``births`` (detections outside every gate), the
+        strongest first when there is not room for all."""
+        tab = self._tab
+        room = self.config.max_tracks - tab.n
         if room <= 0:
             return
-        if len(births) > room:  # keep the strongest
-            snr_l = snr.tolist()
-            births = sorted(sorted(births, key=lambda j: -snr_l[j])[:room])
-        confirmed = self.config.confirm_m <= 1
-        for j in births:
-            t = _Track(self._next_id, self._cycle)
-            self._next_id += 1
-            t.confirmed = confirmed
-            rng, rate, az = zl[j]
-            self._init_state(t, rng, rate, az, True if det_az is None else det_az[j])
-            self._live.append(t)
+        if births.size > room:
+            strongest = np.argsort(-np.asarray(snr, float)[births], kind="stable")[:room]
+            births = np.sort(births[strongest])
+        tab.n = _birth(tab.n, births, z, det_has, self._next_id, self._cycle,
+                       self.config.confirm_m <= 1, self._r, self._ext2, self._lat_var,
+                       *self._columns())
+        self._next_id += births.size
 
-    def _snapshot(self) -> Tracks:
-        live = self._live
-        n = len(live)
-        if n == 0:
-            return _EMPTY_TRACKS
-        min_rate = self.config.dtheta_dr_min_range_rate_mps
-        cycle = self._cycle
-        rows = []
-        counts = []
-        for t in live:
-            x, y, vx, vy = t.x, t.y, t.vx, t.vy
-            r = math.sqrt(x * x + y * y) or 1e-9
-            rr = (x * vx + y * vy) / r
-            # d theta / dR = (d theta / dt) / (dR / dt) = (x vy - y vx) / (R^2 dR/dt)
-            dtdr = 0.0 if abs(rr) < min_rate else (x * vy - y * vx) / (r * r * rr)
-            p = t.p  # expand the 10 unique entries to the row-major 4x4
-            rows.append(
-                (x, y, vx, vy, r, rr, math.atan2(y, x), dtdr, p[0], p[1], p[2], p[3],
-                 p[1], p[4], p[5], p[6], p[2], p[5], p[7], p[8], p[3], p[6], p[8], p[9])
-            )  # fmt: skip
-            counts.append((t.id, cycle - t.born, t.hits, t.misses, t.confirmed, t.has_az))
-        f = np.array(rows)
-        ints = np.array(counts, dtype=np.int64).T
-        flags = ints[4:6].astype(bool)
-        return Tracks(
-            ints[0], *f[:, :8].T, ints[1], ints[2], ints[3], *flags, f[:, 8:].reshape(n, 4, 4)
-        )
+
+def _assign(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> None:
+    """Global nearest neighbour over ambiguous gates: ``assigned[i]`` = detection of track i.
+
+    ``linear_sum_assignment`` on the cost d^2 + ln|S|, pairs outside the gates
+    excluded (``_predict_and_gate`` assigns unambiguous gates itself).
+    """
+    rows, cols = linear_sum_assignment(np.where(gated, cost, _BIG_COST))
+    ok = gated[rows, cols]
+    assigned[rows[ok]] = cols[ok]

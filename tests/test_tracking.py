@@ -18,6 +18,7 @@ from scipy.stats import chi2
 
 from radar import KalmanTracker, TrackerConfig, Tracks, tracking
 from radar.detections import Detections
+from radar.ekf import measure, measurement_jacobian
 
 DT = 0.05
 CFG = TrackerConfig()
@@ -116,24 +117,8 @@ def test_covariance_is_consistent_with_the_actual_errors():
     assert 0.5 < np.mean(nees) < 3.0
 
 
-def _hx(s):
-    x, y, vx, vy = s[:, 0]
-    r = math.hypot(x, y)
-    return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
-
-
-def _jacobian(s):
-    x, y, vx, vy = s[:, 0]
-    r2 = x * x + y * y
-    r = math.sqrt(r2)
-    rr = (x * vx + y * vy) / r
-    return np.array(
-        [
-            [x / r, y / r, 0, 0],
-            [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
-            [-y / r2, x / r2, 0, 0],
-        ]
-    )
+# The measurement model and its Jacobian, as the tracker uses them (radar/ekf.py).
+_hx, _jacobian = measure, measurement_jacobian
 
 
 @pytest.mark.parametrize("mode", ["quiet", "manoeuvre"])

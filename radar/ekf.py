@@ -1,0 +1,279 @@
+"""The tracker's extended Kalman filter in procedural form, compiled with numba.
+
+State (x, y, vx, vy) in the ego frame with a constant-velocity model; the
+measurement is (range, range rate, azimuth). Everything here works on arrays
+over all tracks at once (row i is track i) so that one compiled call predicts,
+linearises and gates every track: filterpy's ``ExtendedKalmanFilter`` is the
+reference the tests step beside it, and filterpy's ``Q_discrete_white_noise``
+supplies the process noise (``white_accel_q``).
+
+The measurement model and its Jacobian exist once, here (``measure``,
+``measurement_jacobian``); the tests and ``benchmarks/tracker_cost.py`` import
+them. A range-only track (no lateral state) carries ``lat = 0``: its lateral
+covariance rows stay zero and it gets no lateral process noise.
+
+``EkfCache`` is what the predict step leaves for the update: the predicted
+measurement, H, P H^T, the innovation covariance S, and D = H dQ H^T (what one
+step of the manoeuvre process noise adds to S).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from numba import njit
+
+#: Range below which the measurement model is evaluated at this range instead (m^2).
+MIN_RANGE2_M2 = 1e-6
+
+
+def white_accel_q(dt: float, sigma_mps2: float) -> np.ndarray:
+    """(q_pp, q_pv, q_vv) of filterpy's discrete white-noise-acceleration Q, per axis."""
+    q = Q_discrete_white_noise(dim=2, dt=dt, var=sigma_mps2 * sigma_mps2)
+    return np.array([q[0, 0], q[0, 1], q[1, 1]])
+
+
+@njit(cache=True)
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-pi, pi] (unchanged, bit for bit, when already inside)."""
+    if -math.pi <= a <= math.pi:
+        return a
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def measure_into(state: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """h(state) = (range, range rate, azimuth) of a (x, y, vx, vy) state, into ``out``."""
+    x, y, vx, vy = state[0], state[1], state[2], state[3]
+    r2 = max(x * x + y * y, MIN_RANGE2_M2)
+    r = math.sqrt(r2)
+    out[0] = r
+    out[1] = (x * vx + y * vy) / r
+    out[2] = math.atan2(y, x)
+    return out
+
+
+@njit(cache=True)
+def jacobian_into(state: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """H = dh/dstate (3 x 4) of ``measure_into`` at ``state``, into ``out``."""
+    x, y, vx, vy = state[0], state[1], state[2], state[3]
+    r2 = max(x * x + y * y, MIN_RANGE2_M2)
+    r = math.sqrt(r2)
+    ux, uy = x / r, y / r
+    rr = ux * vx + uy * vy
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = ux, uy, 0.0, 0.0
+    out[1, 0], out[1, 1] = (vx - rr * ux) / r, (vy - rr * uy) / r
+    out[1, 2], out[1, 3] = ux, uy
+    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -y / r2, x / r2, 0.0, 0.0
+    return out
+
+
+def measure(state: np.ndarray) -> np.ndarray:
+    """h(state) = (range, range rate, azimuth) of a (x, y, vx, vy) state (shape (4,) or
+    filterpy's (4, 1)); the result has the input's trailing shape, (3,) or (3, 1)."""
+    s = np.asarray(state, dtype=float)
+    out = measure_into(np.ascontiguousarray(s.reshape(4)), np.empty(3))
+    return out.reshape(3, *s.shape[1:])
+
+
+def measurement_jacobian(state: np.ndarray) -> np.ndarray:
+    """H = dh/dstate, (3, 4), at a (x, y, vx, vy) state (shape (4,) or (4, 1))."""
+    s = np.ascontiguousarray(np.asarray(state, dtype=float).reshape(4))
+    return jacobian_into(s, np.empty((3, 4)))
+
+
+@njit(cache=True)
+def _add_q(p: np.ndarray, q: np.ndarray, lat: float, sign: float) -> None:
+    """P += sign * Q for per-axis white-acceleration entries ``q`` (lateral axis times ``lat``)."""
+    qpp, qpv, qvv = sign * q[0], sign * q[1], sign * q[2]
+    p[0, 0] += qpp
+    p[0, 2] += qpv
+    p[2, 0] += qpv
+    p[2, 2] += qvv
+    p[1, 1] += lat * qpp
+    p[1, 3] += lat * qpv
+    p[3, 1] += lat * qpv
+    p[3, 3] += lat * qvv
+
+
+@njit(cache=True)
+def _q_matrix(q: np.ndarray, lat: float, out: np.ndarray) -> np.ndarray:
+    out[:] = 0.0
+    _add_q(out, q, lat, 1.0)
+    return out
+
+
+@njit(cache=True)
+def _matmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out = a @ b, by loops (BLAS costs more than the product for 4 x 3 matrices)."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def _matmul_bt(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out = a @ b.T, by loops."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc += a[i, k] * b[j, k]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def inverse_sym(s: np.ndarray, m: int, out: np.ndarray) -> float:
+    """Inverse of the leading m x m block (m = 2 or 3) of symmetric ``s`` into ``out``;
+    returns its determinant."""
+    if m == 2:
+        det = s[0, 0] * s[1, 1] - s[0, 1] * s[0, 1]
+        r = 1.0 / det
+        out[0, 0] = s[1, 1] * r
+        out[1, 1] = s[0, 0] * r
+        out[0, 1] = out[1, 0] = -s[0, 1] * r
+        return det
+    c00 = s[1, 1] * s[2, 2] - s[1, 2] * s[1, 2]
+    c01 = s[0, 2] * s[1, 2] - s[0, 1] * s[2, 2]
+    c02 = s[0, 1] * s[1, 2] - s[0, 2] * s[1, 1]
+    det = s[0, 0] * c00 + s[0, 1] * c01 + s[0, 2] * c02
+    r = 1.0 / det
+    out[0, 0] = c00 * r
+    out[0, 1] = out[1, 0] = c01 * r
+    out[0, 2] = out[2, 0] = c02 * r
+    out[1, 1] = (s[0, 0] * s[2, 2] - s[0, 2] * s[0, 2]) * r
+    out[1, 2] = out[2, 1] = (s[0, 1] * s[0, 2] - s[0, 0] * s[1, 2]) * r
+    out[2, 2] = (s[0, 0] * s[1, 1] - s[0, 1] * s[0, 1]) * r
+    return det
+
+
+@njit(cache=True)
+def _matvec(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> np.ndarray:
+    for i in range(a.shape[0]):
+        acc = 0.0
+        for k in range(a.shape[1]):
+            acc += a[i, k] * v[k]
+        out[i] = acc
+    return out
+
+
+@dataclass
+class EkfCache:
+    """What ``predict_all`` leaves per track (row i) for gating and the update.
+
+    ``h`` (n, 3) predicted measurement; ``jac`` (n, 3, 4) H; ``pht`` (n, 4, 3)
+    P H^T; ``s`` (n, 3, 3) innovation covariance H P H^T + R; ``dman`` (n, 3, 3)
+    H dQ H^T, the manoeuvre noise's addition to S.
+    """
+
+    h: np.ndarray
+    jac: np.ndarray
+    pht: np.ndarray
+    s: np.ndarray
+    dman: np.ndarray
+
+    @classmethod
+    def with_capacity(cls, n: int) -> EkfCache:
+        return cls(np.zeros((n, 3)), np.zeros((n, 3, 4)), np.zeros((n, 4, 3)),
+                   np.zeros((n, 3, 3)), np.zeros((n, 3, 3)))
+
+
+@njit(cache=True)
+def predict_all(
+    n: int, dt: float, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
+    q: np.ndarray, dq: np.ndarray, r_diag: np.ndarray, extent2: float,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> None:
+    """Predict tracks 0..n-1 one step (x = F x, P = F P F^T + Q) and linearise them.
+
+    ``r_diag`` is the measurement variance (range, range rate, azimuth); the
+    azimuth variance grows by ``extent2 / R^2`` (a target's extent seen from
+    its predicted range R). Fills the ``EkfCache`` arrays (h, jac, pht, s, dman).
+    """
+    fp = np.empty((4, 4))
+    qm = np.empty((4, 4))
+    tmp = np.empty((4, 3))
+    for i in range(n):
+        xi, pi = x[i], p[i]
+        xi[0] += dt * xi[2]
+        xi[1] += dt * xi[3]
+        # F P F^T with F = [[I, dt I], [0, I]]: rows, then columns.
+        for c in range(4):
+            fp[0, c] = pi[0, c] + dt * pi[2, c]
+            fp[1, c] = pi[1, c] + dt * pi[3, c]
+            fp[2, c] = pi[2, c]
+            fp[3, c] = pi[3, c]
+        for rw in range(4):
+            pi[rw, 0] = fp[rw, 0] + dt * fp[rw, 2]
+            pi[rw, 1] = fp[rw, 1] + dt * fp[rw, 3]
+            pi[rw, 2] = fp[rw, 2]
+            pi[rw, 3] = fp[rw, 3]
+        _add_q(pi, q, lat[i], 1.0)
+        measure_into(xi, h[i])
+        hi = jacobian_into(xi, jac[i])
+        _matmul_bt(pi, hi, pht[i])
+        si = s[i]
+        _matmul(hi, pht[i], si)
+        r2 = max(xi[0] * xi[0] + xi[1] * xi[1], MIN_RANGE2_M2)
+        si[0, 0] += r_diag[0]
+        si[1, 1] += r_diag[1]
+        si[2, 2] += r_diag[2] + extent2 / r2
+        _matmul(hi, _matmul_bt(_q_matrix(dq, lat[i], qm), hi, tmp), dman[i])
+
+
+@njit(cache=True)
+def update_one(
+    i: int, z: np.ndarray, use3: bool, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
+    nis: np.ndarray, dq: np.ndarray, nis_smoothing: float, nis_threshold: float,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+    scratch: tuple,
+) -> None:
+    """EKF update of track ``i`` with measurement ``z`` (3 entries; 2-dof when not ``use3``).
+
+    The track's exponentially averaged NIS per measurement dimension decides
+    whether this cycle's prediction gets the manoeuvre process noise (P + dQ,
+    S + D) before the gain is formed (adjustable process noise). ``scratch``
+    (``new_update_scratch()``) holds the temporaries.
+    """
+    e, w, si, sinv, k, k_sinv, dqm, kskt = scratch
+    m = 3 if use3 else 2
+    e[0] = z[0] - h[i, 0]
+    e[1] = z[1] - h[i, 1]
+    e[2] = wrap_angle(z[2] - h[i, 2]) if use3 else 0.0
+    si[:] = s[i]
+    sinv[:] = 0.0
+    inverse_sym(si, m, sinv)
+    _matvec(sinv, e, w)
+    level = (1.0 - nis_smoothing) * nis[i] + nis_smoothing * (
+        e[0] * w[0] + e[1] * w[1] + e[2] * w[2]) / m
+    nis[i] = level
+    k[:] = pht[i]
+    if level > nis_threshold:
+        _q_matrix(dq, lat[i], dqm)
+        p[i] += dqm
+        k += _matmul_bt(dqm, jac[i], k_sinv)
+        si += dman[i]
+        inverse_sym(si, m, sinv)
+        _matvec(sinv, e, w)
+    if not use3:
+        k[:, 2] = 0.0
+    for r in range(4):
+        x[i, r] += k[r, 0] * w[0] + k[r, 1] * w[1] + k[r, 2] * w[2]
+    # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1).
+    p[i] -= _matmul_bt(_matmul(k, sinv, k_sinv), k, kskt)
+
+
+@njit(cache=True)
+def new_update_scratch() -> tuple:
+    """Temporaries for ``update_one``: e, w (3), S, S^-1 (3 x 3), K, K S^-1 (4 x 3),
+    dQ, K S^-1 K^T (4 x 4)."""
+    return (np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((4, 3)),
+            np.zeros((4, 3)), np.zeros((4, 4)), np.zeros((4, 4)))
