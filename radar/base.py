@@ -7,15 +7,60 @@ one, never a second implementation.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from radar.detections import Detections
 from radar.scene import Scene
-from radar.validation import require_generator
+from radar.validation import require_generator, require_range
+
+_NOISE = "MeasurementNoise"
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """One detection's measurement errors as a radar declares them (one sigma), for a tracker.
+
+    Each error is a floor plus a signal-to-noise part that grows as R^2 (the
+    SNR falls as R^-4, and a sigma as 1 / sqrt(SNR)), stated for a 10 dBsm
+    car at 100 m: sigma(R)^2 = floor^2 + (sigma_at_100m * (R / 100 m)^2)^2.
+    ``azimuth_sigma_deg`` None: the radar measures no angle (NaN azimuth), so
+    tracks are range-only. ``extent_sigma_m``: lateral spread of a car's
+    detections about its centre line (the face resolved, or glint);
+    ``max_lateral_innovation_m``: the farthest a detection of one car lies from
+    its centre laterally (the tracker's bound on a lateral innovation).
+    """
+
+    range_sigma_m: float = 0.1
+    range_sigma_at_100m_m: float = 0.0
+    range_rate_sigma_mps: float = 0.1
+    azimuth_sigma_deg: float | None = 0.15
+    azimuth_sigma_at_100m_deg: float = 0.0
+    extent_sigma_m: float = 0.7
+    max_lateral_innovation_m: float = 2.5
+
+    def __post_init__(self) -> None:
+        require_range(_NOISE, "range_sigma_m", self.range_sigma_m, 0.0, 50.0, lo_open=True)
+        require_range(_NOISE, "range_sigma_at_100m_m", self.range_sigma_at_100m_m, 0.0, 50.0)
+        require_range(_NOISE, "range_rate_sigma_mps", self.range_rate_sigma_mps, 0.0, 50.0,
+                      lo_open=True)
+        if self.azimuth_sigma_deg is not None:
+            require_range(_NOISE, "azimuth_sigma_deg", self.azimuth_sigma_deg, 0.0, 30.0,
+                          lo_open=True)
+        require_range(_NOISE, "azimuth_sigma_at_100m_deg", self.azimuth_sigma_at_100m_deg,
+                      0.0, 30.0)
+        require_range(_NOISE, "extent_sigma_m", self.extent_sigma_m, 0.0, 10.0)
+        require_range(_NOISE, "max_lateral_innovation_m", self.max_lateral_innovation_m, 0.0,
+                      math.inf, lo_open=True)
+
+    @property
+    def measures_azimuth(self) -> bool:
+        return self.azimuth_sigma_deg is not None
 
 
 class RadarFrontEnd(ABC):
@@ -42,6 +87,14 @@ class RadarFrontEnd(ABC):
     def reset(self) -> None:
         """Forget state kept across cycles (none by default)."""
         return None
+
+    def measurement_noise(self) -> MeasurementNoise:
+        """The errors of one detection, for the tracker (``TrackerConfig.for_radar``).
+
+        The default is the FMCW-DBF radar's (a good 77 GHz FMCW radar); a radar
+        whose accuracy differs overrides it with its own measured figures.
+        """
+        return MeasurementNoise()
 
     def synthesize(self, scene: Scene | Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes."""

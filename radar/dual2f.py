@@ -66,7 +66,7 @@ import numpy as np
 from scipy.ndimage import convolve1d
 from scipy.signal import windows
 
-from radar.base import RadarFrontEnd
+from radar.base import MeasurementNoise, RadarFrontEnd
 from radar.cw_doppler import (
     C_MPS,
     ChannelPlan,
@@ -257,6 +257,26 @@ class DualAntennaRadar(RadarFrontEnd):
     @property
     def cycle_time_s(self) -> float:
         return self.config.cycle_time_s
+
+    def measurement_noise(self) -> MeasurementNoise:
+        """Detections' errors: range from the carriers' phase step, azimuth by phase
+        comparison of the two antennas.
+
+        Measured with the defaults on a 1.8 m, 10 dBsm car (60-200 cycles per
+        range): range RMS 0.03 m at 15 m, 0.14 m at 30 m, 0.5 m at 60 m, 1.2 m
+        at 100 m; range rate RMS <= 0.02 m/s (floor set to 0.05 m/s for the
+        constant-velocity model's mismatch); azimuth RMS 0.01 deg at 15 m to
+        0.45 deg at 100 m on a point target. A car is many scatterers in one
+        Doppler bin: their interference moves the phase-comparison azimuth
+        (glint) by 1.3-1.7 m RMS laterally at every range, p95 3 m - far more
+        than the angle noise, so the extent sigma is 1.5 m and the lateral bound
+        3.5 m. Two antennas cannot resolve two cars in one Doppler bin; the
+        tracker averages the glint over cycles.
+        """
+        return MeasurementNoise(range_sigma_m=0.03, range_sigma_at_100m_m=1.2,
+                                range_rate_sigma_mps=0.05, azimuth_sigma_deg=0.02,
+                                azimuth_sigma_at_100m_deg=0.45, extent_sigma_m=1.5,
+                                max_lateral_innovation_m=3.5)
 
     def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
         """Per-channel coherent SNR (dB) the radar equation predicts for a point target."""

@@ -86,6 +86,14 @@ def measurement_jacobian(state: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def measurement_variance(r_model: np.ndarray, r2: float, k: int) -> float:
+    """Variance of measurement ``k`` (range, range rate, azimuth) at squared range ``r2``:
+    floor + growth * (R / 100 m)^4 with ``r_model`` = [floor, growth] (2, 3)."""
+    u = r2 * 1e-4
+    return r_model[0, k] + r_model[1, k] * u * u
+
+
+@njit(cache=True)
 def _add_q(p: np.ndarray, q: np.ndarray, lat: float, sign: float) -> None:
     """P += sign * Q for per-axis white-acceleration entries ``q`` (lateral axis times ``lat``)."""
     qpp, qpv, qvv = sign * q[0], sign * q[1], sign * q[2]
@@ -189,14 +197,15 @@ class EkfCache:
 @njit(cache=True)
 def predict_all(
     n: int, dt: float, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
-    q: np.ndarray, dq: np.ndarray, r_diag: np.ndarray, extent2: float,
+    q: np.ndarray, dq: np.ndarray, r_model: np.ndarray, extent2: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> None:
     """Predict tracks 0..n-1 one step (x = F x, P = F P F^T + Q) and linearise them.
 
-    ``r_diag`` is the measurement variance (range, range rate, azimuth); the
-    azimuth variance grows by ``extent2 / R^2`` (a target's extent seen from
-    its predicted range R). Fills the ``EkfCache`` arrays (h, jac, pht, s, dman).
+    ``r_model`` (2, 3) is the measurement variance model (``measurement_variance``:
+    floor and growth of range, range rate, azimuth); the azimuth variance
+    also grows by ``extent2 / R^2`` (a target's extent seen from its
+    predicted range R). Fills the ``EkfCache`` arrays (h, jac, pht, s, dman).
     """
     fp = np.empty((4, 4))
     qm = np.empty((4, 4))
@@ -223,9 +232,9 @@ def predict_all(
         si = s[i]
         _matmul(hi, pht[i], si)
         r2 = max(xi[0] * xi[0] + xi[1] * xi[1], MIN_RANGE2_M2)
-        si[0, 0] += r_diag[0]
-        si[1, 1] += r_diag[1]
-        si[2, 2] += r_diag[2] + extent2 / r2
+        si[0, 0] += measurement_variance(r_model, r2, 0)
+        si[1, 1] += measurement_variance(r_model, r2, 1)
+        si[2, 2] += measurement_variance(r_model, r2, 2) + extent2 / r2
         _matmul(hi, _matmul_bt(_q_matrix(dq, lat[i], qm), hi, tmp), dman[i])
 
 

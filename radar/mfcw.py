@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from radar.base import RadarFrontEnd
+from radar.base import MeasurementNoise, RadarFrontEnd
 from radar.cw_doppler import (
     C_MPS,
     ChannelPlan,
@@ -259,6 +259,31 @@ class MfcwRadar(RadarFrontEnd):
 
     def reset(self) -> None:
         self._slots = []
+
+    def measurement_noise(self) -> MeasurementNoise:
+        """Range-only detections: range from the carriers' phase step, rate from the Doppler.
+
+        Measured with the defaults on a 1.8 m, 10 dBsm car (60 cycles per
+        range): range RMS 0.04 m at 15 m, 0.2 m at 30 m, 0.9 m at 60 m, 1.7 m
+        at 100 m (the car's scatterers interfere: worse than a point target's
+        0.03 / 0.1 / 0.4 / 1.1 m); range rate RMS 0.01-0.04 m/s. The rate floor
+        is set to 0.05 m/s, above the measured figure, for the constant-velocity
+        model's mismatch when a target brakes.
+
+        What a radar without angle can honestly support: it cannot tell its own
+        lane from the next one, nor a car ahead from oncoming traffic in the
+        next lane: the beam (``fov_deg``, a half angle: 10 deg) spans +-5.3 m
+        at 30 m and +-17.6 m at 100 m, so the next lanes' cars are in it beyond
+        about 10-20 m and nothing in a detection says which lane.
+        Its tracks are range-only (``Tracks.has_azimuth`` False), and
+        ``env.observation`` marks their angle fields invalid. A brake decision on
+        them is honest as a warning or as a brake close in (where the beam
+        itself is narrower than a lane) but not as a full brake from afar: an
+        in-path test needs an angle this radar does not measure.
+        """
+        return MeasurementNoise(range_sigma_m=0.05, range_sigma_at_100m_m=1.7,
+                                range_rate_sigma_mps=0.05, azimuth_sigma_deg=None,
+                                extent_sigma_m=0.0)
 
     def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
         """Per-carrier coherent SNR (dB) the radar equation predicts for a point target."""

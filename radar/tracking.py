@@ -54,16 +54,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from numba import njit
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
+from radar.base import MeasurementNoise
 from radar.detections import Detections
 from radar.ekf import (
     EkfCache,
     inverse_sym,
+    measurement_variance,
     new_update_scratch,
     predict_all,
     update_one,
@@ -81,7 +84,11 @@ class TrackerConfig:
     """Tracker settings; every field validated at construction.
 
     Measurement noise (one sigma) defaults suit a good 77 GHz FMCW radar; the
-    environment sets them per radar. ``extent_sigma_m`` is the lateral spread
+    environment sets them per radar from ``RadarFrontEnd.measurement_noise``
+    (``TrackerConfig.for_radar``). The range and azimuth sigmas each have a
+    floor and an SNR part given at 100 m that grows as R^2
+    (``range_sigma_at_100m_m``, ``azimuth_sigma_at_100m_deg``; 0 by default).
+    ``extent_sigma_m`` is the lateral spread
     of a car's detections about its centre line: a radar that resolves a
     1.8 m rear face returns one or two detections per cycle anywhere across it
     (and, through glint, up to a metre beyond its edges), so one detection's
@@ -121,6 +128,8 @@ class TrackerConfig:
     range_sigma_m: float = 0.1
     range_rate_sigma_mps: float = 0.1
     azimuth_sigma_deg: float = 0.15
+    range_sigma_at_100m_m: float = 0.0
+    azimuth_sigma_at_100m_deg: float = 0.0
     extent_sigma_m: float = 0.7
     max_lateral_innovation_m: float = 2.5
     process_accel_sigma_mps2: float = 0.5
@@ -144,6 +153,10 @@ class TrackerConfig:
             _OWNER, "range_rate_sigma_mps", self.range_rate_sigma_mps, 0.0, 50.0, lo_open=True
         )
         require_range(_OWNER, "azimuth_sigma_deg", self.azimuth_sigma_deg, 0.0, 30.0, lo_open=True)
+        require_range(_OWNER, "range_sigma_at_100m_m", self.range_sigma_at_100m_m, 0.0, 50.0)
+        require_range(
+            _OWNER, "azimuth_sigma_at_100m_deg", self.azimuth_sigma_at_100m_deg, 0.0, 30.0
+        )
         require_range(_OWNER, "extent_sigma_m", self.extent_sigma_m, 0.0, 10.0)
         require_range(
             _OWNER, "max_lateral_innovation_m", self.max_lateral_innovation_m, 0.0, math.inf,
@@ -181,14 +194,55 @@ class TrackerConfig:
         require_range(_OWNER, "merge_range_m", self.merge_range_m, 0.0, 10.0)
         require_range(_OWNER, "merge_range_rate_mps", self.merge_range_rate_mps, 0.0, 10.0)
 
+    @classmethod
+    def for_radar(cls, noise: MeasurementNoise, **overrides: Any) -> TrackerConfig:
+        """The defaults with a radar's measurement noise (``RadarFrontEnd.measurement_noise``).
+
+        A radar without angle keeps the default azimuth sigma (never used: its
+        detections have NaN azimuth and make range-only tracks). ``overrides``
+        set any other field.
+        """
+        if not isinstance(noise, MeasurementNoise):
+            raise ValueError(f"noise must be a MeasurementNoise, got {type(noise).__name__}")
+        fields_ = {
+            "range_sigma_m": noise.range_sigma_m,
+            "range_sigma_at_100m_m": noise.range_sigma_at_100m_m,
+            "range_rate_sigma_mps": noise.range_rate_sigma_mps,
+            "azimuth_sigma_at_100m_deg": noise.azimuth_sigma_at_100m_deg,
+            "extent_sigma_m": noise.extent_sigma_m,
+            "max_lateral_innovation_m": noise.max_lateral_innovation_m,
+        }
+        if noise.azimuth_sigma_deg is not None:
+            fields_["azimuth_sigma_deg"] = noise.azimuth_sigma_deg
+        return cls(**{**fields_, **overrides})
+
     @property
     def azimuth_sigma_rad(self) -> float:
         return float(np.radians(self.azimuth_sigma_deg))
 
+    def measurement_variance(self) -> tuple[np.ndarray, np.ndarray]:
+        """(floor, growth) of the (range, range rate, azimuth) variances: at range R a
+        detection's variance is floor + growth * (R / 100 m)^4 (azimuth: plus the
+        extent term of ``azimuth_variance``)."""
+        floor = np.array(
+            [self.range_sigma_m**2, self.range_rate_sigma_mps**2, self.azimuth_sigma_rad**2]
+        )
+        growth = np.array(
+            [self.range_sigma_at_100m_m**2, 0.0, math.radians(self.azimuth_sigma_at_100m_deg)**2]
+        )
+        return floor, growth
+
     def azimuth_variance(self, range_m: float | np.ndarray) -> float | np.ndarray:
         """Variance (rad^2) of one detection's azimuth at ``range_m``: the radar's angle
-        noise plus the target's extent, sigma_az^2 + (extent_sigma_m / R)^2."""
-        return self.azimuth_sigma_rad**2 + (self.extent_sigma_m / np.asarray(range_m)) ** 2
+        noise plus the target's extent, sigma_az(R)^2 + (extent_sigma_m / R)^2."""
+        r = np.asarray(range_m)
+        floor, growth = self.measurement_variance()
+        return floor[2] + growth[2] * (r / 100.0) ** 4 + (self.extent_sigma_m / r) ** 2
+
+    def range_variance(self, range_m: float | np.ndarray) -> float | np.ndarray:
+        """Variance (m^2) of one detection's range at ``range_m``."""
+        floor, growth = self.measurement_variance()
+        return floor[0] + growth[0] * (np.asarray(range_m) / 100.0) ** 4
 
     def gate_threshold(self, dof: int) -> float:
         """Chi-square gate on the squared Mahalanobis distance for ``dof`` measurements."""
@@ -483,7 +537,7 @@ def _join(
 @njit(cache=True)
 def _init_state(
     x: np.ndarray, p: np.ndarray, rng: float, rate: float, az: float, has_az: bool,
-    r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+    r_model: np.ndarray, extent2: float, lateral_speed_var: float,
 ) -> None:
     """State and covariance from one detection.
 
@@ -493,8 +547,10 @@ def _init_state(
     the road); the covariance is the measurement covariance carried through
     the Jacobian of that map. Without: x = range, vx = range rate, no lateral part.
     """
-    sr2, sv2 = r_diag[0], r_diag[1]
-    sa2 = r_diag[2] + extent2 / (rng * rng)
+    r2 = rng * rng
+    sr2 = measurement_variance(r_model, r2, 0)
+    sv2 = measurement_variance(r_model, r2, 1)
+    sa2 = measurement_variance(r_model, r2, 2) + extent2 / r2
     p[:] = 0.0
     if not has_az:
         x[0], x[1], x[2], x[3] = rng, 0.0, rate, 0.0
@@ -516,7 +572,7 @@ def _init_state(
 def _correct(
     n: int, assigned: np.ndarray, zt: np.ndarray, det_has: np.ndarray,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, hits: np.ndarray,
-    misses: np.ndarray, has_az: np.ndarray, dq: np.ndarray, r_diag: np.ndarray, extent2: float,
+    misses: np.ndarray, has_az: np.ndarray, dq: np.ndarray, r_model: np.ndarray, extent2: float,
     lateral_speed_var: float, nis_smoothing: float, nis_threshold: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> None:
@@ -537,7 +593,7 @@ def _correct(
             has_az[i] = True
             lat[i] = 1.0
             nis[i] = 1.0
-            _init_state(x[i], p[i], zt[i, 0], zt[i, 1], zt[i, 2], True, r_diag, extent2,
+            _init_state(x[i], p[i], zt[i, 0], zt[i, 1], zt[i, 2], True, r_model, extent2,
                         lateral_speed_var)
             continue
         update_one(i, zt[i], det_has[a] and has_az[i], x, p, lat, nis, dq, nis_smoothing,
@@ -592,7 +648,7 @@ def _manage(
 @njit(cache=True)
 def _birth(
     n: int, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, next_id: int, cycle: int,
-    confirmed_at_birth: bool, r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+    confirmed_at_birth: bool, r_model: np.ndarray, extent2: float, lateral_speed_var: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
     has_az: np.ndarray,
@@ -600,7 +656,7 @@ def _birth(
     """Tentative tracks at rows n.. from detections ``births`` (indices); returns the new n."""
     for j in births:
         has = det_has[j]
-        _init_state(x[n], p[n], z[j, 0], z[j, 1], z[j, 2], has, r_diag, extent2,
+        _init_state(x[n], p[n], z[j, 0], z[j, 1], z[j, 2], has, r_model, extent2,
                     lateral_speed_var)
         lat[n] = 1.0 if has else 0.0
         nis[n] = 1.0
@@ -700,7 +756,7 @@ def _kinematics(n: int, x: np.ndarray, min_rate: float) -> np.ndarray:
 @njit(cache=True)
 def _predict_and_gate(
     n: int, dt: float, z: np.ndarray, det_has: np.ndarray, q: np.ndarray, dq: np.ndarray,
-    r_diag: np.ndarray, extent2: float, gate2: float, gate3: float, max_lateral_m: float,
+    r_model: np.ndarray, extent2: float, gate2: float, gate3: float, max_lateral_m: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, misses: np.ndarray, has_az: np.ndarray,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> tuple:
@@ -711,7 +767,7 @@ def _predict_and_gate(
     here; otherwise ``ambiguous`` is True and the caller assigns (``_assign``).
     """
     assigned = np.full(n, -1)
-    predict_all(n, dt, x, p, lat, q, dq, r_diag, extent2, h, jac, pht, s, dman)
+    predict_all(n, dt, x, p, lat, q, dq, r_model, extent2, h, jac, pht, s, dman)
     d2, cost, gated = _gate(n, z, det_has, has_az, misses, h, s, dman, gate2, gate3)
     _cap(gated, z, det_has, has_az, x, max_lateral_m)
     ambiguous = not _unambiguous(gated)
@@ -727,7 +783,7 @@ def _predict_and_gate(
 def _correct_and_manage(
     n: int, assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
     det_has: np.ndarray, cycle: int, confirm_m: int, confirm_n: int, max_miss: int,
-    dq: np.ndarray, r_diag: np.ndarray, extent2: float, lateral_speed_var: float,
+    dq: np.ndarray, r_model: np.ndarray, extent2: float, lateral_speed_var: float,
     nis_smoothing: float, nis_threshold: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
@@ -736,7 +792,7 @@ def _correct_and_manage(
 ) -> tuple:
     """Join, correct, manage: (births: the detections outside every gate, the new n)."""
     zt, births = _join(assigned, gated, d2, z, det_has, has_az)
-    _correct(n, assigned, zt, det_has, x, p, lat, nis, hits, misses, has_az, dq, r_diag,
+    _correct(n, assigned, zt, det_has, x, p, lat, nis, hits, misses, has_az, dq, r_model,
              extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman)
     n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, x, p, lat, nis, ids, born,
                 hits, misses, confirmed, has_az)
@@ -796,9 +852,7 @@ class KalmanTracker:
         self.config = cfg = config
         self._q = white_accel_q(self.dt, cfg.process_accel_sigma_mps2)
         self._dq = white_accel_q(self.dt, cfg.maneuver_accel_sigma_mps2) - self._q
-        self._r = np.array(
-            [cfg.range_sigma_m**2, cfg.range_rate_sigma_mps**2, cfg.azimuth_sigma_rad**2]
-        )
+        self._r = np.array(cfg.measurement_variance())
         self._ext2 = cfg.extent_sigma_m**2
         self._lat_var = cfg.init_lateral_speed_sigma_mps**2
         self._gate2 = cfg.gate_threshold(2)

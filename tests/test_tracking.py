@@ -121,7 +121,7 @@ def test_covariance_is_consistent_with_the_actual_errors():
 _hx, _jacobian = measure, measurement_jacobian
 
 
-@pytest.mark.parametrize("mode", ["quiet", "manoeuvre"])
+@pytest.mark.parametrize("mode", ["quiet", "manoeuvre", "growing noise"])
 @pytest.mark.parametrize("angles", ["all", "some missing", "none"])
 def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
     """The tracker's EKF is the textbook one: step it beside filterpy's ExtendedKalmanFilter.
@@ -129,9 +129,14 @@ def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
     "quiet": no manoeuvre adaptation, Q = quiet white acceleration. "manoeuvre":
     threshold 0, every update adds the manoeuvre noise, so Q = manoeuvre level.
     "some missing": every third detection has no azimuth (a 2-dof update of a
-    full track); "none": a range-only track (lateral state absent).
+    full track); "none": a range-only track (lateral state absent). "growing
+    noise": quiet, with range and azimuth sigmas that grow as R^2 (SNR-limited).
     """
-    if mode == "quiet":
+    if mode == "growing noise":
+        cfg = TrackerConfig(maneuver_accel_sigma_mps2=CFG.process_accel_sigma_mps2,
+                            range_sigma_at_100m_m=3.0, azimuth_sigma_at_100m_deg=2.0)
+        sigma_a = cfg.process_accel_sigma_mps2
+    elif mode == "quiet":
         cfg = TrackerConfig(maneuver_accel_sigma_mps2=CFG.process_accel_sigma_mps2)
         sigma_a = cfg.process_accel_sigma_mps2
     else:
@@ -157,7 +162,7 @@ def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
         ekf.predict()
         # The azimuth variance includes the target's extent seen from the predicted range.
         r_pred = math.hypot(ekf.x[0, 0], ekf.x[1, 0])
-        r3 = np.diag([SIG_R**2, SIG_RR**2, cfg.azimuth_variance(r_pred)])
+        r3 = np.diag([cfg.range_variance(r_pred), SIG_RR**2, cfg.azimuth_variance(r_pred)])
         z = np.array([[dets.range_m[0]], [dets.range_rate_mps[0]], [dets.azimuth_rad[0]]])
         if with_az:
             ekf.update(z, _jacobian, _hx, R=r3)
@@ -484,6 +489,29 @@ def test_range_only_track_becomes_a_full_track_on_an_azimuth_detection():
 # ---------------------------------------------------------------- validation
 
 
+def test_per_radar_measurement_noise():
+    """Each radar declares its errors; TrackerConfig.for_radar takes them over."""
+    from radar import DualAntennaRadar, FmcwDbfRadar, MfcwRadar
+    from radar.base import MeasurementNoise
+
+    fmcw = TrackerConfig.for_radar(FmcwDbfRadar().measurement_noise())
+    assert fmcw == TrackerConfig()  # the defaults are the FMCW radar's
+    mfcw_noise = MfcwRadar().measurement_noise()
+    assert not mfcw_noise.measures_azimuth
+    mfcw = TrackerConfig.for_radar(mfcw_noise, confirm_m=2)
+    assert mfcw.azimuth_sigma_deg == CFG.azimuth_sigma_deg and mfcw.confirm_m == 2
+    assert mfcw.range_variance(100.0) == pytest.approx(0.05**2 + 1.7**2)
+    dual = TrackerConfig.for_radar(DualAntennaRadar().measurement_noise())
+    assert dual.extent_sigma_m == 1.5 and dual.max_lateral_innovation_m == 3.5
+    # the SNR part grows as R^2: four times the sigma at twice the range
+    grow = np.sqrt(dual.range_variance(np.array([50.0, 100.0])) - dual.range_sigma_m**2)
+    assert grow[1] == pytest.approx(4.0 * grow[0])
+    with pytest.raises(ValueError, match="MeasurementNoise"):
+        TrackerConfig.for_radar({"range_sigma_m": 0.1})
+    with pytest.raises(ValueError, match="range_sigma_at_100m_m"):
+        MeasurementNoise(range_sigma_at_100m_m=-1.0)
+
+
 def test_gate_threshold_is_the_chi_square_quantile():
     cfg = TrackerConfig(gate_probability=0.99)
     assert cfg.gate_threshold(3) == pytest.approx(chi2.ppf(0.99, 3))
@@ -507,6 +535,8 @@ def test_gate_threshold_is_the_chi_square_quantile():
         ("max_tracks", dict(max_tracks=0)),
         ("init_lateral_speed_sigma_mps", dict(init_lateral_speed_sigma_mps=float("inf"))),
         ("extent_sigma_m", dict(extent_sigma_m=-0.1)),
+        ("range_sigma_at_100m_m", dict(range_sigma_at_100m_m=-0.1)),
+        ("azimuth_sigma_at_100m_deg", dict(azimuth_sigma_at_100m_deg=31.0)),
         ("max_lateral_innovation_m", dict(max_lateral_innovation_m=0.0)),
         ("merge_lateral_m", dict(merge_lateral_m=float("nan"))),
         ("merge_range_m", dict(merge_range_m=-1.0)),
