@@ -95,8 +95,8 @@ def env_only(steps: int) -> dict[str, float]:
 def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
     e = RadarBrakeEnv(scenario="random", radar=radar)
     _warm(e)
-    radar_t = _Timer(e._pool.get(0.0), "observe")  # noise offset 0
-    radars = [e._pool.get(off) for off in (-3.0, 3.0, 6.0)]
+    radar_t = _Timer(e.radar_pool.get(0.0), "observe")  # noise offset 0
+    radars = [e.radar_pool.get(off) for off in (-3.0, 3.0, 6.0)]
     extra = [_Timer(r, "observe") for r in radars]
     tracker_t = _Timer(e.tracker, "update")
     episodes = 0

@@ -6,7 +6,9 @@ the step that ends it, its last observation and info in ``infos["final_obs"]``
 and ``infos["final_info"]``). Each step runs every sub-environment's world up to
 the radar, synthesises and processes all scenes in one vectorised radar call
 (one call per noise level present, since the training distribution uses a few),
-then runs each tracker and reward. For stable-baselines3 wrap it with
+then runs each tracker and reward: the single environment's public two-phase
+step (``RadarBrakeEnv.advance_world`` / ``finish_step``, and
+``begin_reset`` / ``finish_reset``). For stable-baselines3 wrap it with
 ``env.sb3_vec.SB3BatchedVecEnv``.
 
 Randomness: sub-environment i draws its scenarios from its own generator
@@ -47,9 +49,9 @@ class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
             raise ValueError("BatchedRadarBrakeEnv does not render; use RadarBrakeEnv")
         self.envs = [RadarBrakeEnv(**env_kwargs) for _ in range(self.num_envs)]
         first = self.envs[0]
-        if not first._pool.stateful:
+        if not first.radar_pool.stateful:
             for e in self.envs[1:]:
-                e._pool = first._pool  # share radar instances so scenes batch together
+                e.radar_pool = first.radar_pool  # share radar instances so scenes batch together
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -74,9 +76,9 @@ class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
         return out  # type: ignore[return-value]
 
     def _reset_envs(self, idx: Sequence[int], options: dict[str, Any] | None):
-        scenes = [self.envs[i]._begin_reset(options) for i in idx]
+        scenes = [self.envs[i].begin_reset(options) for i in idx]
         dets = self._observe(idx, scenes)
-        return [self.envs[i]._end_reset(d) for i, d in zip(idx, dets, strict=True)]
+        return [self.envs[i].finish_reset(d) for i, d in zip(idx, dets, strict=True)]
 
     # ----------------------------------------------------------------- API
 
@@ -122,14 +124,14 @@ class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
         if acts.shape[0] != self.num_envs:
             raise ValueError(f"actions must have {self.num_envs} rows, got shape {acts.shape}")
         n = self.num_envs
-        scenes = [self.envs[i]._begin_step(acts[i]) for i in range(n)]
+        scenes = [self.envs[i].advance_world(acts[i]) for i in range(n)]
         dets = self._observe(range(n), scenes)
         rewards = np.zeros(n)
         terminated = np.zeros(n, bool)
         truncated = np.zeros(n, bool)
         infos: list[dict[str, Any]] = [{}] * n
         for i, d in enumerate(dets):
-            obs, rewards[i], terminated[i], truncated[i], infos[i] = self.envs[i]._end_step(d)
+            obs, rewards[i], terminated[i], truncated[i], infos[i] = self.envs[i].finish_step(d)
             self._obs[i] = obs
         done = np.flatnonzero(terminated | truncated)
         final: dict[int, tuple[np.ndarray, dict[str, Any]]] = {}

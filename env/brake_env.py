@@ -49,20 +49,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import radar as _radar_pkg  # noqa: F401  (importing the package registers its radars)
 from env.observation import (
     DEFAULT_K,
-    EGO_DECEL,
-    EGO_SPEED,
-    EMPTY_RANGE_M,
-    FIELD,
-    N_EGO,
-    N_TRACK_FIELDS,
-    REQUIRED_DECEL_CAP_MPS2,
-    TTC_CAP_S,
-    closing_features,
-    obs_size,
+    IN_PATH_HALF_WIDTH_M,
+    RANK_HORIZON_S,
+    observation_bounds,
+    threat_order,
+    tracks_to_observation,
 )
+from env.radar_pool import RadarPool
 from env.scenarios import (
     SUITE_NAMES,
     Scenario,
@@ -75,19 +70,25 @@ from env.traffic import G, LeadTruth, Traffic
 from env.vehicle import EgoVehicle, VehicleParams
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
-from radar.registry import make_radar
 from radar.scene import Scene
 from radar.tracking import KalmanTracker, TrackerConfig, Tracks
 from radar.validation import require_int, require_range
 
-#: Lateral half-width of the ego's path for ranking tracks (half a lane), m.
-IN_PATH_HALF_WIDTH_M = 1.75
-#: How far ahead a track's lateral motion is extrapolated when ranking, s.
-RANK_HORIZON_S = 2.0
+__all__ = [
+    "IN_PATH_HALF_WIDTH_M",
+    "RANK_HORIZON_S",
+    "RadarBrakeEnv",
+    "RadarPool",
+    "RewardConfig",
+    "threat_order",
+    "tracks_to_observation",
+]
+
 #: Below this speed the ego counts as stopped, m/s.
 STOPPED_MPS = 1e-6
 #: A lead slower than this counts as a stopped obstacle (short-stop penalty), m/s.
 STOPPED_LEAD_MPS = 0.5
+_REWARD_TERMS = ("speed", "decel", "jerk", "false_brake", "collision", "short_stop")
 
 
 # --------------------------------------------------------------------------- reward
@@ -116,113 +117,6 @@ class RewardConfig:
             object.__setattr__(self, f.name, value)
         require_range("RewardConfig", "jerk_scale_mps3", self.jerk_scale_mps3, 0.0, 1e6,
                       lo_open=True)
-
-
-# --------------------------------------------------------------------------- observation
-
-
-#: Observation bounds: the ego's (speed, deceleration) and each track field's.
-_EGO_BOUNDS = ((0.0, 100.0), (0.0, 30.0))
-_TRACK_BOUNDS = {
-    "present": (0.0, 1.0),
-    "confirmed": (0.0, 1.0),
-    "range": (0.0, EMPTY_RANGE_M),
-    "range_rate": (-100.0, 100.0),
-    "lateral_offset": (-50.0, 50.0),
-    "lateral_speed": (-50.0, 50.0),
-    "azimuth": (-math.pi, math.pi),
-    "dtheta_dr": (-1.0, 1.0),
-    "angle_valid": (0.0, 1.0),
-    "ttc": (0.0, TTC_CAP_S),
-    "required_decel": (0.0, REQUIRED_DECEL_CAP_MPS2),
-}
-
-
-def _bounds(k: int) -> tuple[np.ndarray, np.ndarray]:
-    low = np.zeros(obs_size(k), np.float32)
-    high = np.zeros(obs_size(k), np.float32)
-    (low[EGO_SPEED], high[EGO_SPEED]), (low[EGO_DECEL], high[EGO_DECEL]) = _EGO_BOUNDS
-    for name, (lo, hi) in _TRACK_BOUNDS.items():
-        low[N_EGO + FIELD[name]::N_TRACK_FIELDS] = lo
-        high[N_EGO + FIELD[name]::N_TRACK_FIELDS] = hi
-    return low, high
-
-
-def threat_order(tracks: Tracks) -> list[int]:
-    """Track indices, most threatening first.
-
-    In-path first (|y| within ``IN_PATH_HALF_WIDTH_M`` now or after
-    ``RANK_HORIZON_S`` of lateral motion, capped at the TTC; a track without
-    azimuth counts as in path, its side being unknown), then confirmed before
-    tentative, then by time to collision (range / closing speed), then by range.
-    """
-    rng = tracks.range_m.tolist()
-    rate = tracks.range_rate_mps.tolist()
-    y = tracks.y.tolist()
-    vy = tracks.vy.tolist()
-    conf = tracks.confirmed.tolist()
-    has_az = tracks.has_azimuth.tolist()
-    keys = []
-    for i in range(len(rng)):
-        closing = -rate[i]
-        ttc = rng[i] / closing if closing > 0.1 else math.inf
-        if has_az[i]:
-            y_ahead = y[i] + vy[i] * min(ttc, RANK_HORIZON_S)
-            in_path = abs(y[i]) <= IN_PATH_HALF_WIDTH_M or abs(y_ahead) <= IN_PATH_HALF_WIDTH_M
-        else:
-            in_path = True
-        keys.append((not in_path, not conf[i], ttc, rng[i], i))
-    keys.sort()
-    return [k[-1] for k in keys]
-
-
-def tracks_to_observation(
-    tracks: Tracks, ego_speed_mps: float, ego_decel_mps2: float, k: int = DEFAULT_K
-) -> np.ndarray:
-    """The observation vector (env/observation.py) from tracks and the ego's own sensors.
-
-    Slots hold the K most threatening tracks (``threat_order``); a track
-    without azimuth has its angle fields 0 and ``angle_valid`` 0. Values are
-    clipped to the observation space's bounds.
-    """
-    values = [_clamp(ego_speed_mps, *_EGO_BOUNDS[0]), _clamp(ego_decel_mps2, *_EGO_BOUNDS[1])]
-    order = threat_order(tracks)[:k] if len(tracks) else []
-    if order:
-        cols = (tracks.confirmed, tracks.range_m, tracks.range_rate_mps, tracks.y, tracks.vy,
-                tracks.azimuth_rad, tracks.dtheta_dr, tracks.has_azimuth)
-        conf, rng, rate, y, vy, az, dtdr, has_az = (c.tolist() for c in cols)
-        (r_lo, r_hi), (rr_lo, rr_hi), (y_lo, y_hi), (vy_lo, vy_hi), (a_lo, a_hi), (d_lo, d_hi) = (
-            _TRACK_BOUNDS[name] for name in ("range", "range_rate", "lateral_offset",
-                                              "lateral_speed", "azimuth", "dtheta_dr"))
-        for i in order:
-            r, rr = _clamp(rng[i], r_lo, r_hi), _clamp(rate[i], rr_lo, rr_hi)
-            if has_az[i]:
-                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, _clamp(y[i], y_lo, y_hi),
-                           _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
-                           _clamp(dtdr[i], d_lo, d_hi), 1.0)
-            else:
-                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, 0.0, 0.0, 0.0, 0.0, 0.0)
-            values += closing_features(r, rr)
-    values += _EMPTY_SLOT * (k - len(order))
-    return np.array(values, dtype=np.float32)
-
-
-def _clamp(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else float(v)
-
-
-_EMPTY_SLOT = [0.0] * N_TRACK_FIELDS
-_EMPTY_SLOT[FIELD["range"]] = EMPTY_RANGE_M
-_EMPTY_SLOT[FIELD["ttc"]] = TTC_CAP_S
-
-
-_BOUNDS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _bounds_cached(k: int) -> tuple[np.ndarray, np.ndarray]:
-    if k not in _BOUNDS:
-        _BOUNDS[k] = _bounds(k)
-    return _BOUNDS[k]
 
 
 # --------------------------------------------------------------------------- info values
@@ -277,57 +171,6 @@ def _as(cls: type, obj: object) -> Any:
     return out
 
 
-# --------------------------------------------------------------------------- radars
-
-
-class RadarPool:
-    """Radar instances by noise-figure offset, built on demand from a registered name.
-
-    A scenario's ``noise_figure_offset_db`` is added to the radar's configured
-    ``noise_figure_db``; environments that share a pool share the instances,
-    which lets a batched environment synthesise all their scenes in one call.
-    A pool made from an instance uses it as is (noise offsets are not applied).
-    """
-
-    def __init__(self, radar: str | RadarFrontEnd = "fmcw_dbf",
-                 overrides: dict[str, Any] | None = None) -> None:
-        self.overrides = dict(overrides or {})
-        self._by_offset: dict[float, RadarFrontEnd] = {}
-        if isinstance(radar, RadarFrontEnd):
-            self.name = type(radar).__name__
-            self._fixed: RadarFrontEnd | None = radar
-            base = radar
-        elif isinstance(radar, str):
-            self.name = radar
-            self._fixed = None
-            base = make_radar(radar, **self.overrides)
-            self._by_offset[0.0] = base
-        else:
-            raise ValueError(f"radar must be a registered name or a RadarFrontEnd, got {radar!r}")
-        cfg = getattr(base, "config", None)
-        self.base_noise_figure_db = getattr(cfg, "noise_figure_db", None)
-        self.max_range_m = float(getattr(cfg, "max_range_m", EMPTY_RANGE_M))
-        fov = getattr(cfg, "fov_half_angle_deg", None)
-        self.fov_half_rad = math.radians(float(fov)) if fov is not None else math.pi / 2
-        #: True when the radar keeps state across cycles (it overrides ``reset``).
-        self.stateful = type(base).reset is not RadarFrontEnd.reset
-
-    def get(self, noise_figure_offset_db: float = 0.0) -> RadarFrontEnd:
-        if self._fixed is not None:
-            return self._fixed
-        key = float(noise_figure_offset_db)
-        if key not in self._by_offset:
-            if self.base_noise_figure_db is None:
-                raise ValueError(
-                    f"radar {self.name!r} has no config.noise_figure_db, so the scenario's "
-                    f"noise_figure_offset_db = {key:g} cannot be applied"
-                )
-            self._by_offset[key] = make_radar(
-                self.name, **{**self.overrides, "noise_figure_db": self.base_noise_figure_db + key}
-            )
-        return self._by_offset[key]
-
-
 # --------------------------------------------------------------------------- the env
 
 
@@ -347,8 +190,24 @@ class RadarBrakeEnv(gym.Env):
     - ``radar``: a registered radar name ("fmcw_dbf", ...) or a RadarFrontEnd;
       ``radar_overrides``: config fields for a named radar.
     - ``dt``: the radar cycle and simulation step, s.
-    - ``k_tracks``: track slots in the observation; ``tracker_config``,
+    - ``k_tracks``: track slots in the observation; ``tracker_config`` (default:
+      ``TrackerConfig.for_radar`` with the radar's ``measurement_noise()``),
       ``reward_config``; ``random_families``: restrict "random" to these families.
+
+    The step has a public two-phase form, so a batched environment can run
+    many worlds up to their scenes, make one ``observe_batch`` call, and
+    finish each step (like stable-baselines3's ``step_async`` / ``step_wait``):
+
+    - ``advance_world(action) -> Scene``: the brake demand, traffic, ego and
+      contact (``_simulate``), then the ego-frame scene the radar sees;
+    - ``finish_step(detections) -> (obs, reward, terminated, truncated, info)``:
+      the tracker, then the hooks ``_observe``, ``_is_terminated``,
+      ``_is_truncated``, ``_reward_terms`` and ``_info``, each short and
+      overridable (highway-env's ``AbstractEnv.step`` shape);
+    - ``begin_reset(options) -> Scene`` and ``finish_reset(detections) -> (obs,
+      info)`` likewise for ``reset`` (seed first with ``gymnasium.Env.reset``).
+
+    ``step(a)`` is ``finish_step(radar.observe(advance_world(a), np_random))``.
 
     Action: Box(-1, 1, (1,)); brake demand = clip(a, 0, 1) * the ego's brake
     limit (min(max_brake, mu g)). Non-finite actions raise ValueError.
@@ -389,10 +248,13 @@ class RadarBrakeEnv(gym.Env):
         self.reward_config = RewardConfig() if reward_config is None else reward_config
         if not isinstance(self.reward_config, RewardConfig):
             raise ValueError(f"reward_config must be a RewardConfig, got {reward_config!r}")
-        self._pool = RadarPool(radar, radar_overrides)
+        #: The radars this env uses (shared between envs by BatchedRadarBrakeEnv).
+        self.radar_pool = RadarPool(radar, radar_overrides)
+        if tracker_config is None:  # the radar's own measurement noise
+            tracker_config = TrackerConfig.for_radar(self.radar_pool.measurement_noise)
         self.tracker = KalmanTracker(dt=self.dt, config=tracker_config)
-        low, high = _bounds_cached(self.k_tracks)
-        self.observation_space = gym.spaces.Box(low.copy(), high.copy(), dtype=np.float32)
+        low, high = observation_bounds(self.k_tracks)
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._figure = None
         self._episode_ready = False
@@ -452,26 +314,25 @@ class RadarBrakeEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        scene = self._begin_reset(options)
-        dets = self._radar.observe(scene, self.np_random)
-        return self._end_reset(dets)
+        scene = self.begin_reset(options)
+        return self.finish_reset(self._radar.observe(scene, self.np_random))
 
     def step(self, action):
-        scene = self._begin_step(action)
-        dets = self._radar.observe(scene, self.np_random)
-        return self._end_step(dets)
+        scene = self.advance_world(action)
+        return self.finish_step(self._radar.observe(scene, self.np_random))
 
-    # The step is split around the radar so a batched environment can call
-    # observe_batch once for many environments (BatchedRadarBrakeEnv).
+    # ----------------------------------------------------------------- two-phase protocol
 
-    def _begin_reset(self, options: dict[str, Any] | None) -> Scene:
+    def begin_reset(self, options: dict[str, Any] | None = None) -> Scene:
+        """First half of ``reset`` (after seeding): draw the scenario, build the world,
+        return the first scene for the radar."""
         sc = self._sc = self._draw_scenario(options)
         self._traffic = Traffic(sc.agents)
         params = VehicleParams(mu=sc.mu, actuator_tau_s=sc.actuator_tau_s,
                                dead_time_s=sc.dead_time_s, max_brake_mps2=sc.max_brake_mps2)
         self._ego = EgoVehicle(params, self.dt, sc.ego_speed_mps)
         self._brake_limit = params.brake_limit_mps2
-        self._radar = self._pool.get(sc.noise_figure_offset_db)
+        self._radar = self.radar_pool.get(sc.noise_figure_offset_db)
         self._radar.reset()
         self.tracker.reset()
         self._v_start = sc.ego_speed_mps
@@ -479,34 +340,63 @@ class RadarBrakeEnv(gym.Env):
         self._max_steps = max(1, math.ceil(sc.duration_s / self.dt - 1e-9))
         self._collision = False
         self._impact_kph = 0.0
+        self._jerk = 0.0
         self._lead = self._traffic.lead(0.0, self._v_start, sc.ego_length_m, sc.ego_width_m)
         self._episode_ready = True
         self._done = False
         return self._scene()
 
-    def _end_reset(self, dets: Detections):
+    def finish_reset(self, dets: Detections) -> tuple[np.ndarray, dict[str, Any]]:
+        """Second half of ``reset``: the radar's detections of the first scene in,
+        (obs, info) out."""
         tracks = self.tracker.update(dets)
         self._last = (dets, tracks)
-        terms = dict.fromkeys(("speed", "decel", "jerk", "false_brake", "collision",
-                               "short_stop"), 0.0)
-        return self._observation(tracks), self._info(dets, tracks, terms)
+        return self._observe(tracks), self._info(dets, tracks, dict.fromkeys(_REWARD_TERMS, 0.0))
 
-    def _begin_step(self, action) -> Scene:
+    def advance_world(self, action) -> Scene:
+        """First half of ``step``: apply ``action``, advance traffic and ego one ``dt``,
+        check contact; return the scene for the radar."""
         if not self._episode_ready:
             raise RuntimeError("call reset() before step()")
         if self._done:
             raise RuntimeError("the episode has ended; call reset()")
-        a = np.asarray(action, dtype=float)
-        if a.size != 1:
-            raise ValueError(f"action must have shape (1,), got shape {a.shape}")
-        a = float(a.reshape(-1)[0])
+        self._simulate(self._brake_demand(action))
+        return self._scene()
+
+    def finish_step(self, dets: Detections):
+        """Second half of ``step``: the radar's detections in; (obs, reward, terminated,
+        truncated, info) out."""
+        tracks = self.tracker.update(dets)
+        self._last = (dets, tracks)
+        obs = self._observe(tracks)
+        terminated = self._is_terminated()
+        truncated = not terminated and self._is_truncated()
+        self._done = terminated or truncated
+        terms = self._reward_terms()
+        reward = float(sum(terms.values()))
+        return obs, reward, terminated, truncated, self._info(dets, tracks, terms)
+
+    # ----------------------------------------------------------------- step hooks
+
+    def _brake_demand(self, action) -> float:
+        """Brake demand (m/s^2) from an action: clip(a, 0, 1) x the brake limit."""
+        if type(action) is np.ndarray and action.shape == (1,):
+            a = float(action[0])
+        else:
+            arr = np.asarray(action, dtype=float)
+            if arr.size != 1:
+                raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+            a = float(arr.reshape(-1)[0])
         if not math.isfinite(a):
             raise ValueError(f"action must be finite, got {a!r}")
-        demand = min(max(a, 0.0), 1.0) * self._brake_limit
+        return min(max(a, 0.0), 1.0) * self._brake_limit
+
+    def _simulate(self, demand_mps2: float) -> None:
+        """Advance agents and ego one step; record contact, impact speed and jerk."""
         sc, ego, tr = self._sc, self._ego, self._traffic
         prev_lead, accel_before = self._lead, ego.accel_mps2
         tr.step(self.dt, ego.position_m, ego.speed_mps)
-        ego.step(demand)
+        ego.step(demand_mps2)
         self._steps += 1
         x, v = ego.position_m, ego.speed_mps
         self._lead = tr.lead(x, v, sc.ego_length_m, sc.ego_width_m)
@@ -515,20 +405,28 @@ class RadarBrakeEnv(gym.Env):
             self._collision = True
             self._impact_kph = 3.6 * self._impact_speed(hit, prev_lead, x, v)
         self._jerk = (ego.accel_mps2 - accel_before) / self.dt
-        return self._scene()
 
-    def _end_step(self, dets: Detections):
-        sc, ego, lead, cfg = self._sc, self._ego, self._lead, self.reward_config
-        tracks = self.tracker.update(dets)
-        self._last = (dets, tracks)
-        v = ego.speed_mps
-        stopped = v <= STOPPED_MPS
+    def _observe(self, tracks: Tracks) -> np.ndarray:
+        """The observation: the ego's own speed and deceleration and the K most
+        threatening tracks (env/observation.py)."""
+        return tracks_to_observation(tracks, self._ego.speed_mps, self._ego.decel_mps2,
+                                     self.k_tracks)
+
+    def _is_terminated(self) -> bool:
+        """Contact, standstill, or (CCRm) the ego slower than its lead."""
+        sc, lead, v = self._sc, self._lead, self._ego.speed_mps
         slower = (sc.end_when_slower_than_lead and lead.present and lead.gap_m > 0.0
                   and v < lead.lead_speed_mps)
-        terminated = bool(self._collision or stopped or slower)
-        truncated = bool(not terminated and self._steps >= self._max_steps)
-        self._done = terminated or truncated
+        return bool(self._collision or v <= STOPPED_MPS or slower)
 
+    def _is_truncated(self) -> bool:
+        """The scenario's duration is over."""
+        return self._steps >= self._max_steps
+
+    def _reward_terms(self) -> dict[str, float]:
+        """This step's reward terms (module docstring); the reward is their sum."""
+        ego, lead, cfg = self._ego, self._lead, self.reward_config
+        v = ego.speed_mps
         dt, decel_g = self.dt, ego.decel_mps2 / G
         closing = lead.closing_speed_mps
         threat = lead.present and closing > 0.0 and (
@@ -542,20 +440,19 @@ class RadarBrakeEnv(gym.Env):
             if self._collision else 0.0,
             "short_stop": 0.0,
         }
-        if stopped and not self._collision:
+        if v <= STOPPED_MPS and not self._collision:
             gap = lead.gap_m if lead.present and abs(lead.lead_speed_mps) < STOPPED_LEAD_MPS \
                 else math.inf
             excess = max(gap - cfg.short_stop_gap_m, 0.0)
             terms["short_stop"] = -min(cfg.short_stop_cap, cfg.short_stop_per_m * excess)
-        reward = float(sum(terms.values()))
-        return (self._observation(tracks), reward, terminated, truncated,
-                self._info(dets, tracks, terms))
+        return terms
 
     # ----------------------------------------------------------------- pieces
 
     def _scene(self) -> Scene:
+        pool = self.radar_pool
         return self._traffic.scene(self._ego.position_m, self._ego.speed_mps,
-                                   self._pool.max_range_m + 5.0, self._pool.fov_half_rad + 0.05)
+                                   pool.max_range_m + 5.0, pool.fov_half_rad + 0.05)
 
     def _impact_speed(self, hit: list[int], prev: LeadTruth, x: float, v: float) -> float:
         """Relative speed at contact; for the previous lead, interpolated to the contact
@@ -568,10 +465,6 @@ class RadarBrakeEnv(gym.Env):
             frac = prev.gap_m / (prev.gap_m - gap_now) if gap_now < prev.gap_m else 1.0
             closing = prev.closing_speed_mps + frac * (closing - prev.closing_speed_mps)
         return math.hypot(closing, tr.vy[j])
-
-    def _observation(self, tracks: Tracks) -> np.ndarray:
-        return tracks_to_observation(tracks, self._ego.speed_mps, self._ego.decel_mps2,
-                                     self.k_tracks)
 
     def _info(self, dets: Detections, tracks: Tracks, terms: dict[str, float]) -> dict[str, Any]:
         ego, lead = self._ego, self._lead
@@ -611,7 +504,7 @@ class RadarBrakeEnv(gym.Env):
             self._figure = Figure(figsize=(8.0, 3.0), dpi=100)
         dets, tracks = self._last
         return birds_eye(self._figure, self._traffic, self._ego, self._sc, dets, tracks,
-                         self._pool.max_range_m, self._steps * self.dt)
+                         self.radar_pool.max_range_m, self._steps * self.dt)
 
     def close(self) -> None:
         self._figure = None

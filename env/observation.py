@@ -9,13 +9,20 @@ threat (most threatening first). An empty slot has ``present`` = 0, range
 ``EMPTY_RANGE_M``, ttc ``TTC_CAP_S`` and zeros elsewhere. A track from a radar that measures no
 angle has ``angle_valid`` = 0 and azimuth, lateral offset, lateral speed and
 d(theta)/dR set to 0.
+
+The encoding lives here beside the layout: ``threat_order`` ranks tracks,
+``tracks_to_observation`` fills the slots, ``observation_bounds`` gives the
+space's limits, ``decode`` names the parts of a vector.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from radar.tracking import Tracks
 
 EGO_SPEED = 0  # own speed, m/s (>= 0)
 EGO_DECEL = 1  # own deceleration, m/s^2 (positive when braking)
@@ -45,6 +52,27 @@ TTC_CAP_S = 20.0
 REQUIRED_DECEL_CAP_MPS2 = 50.0
 DEFAULT_K = 4
 
+#: Lateral half-width of the ego's path for ranking tracks (half a lane), m.
+IN_PATH_HALF_WIDTH_M = 1.75
+#: How far ahead a track's lateral motion is extrapolated when ranking, s.
+RANK_HORIZON_S = 2.0
+
+#: Observation bounds: the ego's (speed, deceleration) and each track field's.
+EGO_BOUNDS = ((0.0, 100.0), (0.0, 30.0))
+TRACK_BOUNDS = {
+    "present": (0.0, 1.0),
+    "confirmed": (0.0, 1.0),
+    "range": (0.0, EMPTY_RANGE_M),
+    "range_rate": (-100.0, 100.0),
+    "lateral_offset": (-50.0, 50.0),
+    "lateral_speed": (-50.0, 50.0),
+    "azimuth": (-math.pi, math.pi),
+    "dtheta_dr": (-1.0, 1.0),
+    "angle_valid": (0.0, 1.0),
+    "ttc": (0.0, TTC_CAP_S),
+    "required_decel": (0.0, REQUIRED_DECEL_CAP_MPS2),
+}
+
 
 def obs_size(k: int = DEFAULT_K) -> int:
     return N_EGO + k * N_TRACK_FIELDS
@@ -58,6 +86,91 @@ def closing_features(range_m: float, range_rate_mps: float) -> tuple[float, floa
     ttc = min(range_m / closing, TTC_CAP_S)
     required = min(closing * closing / (2.0 * range_m), REQUIRED_DECEL_CAP_MPS2)
     return ttc, required
+
+
+def observation_bounds(k: int = DEFAULT_K) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation vector with ``k`` track slots (fresh arrays)."""
+    if k not in _BOUNDS:
+        low = np.zeros(obs_size(k), np.float32)
+        high = np.zeros(obs_size(k), np.float32)
+        (low[EGO_SPEED], high[EGO_SPEED]), (low[EGO_DECEL], high[EGO_DECEL]) = EGO_BOUNDS
+        for name, (lo, hi) in TRACK_BOUNDS.items():
+            low[N_EGO + FIELD[name]::N_TRACK_FIELDS] = lo
+            high[N_EGO + FIELD[name]::N_TRACK_FIELDS] = hi
+        _BOUNDS[k] = (low, high)
+    low, high = _BOUNDS[k]
+    return low.copy(), high.copy()
+
+
+_BOUNDS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def threat_order(tracks: Tracks) -> list[int]:
+    """Track indices, most threatening first.
+
+    In-path first (|y| within ``IN_PATH_HALF_WIDTH_M`` now or after
+    ``RANK_HORIZON_S`` of lateral motion, capped at the TTC; a track without
+    azimuth counts as in path, its side being unknown), then confirmed before
+    tentative, then by time to collision (range / closing speed), then by range.
+    """
+    rng = tracks.range_m.tolist()
+    rate = tracks.range_rate_mps.tolist()
+    y = tracks.y.tolist()
+    vy = tracks.vy.tolist()
+    conf = tracks.confirmed.tolist()
+    has_az = tracks.has_azimuth.tolist()
+    keys = []
+    for i in range(len(rng)):
+        closing = -rate[i]
+        ttc = rng[i] / closing if closing > 0.1 else math.inf
+        if has_az[i]:
+            y_ahead = y[i] + vy[i] * min(ttc, RANK_HORIZON_S)
+            in_path = abs(y[i]) <= IN_PATH_HALF_WIDTH_M or abs(y_ahead) <= IN_PATH_HALF_WIDTH_M
+        else:
+            in_path = True
+        keys.append((not in_path, not conf[i], ttc, rng[i], i))
+    keys.sort()
+    return [k[-1] for k in keys]
+
+
+def tracks_to_observation(
+    tracks: Tracks, ego_speed_mps: float, ego_decel_mps2: float, k: int = DEFAULT_K
+) -> np.ndarray:
+    """The observation vector from tracks and the ego's own sensors.
+
+    Slots hold the K most threatening tracks (``threat_order``); a track
+    without azimuth has its angle fields 0 and ``angle_valid`` 0. Values are
+    clipped to the observation space's bounds (``observation_bounds``).
+    """
+    values = [_clamp(ego_speed_mps, *EGO_BOUNDS[0]), _clamp(ego_decel_mps2, *EGO_BOUNDS[1])]
+    order = threat_order(tracks)[:k] if len(tracks) else []
+    if order:
+        cols = (tracks.confirmed, tracks.range_m, tracks.range_rate_mps, tracks.y, tracks.vy,
+                tracks.azimuth_rad, tracks.dtheta_dr, tracks.has_azimuth)
+        conf, rng, rate, y, vy, az, dtdr, has_az = (c.tolist() for c in cols)
+        (r_lo, r_hi), (rr_lo, rr_hi), (y_lo, y_hi), (vy_lo, vy_hi), (a_lo, a_hi), (d_lo, d_hi) = (
+            TRACK_BOUNDS[name] for name in ("range", "range_rate", "lateral_offset",
+                                             "lateral_speed", "azimuth", "dtheta_dr"))
+        for i in order:
+            r, rr = _clamp(rng[i], r_lo, r_hi), _clamp(rate[i], rr_lo, rr_hi)
+            if has_az[i]:
+                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, _clamp(y[i], y_lo, y_hi),
+                           _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
+                           _clamp(dtdr[i], d_lo, d_hi), 1.0)
+            else:
+                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, 0.0, 0.0, 0.0, 0.0, 0.0)
+            values += closing_features(r, rr)
+    values += _EMPTY_SLOT * (k - len(order))
+    return np.array(values, dtype=np.float32)
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else float(v)
+
+
+_EMPTY_SLOT = [0.0] * N_TRACK_FIELDS
+_EMPTY_SLOT[FIELD["range"]] = EMPTY_RANGE_M
+_EMPTY_SLOT[FIELD["ttc"]] = TTC_CAP_S
 
 
 def track_index(slot: int, name: str) -> int:

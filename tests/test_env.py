@@ -9,8 +9,16 @@ import pytest
 
 import env  # noqa: F401  (registers RadarBrake-v0)
 from env.batched_env import BatchedRadarBrakeEnv
-from env.brake_env import RadarBrakeEnv, RewardConfig, threat_order, tracks_to_observation
-from env.observation import EMPTY_RANGE_M, N_EGO, N_TRACK_FIELDS, decode, obs_size
+from env.brake_env import RadarBrakeEnv, RewardConfig
+from env.observation import (
+    EMPTY_RANGE_M,
+    N_EGO,
+    N_TRACK_FIELDS,
+    decode,
+    obs_size,
+    threat_order,
+    tracks_to_observation,
+)
 from env.scenarios import Scenario, get_scenario
 from env.traffic import Agent, Braking, G, Traffic, car, kph
 from radar.base import RadarFrontEnd
@@ -101,6 +109,32 @@ def test_same_seed_same_episode_bit_for_bit():
             assert i1 == i2  # detections, tracks and the ego snapshot compare by value
     other = run(RadarBrakeEnv(scenario="random"), 8)
     assert not all(np.array_equal(x[0], y[0]) for x, y in zip(a, other, strict=False))
+
+
+def test_the_public_two_phase_step_is_the_step():
+    """advance_world + the radar + finish_step (and the reset pair) give what step gives."""
+    whole, split = RadarBrakeEnv(scenario="random"), RadarBrakeEnv(scenario="random")
+    ref = run_episode(whole, lambda k, obs: np.array([0.4 * math.sin(0.2 * k)], np.float32),
+                      seed=11, max_steps=30)
+    gym.Env.reset(split, seed=11)
+    scene = split.begin_reset(None)
+    obs, info = split.finish_reset(split.radar.observe(scene, split.np_random))
+    assert np.array_equal(obs, ref[0][0]) and info == ref[0][4]
+    for k, (o, r, t, u, i) in enumerate(ref[1:], start=1):
+        scene = split.advance_world(np.array([0.4 * math.sin(0.2 * k)], np.float32))
+        out = split.finish_step(split.radar.observe(scene, split.np_random))
+        assert np.array_equal(out[0], o) and out[1:4] == (r, t, u) and out[4] == i
+
+
+@pytest.mark.parametrize("name", ["fmcw_dbf", "mfcw", "dual2f"])
+def test_the_tracker_takes_the_radar_s_measurement_noise(name):
+    from radar.registry import make_radar
+    from radar.tracking import TrackerConfig
+
+    e = RadarBrakeEnv(scenario="CCRs", radar=name)
+    assert e.tracker.config == TrackerConfig.for_radar(make_radar(name).measurement_noise())
+    mine = TrackerConfig(confirm_m=2)
+    assert RadarBrakeEnv(scenario="CCRs", radar=name, tracker_config=mine).tracker.config == mine
 
 
 def test_make_vec_sync_and_async_agree():
