@@ -129,11 +129,16 @@ class RadarFrontEnd(ABC):
         return out[0] if single else out
 
     def observe_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> list[Detections]:
-        """Synthesize and process many scenes in one vectorised call."""
-        scenes = list(scenes)
-        if not scenes:
+        """Synthesize and process many scenes in one vectorised call.
+
+        The same as ``process(synthesize(scenes, rng))``; the radar's own
+        complex64 signal is not re-validated on the way.
+        """
+        require_generator(rng)
+        checked = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scenes)]
+        if not checked:
             return []
-        return self.process(self.synthesize(scenes, rng))
+        return self._process_batch(self._synthesize_batch(checked, rng), False)
 
     def observe(self, scene: Scene, rng: np.random.Generator) -> Detections:
         """One scene: the batch path with a batch of one."""

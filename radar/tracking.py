@@ -892,9 +892,17 @@ class KalmanTracker:
             Every live track after the update (a snapshot: later updates do not
             change it).
         """
+        if not isinstance(dets, Detections):
+            raise ValueError(
+                f"KalmanTracker.update needs a radar.Detections, got {type(dets).__name__}"
+            )
+        tab, cfg = self._tab, self.config
+        if tab.n == 0 and dets.range_m.shape[0] == 0:  # nothing to track: only the clock
+            self._cycle += 1
+            self._tracks = _EMPTY_TRACKS
+            return _EMPTY_TRACKS
         z, det_has = self._measurements(dets)
         self._cycle += 1
-        tab, cfg = self._tab, self.config
         if tab.n:
             births = self._predict_associate_correct(z, det_has)
         else:
@@ -916,12 +924,8 @@ class KalmanTracker:
         t = self._tab
         return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az)
 
-    def _measurements(self, dets: object) -> tuple[np.ndarray, np.ndarray]:
+    def _measurements(self, dets: Detections) -> tuple[np.ndarray, np.ndarray]:
         """Measurements as an (m, 3) array (azimuth 0 where NaN) and has-azimuth flags."""
-        if not isinstance(dets, Detections):
-            raise ValueError(
-                f"KalmanTracker.update needs a radar.Detections, got {type(dets).__name__}"
-            )
         z, has, err = _check_measurements(dets.range_m, dets.range_rate_mps, dets.azimuth_rad)
         if err == 1:
             raise ValueError(
