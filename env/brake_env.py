@@ -66,9 +66,10 @@ from env.scenarios import (
     suite,
     with_ego_speed,
 )
-from env.traffic import G, LeadTruth, Traffic
+from env.traffic import LeadTruth, Traffic
 from env.vehicle import EgoVehicle, VehicleParams
 from radar.base import RadarFrontEnd
+from radar.constants import G_MPS2
 from radar.detections import Detections
 from radar.scene import Scene
 from radar.tracking import KalmanTracker, TrackerConfig, Tracks
@@ -427,7 +428,7 @@ class RadarBrakeEnv(gym.Env):
         """This step's reward terms (module docstring); the reward is their sum."""
         ego, lead, cfg = self._ego, self._lead, self.reward_config
         v = ego.speed_mps
-        dt, decel_g = self.dt, ego.decel_mps2 / G
+        dt, decel_g = self.dt, ego.decel_mps2 / G_MPS2
         closing = lead.closing_speed_mps
         threat = lead.present and closing > 0.0 and (
             lead.gap_m < closing * cfg.threat_ttc_s + cfg.threat_gap_m)

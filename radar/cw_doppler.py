@@ -41,7 +41,9 @@ import scipy.fft
 from scipy.signal import windows
 from scipy.stats import gamma
 
-C_MPS = 299_792_458.0
+from radar.constants import C_MPS
+from radar.noise import complex_noise
+
 #: Thermal noise density kT0 at 290 K.
 KT0_DBM_PER_HZ = -173.98
 #: Four-term Blackman-Harris: -92 dB sidelobes, so a 90 dB-SNR target at 2 m
@@ -256,9 +258,7 @@ def synthesize_frames(
         phasor = amp * np.exp(1j * np.mod(-k * r + omega * tau, 2.0 * np.pi))
         ramp = _cis_f32(omega.astype(np.float32)[..., None] * t)  # (b, S, C, N)
         out[sl, :n_ch] = np.einsum("bsc,bscn->bcn", phasor.astype(np.complex64), ramp)
-    noise = rng.standard_normal((n_batch, n_ch, n, 2), dtype=np.float32)
-    noise *= np.float32(math.sqrt(0.5))
-    out[:, :n_ch] += noise.view(np.complex64)[..., 0]
+    out[:, :n_ch] += complex_noise(rng, (n_batch, n_ch, n))
     return out
 
 

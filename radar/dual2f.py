@@ -67,8 +67,8 @@ from scipy.ndimage import convolve1d
 from scipy.signal import windows
 
 from radar.base import MeasurementNoise, RadarFrontEnd
+from radar.constants import C_MPS
 from radar.cw_doppler import (
-    C_MPS,
     ChannelPlan,
     DopplerProcessor,
     LinkBudget,

@@ -58,8 +58,8 @@ from typing import Any
 import numpy as np
 
 from radar.base import MeasurementNoise, RadarFrontEnd
+from radar.constants import C_MPS
 from radar.cw_doppler import (
-    C_MPS,
     ChannelPlan,
     DopplerProcessor,
     LinkBudget,
