@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
+from numba import njit
 from scipy.signal import windows
 from scipy.stats import gamma
 
@@ -58,8 +59,6 @@ NEWTON_STEPS = 2  # per stage: windowed, then maximum likelihood
 #: at +-83 kHz Doppler and a 3 ms record the residual phase ramp reaches about
 #: 0.01 cycle at the record ends (zero-mean over the centred record).
 BASIS_SCALE_TOL = 1e-4
-#: Synthesis works on (frames, scatterers, channels, samples) blocks of at most this size.
-SYNTH_CHUNK_ELEMENTS = 1 << 21
 
 
 @dataclass(frozen=True)
@@ -230,9 +229,9 @@ def synthesize_frames(
 
     Unused rows are channels that were not transmitted this cycle (the
     adaptive MFCW radar's two-frequency cycles in a three-frequency frame).
-    The carrier phase -4 pi f R0 / c is reduced mod 2 pi in float64; the
-    Doppler ramp (at most ~1e3 rad over a record) is accurate to ~1e-4 rad
-    in float32, below the noise of a 60 dB per-sample SNR.
+    The carrier phase -4 pi f R0 / c is reduced mod 2 pi in float64 and the
+    Doppler ramp is summed in float64 (``_sum_tones``, compiled); the noise is
+    ``radar.noise.complex_noise``.
     """
     n_batch, n_scat = scat.x.shape
     n_ch = plan.n_channels
@@ -241,33 +240,51 @@ def synthesize_frames(
     f = plan.carrier_hz[None, None, :]  # (1, 1, C)
     k = 4.0 * np.pi * f / C_MPS
     tau = plan.slot_offsets_s[None, None, :]
-    t = plan.sample_times_s.astype(np.float32)
+    dx = scat.x[:, :, None]
+    dy = scat.y[:, :, None] - plan.antenna_y_m[None, None, :]
+    r = np.hypot(dx, dy)  # (b, S, C)
+    rdot = (dx * scat.vx[:, :, None] + dy * scat.vy[:, :, None]) / r
+    rcs = scat.rcs_m2[:, :, None]
+    amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
+    if scat.range_offset_m is not None:
+        r = r + scat.range_offset_m[:, :, None]
+    omega = -k * rdot  # (b, S, C) rad/s
+    phasor = amp * np.exp(1j * np.mod(-k * r + omega * tau, 2.0 * np.pi))
     out = np.zeros((n_batch, rows, n), dtype=np.complex64)
-    chunk = max(1, SYNTH_CHUNK_ELEMENTS // max(1, n_scat * n_ch * n))
-    for lo in range(0, n_batch, chunk):
-        sl = slice(lo, min(n_batch, lo + chunk))
-        dx = scat.x[sl, :, None]
-        dy = scat.y[sl, :, None] - plan.antenna_y_m[None, None, :]
-        r = np.hypot(dx, dy)  # (b, S, C)
-        rdot = (dx * scat.vx[sl, :, None] + dy * scat.vy[sl, :, None]) / r
-        rcs = scat.rcs_m2[sl, :, None]
-        amp = np.where(rcs > 0, 10.0 ** (link.snr_per_sample_db(r, rcs, f) / 20.0), 0.0)
-        if scat.range_offset_m is not None:
-            r = r + scat.range_offset_m[sl, :, None]
-        omega = -k * rdot  # (b, S, C) rad/s
-        phasor = amp * np.exp(1j * np.mod(-k * r + omega * tau, 2.0 * np.pi))
-        ramp = _cis_f32(omega.astype(np.float32)[..., None] * t)  # (b, S, C, N)
-        out[sl, :n_ch] = np.einsum("bsc,bscn->bcn", phasor.astype(np.complex64), ramp)
+    t = plan.sample_times_s
+    _sum_tones(phasor, omega, float(t[0]), plan.sample_period_s, out)
     out[:, :n_ch] += complex_noise(rng, (n_batch, n_ch, n))
     return out
 
 
-def _cis_f32(phase: np.ndarray) -> np.ndarray:
-    """exp(j phase) as complex64 from a float32 phase of moderate size."""
-    out = np.empty(phase.shape, dtype=np.complex64)
-    np.cos(phase, out=out.real)
-    np.sin(phase, out=out.imag)
-    return out
+@njit(cache=True)
+def _sum_tones(phasor: np.ndarray, omega: np.ndarray, t0: float, ts: float,
+               out: np.ndarray) -> None:
+    """out[b, c, n] += sum_s phasor[b, s, c] exp(j omega[b, s, c] (t0 + n ts)).
+
+    Each tone is a rotation by exp(j omega ts) per sample (float64, re-anchored
+    every 64 samples), summed in float64 and stored as complex64.
+    """
+    n_batch, n_scat, n_ch = phasor.shape
+    n = out.shape[2]
+    acc = np.zeros(n, np.complex128)
+    for b in range(n_batch):
+        for c in range(n_ch):
+            acc[:] = 0.0
+            for s in range(n_scat):
+                p = phasor[b, s, c]
+                if p == 0.0:
+                    continue
+                w = omega[b, s, c]
+                step = complex(math.cos(w * ts), math.sin(w * ts))
+                for lo in range(0, n, 64):
+                    ph = w * (t0 + lo * ts)
+                    z = p * complex(math.cos(ph), math.sin(ph))
+                    for i in range(lo, min(lo + 64, n)):
+                        acc[i] += z
+                        z *= step
+            for i in range(n):
+                out[b, c, i] += acc[i]
 
 
 @dataclass(frozen=True)
@@ -317,7 +334,6 @@ class DopplerProcessor:
         # Sum of n_det unit exponentials (chi-square, 2 n_det dof) exceeds t with prob pfa.
         self.threshold = float(gamma.isf(false_alarm_probability, self.detect_channels.size))
         self.t = plan.sample_times_s
-        self.t32 = self.t.astype(np.float32)
         self.tau = plan.slot_offsets_s
 
     # -- detection -------------------------------------------------------
@@ -367,33 +383,17 @@ class DopplerProcessor:
         tau = self.tau[det]
         scale = self.scale[det]
         coeff = values[:, det] * np.exp(2j * np.pi * f[:, None] * scale * tau)  # undo compensation
-        w = (2.0 * np.pi * f[:, None, None] * scale[None, :, None]).astype(np.float32)
-        own = coeff[:, :, None].astype(np.complex64) * _cis_f32(w * self.t32)  # (P, n_det, N)
-        starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
-        model = np.add.reduceat(own, starts, axis=0)  # peaks are grouped by frame
-        group = np.cumsum(np.r_[False, frame[1:] != frame[:-1]])
-        resid = x[frame][:, det] - model[group] + own
+        w = 2.0 * np.pi * f[:, None] * scale[None, :]  # (P, n_det) rad/s
+        resid = _other_peaks_removed(x, frame, det, coeff, w, float(self.t[0]),
+                                     self.plan.sample_period_s)
         max_step = 0.25 / (self.plan.n_samples * self.plan.sample_period_s)
         return self._newton(resid, f, None, max_step)
 
     def _newton(self, xp: np.ndarray, f0: np.ndarray, window, max_step: float) -> np.ndarray:
         """Maximise sum_ch |sum_n w x exp(-j 2 pi f t)|^2 for each peak's signals (P, ch, N)."""
-        xw = xp * window if window is not None else xp
-        t = self.t.astype(np.float64)
-        w1 = (-2j * np.pi * t).astype(np.complex64)
-        w2 = (-((2.0 * np.pi * t) ** 2)).astype(np.float32)
-        f = f0.astype(np.float64).copy()
-        for _ in range(NEWTON_STEPS):
-            e = _cis_f32((-2.0 * np.pi * f[:, None]).astype(np.float32) * self.t32)[:, None, :]
-            u = xw * e
-            y0 = u.sum(axis=-1)
-            y1 = (u * w1).sum(axis=-1)
-            y2 = (u * w2).sum(axis=-1)
-            d1 = 2.0 * np.real(np.conj(y0) * y1).sum(axis=-1)
-            d2 = 2.0 * (np.abs(y1) ** 2 + np.real(np.conj(y0) * y2)).sum(axis=-1)
-            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), 0.0)
-            f = f + np.clip(step, -max_step, max_step)
-        return f
+        w = np.ones(self.plan.n_samples, np.float32) if window is None else window
+        return _newton_peaks(np.ascontiguousarray(xp), w, f0.astype(np.float64),
+                             float(self.t[0]), self.plan.sample_period_s, max_step, NEWTON_STEPS)
 
     # -- amplitudes ------------------------------------------------------
     def amplitudes(
@@ -429,9 +429,7 @@ class DopplerProcessor:
         eye = np.eye(k_max, dtype=bool)[None]
         for chans, scale in self.basis_groups:
             fj = freq * scale
-            w = (-2.0 * np.pi * fj[:, :, None]).astype(np.float32)
-            basis = _cis_f32(w * self.t32)  # (F, K, N): the conjugate basis
-            rhs = np.einsum("fkn,fcn->fkc", basis, xs[:, chans]).astype(complex)
+            rhs = _tone_projections(xs, chans, 2.0 * np.pi * fj, float(self.t[0]), ts)
             alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
             gram = np.where(both_used, _dirichlet(alpha, n), 0.0)
             gram = np.where(eye, float(n), gram)
@@ -454,6 +452,115 @@ class DopplerProcessor:
         f = self.refine_ml(x, frame, f, values)
         values, var = self.amplitudes(x, frame, f)
         return DopplerPeaks(frame, f, values, var, det), stat
+
+
+@njit(cache=True)
+def _newton_peaks(xp: np.ndarray, window: np.ndarray, f0: np.ndarray, t0: float, ts: float,
+                  max_step: float, steps: int) -> np.ndarray:
+    """Newton steps on sum_ch |Y0(f)|^2, Y0 = sum_n w_n x_n exp(-j 2 pi f t_n), per peak.
+
+    d/df sum |Y0|^2 = 2 Re(conj(Y0) Y1), d2/df2 = 2 (|Y1|^2 + Re(conj(Y0) Y2)) with
+    Y1 = sum u (-j 2 pi t), Y2 = sum u (-(2 pi t)^2), u = w x exp(-j 2 pi f t); a
+    step is taken only where the curvature is negative, clipped to +-``max_step``.
+    The exponential is a per-sample rotation, re-anchored every 64 samples.
+    """
+    n_p, n_ch, n = xp.shape
+    f = f0.copy()
+    sums = np.zeros((n_ch, 6))  # re, im of Y0, Y1, Y2 per channel
+    xr = np.empty((n_ch, n))
+    xi = np.empty((n_ch, n))
+    for p in range(n_p):
+        for c in range(n_ch):
+            for i in range(n):
+                xr[c, i] = window[i] * xp[p, c, i].real
+                xi[c, i] = window[i] * xp[p, c, i].imag
+        for _ in range(steps):
+            w = -2.0 * math.pi * f[p]
+            cr, ci = math.cos(w * ts), math.sin(w * ts)
+            for c in range(n_ch):
+                s0r = s0i = s1r = s1i = s2r = s2i = 0.0
+                for lo in range(0, n, 64):
+                    er, ei = math.cos(w * (t0 + lo * ts)), math.sin(w * (t0 + lo * ts))
+                    for i in range(lo, min(lo + 64, n)):
+                        a = 2.0 * math.pi * (t0 + i * ts)
+                        ur = xr[c, i] * er - xi[c, i] * ei
+                        ui = xr[c, i] * ei + xi[c, i] * er
+                        s0r += ur
+                        s0i += ui
+                        s1r += ui * a  # u * (-j a)
+                        s1i -= ur * a
+                        s2r -= ur * a * a
+                        s2i -= ui * a * a
+                        er, ei = er * cr - ei * ci, er * ci + ei * cr
+                sums[c, 0], sums[c, 1], sums[c, 2] = s0r, s0i, s1r
+                sums[c, 3], sums[c, 4], sums[c, 5] = s1i, s2r, s2i
+            d1 = 0.0
+            d2 = 0.0
+            for c in range(n_ch):
+                s0r, s0i, s1r, s1i, s2r, s2i = sums[c]
+                d1 += 2.0 * (s0r * s1r + s0i * s1i)
+                d2 += 2.0 * (s1r * s1r + s1i * s1i + s0r * s2r + s0i * s2i)
+            if d2 < 0.0:
+                f[p] += min(max(-d1 / d2, -max_step), max_step)
+    return f
+
+
+@njit(cache=True)
+def _other_peaks_removed(x: np.ndarray, frame: np.ndarray, det: np.ndarray, coeff: np.ndarray,
+                         w: np.ndarray, t0: float, ts: float) -> np.ndarray:
+    """Each peak's detection-channel signals with its frame's other fitted tones removed:
+    (P, n_det, N); peak q's tone in channel c is coeff[q, c] exp(j w[q, c] t)."""
+    n_p = frame.size
+    n_det = det.size
+    n = x.shape[2]
+    out = np.empty((n_p, n_det, n), np.complex64)
+    lo = 0
+    while lo < n_p:
+        hi = lo
+        while hi < n_p and frame[hi] == frame[lo]:
+            hi += 1
+        for p in range(lo, hi):
+            for c in range(n_det):
+                acc = np.zeros(n, np.complex128)
+                for i in range(n):
+                    acc[i] = x[frame[p], det[c], i]
+                for q in range(lo, hi):
+                    if q == p:
+                        continue
+                    rot = complex(math.cos(w[q, c] * ts), math.sin(w[q, c] * ts))
+                    for blk in range(0, n, 64):
+                        ph = w[q, c] * (t0 + blk * ts)
+                        z = coeff[q, c] * complex(math.cos(ph), math.sin(ph))
+                        for i in range(blk, min(blk + 64, n)):
+                            acc[i] -= z
+                            z *= rot
+                for i in range(n):
+                    out[p, c, i] = acc[i]
+        lo = hi
+    return out
+
+
+@njit(cache=True)
+def _tone_projections(xs: np.ndarray, chans: np.ndarray, w: np.ndarray, t0: float,
+                      ts: float) -> np.ndarray:
+    """rhs[f, k, c] = sum_n exp(-j w[f, k] t_n) xs[f, chans[c], n]: (F, K, C) complex128."""
+    n_f, n_k = w.shape
+    n = xs.shape[2]
+    rhs = np.zeros((n_f, n_k, chans.size), np.complex128)
+    for fr in range(n_f):
+        for k in range(n_k):
+            rot = complex(math.cos(w[fr, k] * ts), -math.sin(w[fr, k] * ts))
+            for c in range(chans.size):
+                acc = 0j
+                z = 1.0 + 0j
+                for i in range(n):
+                    if i % 64 == 0:
+                        ph = w[fr, k] * (t0 + i * ts)
+                        z = complex(math.cos(ph), -math.sin(ph))
+                    acc += z * complex(xs[fr, chans[c], i])
+                    z *= rot
+                rhs[fr, k, c] = acc
+    return rhs
 
 
 def _dirichlet(alpha: np.ndarray, n: int) -> np.ndarray:
