@@ -1,16 +1,21 @@
 """Environment speed: steps per second of RadarBrake-v0, single and batched.
 
-Figures (targets from ISSUE 4):
+Figures (targets from issue 8):
 
 - one environment with the FMCW-DBF radar and the Kalman tracker on one core:
-  steps/s (target 2,000) and simulated seconds per wall second (dt = 50 ms,
-  so 2,000 steps/s is 100 x real time), split into radar, tracker and the
+  steps/s (target 2,500) and simulated seconds per wall second (dt = 50 ms,
+  so 2,500 steps/s is 125 x real time), split into radar, tracker and the
   rest of the step (traffic, ego, scene, observation, reward, info);
 - the environment's own cost with a radar that detects nothing (traffic, ego,
   scene, observation, reward, info, resets): the ceiling the radar and tracker
   leave room under;
 - many environments stepped together with one batched radar call per step
-  (``BatchedRadarBrakeEnv``): steps/s over all environments (target 5,000).
+  (``BatchedRadarBrakeEnv``): steps/s over all environments (target 5,000);
+- one environment with the CW radars (``mfcw``, ``dual2f``) and the tracker.
+
+For comparison: highway-env's ``highway-fast-v0`` ran at 43 simulated s per
+wall s under PPO on this machine (measured in the session that filed issue 8;
+highway-env is not installed here: it would add pygame to the dependencies).
 
 Episodes come from the training distribution (scenario="random", seed 0), the
 action is "no brake" except for a brief brake every 25 steps, finished
@@ -30,7 +35,9 @@ from env.brake_env import RadarBrakeEnv
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
 
-SINGLE_TARGET = 2000.0
+SINGLE_TARGET = 2500.0
+#: highway-fast-v0 under PPO, simulated s per wall s (issue 8; not re-measured here).
+HIGHWAY_FAST_SIM_S_PER_WALL_S = 43.0
 BATCHED_TARGET = 5000.0
 
 
@@ -73,13 +80,19 @@ class _NullRadar(RadarFrontEnd):
         return [Detections.empty() for _ in range(signals.shape[0])]
 
 
-def _warm(e: RadarBrakeEnv, n: int = 100) -> None:
-    """Draw n scenarios first so the discretised actuators and radars are cached."""
+def _warm(e: RadarBrakeEnv, n: int = 100, steps: int = 50) -> None:
+    """Draw n scenarios first so the discretised actuators and radars are cached, then
+    step a while so every compiled kernel is loaded (numba's cache loads on first call)."""
     for seed in range(1000, 1000 + n):
         e.reset(seed=seed)
+    for k in range(steps):
+        _, _, term, trunc, _ = e.step(_action(k))
+        if term or trunc:
+            e.reset()
 
 
 def env_only(steps: int) -> dict[str, float]:
+    """The env's own per-step cost: a radar that detects nothing (the tracker idles)."""
     e = RadarBrakeEnv(scenario="random", radar=_NullRadar())
     _warm(e)
     e.reset(seed=0)
@@ -89,7 +102,8 @@ def env_only(steps: int) -> dict[str, float]:
         if term or trunc:
             e.reset()
     wall = time.perf_counter() - start
-    return {"steps": steps, "steps_per_s": steps / wall, "us_per_step": 1e6 * wall / steps}
+    return {"steps": steps, "steps_per_s": steps / wall, "us_per_step": 1e6 * wall / steps,
+            "sim_s_per_wall_s": steps * e.dt / wall}
 
 
 def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
@@ -144,17 +158,25 @@ def run(quick: bool = False) -> dict:
     batch_sizes = (8,) if quick else (8, 32)
     batch_steps = 10 if quick else 40
     one = single_env(single_steps)
+    cw = {name: single_env(single_steps, name) for name in ("mfcw", "dual2f")}
     bare = env_only(2000 if quick else 10000)
     many = [batched(n, batch_steps) for n in batch_sizes]
     print("RadarBrake-v0 speed (fmcw_dbf radar + Kalman tracker, scenario='random')")
     print(f"  one env: {one['steps_per_s']:8.1f} steps/s  "
-          f"({one['steps_per_s'] / SINGLE_TARGET:.3f} x the 2,000 target), "
+          f"({one['steps_per_s'] / SINGLE_TARGET:.3f} x the 2,500 target), "
           f"{one['sim_s_per_wall_s']:.2f} simulated s per wall s")
     print(f"    radar {one['radar_ms_per_cycle']:.2f} ms/cycle ({100 * one['radar_share']:.0f} % "
           f"of the step), tracker {one['tracker_us_per_update']:.0f} us/update, "
           f"rest of the step {one['rest_us_per_step']:.0f} us")
     print(f"  the env itself (no radar work, tracker idle): {bare['steps_per_s']:8.0f} steps/s "
-          f"({bare['us_per_step']:.0f} us/step, resets included)")
+          f"({bare['us_per_step']:.0f} us/step, resets included; "
+          f"{bare['sim_s_per_wall_s']:.0f} simulated s per wall s)")
+    for name, r in cw.items():
+        print(f"  one env, {name} + tracker: {r['steps_per_s']:8.1f} steps/s, radar "
+              f"{r['radar_ms_per_cycle']:.2f} ms/cycle, tracker "
+              f"{r['tracker_us_per_update']:.0f} us/update, rest {r['rest_us_per_step']:.0f} us")
+    print(f"  for comparison, highway-env highway-fast-v0 under PPO: "
+          f"{HIGHWAY_FAST_SIM_S_PER_WALL_S:.0f} simulated s per wall s (issue 8, not re-measured)")
     for m in many:
         print(f"  batched x{m['num_envs']:<3d}: {m['steps_per_s']:8.1f} steps/s "
               f"({m['steps_per_s'] / BATCHED_TARGET:.3f} x the 5,000 target), "
@@ -163,6 +185,8 @@ def run(quick: bool = False) -> dict:
         "single": one,
         "single_vs_target": one["steps_per_s"] / SINGLE_TARGET,
         "env_without_radar": bare,
+        "cw_single": cw,
+        "highway_fast_v0_sim_s_per_wall_s": HIGHWAY_FAST_SIM_S_PER_WALL_S,
         "batched": many,
         "batched_vs_target": max(m["steps_per_s"] for m in many) / BATCHED_TARGET,
     }

@@ -1,5 +1,7 @@
 """Tracker cost per update with 1, 5 and 20 tracks (the env steps it every 50 ms cycle).
 
+Target (issue 8): an update with 20 tracks in at most 30 us.
+
 Targets spread in range and azimuth move at constant speed; detections are the
 truth plus Gaussian noise at the tracker's measurement sigmas (the tracker's
 input model: no radar in the loop, so this times the tracker alone). Each
@@ -26,8 +28,10 @@ from radar.ekf import measure, measurement_jacobian
 from radar.tracking import KalmanTracker, TrackerConfig
 
 DT = 0.05
-#: The env's per-step budget at 2,000 steps/s: radar + tracker + everything else.
-STEP_BUDGET_US = 500.0
+#: The env's per-step budget at 2,500 steps/s: radar + tracker + everything else.
+STEP_BUDGET_US = 400.0
+#: Issue 8's target for an update with 20 tracks, us.
+TARGET_20_TRACKS_US = 30.0
 WARMUP, TIMED = 20, 60
 
 
@@ -110,15 +114,19 @@ def run(quick: bool = False) -> dict:
     rows = [time_updates(n, n_blocks) for n in (1, 5, 20)]
     fp = filterpy_ekf_us_per_track(200 if quick else 2000)
     print("tracker cost per update (KalmanTracker, dt = 50 ms; best of", n_blocks, "blocks)")
-    print(" targets  confirmed  us/update  (median)  us/track  share of a 500 us env step")
+    print(" targets  confirmed  us/update  (median)  us/track  share of a 400 us env step")
     for r in rows:
         print(
             f"{r['targets']:8d} {r['confirmed_tracks']:10d} {r['us_per_update']:10.1f} "
             f"{r['us_per_update_median']:9.1f} {r['us_per_track']:9.1f} "
             f"{r['budget_fraction']:10.1%}"
         )
+    twenty = rows[-1]["us_per_update"]
+    print(f"20 tracks: {twenty:.1f} us per update, {twenty / TARGET_20_TRACKS_US:.2f} x the "
+          f"{TARGET_20_TRACKS_US:.0f} us target")
     print(f"reference: filterpy ExtendedKalmanFilter predict+update alone: {fp:.1f} us per track")
-    return {"tracker_cost": rows, "filterpy_ekf_us_per_track": fp, "blocks": n_blocks}
+    return {"tracker_cost": rows, "filterpy_ekf_us_per_track": fp, "blocks": n_blocks,
+            "twenty_tracks_vs_target": twenty / TARGET_20_TRACKS_US}
 
 
 if __name__ == "__main__":

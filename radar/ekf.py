@@ -207,35 +207,53 @@ def predict_all(
     also grows by ``extent2 / R^2`` (a target's extent seen from its
     predicted range R). Fills the ``EkfCache`` arrays (h, jac, pht, s, dman).
     """
-    fp = np.empty((4, 4))
-    qm = np.empty((4, 4))
-    tmp = np.empty((4, 3))
     for i in range(n):
         xi, pi = x[i], p[i]
         xi[0] += dt * xi[2]
         xi[1] += dt * xi[3]
-        # F P F^T with F = [[I, dt I], [0, I]]: rows, then columns.
-        for c in range(4):
-            fp[0, c] = pi[0, c] + dt * pi[2, c]
-            fp[1, c] = pi[1, c] + dt * pi[3, c]
-            fp[2, c] = pi[2, c]
-            fp[3, c] = pi[3, c]
-        for rw in range(4):
-            pi[rw, 0] = fp[rw, 0] + dt * fp[rw, 2]
-            pi[rw, 1] = fp[rw, 1] + dt * fp[rw, 3]
-            pi[rw, 2] = fp[rw, 2]
-            pi[rw, 3] = fp[rw, 3]
+        # F P F^T with F = [[I, dt I], [0, I]], written out over the unique entries.
+        p00 = pi[0, 0] + dt * (2.0 * pi[0, 2] + dt * pi[2, 2])
+        p01 = pi[0, 1] + dt * (pi[0, 3] + pi[1, 2] + dt * pi[2, 3])
+        p02 = pi[0, 2] + dt * pi[2, 2]
+        p03 = pi[0, 3] + dt * pi[2, 3]
+        p11 = pi[1, 1] + dt * (2.0 * pi[1, 3] + dt * pi[3, 3])
+        p12 = pi[1, 2] + dt * pi[2, 3]
+        p13 = pi[1, 3] + dt * pi[3, 3]
+        pi[0, 0], pi[0, 1], pi[1, 0], pi[0, 2], pi[2, 0] = p00, p01, p01, p02, p02
+        pi[0, 3], pi[3, 0], pi[1, 1], pi[1, 2], pi[2, 1] = p03, p03, p11, p12, p12
+        pi[1, 3], pi[3, 1] = p13, p13
         _add_q(pi, q, lat[i], 1.0)
         measure_into(xi, h[i])
         hi = jacobian_into(xi, jac[i])
-        _matmul_bt(pi, hi, pht[i])
-        si = s[i]
-        _matmul(hi, pht[i], si)
+        # P H^T, using H's zeros: H = [[ux, uy, 0, 0], [a, b, ux, uy], [c, d, 0, 0]].
+        ux, uy, ha, hb, hc, hd = hi[0, 0], hi[0, 1], hi[1, 0], hi[1, 1], hi[2, 0], hi[2, 1]
+        k = pht[i]
+        for r in range(4):
+            k[r, 0] = pi[r, 0] * ux + pi[r, 1] * uy
+            k[r, 1] = pi[r, 0] * ha + pi[r, 1] * hb + pi[r, 2] * ux + pi[r, 3] * uy
+            k[r, 2] = pi[r, 0] * hc + pi[r, 1] * hd
         r2 = max(xi[0] * xi[0] + xi[1] * xi[1], MIN_RANGE2_M2)
-        si[0, 0] += measurement_variance(r_model, r2, 0)
-        si[1, 1] += measurement_variance(r_model, r2, 1)
-        si[2, 2] += measurement_variance(r_model, r2, 2) + extent2 / r2
-        _matmul(hi, _matmul_bt(_q_matrix(dq, lat[i], qm), hi, tmp), dman[i])
+        si = s[i]
+        si[0, 0] = ux * k[0, 0] + uy * k[1, 0] + measurement_variance(r_model, r2, 0)
+        si[0, 1] = si[1, 0] = ux * k[0, 1] + uy * k[1, 1]
+        si[0, 2] = si[2, 0] = ux * k[0, 2] + uy * k[1, 2]
+        si[1, 1] = (ha * k[0, 1] + hb * k[1, 1] + ux * k[2, 1] + uy * k[3, 1]
+                    + measurement_variance(r_model, r2, 1))
+        si[1, 2] = si[2, 1] = ha * k[0, 2] + hb * k[1, 2] + ux * k[2, 2] + uy * k[3, 2]
+        si[2, 2] = (hc * k[0, 2] + hd * k[1, 2] + measurement_variance(r_model, r2, 2)
+                    + extent2 / r2)
+        # D = H dQ H^T (dQ per axis: dpp, dpv, dvv; the lateral axis times lat).
+        dpp, dpv, dvv, lt = dq[0], dq[1], dq[2], lat[i]
+        e0 = dpp * ha + dpv * ux
+        e1 = lt * (dpp * hb + dpv * uy)
+        di = dman[i]
+        di[0, 0] = dpp * (ux * ux + lt * uy * uy)
+        di[0, 1] = di[1, 0] = ux * e0 + uy * e1
+        di[0, 2] = di[2, 0] = dpp * (ux * hc + lt * uy * hd)
+        di[1, 1] = (ha * e0 + hb * e1 + ux * (dpv * ha + dvv * ux)
+                    + lt * uy * (dpv * hb + dvv * uy))
+        di[1, 2] = di[2, 1] = dpp * (ha * hc + lt * hb * hd) + dpv * (ux * hc + lt * uy * hd)
+        di[2, 2] = dpp * (hc * hc + lt * hd * hd)
 
 
 @njit(cache=True)
