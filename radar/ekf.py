@@ -109,7 +109,9 @@ def _add_q(p: np.ndarray, q: np.ndarray, lat: float, sign: float) -> None:
 
 @njit(cache=True)
 def _q_matrix(q: np.ndarray, lat: float, out: np.ndarray) -> np.ndarray:
-    out[:] = 0.0
+    for a in range(4):
+        for b in range(4):
+            out[a, b] = 0.0
     _add_q(out, q, lat, 1.0)
     return out
 
@@ -275,27 +277,41 @@ def update_one(
     e[0] = z[0] - h[i, 0]
     e[1] = z[1] - h[i, 1]
     e[2] = wrap_angle(z[2] - h[i, 2]) if use3 else 0.0
-    si[:] = s[i]
-    sinv[:] = 0.0
+    for a in range(3):
+        for b in range(3):
+            si[a, b] = s[i, a, b]
+            sinv[a, b] = 0.0
     inverse_sym(si, m, sinv)
     _matvec(sinv, e, w)
     level = (1.0 - nis_smoothing) * nis[i] + nis_smoothing * (
         e[0] * w[0] + e[1] * w[1] + e[2] * w[2]) / m
     nis[i] = level
-    k[:] = pht[i]
+    for a in range(4):
+        for b in range(3):
+            k[a, b] = pht[i, a, b]
     if level > nis_threshold:
         _q_matrix(dq, lat[i], dqm)
-        p[i] += dqm
-        k += _matmul_bt(dqm, jac[i], k_sinv)
-        si += dman[i]
+        _matmul_bt(dqm, jac[i], k_sinv)
+        for a in range(4):
+            for b in range(4):
+                p[i, a, b] += dqm[a, b]
+            for b in range(3):
+                k[a, b] += k_sinv[a, b]
+        for a in range(3):
+            for b in range(3):
+                si[a, b] += dman[i, a, b]
         inverse_sym(si, m, sinv)
         _matvec(sinv, e, w)
     if not use3:
-        k[:, 2] = 0.0
+        for a in range(4):
+            k[a, 2] = 0.0
     for r in range(4):
         x[i, r] += k[r, 0] * w[0] + k[r, 1] * w[1] + k[r, 2] * w[2]
     # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1).
-    p[i] -= _matmul_bt(_matmul(k, sinv, k_sinv), k, kskt)
+    _matmul_bt(_matmul(k, sinv, k_sinv), k, kskt)
+    for a in range(4):
+        for b in range(4):
+            p[i, a, b] -= kskt[a, b]
 
 
 @njit(cache=True)

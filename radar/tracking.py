@@ -496,9 +496,10 @@ def _join(
     for i in range(n):
         if assigned[i] >= 0:
             taken[assigned[i]] = True
-    owner = np.full(m, -1)
+    owner = np.empty(m, np.int64)
     births = np.ones(m, np.bool_)
     for j in range(m):
+        owner[j] = -1
         best = math.inf
         for i in range(n):
             if not gated[i, j]:
@@ -515,7 +516,7 @@ def _join(
     for i in range(n):
         a = assigned[i]
         if a >= 0:
-            zt[i] = z[a]
+            zt[i, 0], zt[i, 1], zt[i, 2] = z[a, 0], z[a, 1], z[a, 2]
             count[i] = 1.0
     for j in range(m):
         i = owner[j]
@@ -612,11 +613,30 @@ def _compact(
         if gone[i]:
             continue
         if k != i:
-            x[k], p[k], lat[k], nis[k], ids[k] = x[i], p[i], lat[i], nis[i], ids[i]
-            born[k], hits[k], misses[k] = born[i], hits[i], misses[i]
+            for a in range(4):
+                x[k, a] = x[i, a]
+                for b in range(4):
+                    p[k, a, b] = p[i, a, b]
+            lat[k], nis[k], ids[k], born[k] = lat[i], nis[i], ids[i], born[i]
+            hits[k], misses[k] = hits[i], misses[i]
             confirmed[k], has_az[k] = confirmed[i], has_az[i]
         k += 1
     return k
+
+
+@njit(cache=True)
+def _stable_order(keys: np.ndarray) -> np.ndarray:
+    """Indices that sort ``keys`` ascending, ties in index order (insertion sort: the
+    tracker sorts a few dozen keys)."""
+    n = keys.size
+    order = np.arange(n)
+    for i in range(1, n):
+        j, v = i, order[i]
+        while j > 0 and keys[order[j - 1]] > keys[v]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = v
+    return order
 
 
 @njit(cache=True)
@@ -695,7 +715,7 @@ def _merge(
                 r = 1e-9
             rad[i] = r
             rr[i] = (x[i, 0] * x[i, 2] + x[i, 1] * x[i, 3]) / r
-    order = np.argsort(rad, kind="mergesort")  # by range: only neighbours within range_m
+    order = _stable_order(rad)  # by range: only neighbours within range_m
     pa = np.empty(n * n, np.int64)
     pb = np.empty(n * n, np.int64)
     k = 0
@@ -717,13 +737,15 @@ def _merge(
     for u in range(k):
         key[u] = ids[pa[u]]  # ids grow with the birth cycle: id order is (born, id) order
     gone = np.zeros(n, np.bool_)
-    for u in np.argsort(key, kind="mergesort"):
+    for u in _stable_order(key):
         a, b = pa[u], pb[u]
         if gone[a] or gone[b]:
             continue
-        d = x[a] - x[b]
+        d = np.empty(4)
         for r in range(4):
+            d[r] = x[a, r] - x[b, r]
             x[a, r] = 0.5 * (x[a, r] + x[b, r])
+        for r in range(4):
             for c in range(4):
                 p[a, r, c] = 0.5 * (p[a, r, c] + p[b, r, c]) + 0.25 * d[r] * d[c]
         hits[a] = max(hits[a], hits[b])
@@ -796,7 +818,16 @@ def _correct_and_manage(
              extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman)
     n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, x, p, lat, nis, ids, born,
                 hits, misses, confirmed, has_az)
-    return np.flatnonzero(births), n
+    count = 0
+    for j in range(births.size):
+        count += births[j]
+    idx = np.empty(count, np.int64)
+    count = 0
+    for j in range(births.size):
+        if births[j]:
+            idx[count] = j
+            count += 1
+    return idx, n
 
 
 @njit(cache=True)
