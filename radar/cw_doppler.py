@@ -327,6 +327,10 @@ class DopplerProcessor:
             left = [j for j in left if j not in group]
             chans = np.array(sorted(group))
             self.basis_groups.append((chans, float(np.mean(self.scale[chans]))))
+        self._group_of_channel = np.zeros(plan.n_channels, np.int64)
+        for g, (chans, _) in enumerate(self.basis_groups):
+            self._group_of_channel[chans] = g
+        self._group_scale = np.array([sc for _, sc in self.basis_groups])
         n = plan.n_samples
         self.window = windows.get_window(WINDOW, n, fftbins=True).astype(np.float32)
         self.n_fft = scipy.fft.next_fast_len(ZERO_PAD * n)
@@ -403,43 +407,12 @@ class DopplerProcessor:
 
         Returns (values (P, n_ch) complex128 at t = 0, noise variance (P,)).
         """
-        n_peaks = frame.size
         n_ch = self.plan.n_channels
-        if n_peaks == 0:
+        if frame.size == 0:
             return np.zeros((0, n_ch), complex), np.zeros(0)
-        # Peaks come grouped by frame; slot = index of a peak within its frame.
-        first = np.r_[True, frame[1:] != frame[:-1]]
-        inverse = np.cumsum(first) - 1
-        starts = np.flatnonzero(first)
-        frames = frame[starts]
-        slot = np.arange(n_peaks) - starts[inverse]
-        k_max = int(slot.max()) + 1
-        n_fr = frames.size
-        freq = np.zeros((n_fr, k_max))
-        used = np.zeros((n_fr, k_max), dtype=bool)
-        freq[inverse, slot] = doppler_hz
-        used[inverse, slot] = True
-        # Unused (padding) columns are decoupled below: zero Gram entries, unit diagonal.
-        n = self.plan.n_samples
-        ts = self.plan.sample_period_s
-        xs = x[frames]  # (F, n_ch, N)
-        values = np.zeros((n_fr, k_max, n_ch), dtype=complex)
-        var = np.zeros((n_fr, k_max))
-        both_used = used[:, :, None] & used[:, None, :]
-        eye = np.eye(k_max, dtype=bool)[None]
-        for chans, scale in self.basis_groups:
-            fj = freq * scale
-            rhs = _tone_projections(xs, chans, 2.0 * np.pi * fj, float(self.t[0]), ts)
-            alpha = 2.0 * np.pi * (fj[:, None, :] - fj[:, :, None]) * ts  # (F, K, K)
-            gram = np.where(both_used, _dirichlet(alpha, n), 0.0)
-            gram = np.where(eye, float(n), gram)
-            inv = np.linalg.inv(gram)
-            sol = inv.astype(complex) @ rhs  # (F, K, C)
-            for c_local, j in enumerate(chans):
-                comp = np.exp(-2j * np.pi * freq * self.scale[j] * self.tau[j])
-                values[:, :, j] = sol[:, :, c_local] * comp
-            var += np.real(np.diagonal(inv, axis1=1, axis2=2)) * (len(chans) / n_ch)
-        return values[inverse, slot], var[inverse, slot]
+        return _joint_amplitudes(x, frame, doppler_hz.astype(np.float64), self.scale, self.tau,
+                                 self._group_of_channel, self._group_scale,
+                                 float(self.t[0]), self.plan.sample_period_s)
 
     def process(self, x: np.ndarray) -> tuple[DopplerPeaks, np.ndarray]:
         """All peaks of a batch of frames (B, n_ch, N) and the detection statistic."""
@@ -563,12 +536,60 @@ def _tone_projections(xs: np.ndarray, chans: np.ndarray, w: np.ndarray, t0: floa
     return rhs
 
 
-def _dirichlet(alpha: np.ndarray, n: int) -> np.ndarray:
-    """sum_n exp(j alpha (n - (N-1)/2)) = sin(N alpha / 2) / sin(alpha / 2) (real)."""
-    half = alpha / 2.0
-    s = np.sin(half)
-    small = np.abs(s) < 1e-12
-    return np.where(small, float(n), np.sin(n * half) / np.where(small, 1.0, s))
+@njit(cache=True)
+def _joint_amplitudes(
+    x: np.ndarray, frame: np.ndarray, doppler_hz: np.ndarray, scale: np.ndarray,
+    tau: np.ndarray, group_of_channel: np.ndarray, group_scale: np.ndarray, t0: float,
+    ts: float,
+) -> tuple:
+    """Joint least-squares amplitudes of each frame's peaks, per basis group, compensated.
+
+    For the K peaks of a frame and the channels of one basis group (Doppler
+    scale s): the Gram matrix of the tones exp(j 2 pi f_k s t) over the record
+    is the Dirichlet kernel of their frequency differences, the right-hand side
+    their projections on the data; the solution, rotated back by the time
+    multiplexing's Doppler phase 2 pi f_k s_j tau_j, is the amplitude at t = 0.
+    Returns (values (P, n_ch) complex128, noise variance (P,)).
+    """
+    n_p = frame.size
+    n_ch = scale.size
+    n = x.shape[2]
+    values = np.zeros((n_p, n_ch), np.complex128)
+    var = np.zeros(n_p)
+    lo = 0
+    while lo < n_p:
+        hi = lo
+        while hi < n_p and frame[hi] == frame[lo]:
+            hi += 1
+        k_n = hi - lo
+        xs = x[frame[lo]:frame[lo] + 1]
+        for g in range(group_scale.size):
+            chans = np.flatnonzero(group_of_channel == g)
+            fj = np.empty((1, k_n))
+            for k in range(k_n):
+                fj[0, k] = doppler_hz[lo + k] * group_scale[g]
+            rhs = _tone_projections(xs, chans, 2.0 * math.pi * fj, t0, ts)[0]
+            gram = np.empty((k_n, k_n))
+            for k in range(k_n):
+                for m in range(k_n):
+                    if k == m:
+                        gram[k, m] = n
+                    else:
+                        half = math.pi * (fj[0, m] - fj[0, k]) * ts
+                        sh = math.sin(half)
+                        gram[k, m] = n if abs(sh) < 1e-12 else math.sin(n * half) / sh
+            inv = np.linalg.inv(gram)
+            for k in range(k_n):
+                for c in range(chans.size):
+                    acc = 0j
+                    for m in range(k_n):
+                        acc += inv[k, m] * rhs[m, c]
+                    j = chans[c]
+                    ph = -2.0 * math.pi * doppler_hz[lo + k] * scale[j] * tau[j]
+                    values[lo + k, j] = acc * complex(math.cos(ph), math.sin(ph))
+                var[lo + k] += inv[k, k] * (chans.size / n_ch)
+        lo = hi
+    return values, var
 
 
 def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) -> np.ndarray:
