@@ -269,14 +269,17 @@ class DualAntennaRadar(RadarFrontEnd):
         0.45 deg at 100 m on a point target. A car is many scatterers in one
         Doppler bin: their interference moves the phase-comparison azimuth
         (glint) by 1.3-1.7 m RMS laterally at every range, p95 3 m - far more
-        than the angle noise, so the extent sigma is 1.5 m and the lateral bound
-        3.5 m. Two antennas cannot resolve two cars in one Doppler bin; the
-        tracker averages the glint over cycles.
+        than the angle noise, so the extent sigma is 1.5 m. The lateral bound
+        stays 2.5 m (one car's detections must not feed a track from two parked
+        cars a lane apart; 3.5 m gave more false activations between parked
+        cars). Two antennas cannot resolve two cars in one Doppler bin; the
+        tracker averages the glint over cycles, but a car a lane away still
+        glints into the path in some cycles: that artefact is the radar's.
         """
         return MeasurementNoise(range_sigma_m=0.03, range_sigma_at_100m_m=1.2,
                                 range_rate_sigma_mps=0.05, azimuth_sigma_deg=0.02,
                                 azimuth_sigma_at_100m_deg=0.45, extent_sigma_m=1.5,
-                                max_lateral_innovation_m=3.5)
+                                max_lateral_innovation_m=2.5)
 
     def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
         """Per-channel coherent SNR (dB) the radar equation predicts for a point target."""

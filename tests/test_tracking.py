@@ -502,7 +502,7 @@ def test_per_radar_measurement_noise():
     assert mfcw.azimuth_sigma_deg == CFG.azimuth_sigma_deg and mfcw.confirm_m == 2
     assert mfcw.range_variance(100.0) == pytest.approx(0.05**2 + 1.7**2)
     dual = TrackerConfig.for_radar(DualAntennaRadar().measurement_noise())
-    assert dual.extent_sigma_m == 1.5 and dual.max_lateral_innovation_m == 3.5
+    assert dual.extent_sigma_m == 1.5 and dual.max_lateral_innovation_m == 2.5
     # the SNR part grows as R^2: four times the sigma at twice the range
     grow = np.sqrt(dual.range_variance(np.array([50.0, 100.0])) - dual.range_sigma_m**2)
     assert grow[1] == pytest.approx(4.0 * grow[0])
