@@ -5,6 +5,11 @@ Importing the package registers ``RadarBrake-v0`` with gymnasium, so
 works. The episode length is set by each scenario's duration; the
 registration's ``max_episode_steps`` (2,000 steps, 100 s at 50 ms) is only a
 backstop.
+
+Modules: ``brake_env`` (the env; its step has a public two-phase form,
+``advance_world`` / ``finish_step``, that ``batched_env`` uses), ``radar_pool``
+(radar instances per scenario noise offset), ``observation`` (the layout and
+its encoding), ``batched_env`` and ``sb3_vec`` (many envs, one radar call).
 """
 
 import gymnasium

@@ -126,6 +126,23 @@ def test_the_public_two_phase_step_is_the_step():
         assert np.array_equal(out[0], o) and out[1:4] == (r, t, u) and out[4] == i
 
 
+def test_step_hooks_are_overridable():
+    """The step reads as hooks (highway-env's shape): a subclass changes one of them."""
+
+    class ShortEpisodes(RadarBrakeEnv):
+        def _is_truncated(self) -> bool:
+            return self._steps >= 3
+
+        def _reward_terms(self) -> dict[str, float]:
+            return {"constant": 1.0}
+
+    e = ShortEpisodes(scenario="CCRs", radar=BlindRadar())
+    history = run_episode(e, NO_BRAKE)
+    assert len(history) == 4 and history[-1][3] and not history[-1][2]
+    assert [h[1] for h in history[1:]] == [1.0, 1.0, 1.0]
+    assert history[-1][4]["reward_terms"] == {"constant": 1.0}
+
+
 @pytest.mark.parametrize("name", ["fmcw_dbf", "mfcw", "dual2f"])
 def test_the_tracker_takes_the_radar_s_measurement_noise(name):
     from radar.registry import make_radar
