@@ -6,8 +6,10 @@ Targets spread in range and azimuth move at constant speed; detections are the
 truth plus Gaussian noise at the tracker's measurement sigmas (the tracker's
 input model: no radar in the loop, so this times the tracker alone). Each
 block is a fresh scene: 20 warm-up cycles confirm the tracks (not timed), then
-60 cycles are timed. The best block is the figure least disturbed by other
-processes on a shared machine; the median is shown too. For reference, the
+60 cycles are timed in CPU time of this process (``time.process_time``: the
+tracker is single-threaded, and on a shared machine wall time also counts
+other processes' turns). The best block is the figure least disturbed by other
+processes; the median is shown too. For reference, the
 same predict + update with one filterpy ``ExtendedKalmanFilter`` object per
 track is timed (what a straightforward filterpy tracker would spend on
 filtering alone).
@@ -72,10 +74,10 @@ def time_updates(n_targets: int, n_blocks: int, seed: int = 0) -> dict:
             pos = pos + DT * vel
         for dets in frames[:WARMUP]:
             tracker.update(dets)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for dets in frames[WARMUP:]:
             tracks = tracker.update(dets)
-        per_block.append((time.perf_counter() - t0) / TIMED * 1e6)
+        per_block.append((time.process_time() - t0) / TIMED * 1e6)
         confirmed.append(int(tracks.confirmed.sum()))
     best = min(per_block)
     return {
@@ -100,11 +102,11 @@ def filterpy_ekf_us_per_track(n_updates: int) -> float:
     for _ in range(5):
         ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
         ekf.P = np.eye(4)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n_updates):
             ekf.predict()
             ekf.update(measure(ekf.x), measurement_jacobian, measure)
-        best = min(best, (time.perf_counter() - t0) / n_updates * 1e6)
+        best = min(best, (time.process_time() - t0) / n_updates * 1e6)
     return best
 
 
