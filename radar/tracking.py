@@ -974,19 +974,12 @@ class KalmanTracker:
         the detections outside every gate (the candidates for new tracks)."""
         tab, c, cfg = self._tab, self._cache, self.config
         n = tab.n
-        if z.shape[0] == 0:
-            predict_all(n, self.dt, tab.x, tab.p, tab.lat, self._q, self._dq, self._r,
-                        self._ext2, c.h, c.jac, c.pht, c.s, c.dman)
-            gated = np.zeros((n, 0), bool)
-            d2 = np.zeros((n, 0))
-            assigned = np.full(n, -1)
-        else:
-            d2, cost, gated, assigned, ambiguous = _predict_and_gate(
-                n, self.dt, z, det_has, self._q, self._dq, self._r, self._ext2, self._gate2,
-                self._gate3, cfg.max_lateral_innovation_m, tab.x, tab.p, tab.lat, tab.misses,
-                tab.has_az, c.h, c.jac, c.pht, c.s, c.dman)
-            if ambiguous:
-                _assign(gated, cost, assigned)
+        d2, cost, gated, assigned, ambiguous = _predict_and_gate(
+            n, self.dt, z, det_has, self._q, self._dq, self._r, self._ext2, self._gate2,
+            self._gate3, cfg.max_lateral_innovation_m, tab.x, tab.p, tab.lat, tab.misses,
+            tab.has_az, c.h, c.jac, c.pht, c.s, c.dman)
+        if ambiguous:
+            _assign(gated, cost, assigned)
         births, tab.n = _correct_and_manage(
             n, assigned, gated, d2, z, det_has, self._cycle, cfg.confirm_m, cfg.confirm_n,
             cfg.max_coast_misses, self._dq, self._r, self._ext2, self._lat_var,
