@@ -33,11 +33,13 @@ low-confidence.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import permutations
 
 import numpy as np
+from numba import njit
 from scipy.stats import chi2
 
 #: Two poles closer than this (rad) are one target (degenerate, notes §2).
@@ -81,27 +83,63 @@ def amplitudes_given_poles(s: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, 
 def fit_single(s: np.ndarray, steps: int = 3) -> ToneFit:
     """One unit-circle tone; ``s`` is (P, m) or (P, snapshots, m) sharing psi."""
     multi = s.ndim == 3
-    ss = s if multi else s[:, None, :]
-    m = ss.shape[-1]
-    i = np.arange(m)
-    lag = np.sum(ss[..., :-1] * np.conj(ss[..., 1:]), axis=(1, 2))
-    psi = np.mod(np.angle(lag), 2.0 * np.pi)
-    if m > 2:
-        for _ in range(steps):
-            u = ss * np.exp(1j * psi[:, None, None] * i)
-            y0 = u.sum(axis=-1)
-            y1 = (u * (1j * i)).sum(axis=-1)
-            y2 = (u * (-(i**2))).sum(axis=-1)
-            d1 = 2.0 * np.real(np.conj(y0) * y1).sum(axis=-1)
-            d2 = 2.0 * (np.abs(y1) ** 2 + np.real(np.conj(y0) * y2)).sum(axis=-1)
-            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), 0.0)
-            psi = np.mod(psi + np.clip(step, -0.5, 0.5), 2.0 * np.pi)
-    amp = np.mean(ss * np.exp(1j * psi[:, None, None] * i), axis=-1)  # (P, snap)
-    model = amp[..., None] * np.exp(-1j * psi[:, None, None] * i)
-    res = np.sum(np.abs(ss - model) ** 2, axis=(1, 2))
+    ss = np.ascontiguousarray(s if multi else s[:, None, :], dtype=np.complex128)
+    psi, amp, res = _fit_single_kernel(ss, steps)
     ok = np.ones(psi.size, dtype=bool)
     amp_out = amp if multi else amp[:, 0]
     return ToneFit(psi[:, None], amp_out[..., None], res, ok, np.zeros(psi.size, bool))
+
+
+@njit(cache=True)
+def _fit_single_kernel(ss: np.ndarray, steps: int) -> tuple:
+    """(psi (P,), amp (P, snap), residual (P,)) of one unit-circle tone per peak.
+
+    psi starts at the pulse-pair angle arg(sum S_i conj(S_{i+1})) and takes
+    ``steps`` Newton steps (clipped to +-0.5 rad) on the periodogram
+    sum_snap |sum_i S_i exp(j psi i)|^2 when m > 2; the amplitude is the
+    mean of S_i exp(j psi i).
+    """
+    n_p, n_snap, m = ss.shape
+    psi = np.empty(n_p)
+    amp = np.empty((n_p, n_snap), np.complex128)
+    res = np.empty(n_p)
+    two_pi = 2.0 * math.pi
+    for p in range(n_p):
+        lag = 0j
+        for q in range(n_snap):
+            for i in range(m - 1):
+                lag += ss[p, q, i] * ss[p, q, i + 1].conjugate()
+        ps = math.atan2(lag.imag, lag.real) % two_pi
+        if m > 2:
+            for _ in range(steps):
+                d1 = 0.0
+                d2 = 0.0
+                for q in range(n_snap):
+                    y0 = 0j
+                    y1 = 0j
+                    y2 = 0j
+                    for i in range(m):
+                        u = ss[p, q, i] * complex(math.cos(ps * i), math.sin(ps * i))
+                        y0 += u
+                        y1 += u * complex(0.0, i)
+                        y2 -= u * (i * i)
+                    d1 += 2.0 * (y0.conjugate() * y1).real
+                    d2 += 2.0 * (abs(y1) ** 2 + (y0.conjugate() * y2).real)
+                step = -d1 / d2 if d2 < 0.0 else 0.0
+                ps = (ps + min(max(step, -0.5), 0.5)) % two_pi
+        psi[p] = ps
+        r = 0.0
+        for q in range(n_snap):
+            a = 0j
+            for i in range(m):
+                a += ss[p, q, i] * complex(math.cos(ps * i), math.sin(ps * i))
+            a /= m
+            amp[p, q] = a
+            for i in range(m):
+                d = ss[p, q, i] - a * complex(math.cos(ps * i), -math.sin(ps * i))
+                r += d.real * d.real + d.imag * d.imag
+        res[p] = r
+    return psi, amp, res
 
 
 def fit_pair_closed_form(s: np.ndarray, noise_var: np.ndarray) -> ToneFit:
