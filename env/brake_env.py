@@ -307,6 +307,11 @@ class RadarBrakeEnv(gym.Env):
         return self._sc
 
     @property
+    def elapsed_steps(self) -> int:
+        """Steps taken in the current episode."""
+        return self._steps
+
+    @property
     def radar(self) -> RadarFrontEnd:
         """The radar used in the current episode."""
         return self._radar
@@ -422,7 +427,7 @@ class RadarBrakeEnv(gym.Env):
 
     def _is_truncated(self) -> bool:
         """The scenario's duration is over."""
-        return self._steps >= self._max_steps
+        return self.elapsed_steps >= self._max_steps
 
     def _reward_terms(self) -> dict[str, float]:
         """This step's reward terms (module docstring); the reward is their sum."""

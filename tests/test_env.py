@@ -131,7 +131,7 @@ def test_step_hooks_are_overridable():
 
     class ShortEpisodes(RadarBrakeEnv):
         def _is_truncated(self) -> bool:
-            return self._steps >= 3
+            return self.elapsed_steps >= 3
 
         def _reward_terms(self) -> dict[str, float]:
             return {"constant": 1.0}
