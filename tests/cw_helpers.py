@@ -7,7 +7,7 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from radar.cw_doppler import C_MPS
+from radar.constants import C_MPS
 
 #: Tolerances are this many Cramer-Rao standard deviations (plus a small floor).
 #: The estimators reach about 1.0x the bound for range (least-squares phases)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from radar.cw_doppler import C_MPS
+from radar.constants import C_MPS
 from radar.dual2f import DualAntennaConfig, DualAntennaRadar
 from radar.registry import make_radar
 from radar.scene import Scene, Target

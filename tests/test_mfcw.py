@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from radar.cw_doppler import C_MPS
+from radar.constants import C_MPS
 from radar.mfcw import MfcwConfig, MfcwRadar
 from radar.registry import make_radar
 from radar.same_speed import (
