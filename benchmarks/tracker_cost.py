@@ -1,11 +1,15 @@
 """Tracker cost per update with 1, 5 and 20 tracks (the env steps it every 50 ms cycle).
 
+Target (issue 8): an update with 20 tracks in at most 30 us.
+
 Targets spread in range and azimuth move at constant speed; detections are the
 truth plus Gaussian noise at the tracker's measurement sigmas (the tracker's
 input model: no radar in the loop, so this times the tracker alone). Each
 block is a fresh scene: 20 warm-up cycles confirm the tracks (not timed), then
-60 cycles are timed. The best block is the figure least disturbed by other
-processes on a shared machine; the median is shown too. For reference, the
+60 cycles are timed in CPU time of this process (``time.process_time``: the
+tracker is single-threaded, and on a shared machine wall time also counts
+other processes' turns). The best block is the figure least disturbed by other
+processes; the median is shown too. For reference, the
 same predict + update with one filterpy ``ExtendedKalmanFilter`` object per
 track is timed (what a straightforward filterpy tracker would spend on
 filtering alone).
@@ -22,11 +26,14 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import ExtendedKalmanFilter
 
 from radar.detections import Detections
+from radar.ekf import measure, measurement_jacobian
 from radar.tracking import KalmanTracker, TrackerConfig
 
 DT = 0.05
-#: The env's per-step budget at 2,000 steps/s: radar + tracker + everything else.
-STEP_BUDGET_US = 500.0
+#: The env's per-step budget at 2,500 steps/s: radar + tracker + everything else.
+STEP_BUDGET_US = 400.0
+#: Issue 8's target for an update with 20 tracks, us.
+TARGET_20_TRACKS_US = 30.0
 WARMUP, TIMED = 20, 60
 
 
@@ -67,10 +74,10 @@ def time_updates(n_targets: int, n_blocks: int, seed: int = 0) -> dict:
             pos = pos + DT * vel
         for dets in frames[:WARMUP]:
             tracker.update(dets)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for dets in frames[WARMUP:]:
             tracks = tracker.update(dets)
-        per_block.append((time.perf_counter() - t0) / TIMED * 1e6)
+        per_block.append((time.process_time() - t0) / TIMED * 1e6)
         confirmed.append(int(tracks.confirmed.sum()))
     best = min(per_block)
     return {
@@ -91,33 +98,15 @@ def filterpy_ekf_us_per_track(n_updates: int) -> float:
     ekf.R = np.diag([0.01, 0.01, 0.0026**2])
     ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
 
-    def hx(s: np.ndarray) -> np.ndarray:
-        x, y, vx, vy = s[:, 0]
-        r = math.hypot(x, y)
-        return np.array([[r], [(x * vx + y * vy) / r], [math.atan2(y, x)]])
-
-    def jac(s: np.ndarray) -> np.ndarray:
-        x, y, vx, vy = s[:, 0]
-        r2 = x * x + y * y
-        r = math.sqrt(r2)
-        rr = (x * vx + y * vy) / r
-        return np.array(
-            [
-                [x / r, y / r, 0, 0],
-                [(vx - rr * x / r) / r, (vy - rr * y / r) / r, x / r, y / r],
-                [-y / r2, x / r2, 0, 0],
-            ]
-        )
-
     best = math.inf
     for _ in range(5):
         ekf.x = np.array([[60.0], [1.0], [-8.0], [0.0]])
         ekf.P = np.eye(4)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n_updates):
             ekf.predict()
-            ekf.update(hx(ekf.x), jac, hx)
-        best = min(best, (time.perf_counter() - t0) / n_updates * 1e6)
+            ekf.update(measure(ekf.x), measurement_jacobian, measure)
+        best = min(best, (time.process_time() - t0) / n_updates * 1e6)
     return best
 
 
@@ -127,15 +116,19 @@ def run(quick: bool = False) -> dict:
     rows = [time_updates(n, n_blocks) for n in (1, 5, 20)]
     fp = filterpy_ekf_us_per_track(200 if quick else 2000)
     print("tracker cost per update (KalmanTracker, dt = 50 ms; best of", n_blocks, "blocks)")
-    print(" targets  confirmed  us/update  (median)  us/track  share of a 500 us env step")
+    print(" targets  confirmed  us/update  (median)  us/track  share of a 400 us env step")
     for r in rows:
         print(
             f"{r['targets']:8d} {r['confirmed_tracks']:10d} {r['us_per_update']:10.1f} "
             f"{r['us_per_update_median']:9.1f} {r['us_per_track']:9.1f} "
             f"{r['budget_fraction']:10.1%}"
         )
+    twenty = rows[-1]["us_per_update"]
+    print(f"20 tracks: {twenty:.1f} us per update, {twenty / TARGET_20_TRACKS_US:.2f} x the "
+          f"{TARGET_20_TRACKS_US:.0f} us target")
     print(f"reference: filterpy ExtendedKalmanFilter predict+update alone: {fp:.1f} us per track")
-    return {"tracker_cost": rows, "filterpy_ekf_us_per_track": fp, "blocks": n_blocks}
+    return {"tracker_cost": rows, "filterpy_ekf_us_per_track": fp, "blocks": n_blocks,
+            "twenty_tracks_vs_target": twenty / TARGET_20_TRACKS_US}
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Physical constants shared by the radars (one home, STYLE.md)."""
+"""Physical constants shared by the radars and the vehicle (one home each, SI units)."""
 
 from __future__ import annotations
 
@@ -10,3 +10,5 @@ BOLTZMANN_J_PER_K = 1.380649e-23
 T0_K = 290.0
 #: k T0, the thermal noise density at 290 K, W/Hz.
 BOLTZMANN_T0_W_PER_HZ = BOLTZMANN_J_PER_K * T0_K
+#: Standard gravity, m/s^2.
+G_MPS2 = 9.80665
