@@ -158,6 +158,8 @@ def _check_number_map(path: str, value: Any) -> None:
     for k, v in value.items():
         if not isinstance(k, str):
             raise ValueError(f"{path}: keys must be strings, got {k!r}")
+        if k == "name":
+            raise ValueError(f"{path}.name: 'name' is the scenario's own key, not a parameter")
         _check_scalar(f"{path}.{k}" if k.isidentifier() else f"{path}[{k!r}]", v, float)
 
 
