@@ -71,6 +71,7 @@ from env.vehicle import EgoVehicle, VehicleParams
 from radar.base import RadarFrontEnd
 from radar.constants import G_MPS2
 from radar.detections import Detections
+from radar.faults import RadarFaults
 from radar.scene import Scene
 from radar.tracking import KalmanTracker, TrackerConfig, Tracks
 from radar.validation import require_int, require_range
@@ -189,7 +190,9 @@ class RadarBrakeEnv(gym.Env):
       ``reset(options={"scenario": ...})`` overrides it for one episode.
     - ``ego_speed_kph``: rebuild the scenario(s) at this ego speed.
     - ``radar``: a registered radar name ("fmcw_dbf", ...) or a RadarFrontEnd;
-      ``radar_overrides``: config fields for a named radar.
+      ``radar_overrides``: config fields for a named radar; ``radar_faults``:
+      a ``radar.RadarFaults`` the named radar suffers (a scenario's own
+      ``radar_faults`` take precedence for its episodes).
     - ``dt``: the radar cycle and simulation step, s.
     - ``k_tracks``: track slots in the observation; ``tracker_config`` (default:
       ``TrackerConfig.for_radar`` with the radar's ``measurement_noise()``),
@@ -228,6 +231,7 @@ class RadarBrakeEnv(gym.Env):
         tracker_config: TrackerConfig | None = None,
         reward_config: RewardConfig | None = None,
         random_families: Sequence[str] | None = None,
+        radar_faults: RadarFaults | None = None,
     ) -> None:
         super().__init__()
         self.dt = require_range("RadarBrakeEnv", "dt", dt, 1e-3, 0.5)
@@ -250,7 +254,7 @@ class RadarBrakeEnv(gym.Env):
         if not isinstance(self.reward_config, RewardConfig):
             raise ValueError(f"reward_config must be a RewardConfig, got {reward_config!r}")
         #: The radars this env uses (shared between envs by BatchedRadarBrakeEnv).
-        self.radar_pool = RadarPool(radar, radar_overrides)
+        self.radar_pool = RadarPool(radar, radar_overrides, radar_faults)
         if tracker_config is None:  # the radar's own measurement noise
             tracker_config = TrackerConfig.for_radar(self.radar_pool.measurement_noise)
         self.tracker = KalmanTracker(dt=self.dt, config=tracker_config)

@@ -15,6 +15,7 @@ from typing import Any
 import radar as _radar_pkg  # noqa: F401  (importing the package registers its radars)
 from env.observation import EMPTY_RANGE_M
 from radar.base import MeasurementNoise, RadarFrontEnd
+from radar.faults import RadarFaults
 from radar.registry import make_radar
 
 
@@ -26,13 +27,19 @@ class RadarPool:
     offsets are not applied). ``max_range_m`` and ``fov_half_rad`` bound the
     scene the environment builds; ``measurement_noise`` is what the radar
     declares for the tracker; ``stateful`` is True when the radar keeps state
-    across cycles (it overrides ``reset``), so environments must not share it.
+    across cycles (it overrides ``reset``, or its faults have memory), so
+    environments must not share it. ``faults`` (``radar.RadarFaults``) are
+    given to every radar the pool builds.
     """
 
     def __init__(self, radar: str | RadarFrontEnd = "fmcw_dbf",
-                 overrides: dict[str, Any] | None = None) -> None:
+                 overrides: dict[str, Any] | None = None,
+                 faults: RadarFaults | None = None) -> None:
         self.overrides = dict(overrides or {})
-        self._by_offset: dict[float, RadarFrontEnd] = {}
+        if faults is not None and not isinstance(faults, RadarFaults):
+            raise ValueError(f"radar_faults must be a radar.RadarFaults, got {faults!r}")
+        self.faults = faults or RadarFaults()
+        self._by_key: dict[tuple[float, RadarFaults], RadarFrontEnd] = {}
         if isinstance(radar, RadarFrontEnd):
             self.name = type(radar).__name__
             self._fixed: RadarFrontEnd | None = radar
@@ -40,8 +47,8 @@ class RadarPool:
         elif isinstance(radar, str):
             self.name = radar
             self._fixed = None
-            base = make_radar(radar, **self.overrides)
-            self._by_offset[0.0] = base
+            base = make_radar(radar, faults=self.faults, **self.overrides)
+            self._by_key[(0.0, self.faults)] = base
         else:
             raise ValueError(f"radar must be a registered name or a RadarFrontEnd, got {radar!r}")
         cfg = getattr(base, "config", None)
@@ -51,20 +58,27 @@ class RadarPool:
         fov = getattr(cfg, "fov_half_angle_deg", getattr(cfg, "fov_deg", None))
         self.fov_half_rad = math.radians(float(fov)) if fov is not None else math.pi / 2
         self.measurement_noise: MeasurementNoise = base.measurement_noise()
-        self.stateful = type(base).reset is not RadarFrontEnd.reset
+        self.stateful = base.keeps_state
 
-    def get(self, noise_figure_offset_db: float = 0.0) -> RadarFrontEnd:
-        """The radar for a scenario's noise-figure offset (dB), built on first use."""
+    def get(self, noise_figure_offset_db: float = 0.0,
+            faults: RadarFaults | None = None) -> RadarFrontEnd:
+        """The radar for a scenario's noise-figure offset (dB) and faults, built on first use.
+
+        ``faults`` None: the pool's own (the env's ``radar_faults``).
+        """
         if self._fixed is not None:
             return self._fixed
-        key = float(noise_figure_offset_db)
-        if key not in self._by_offset:
-            if self.base_noise_figure_db is None:
+        offset = float(noise_figure_offset_db)
+        faults = self.faults if faults is None else faults
+        key = (offset, faults)
+        if key not in self._by_key:
+            if offset != 0.0 and self.base_noise_figure_db is None:
                 raise ValueError(
                     f"radar {self.name!r} has no config.noise_figure_db, so the scenario's "
-                    f"noise_figure_offset_db = {key:g} cannot be applied"
+                    f"noise_figure_offset_db = {offset:g} cannot be applied"
                 )
-            self._by_offset[key] = make_radar(
-                self.name, **{**self.overrides, "noise_figure_db": self.base_noise_figure_db + key}
-            )
-        return self._by_offset[key]
+            extra = {} if offset == 0.0 else {"noise_figure_db": self.base_noise_figure_db + offset}
+            radar = make_radar(self.name, faults=faults, **{**self.overrides, **extra})
+            self.stateful = self.stateful or radar.keeps_state
+            self._by_key[key] = radar
+        return self._by_key[key]

@@ -6,6 +6,7 @@ Importing a radar's module registers it with ``make_radar`` by name.
 from radar import testing
 from radar.detections import Detections
 from radar.dual2f import DualAntennaConfig, DualAntennaRadar
+from radar.faults import FAULT_PRESETS, Interferer, RadarFaults, fault_preset
 from radar.fmcw import FmcwDbfConfig, FmcwDbfRadar
 from radar.mfcw import MfcwConfig, MfcwRadar
 from radar.registry import make_radar, radar_names
@@ -24,6 +25,10 @@ __all__ = [
     "MfcwConfig",
     "DualAntennaRadar",
     "DualAntennaConfig",
+    "RadarFaults",
+    "Interferer",
+    "FAULT_PRESETS",
+    "fault_preset",
     "KalmanTracker",
     "TrackerConfig",
     "Tracks",

@@ -92,10 +92,9 @@ class RadarFrontEnd(ABC):
         """Detections per frame (and the intermediate products if asked)."""
 
     @property
+    @abstractmethod
     def sample_noise_power(self) -> float:
         """Receiver noise power per complex sample, in the signal's own units."""
-        raise NotImplementedError(f"{type(self).__name__} does not state its sample noise power, "
-                                  "so it cannot model blockage or noise bursts")
 
     def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
         """The interferers' contribution to ``n_frames`` raw frames (``faults.interferers``)."""
@@ -109,6 +108,9 @@ class RadarFrontEnd(ABC):
         if (not isinstance(faults.blockage_db, float) and self.channel_axis is None):
             raise ValueError(f"{type(self).__name__} has no receive array: RadarFaults.blockage_db "
                              "must be one number, not per channel")
+        if faults.interferers and type(self)._interference is RadarFrontEnd._interference:
+            raise ValueError(f"{type(self).__name__} does not model mutual interference: "
+                             "RadarFaults.interferers must be empty for it")
         self.faults = faults
         self._injector = None if faults.healthy else FaultInjector(faults)
 
@@ -158,18 +160,20 @@ class RadarFrontEnd(ABC):
         signals = self._synthesize_batch(scenes, rng)
         if f.interferers:
             signals += self._interference(len(scenes), rng).astype(np.complex64, copy=False)
-        extra = np.zeros(signals.shape[0], np.float32)  # noise power to add, per frame
         if f.blockage_db != 0.0:
             # Echoes (and interference) through the dirty radome lose X dB; the
             # receiver noise behind it does not: scale all, then top the noise up.
             gain = self._blockage_gain(signals.ndim)
+            live = np.any(signals != 0, axis=-1, keepdims=True)  # rows not transmitted stay 0
             signals *= gain
-            signals += complex_noise(rng, signals.shape, self.sample_noise_power) * np.sqrt(1 - gain**2)
-        extra += (cycle.noise_gain**2 - 1.0) * self.sample_noise_power
+            signals += (complex_noise(rng, signals.shape, self.sample_noise_power)
+                        * (np.sqrt(1 - gain**2) * live))
+        extra = (cycle.noise_gain**2 - 1.0) * self.sample_noise_power  # per frame
         burst = np.flatnonzero(extra > 0.0)
         if burst.size:
-            signals[burst] += complex_noise(rng, signals[burst].shape, 1.0) * np.sqrt(
-                extra[burst]).reshape((-1,) + (1,) * (signals.ndim - 1))
+            live = np.any(signals[burst] != 0, axis=-1, keepdims=True)
+            signals[burst] += complex_noise(rng, signals[burst].shape, 1.0) * (np.sqrt(
+                extra[burst]).reshape((-1,) + (1,) * (signals.ndim - 1)) * live)
         return inj.freeze(signals, cycle), cycle.dropped
 
     def _blockage_gain(self, ndim: int) -> np.ndarray:

@@ -76,6 +76,7 @@ from radar.cw_doppler import (
     synthesize_frames,
 )
 from radar.detections import Detections
+from radar.faults import RadarFaults
 from radar.registry import register_radar
 from radar.same_speed import amplitudes_given_poles, max_targets, separate
 from radar.scene import Scene
@@ -236,11 +237,13 @@ class DualAntennaRadar(RadarFrontEnd):
 
     signal_ndim = 2
 
-    def __init__(self, config: DualAntennaConfig | None = None) -> None:
+    def __init__(self, config: DualAntennaConfig | None = None,
+                 faults: RadarFaults | None = None) -> None:
         cfg = DualAntennaConfig() if config is None else config
         if not isinstance(cfg, DualAntennaConfig):
             raise ValueError(f"config must be a DualAntennaConfig, got {type(cfg).__name__}")
         self.config = cfg
+        self._init_faults(faults)
         n_per, m = cfg.n_per_antenna, cfg.n_range_frequencies
         l_half = cfg.antenna_half_spacing_m
         carriers = np.tile(cfg.antenna_carriers_hz, 2)
@@ -257,6 +260,11 @@ class DualAntennaRadar(RadarFrontEnd):
     @property
     def cycle_time_s(self) -> float:
         return self.config.cycle_time_s
+
+    @property
+    def sample_noise_power(self) -> float:
+        """The samples are in units of the receiver noise rms (``radar.cw_doppler``)."""
+        return 1.0
 
     def measurement_noise(self) -> MeasurementNoise:
         """Detections' errors: range from the carriers' phase step, azimuth by phase
@@ -526,4 +534,5 @@ def _nearest(keys: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndar
     return order[pick], np.minimum(d_lo, d_hi)
 
 
-register_radar("dual2f", lambda **kw: DualAntennaRadar(DualAntennaConfig(**kw)))
+register_radar("dual2f",
+               lambda faults=None, **kw: DualAntennaRadar(DualAntennaConfig(**kw), faults=faults))

@@ -38,9 +38,6 @@ import numpy as np
 from radar.scene import Scene, Target
 from radar.validation import require_int, require_range, require_real
 
-#: Thermal noise density k T0 at 290 K, W/Hz.
-BOLTZMANN_T0_W_PER_HZ = 1.380649e-23 * 290.0
-
 
 @dataclass(frozen=True)
 class Interferer:

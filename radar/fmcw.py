@@ -77,6 +77,14 @@ from radar import two_echo
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
+from radar.faults import RadarFaults
+from radar.interference import (
+    MITIGATIONS,
+    MitigationConfig,
+    VictimRamp,
+    interference_row,
+    mitigate,
+)
 from radar.phasors import cis
 from radar.registry import register_radar
 from radar.scene import Scene, batch_scatterers
@@ -131,6 +139,11 @@ _NEWTON_RIGHT = np.array([0, 0, 0, 1])
 _MAX_SPLIT_CANCELLATION = 10.0
 
 
+#: A map whose measured noise floor exceeds the thermal one by this factor (1.8 dB)
+#: is re-referenced to its own floor (``FmcwDbfRadar._normalise_raised_floor``).
+FLOOR_RISE_LIMIT = 1.5
+
+
 @dataclass(frozen=True)
 class FmcwDbfConfig:
     """FMCW-DBF radar settings: the patent's figures as defaults, plus documented choices.
@@ -173,6 +186,9 @@ class FmcwDbfConfig:
       (D = 7 x 2 lambda); nearer, plane-wave beams do not hold and the beat is
       within a bin of DC, so nearer pairs are not reported (a very close
       object's range sidelobes are removed by the range sidelobe guard).
+    - ``interference_mitigation``: "off", or "zero" / "taper" to suppress other
+      radars' chirp bursts in the samples before the range FFT
+      (``radar.interference.mitigate``).
     - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
     """
 
@@ -199,6 +215,7 @@ class FmcwDbfConfig:
     noise_figure_db: float = 14.0
     taper_sidelobe_db: float = 25.0
     pfa: float = 1e-5
+    interference_mitigation: str = "off"
     group_tolerance_bins: int = 0
     edge_drop_db: float = 3.0
     group_valley_db: float = 6.0
@@ -248,6 +265,7 @@ class FmcwDbfConfig:
         require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
         require_range(o, "taper_sidelobe_db", self.taper_sidelobe_db, 13.0, 60.0)
         require_range(o, "pfa", self.pfa, 0.0, 0.1, lo_open=True)
+        require_choice(o, "interference_mitigation", self.interference_mitigation, MITIGATIONS)
         require_int(o, "group_tolerance_bins", self.group_tolerance_bins, 0, 8)
         require_range(o, "edge_drop_db", self.edge_drop_db, 0.5, 20.0)
         require_range(o, "group_valley_db", self.group_valley_db, 1.0, 60.0)
@@ -370,15 +388,24 @@ class FmcwIntermediate:
 
 
 class FmcwDbfRadar(RadarFrontEnd):
-    """Toyota's FMCW-DBF radar: grouping in beam x beat maps and pairing by angle."""
+    """Toyota's FMCW-DBF radar: grouping in beam x beat maps and pairing by angle.
+
+    ``faults`` (``radar.RadarFaults``) degrade it at signal level; with
+    ``config.interference_mitigation`` "zero" or "taper" the receiver suppresses
+    interference bursts in the samples before the range FFT.
+    """
 
     signal_ndim = 3
+    channel_axis = 1  # a frame is (interval, channel, sample)
 
-    def __init__(self, config: FmcwDbfConfig | None = None) -> None:
+    def __init__(self, config: FmcwDbfConfig | None = None,
+                 faults: RadarFaults | None = None) -> None:
         cfg = FmcwDbfConfig() if config is None else config
         if not isinstance(cfg, FmcwDbfConfig):
             raise ValueError(f"config must be an FmcwDbfConfig, got {type(cfg).__name__}")
         self.config = cfg
+        self._init_faults(faults)
+        self._mitigation = MitigationConfig(method=cfg.interference_mitigation)
         n, k = cfg.n_samples, cfg.n_channels
         # Element positions across the aperture (wavelengths, centred, positive left).
         self._elem = (np.arange(k) - (k - 1) / 2.0) * cfg.element_spacing_wavelengths
@@ -545,6 +572,49 @@ class FmcwDbfRadar(RadarFrontEnd):
         signal += np.matmul(space, tones)
         return signal
 
+    @property
+    def sample_noise_power(self) -> float:
+        return float(self.noise_power)
+
+    def victim_ramps(self) -> tuple[VictimRamp, VictimRamp]:
+        """The transmit sweep over the up and down intervals (frame instant at their junction).
+
+        The receiver conjugates the down interval (its beats then grow with range).
+        """
+        cfg = self.config
+        slope = cfg.sweep_width_hz / cfg.interval_s
+        return (VictimRamp(cfg.f0_hz - cfg.sweep_width_hz / 2, slope, -cfg.interval_s),
+                VictimRamp(cfg.f0_hz + cfg.sweep_width_hz / 2, -slope, 0.0, conjugated=True))
+
+    def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
+        """Other radars' chirps in this radar's samples (``radar.interference``).
+
+        Amplitude: one-way Friis from the interferer's range, through one
+        element's gain and half the system loss, in units of k T0 fs; the
+        element pattern is flat inside the field of view and zero outside, as
+        for echoes. Each interferer's chirp timing is drawn afresh every cycle.
+        """
+        cfg = self.config
+        out = np.zeros((n_frames, 2, cfg.n_channels, cfg.n_samples), np.complex128)
+        ramps = self.victim_ramps()
+        for itf in self.faults.interferers:
+            if abs(itf.azimuth_deg) > cfg.fov_half_angle_deg:
+                rng.random(n_frames)  # the same draws whether or not it is seen
+                continue
+            power = itf.received_power_w(cfg.wavelength_m, cfg.rx_gain_dbi,
+                                         cfg.system_loss_db / 2.0)
+            amp = math.sqrt(power / (BOLTZMANN_T0_W_PER_HZ * cfg.sample_rate_hz))
+            steer = cis(np.sin(np.radians(itf.azimuth_deg)) * self._elem).astype(np.complex128)
+            t0 = rng.random(n_frames) * itf.period_s
+            for f in range(n_frames):
+                for iv, ramp in enumerate(ramps):
+                    row = interference_row(ramp, cfg.sample_rate_hz, cfg.n_samples,
+                                           cfg.anti_alias_cutoff_hz, amp, itf.f_start_hz,
+                                           itf.slope_hz_per_s, itf.chirp_s, itf.period_s,
+                                           float(t0[f]), rng)
+                    out[f, iv] += steer[:, None] * row[None, :]
+        return out
+
     # ----------------------------------------------------------- processing
     def _maps(self, signals: np.ndarray) -> np.ndarray:
         """Beat x beam power maps (batch, 2, bins, beams) in units of the cell noise power.
@@ -562,7 +632,27 @@ class FmcwDbfRadar(RadarFrontEnd):
         parts = beams.view(np.float32)
         np.square(parts, out=parts)
         power = parts[..., 0::2] + parts[..., 1::2]
-        return power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
+        power = power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
+        return self._normalise_raised_floor(power)
+
+    def _normalise_raised_floor(self, power: np.ndarray) -> np.ndarray:
+        """Measure each map's floor and, where it stands above thermal noise, re-reference to it.
+
+        For noise alone a cell's power is exponential with mean 1 (the map's
+        unit), so the median over a beam's beat cells is ln 2; the few cells
+        that hold echoes barely move it. Per beam, because an interferer's
+        bursts are coherent across the channels and raise the floor most in
+        the beams toward it. A floor raised by more than
+        ``FLOOR_RISE_LIMIT`` (interference, a noise burst) then raises the
+        detection threshold with it, as a CFAR receiver's does, instead of
+        flooding the chain with false peaks. On a healthy map the estimate is
+        far below the limit and nothing changes.
+        """
+        floor = np.median(power, axis=2, keepdims=True) / math.log(2.0)  # per beam
+        raised = floor > FLOOR_RISE_LIMIT
+        if np.any(raised):
+            power /= np.where(raised, floor, 1.0).astype(np.float32)
+        return power
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config
@@ -574,6 +664,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                 f"shape {tuple(signals.shape[1:])}"
             )
         nb = signals.shape[0]
+        if self._mitigation.method != "off":
+            signals = mitigate(signals, self._mitigation)[0]
         power = self._maps(signals)
         peaks = self._level_peaks(power)
         groups = self._group(power, peaks)
@@ -1411,4 +1503,5 @@ def _parabolic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.clip(off, -0.5, 0.5)
 
 
-register_radar("fmcw_dbf", lambda **kw: FmcwDbfRadar(FmcwDbfConfig(**kw)))
+register_radar("fmcw_dbf",
+               lambda faults=None, **kw: FmcwDbfRadar(FmcwDbfConfig(**kw), faults=faults))

@@ -67,6 +67,7 @@ from radar.cw_doppler import (
     synthesize_frames,
 )
 from radar.detections import Detections
+from radar.faults import RadarFaults
 from radar.registry import register_radar
 from radar.same_speed import max_targets, separate
 from radar.scene import Scene
@@ -223,11 +224,13 @@ class MfcwRadar(RadarFrontEnd):
 
     signal_ndim = 2
 
-    def __init__(self, config: MfcwConfig | None = None) -> None:
+    def __init__(self, config: MfcwConfig | None = None,
+                 faults: RadarFaults | None = None) -> None:
         cfg = MfcwConfig() if config is None else config
         if not isinstance(cfg, MfcwConfig):
             raise ValueError(f"config must be an MfcwConfig, got {type(cfg).__name__}")
         self.config = cfg
+        self._init_faults(faults)
         self._processors: dict[int, DopplerProcessor] = {}
         self._slots: list[_Slot] = []
 
@@ -258,7 +261,13 @@ class MfcwRadar(RadarFrontEnd):
         return self.config.cycle_time_s(self.current_n_frequencies)
 
     def reset(self) -> None:
+        super().reset()
         self._slots = []
+
+    @property
+    def sample_noise_power(self) -> float:
+        """The samples are in units of the receiver noise rms (``radar.cw_doppler``)."""
+        return 1.0
 
     def measurement_noise(self) -> MeasurementNoise:
         """Range-only detections: range from the carriers' phase step, rate from the Doppler.
@@ -473,4 +482,5 @@ class MfcwRadar(RadarFrontEnd):
         return bool(np.any(vary))
 
 
-register_radar("mfcw", lambda **kw: MfcwRadar(MfcwConfig(**kw)))
+register_radar("mfcw",
+               lambda faults=None, **kw: MfcwRadar(MfcwConfig(**kw), faults=faults))

@@ -209,3 +209,131 @@ def test_mitigation_leaves_clean_noise_alone():
     assert off is x and np.all(frac_off == 0)
     with pytest.raises(ValueError, match="MitigationConfig.method"):
         MitigationConfig(method="clip")
+
+
+# ------------------------------------------------------------------ in the radars
+from radar import DualAntennaRadar, FmcwDbfConfig, FmcwDbfRadar, KalmanTracker, MfcwRadar  # noqa: E402
+from radar.registry import make_radar  # noqa: E402
+
+_CAR = Scene([Target(x=40.0, y=0.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0)])
+
+
+def _snr_and_count(radar, n=30, seed=0):
+    rng = np.random.default_rng(seed)
+    snr, count = [], []
+    for _ in range(n):
+        d = radar.observe(_CAR, rng)
+        hit = np.abs(d.range_m - 40.0) < 1.5
+        count.append(len(d.range_m))
+        if hit.any():
+            snr.append(d.snr_db[hit].max())
+    return (np.mean(snr) if snr else None), len(snr) / n, np.mean(count)
+
+
+def test_blockage_of_x_db_lowers_snr_by_x_db():
+    healthy, _, _ = _snr_and_count(FmcwDbfRadar())
+    for x in (6.0, 12.0):
+        blocked, pd, _ = _snr_and_count(FmcwDbfRadar(faults=RadarFaults(blockage_db=x)))
+        assert pd == 1.0
+        assert healthy - blocked == pytest.approx(x, abs=0.5)
+
+
+def test_interferer_blinds_its_beam_and_mitigation_restores_detection():
+    itf = RadarFaults(interferers=(Interferer(range_m=30.0),))
+    _, pd_off, _ = _snr_and_count(FmcwDbfRadar(faults=itf))
+    _, pd_on, n_on = _snr_and_count(
+        FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="zero"), faults=itf))
+    _, pd_healthy, _ = _snr_and_count(FmcwDbfRadar())
+    assert pd_healthy == 1.0
+    assert pd_off < 0.3  # the raised floor masks the car in the interferer's beam
+    assert pd_on > 0.8 and n_on < 3.0
+
+
+def test_interference_raises_the_map_floor_where_the_model_says():
+    itf = RadarFaults(interferers=(Interferer(range_m=30.0),))
+    radar = FmcwDbfRadar(faults=itf)
+    clean = FmcwDbfRadar()
+    rng = np.random.default_rng(5)
+    empty = Scene([])
+    raised = np.mean([np.mean(np.abs(radar.synthesize(empty, rng)) ** 2) for _ in range(20)])
+    base = np.mean([np.mean(np.abs(clean.synthesize(empty, rng)) ** 2) for _ in range(20)])
+    # Sample power: thermal plus the bursts' energy, A^2 (2 B / |alpha|) per crossing.
+    cfg = radar.config
+    i = itf.interferers[0]
+    a2 = i.received_power_w(cfg.wavelength_m, cfg.rx_gain_dbi, cfg.system_loss_db / 2) / (
+        1.380649e-23 * 290.0 * cfg.sample_rate_hz)
+    alpha = i.slope_hz_per_s - cfg.sweep_width_hz / cfg.interval_s
+    per_crossing = a2 * 2 * cfg.anti_alias_cutoff_hz / abs(alpha) * cfg.sample_rate_hz
+    crossings = cfg.interval_s / i.period_s  # per interval, every ramp crosses once
+    expected = base + per_crossing * crossings / cfg.n_samples
+    assert raised == pytest.approx(expected, rel=0.15)
+    assert raised > 3 * base
+
+
+def test_dropouts_reach_the_tracker_as_missed_cycles_and_tracks_coast():
+    radar = FmcwDbfRadar(faults=RadarFaults(dropout_prob=0.3))
+    tracker = KalmanTracker(dt=0.05)
+    rng = np.random.default_rng(2)
+    lost, confirmed_through = 0, 0
+    x = 60.0
+    for _ in range(120):
+        x -= 0.25
+        d = radar.observe(Scene([Target(x=x, y=0.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0)]), rng)
+        tracks = tracker.update(d)
+        if len(d.range_m) == 0:
+            lost += 1
+            if np.any(tracks.confirmed):
+                confirmed_through += 1
+    assert 20 < lost < 60
+    assert confirmed_through >= lost - 5  # the track coasts through the lost cycles
+
+
+def test_same_seed_same_faulty_signal_and_healthy_is_unchanged():
+    f = RadarFaults(dropout_prob=0.2, blockage_db=3.0, noise_burst_prob=0.3,
+                    interferers=(Interferer(),), multipath_ghost=True)
+    a = FmcwDbfRadar(faults=f).synthesize([_CAR, _CAR], np.random.default_rng(9))
+    b = FmcwDbfRadar(faults=f).synthesize([_CAR, _CAR], np.random.default_rng(9))
+    assert np.array_equal(a, b)
+    h1 = FmcwDbfRadar().synthesize(_CAR, np.random.default_rng(9))
+    h2 = FmcwDbfRadar(faults=RadarFaults()).synthesize(_CAR, np.random.default_rng(9))
+    assert np.array_equal(h1, h2)
+
+
+def test_every_radar_takes_faults_and_says_what_it_cannot_model():
+    for name in ("fmcw_dbf", "mfcw", "dual2f"):
+        r = make_radar(name, faults=RadarFaults(blockage_db=6.0, dropout_prob=0.5))
+        d = r.observe_batch([_CAR] * 4, np.random.default_rng(0))
+        assert len(d) == 4
+    for cls in (MfcwRadar, DualAntennaRadar):
+        with pytest.raises(ValueError, match="does not model mutual interference"):
+            cls(faults=RadarFaults(interferers=(Interferer(),)))
+        with pytest.raises(ValueError, match="per channel"):
+            cls(faults=RadarFaults(blockage_db=(1.0, 2.0)))
+    with pytest.raises(ValueError, match="faults must be a radar.RadarFaults"):
+        FmcwDbfRadar(faults={"dropout_prob": 0.1})
+    assert FmcwDbfRadar(faults=RadarFaults(frozen_frame_prob=0.1)).keeps_state
+    assert not FmcwDbfRadar(faults=RadarFaults(dropout_prob=0.1)).keeps_state
+
+
+def test_env_takes_radar_faults_and_shares_no_stateful_radar():
+    import gymnasium as gym
+
+    import env  # noqa: F401
+
+    e = gym.make("env:RadarBrake-v0", scenario="CCRs_30kph_100pct",
+                 radar_faults=RadarFaults(dropout_prob=0.5))
+    obs, info = e.reset(seed=0)
+    empty = 0
+    for _ in range(40):
+        obs, _, term, trunc, info = e.step(np.zeros(1, np.float32))
+        empty += len(info["detections"].range_m) == 0
+        assert np.all(np.isfinite(obs))
+        if term or trunc:
+            break
+    assert empty >= 8  # about half the cycles are lost
+    with pytest.raises(ValueError, match="radar_faults"):
+        gym.make("env:RadarBrake-v0", radar_faults={"dropout_prob": 0.1})
+    from env.radar_pool import RadarPool
+
+    assert RadarPool("fmcw_dbf", faults=RadarFaults(frozen_frame_prob=0.2)).stateful
+    assert not RadarPool("fmcw_dbf", faults=RadarFaults(dropout_prob=0.2)).stateful
