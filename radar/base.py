@@ -92,9 +92,10 @@ class RadarFrontEnd(ABC):
         """Detections per frame (and the intermediate products if asked)."""
 
     @property
-    @abstractmethod
-    def sample_noise_power(self) -> float:
-        """Receiver noise power per complex sample, in the signal's own units."""
+    def sample_noise_power(self) -> float | None:
+        """Receiver noise power per complex sample, in the signal's own units (None: unstated,
+        so blockage and noise bursts cannot be modelled)."""
+        return None
 
     def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
         """The interferers' contribution to ``n_frames`` raw frames (``faults.interferers``)."""
@@ -108,6 +109,10 @@ class RadarFrontEnd(ABC):
         if (not isinstance(faults.blockage_db, float) and self.channel_axis is None):
             raise ValueError(f"{type(self).__name__} has no receive array: RadarFaults.blockage_db "
                              "must be one number, not per channel")
+        if ((faults.blockage_db != 0.0 or faults.noise_burst_prob > 0.0)
+                and self.sample_noise_power is None):
+            raise ValueError(f"{type(self).__name__} states no sample_noise_power, so it cannot "
+                             "model RadarFaults.blockage_db or noise_burst_prob")
         if faults.interferers and type(self)._interference is RadarFrontEnd._interference:
             raise ValueError(f"{type(self).__name__} does not model mutual interference: "
                              "RadarFaults.interferers must be empty for it")

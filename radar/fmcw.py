@@ -404,7 +404,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         if not isinstance(cfg, FmcwDbfConfig):
             raise ValueError(f"config must be an FmcwDbfConfig, got {type(cfg).__name__}")
         self.config = cfg
-        self._init_faults(faults)
         self._mitigation = MitigationConfig(method=cfg.interference_mitigation)
         n, k = cfg.n_samples, cfg.n_channels
         # Element positions across the aperture (wavelengths, centred, positive left).
@@ -493,6 +492,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._range_env = run_max[np.clip((d_bins - 0.5) * pad, 0, wspec.size - 1).astype(int)]
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
         self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
+        self._init_faults(faults)  # last: it reads the noise power
 
     # ------------------------------------------------------------------ info
     @property
