@@ -1,7 +1,8 @@
 """Run every benchmark module (or the named ones) and save the figures.
 
 Each module in this package exposes ``run(quick: bool = False) -> dict`` that
-prints its own table. The collected figures go to ``bench_out/results.json``.
+prints its own table (and takes ``out_dir``, for its plots, if it writes any).
+The collected figures go to ``bench_out/results.json``.
 
     python -m benchmarks                 # all, full size
     python -m benchmarks --quick         # all, small sizes
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
 import pkgutil
 import time
@@ -48,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         print(f"\n=== {name} ===", flush=True)
         start = time.perf_counter()
-        results[name] = importlib.import_module(f"benchmarks.{name}").run(quick=args.quick)
+        module = importlib.import_module(f"benchmarks.{name}")
+        kwargs = {"out_dir": out} if "out_dir" in inspect.signature(module.run).parameters else {}
+        results[name] = module.run(quick=args.quick, **kwargs)
         print(f"({name}: {time.perf_counter() - start:.1f} s)", flush=True)
     path = out / "results.json"
     atomic_write_text(path, json.dumps(results, indent=2, default=float))
