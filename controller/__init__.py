@@ -1,21 +1,23 @@
 """radarbrake: who decides to brake.
 
-Every controller offers ``reset()`` and ``act(obs, info) -> action`` (shape
-(1,), float32, in [-1, 1]; demand = clip(a, 0, 1) * max_brake). Only the
-oracle reads ground truth; it is a reference, never deployable.
+Every deployable controller offers ``reset(capability)`` and ``act(obs) ->
+action`` (shape (1,), float32, in [-1, 1]; demand = clip(a, 0, 1) * the car's
+brake limit): it sees the observation only, and the car's nominal capability
+(``env.vehicle.VehicleCapability``) once. Only the oracle reads ground truth,
+through ``OracleController.act_with_truth``; it is a reference, never deployable.
 """
 
 from controller.base import (
     NO_BRAKE,
     Controller,
     action_to_decel,
-    brake_delay_from_info,
     controller_names,
     decel_to_action,
     make_controller,
-    max_brake_from_info,
     register_controller,
+    require_capability,
 )
+from controller.capability import BrakeCapabilityEstimate
 from controller.latch import BrakeLatch, LatchConfig
 from controller.oracle import OracleConfig, OracleController
 from controller.persistence import Persistence, PersistenceConfig
@@ -30,6 +32,7 @@ from controller.ttc import TtcAebConfig, TtcAebController
 
 __all__ = [
     "NO_BRAKE",
+    "BrakeCapabilityEstimate",
     "BrakeLatch",
     "Controller",
     "LatchConfig",
@@ -42,14 +45,13 @@ __all__ = [
     "TtcAebConfig",
     "TtcAebController",
     "action_to_decel",
-    "brake_delay_from_info",
     "contact_offset_sigma",
     "controller_names",
     "decel_to_action",
     "in_path",
     "make_controller",
-    "max_brake_from_info",
     "register_controller",
+    "require_capability",
     "stopping_distance",
 ]
 

@@ -1,14 +1,19 @@
 """The one interface every brake controller offers, and the action mapping.
 
-A controller is asked once per radar cycle: ``act(obs, info) -> action``.
-``obs`` is the env's observation vector (layout in ``env.observation``);
-``info`` is the env's info dict from the previous ``reset``/``step``.
-Deployable controllers read only ``obs`` (plus the car's own brake
-capability from ``info["ego_vehicle"].params``, which a real car knows about
-itself); only the oracle reads ``info["truth"]``.
+A deployable controller is asked once per radar cycle: ``act(obs) -> action``.
+``obs`` is the env's observation vector (layout in ``env.observation``) and
+nothing else. The car's nominal capability (``env.vehicle.VehicleCapability``:
+the dry-road deceleration limit and the brake's delay, as its designer knows
+them) reaches it once, at construction or ``reset(capability)``; it is never
+told the road's friction (``controller.capability`` estimates what the brake
+really achieves from the car's own measured deceleration).
 
-Action mapping (INTERFACES.md): the action is a float32 array of shape (1,) in
-[-1, 1] and the env applies ``demand = clip(a, 0, 1) * max_brake``; so any
+Only the oracle (``controller.oracle``) reads ground truth, through an
+interface of its own (``act_with_truth``); the benchmark gives truth to it
+alone.
+
+Action mapping (the env's): the action is a float32 array of shape (1,) in
+[-1, 1] and the env applies ``demand = clip(a, 0, 1) * brake limit``; so any
 a <= 0 means no brake, and this module returns -1 for "no brake" to keep clear
 of the boundary.
 """
@@ -17,53 +22,27 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from env.vehicle import VehicleCapability
 from radar.validation import require_positive, require_real
 
 #: The action that applies no brake.
 NO_BRAKE = -1.0
 
 
-def max_brake_from_info(info: Mapping[str, Any] | None, setting: float | None = None) -> float:
-    """The largest deceleration (m/s^2) the env maps action +1 to.
-
-    ``setting`` (a controller's configured value) wins when given; otherwise the
-    ego vehicle's own brake limit ``info["ego_vehicle"].params.brake_limit_mps2``
-    (min of the actuator cap and mu * g) is used.
-    """
-    if setting is not None:
-        return require_positive("controller", "max_brake_mps2", setting)
-    vehicle = None if info is None else info.get("ego_vehicle")
-    params = getattr(vehicle, "params", None)
-    limit = getattr(params, "brake_limit_mps2", None)
-    if limit is None:
+def require_capability(owner: str, capability: object) -> VehicleCapability:
+    """``capability`` as a VehicleCapability (None = the default car), else a ValueError."""
+    if capability is None:
+        return VehicleCapability()
+    if not isinstance(capability, VehicleCapability):
         raise ValueError(
-            "controller.max_brake_mps2 is not set and info has no ego_vehicle with "
-            "params.brake_limit_mps2; pass max_brake_mps2 or the env's info dict"
+            f"{owner}.capability must be an env.vehicle.VehicleCapability, got {capability!r}"
         )
-    return require_positive("controller", "max_brake_mps2", limit)
-
-
-def brake_delay_from_info(info: Mapping[str, Any] | None, setting: float | None = None) -> float:
-    """How long (s) the ego's brake takes to deliver a demand: dead time + lag constant.
-
-    ``setting`` wins when given; otherwise ``info["ego_vehicle"].params``
-    (``dead_time_s + actuator_tau_s``: a first-order lag covers most of a step
-    in one time constant), which a real car knows about itself; 0 when the
-    info has no vehicle.
-    """
-    if setting is not None:
-        return require_real("controller", "brake_delay_s", setting)
-    vehicle = None if info is None else info.get("ego_vehicle")
-    params = getattr(vehicle, "params", None)
-    if params is None:
-        return 0.0
-    dead = float(getattr(params, "dead_time_s", 0.0))
-    return dead + float(getattr(params, "actuator_tau_s", 0.0))
+    return capability
 
 
 def decel_to_action(decel_mps2: float, max_brake_mps2: float) -> np.ndarray:
@@ -87,7 +66,7 @@ def action_to_decel(action: np.ndarray, max_brake_mps2: float) -> float:
 
 
 class Controller(abc.ABC):
-    """A brake controller: ``reset()`` at episode start, ``act`` every cycle.
+    """A brake controller: ``reset(capability)`` at episode start, ``act(obs)`` every cycle.
 
     After each ``act`` the attribute ``warning`` says whether the controller is
     warning the driver (forward collision warning / danger alarm); the
@@ -98,17 +77,22 @@ class Controller(abc.ABC):
     name: str = "controller"
     #: False for a reference that reads ground truth and could not run in a car.
     deployable: bool = True
+    #: True only for the oracle: it acts through ``act_with_truth``.
+    reads_ground_truth: bool = False
 
-    def __init__(self) -> None:
+    def __init__(self, capability: VehicleCapability | None = None) -> None:
+        self.capability = require_capability(type(self).__name__, capability)
+        self.warning = False
+
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        """Forget the previous episode; a new car's nominal capability when given."""
+        if capability is not None:
+            self.capability = require_capability(type(self).__name__, capability)
         self.warning = False
 
     @abc.abstractmethod
-    def reset(self) -> None:
-        """Forget everything from the previous episode."""
-
-    @abc.abstractmethod
-    def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        """Action of shape (1,), float32, in [-1, 1]."""
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Action of shape (1,), float32, in [-1, 1], from the observation alone."""
 
 
 _REGISTRY: dict[str, Callable[..., Controller]] = {}

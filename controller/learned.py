@@ -25,7 +25,6 @@ from __future__ import annotations
 import json
 import pickle
 import zipfile
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -207,10 +206,8 @@ class LearnedController(Controller):
         z = np.clip((x - self._mean) * self._scale, -self.clip_obs, self.clip_obs)
         return z.astype(np.float32)
 
-    def reset(self) -> None:
-        self.warning = False
-
-    def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The policy's deterministic action on the (normalised) observation alone."""
         action, _ = self.model.predict(self.normalize(obs), deterministic=True)
         a = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
         if not np.all(np.isfinite(a)):

@@ -1,22 +1,37 @@
-"""The ground-truth limit: brake at the latest moment that still avoids contact.
+"""The ground-truth limit: brake at the last cycle that still avoids contact with every object.
 
-REFERENCE ONLY, NOT DEPLOYABLE: this controller reads ``info["truth"]`` (the
-true gap and the lead's true speed and acceleration) and a clone of the ego
-vehicle with its actuator state. No car has either. It marks the physical
-limit that the deployable controllers are measured against.
+REFERENCE ONLY, NOT DEPLOYABLE: this controller reads ground truth (``GroundTruth``:
+the ego with its actuator state and real brake limit, and every other road
+user's full state and behaviour, occluded or not, in path or not). No car has
+either. It marks the physical limit that the deployable controllers are
+measured against, and it acts through ``act_with_truth(obs, truth)``, never
+``act(obs)``: the benchmark hands truth to it alone.
 
-Each cycle it asks: "if I wait one more cycle without braking and then brake
-with full demand, given the lead's current speed and acceleration (held until
-it stops), the actuator lag and dead time and the friction limit, do I still
-stop (or match the lead's speed) with at least ``margin_m`` of gap?" If not,
-it brakes fully now, and keeps braking (latched) until the ego stops, or until
-the lead no longer closes and waiting would be safe again.
+Each cycle it asks: "if I coast one more cycle and then brake with full demand,
+do I keep at least ``margin_m`` of gap to every object, all the way to
+standstill?" The question is answered exactly, by stepping clones of the very
+ego vehicle model the env uses (lag, dead time, friction) and of the whole
+traffic (each agent's behaviour, cut-ins that react to the ego included),
+cycle by cycle as the env does. If the answer is no, it brakes fully now. Once
+braking it holds the brake (latched) until the ego stops, or until it no
+longer closes on anything in its path and coasting on without braking for
+``coast_horizon_s`` is safe (the lead pulled away, the cut-in car moved on, a
+slower lead's speed is matched).
 
-The rollout is cheap: the ego's response comes from stepping a clone of the
-very vehicle model the env uses (so lag, dead time and friction are exact, not
-approximated) for the few seconds until it stops, the lead's motion is
-analytic and evaluated for all rollout times at once, and an analytic bound
-skips the rollout entirely while the gap is far larger than any stop could need.
+An analytic bound skips the rollout while every object that is or may come
+into the ego's path is farther away than any stop could need (objects that
+never move sideways and are outside the path are ignored; objects beside or
+behind the ego that may move sideways always get a rollout).
+
+``physically_unavoidable(truth)``: full braking from this very cycle still
+touches an object. The benchmark evaluates it at the start of each run: such
+a run is one no controller could have avoided.
+
+``WorldMirror`` builds the ``GroundTruth`` beside the env: the traffic is
+deterministic given the ego's motion, so a copy of the scenario's agents
+stepped with the ego's states (from the env's ``info["ego_vehicle"]``) is the
+env's world; every cycle it checks that its in-path gap equals the env's
+``info["truth"]["gap_m"]`` and raises if they part.
 """
 
 from __future__ import annotations
@@ -29,87 +44,123 @@ from typing import Any
 import numpy as np
 
 from controller.base import Controller, decel_to_action, register_controller
+from env.traffic import Traffic
+from env.vehicle import EgoVehicle
 from radar.validation import require_range
+
+#: How closely the mirror's in-path gap must follow the env's (m).
+MIRROR_TOLERANCE_M = 1e-6
 
 
 @dataclass(frozen=True)
 class OracleConfig:
     """margin_m: the gap the oracle insists on keeping at the closest point.
 
-    max_rollout_s: horizon of a rollout (a stop from 130 km/h at 0.3 g takes
-    about 12 s; longer horizons only cost time).
+    max_rollout_s: horizon of a braking rollout (a stop from 130 km/h at 0.3 g
+    takes about 12 s); coast_horizon_s: how far ahead coasting must be safe
+    before a latched brake is released.
     """
 
     margin_m: float = 0.5
     max_rollout_s: float = 20.0
+    coast_horizon_s: float = 8.0
 
     def __post_init__(self) -> None:
         require_range("OracleConfig", "margin_m", self.margin_m, 0.0, 20.0)
         require_range("OracleConfig", "max_rollout_s", self.max_rollout_s, 0.5, 120.0)
+        require_range("OracleConfig", "coast_horizon_s", self.coast_horizon_s, 0.1, 120.0)
 
 
-def lead_displacement(t: np.ndarray, speed_mps: float, accel_mps2: float) -> np.ndarray:
-    """Distance the lead covers by times ``t`` with its acceleration held until it stops."""
-    t = np.asarray(t, dtype=float)
-    v0 = max(float(speed_mps), 0.0)
-    a = float(accel_mps2)
-    if a < 0.0:
-        t_stop = v0 / -a
-        tc = np.minimum(t, t_stop)
-        return v0 * tc + 0.5 * a * tc * tc
-    return v0 * t + 0.5 * a * t * t
+@dataclass(frozen=True)
+class GroundTruth:
+    """What the oracle reads: the ego (actuator state, real brake limit) and every agent.
 
-
-def min_gap_if_braking(
-    vehicle: Any,
-    gap_m: float,
-    lead_speed_mps: float,
-    lead_accel_mps2: float,
-    wait_steps: int,
-    max_rollout_s: float = 20.0,
-) -> float:
-    """Closest bumper-to-bumper gap (m) if the ego coasts ``wait_steps`` cycles, then brakes fully.
-
-    ``vehicle`` is cloned, never mutated. Negative means contact. The rollout
-    ends when the ego stops, or when it is no faster than the lead while the
-    lead is not decelerating (the gap can only grow after that).
+    Both are the caller's; the oracle only clones them.
     """
-    ego = vehicle.clone()
+
+    ego: EgoVehicle
+    traffic: Traffic
+    ego_length_m: float
+    ego_width_m: float
+
+    def closing(self) -> bool:
+        """Whether the ego closes on the nearest object in its path now."""
+        e = self.ego
+        lead = self.traffic.lead(e.position_m, e.speed_mps, self.ego_length_m, self.ego_width_m)
+        return lead.present and lead.closing_speed_mps > 0.0
+
+    def gap_m(self) -> float:
+        """Bumper-to-bumper gap to the nearest object overlapping the ego's path now."""
+        e = self.ego
+        return self.traffic.lead(e.position_m, e.speed_mps, self.ego_length_m,
+                                 self.ego_width_m).gap_m
+
+
+def rollout_min_gap(
+    truth: GroundTruth, wait_steps: int, max_rollout_s: float = 20.0, brake: bool = True
+) -> float:
+    """Closest in-path gap (m) over a rollout: coast ``wait_steps`` cycles, then brake fully.
+
+    ``brake=False`` coasts for the whole horizon. The rollout steps clones of
+    the ego and the traffic exactly as the env does (traffic first, with the
+    ego's state before the step) and ends at the horizon or when the ego has
+    stopped. Zero or negative means contact.
+    """
+    ego = truth.ego.clone()
+    tr = truth.traffic.clone()
     full = float(ego.params.brake_limit_mps2)
-    dt = float(ego.dt)
-    n_max = int(math.ceil(max_rollout_s / dt))
-    start = ego.position_m
-    times = [0.0]
-    pos = [0.0]
-    for k in range(n_max):
-        ego.step(0.0 if k < wait_steps else full)
-        t = (k + 1) * dt
-        times.append(t)
-        pos.append(ego.position_m - start)
+    length, width = truth.ego_length_m, truth.ego_width_m
+    closest = math.inf
+    for k in range(int(math.ceil(max_rollout_s / ego.dt))):
+        tr.step(ego.dt, ego.position_m, ego.speed_mps)
+        ego.step(full if brake and k >= wait_steps else 0.0)
+        gap = float(tr.lead(ego.position_m, ego.speed_mps, length, width).gap_m)
+        if gap < closest:
+            closest = gap
+            if closest <= 0.0:
+                return closest
         if ego.speed_mps <= 0.0:
             break
-        if k >= wait_steps:
-            lead_v = lead_speed_mps + lead_accel_mps2 * t
-            if lead_accel_mps2 >= 0.0 and ego.speed_mps <= lead_v:
-                break
-            if lead_accel_mps2 < 0.0 and lead_v <= 0.0 and ego.speed_mps <= 0.0:
-                break
-    t_arr = np.asarray(times)
-    gaps = gap_m + lead_displacement(t_arr, lead_speed_mps, lead_accel_mps2) - np.asarray(pos)
-    return float(gaps.min())
+    return closest
 
 
-def clearly_safe(vehicle: Any, gap_m: float, wait_steps: int, margin_m: float) -> bool:
-    """A cheap sufficient test: safe even if the lead stopped dead right now.
+def clearly_safe(truth: GroundTruth, wait_steps: int, margin_m: float) -> bool:
+    """A cheap sufficient test: safe whatever any object does that it can do.
 
-    Bounds the ego's travel by own speed times (the wait, twice the dead time
-    and twice the lag) plus v^2 / (2 limit); the lead cannot move backwards.
+    The ego's travel until it could stop is bounded by its speed times (the
+    wait, twice the dead time and twice the lag) plus v^2 / (2 limit); an
+    object ahead can at worst stop dead (none drives backwards) or, oncoming,
+    keep closing at its speed for that long. Objects outside the path that
+    never move sideways cannot enter it; a sideways mover beside or behind the
+    ego defeats the bound.
     """
-    p = vehicle.params
-    v = float(vehicle.speed_mps)
-    delay = wait_steps * float(vehicle.dt) + 2.0 * (p.dead_time_s + p.actuator_tau_s)
-    bound = v * delay + v * v / (2.0 * float(p.brake_limit_mps2))
-    return gap_m > bound + margin_m
+    ego, tr = truth.ego, truth.traffic
+    p = ego.params
+    v = float(ego.speed_mps)
+    limit = float(p.brake_limit_mps2)
+    delay = wait_steps * float(ego.dt) + 2.0 * (p.dead_time_s + p.actuator_tau_s)
+    travel = v * delay + v * v / (2.0 * limit)
+    moving_time = delay + v / limit
+    front = ego.position_m
+    width = truth.ego_width_m
+    for i in tr.may_overlap(width):
+        lateral = tr.agents[i].behaviour.lateral
+        if not lateral and not tr.overlaps_laterally(i, width):
+            continue
+        gap = tr.x[i] - front
+        if gap <= 0.0:
+            if lateral or tr.x[i] + tr.length[i] > front - truth.ego_length_m:
+                return False
+            continue  # behind the ego in its lane, never moving sideways
+        approach = max(-tr.vx[i], 0.0) * moving_time
+        if gap <= travel + approach + margin_m:
+            return False
+    return True
+
+
+def physically_unavoidable(truth: GroundTruth, max_rollout_s: float = 20.0) -> bool:
+    """Full braking from this cycle on still touches an object: no controller avoids it."""
+    return bool(rollout_min_gap(truth, 0, max_rollout_s) <= 0.0)
 
 
 class OracleController(Controller):
@@ -123,44 +174,90 @@ class OracleController(Controller):
         super().__init__()
         self.config = OracleConfig() if config is None else config
         self.engaged = False
-        self.rollouts = 0
+        self.rollouts = 0  # "wait one cycle, then brake" rollouts (the bound skips the rest)
+        self.coast_rollouts = 0  # "keep coasting" rollouts while latched
 
-    def reset(self) -> None:
+    def reset(self, capability: Any = None) -> None:
+        super().reset(capability)
         self.engaged = False
-        self.warning = False
         self.rollouts = 0
+        self.coast_rollouts = 0
 
-    def _wait_is_safe(self, vehicle: Any, truth: Mapping[str, Any]) -> bool:
-        gap = float(truth["gap_m"])
-        if not truth.get("lead_present", True) or not math.isfinite(gap):
-            return True
-        if clearly_safe(vehicle, gap, 1, self.config.margin_m):
-            return True
-        self.rollouts += 1
-        closest = min_gap_if_braking(
-            vehicle,
-            gap,
-            float(truth["lead_speed_mps"]),
-            float(truth["lead_accel_mps2"]),
-            wait_steps=1,
-            max_rollout_s=self.config.max_rollout_s,
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        raise TypeError(
+            "OracleController reads ground truth: call act_with_truth(obs, truth) "
+            "with a controller.oracle.GroundTruth (the benchmark does)"
         )
-        return closest >= self.config.margin_m
 
-    def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        vehicle = info["ego_vehicle"]
-        truth = info["truth"]
-        full = float(vehicle.params.brake_limit_mps2)
-        closing = float(truth["closing_speed_mps"]) > 0.0
-        if vehicle.speed_mps <= 0.0:
+    def _safe(self, truth: GroundTruth, wait_steps: int, brake: bool, horizon_s: float) -> bool:
+        now = truth.gap_m()
+        need = min(self.config.margin_m, now) if math.isfinite(now) else self.config.margin_m
+        if brake:
+            self.rollouts += 1
+        else:
+            self.coast_rollouts += 1
+        return rollout_min_gap(truth, wait_steps, horizon_s, brake) >= need
+
+    def act_with_truth(self, obs: np.ndarray, truth: GroundTruth) -> np.ndarray:
+        """Full brake when waiting one more cycle would cost the margin (module docstring)."""
+        if not isinstance(truth, GroundTruth):
+            raise ValueError(f"OracleController.truth must be a GroundTruth, got {truth!r}")
+        cfg = self.config
+        ego = truth.ego
+        full = float(ego.params.brake_limit_mps2)
+        if ego.speed_mps <= 0.0:
             self.engaged = False
-        if not (self.engaged and closing):  # while latched and closing, just hold
-            if not self._wait_is_safe(vehicle, truth):
-                self.engaged = True
-            elif self.engaged:
-                self.engaged = False  # not closing and waiting is safe again: release
+        elif self.engaged and not truth.closing() and self._safe(
+            truth, 0, False, cfg.coast_horizon_s
+        ):
+            self.engaged = False  # nothing in path closes and coasting on is safe: release
+        if not self.engaged and not clearly_safe(truth, 1, cfg.margin_m):
+            if not self._safe(truth, 1, True, cfg.max_rollout_s):
+                self.engaged = ego.speed_mps > 0.0
         self.warning = self.engaged
         return decel_to_action(full if self.engaged else 0.0, full)
 
 
-register_controller("oracle", lambda **kw: OracleController(OracleConfig(**kw)))
+class WorldMirror:
+    """The ground truth beside an env run (module docstring): reset, then one step per env step.
+
+    ``scenario`` is the run's ``env.scenarios.Scenario`` and ``dt`` the env's
+    step; ``reset(info)`` / ``step(info)`` take the env's info dicts and
+    return the ``GroundTruth`` of that moment.
+    """
+
+    def __init__(self, scenario: Any, dt: float) -> None:
+        self.scenario = scenario
+        self.dt = require_range("WorldMirror", "dt", dt, 1e-4, 1.0)
+        self.traffic = Traffic(scenario.agents)
+        self._ego: EgoVehicle | None = None
+
+    def reset(self, info: Mapping[str, Any]) -> GroundTruth:
+        self.traffic.reset()
+        return self._truth(info)
+
+    def step(self, info: Mapping[str, Any]) -> GroundTruth:
+        if self._ego is None:
+            raise RuntimeError("WorldMirror.step before reset")
+        self.traffic.step(self.dt, self._ego.position_m, self._ego.speed_mps)
+        return self._truth(info)
+
+    def _truth(self, info: Mapping[str, Any]) -> GroundTruth:
+        self._ego = info["ego_vehicle"].clone()
+        sc = self.scenario
+        truth = GroundTruth(self._ego, self.traffic, sc.ego_length_m, sc.ego_width_m)
+        env_gap = float(info["truth"]["gap_m"])
+        gap = truth.gap_m()
+        same = (math.isinf(gap) and math.isinf(env_gap)) or abs(gap - env_gap) <= (
+            MIRROR_TOLERANCE_M
+        )
+        if not same:
+            raise RuntimeError(
+                f"WorldMirror: the mirrored in-path gap {gap!r} m differs from the env's "
+                f"{env_gap!r} m at t = {info.get('time_s')!r} s in {sc.name}; the env's "
+                "traffic step no longer matches Traffic.step(dt, ego x, ego v) before the ego's"
+            )
+        return truth
+
+
+register_controller("oracle", lambda capability=None, **kw: OracleController(OracleConfig(**kw)))

@@ -41,8 +41,17 @@ Settings, and why (defaults):
 - Danger must hold in 2 of the last 3 cycles (``persistence``,
   ``controller.persistence``) before the brake engages: one cycle (50 ms)
   later for a real threat, never for a single-cycle excursion of a track.
-  ``alpha_mps2`` = 5 m/s^2 in Ra (half the dry-road limit) leaves room for it,
-  for the actuator's 0.1 s dead time and 0.3 s lag and for ``margin_m`` 2 m.
+- ``alpha`` comes from the car, not a constant: ``alpha_fraction`` (0.5) of the
+  brake limit the controller believes in, which is the nominal (dry-road)
+  limit from ``VehicleCapability`` until the car's own braking shows less
+  (``controller.capability``): 4.9 m/s^2 on the default car, where the patent
+  example's fixed 5 m/s^2 was more than a wet road (mu 0.5) gives. Half the
+  limit leaves room for the 2-of-3 persistence and ``margin_m`` 2 m.
+- The brake acts only after its delay L (dead time + lag constant, 0.4 s on
+  the default car, from ``VehicleCapability``), during which the car covers
+  Va L: with ``include_brake_delay`` (default) that is added to Ra. Without
+  it, on a wet road (mu 0.5, limit 4.9 m/s^2 = alpha) nothing was left for the
+  delay, and the rule collided at 72 and 95 km/h.
 
 Tracks whose angle the radar did not measure (``angle_valid`` = 0, e.g. a
 range-only multi-frequency CW radar) count as in path: the radar cannot tell
@@ -56,16 +65,16 @@ them. Objects that are not closing (Vr <= 0) are never a danger.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from controller.base import Controller, decel_to_action, max_brake_from_info, register_controller
+from controller.base import Controller, decel_to_action, register_controller
+from controller.capability import BrakeCapabilityEstimate
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
+from env.vehicle import VehicleCapability
 from radar.validation import require_range
 
 
@@ -130,7 +139,9 @@ def contact_offset_sigma(
 class StoppingDistanceConfig:
     """Settings of the patent rule.
 
-    alpha_mps2: the deceleration assumed in Ra (lower = earlier warning).
+    alpha_mps2: the deceleration assumed in Ra (lower = earlier warning); None =
+    alpha_fraction x the brake limit the controller believes in (module docstring).
+    include_brake_delay: add own speed x the car's brake delay to Ra.
     l_path_m: the lateral half-width of the path for the in-path tests.
     margin_m: danger when R <= Ra + margin_m (covers actuator lag).
     stationary_tolerance_mps: Vr within this of Va counts as a stationary object.
@@ -138,11 +149,13 @@ class StoppingDistanceConfig:
     tolerance, path_sigmas x the sigma of the extrapolated offset at contact
     (module docstring); path_sigmas = 0 is the patent's bare test.
     brake_decel_mps2: braking applied on danger; None = the car's full brake.
-    max_brake_mps2: what action +1 means; None = read from info["ego_vehicle"].
+    cycle_time_s: the radar cycle (for the brake-capability estimate's window).
     persistence: danger must hold in M of the last N cycles before braking.
     """
 
-    alpha_mps2: float = 5.0
+    alpha_mps2: float | None = None
+    alpha_fraction: float = 0.5
+    include_brake_delay: bool = True
     l_path_m: float = 1.2
     margin_m: float = 2.0
     stationary_tolerance_mps: float = 1.0
@@ -150,13 +163,19 @@ class StoppingDistanceConfig:
     lateral_speed_sigma_mps: float = 0.3
     path_sigmas: float = 2.0
     brake_decel_mps2: float | None = None
-    max_brake_mps2: float | None = None
+    cycle_time_s: float = 0.05
     latch: LatchConfig = field(default_factory=LatchConfig)
     persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
 
     def __post_init__(self) -> None:
         owner = "StoppingDistanceConfig"
-        require_range(owner, "alpha_mps2", self.alpha_mps2, 0.0, 15.0, lo_open=True)
+        if self.alpha_mps2 is not None:
+            require_range(owner, "alpha_mps2", self.alpha_mps2, 0.0, 15.0, lo_open=True)
+        require_range(owner, "alpha_fraction", self.alpha_fraction, 0.0, 1.0, lo_open=True)
+        if not isinstance(self.include_brake_delay, bool):
+            raise ValueError(
+                f"{owner}.include_brake_delay must be a bool, got {self.include_brake_delay!r}"
+            )
         require_range(owner, "l_path_m", self.l_path_m, 0.0, 5.0, lo_open=True)
         require_range(owner, "margin_m", self.margin_m, 0.0, 50.0)
         require_range(owner, "stationary_tolerance_mps", self.stationary_tolerance_mps, 0.0, 10.0)
@@ -165,8 +184,7 @@ class StoppingDistanceConfig:
         require_range(owner, "path_sigmas", self.path_sigmas, 0.0, 10.0)
         if self.brake_decel_mps2 is not None:
             require_range(owner, "brake_decel_mps2", self.brake_decel_mps2, 0.0, 30.0, lo_open=True)
-        if self.max_brake_mps2 is not None:
-            require_range(owner, "max_brake_mps2", self.max_brake_mps2, 0.0, 30.0, lo_open=True)
+        require_range(owner, "cycle_time_s", self.cycle_time_s, 0.0, 1.0, lo_open=True)
         if not isinstance(self.latch, LatchConfig):
             raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
         if not isinstance(self.persistence, PersistenceConfig):
@@ -180,18 +198,31 @@ class StoppingDistanceController(Controller):
 
     name = "stopping_distance"
 
-    def __init__(self, config: StoppingDistanceConfig | None = None) -> None:
-        super().__init__()
+    def __init__(
+        self,
+        config: StoppingDistanceConfig | None = None,
+        capability: VehicleCapability | None = None,
+    ) -> None:
+        super().__init__(capability)
         self.config = StoppingDistanceConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
         self._persistence = Persistence(self.config.persistence)
+        self.brake_estimate = BrakeCapabilityEstimate(self.capability, self.config.cycle_time_s)
         self.danger = False
 
-    def reset(self) -> None:
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        super().reset(capability)
         self._latch.reset()
         self._persistence.reset()
-        self.warning = False
+        self.brake_estimate.reset(self.capability)
         self.danger = False
+
+    @property
+    def alpha_mps2(self) -> float:
+        """The deceleration in Ra now: the setting, or a share of the believed limit."""
+        if self.config.alpha_mps2 is not None:
+            return float(self.config.alpha_mps2)
+        return self.config.alpha_fraction * self.brake_estimate.limit_mps2
 
     def assess(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per track slot: (danger, in-path candidate) boolean arrays."""
@@ -209,27 +240,34 @@ class StoppingDistanceController(Controller):
         )
         path = in_path(t["azimuth"], t["dtheta_dr"], r, cfg.l_path_m, tol) | ~angle_valid
         candidate = confirmed & path
-        ra = stopping_distance(o.ego_speed, vr, cfg.alpha_mps2, cfg.stationary_tolerance_mps)
+        ra = stopping_distance(o.ego_speed, vr, self.alpha_mps2, cfg.stationary_tolerance_mps)
+        if cfg.include_brake_delay:
+            ra = ra + max(o.ego_speed, 0.0) * self.capability.brake_delay_s
         danger = candidate & (vr > 0.0) & (r <= ra + cfg.margin_m)
         return danger, candidate
 
-    def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def act(self, obs: np.ndarray) -> np.ndarray:
         cfg = self.config
         o = decode(obs)
+        limit = self.brake_estimate.observe(o.ego_decel, o.ego_speed)
         danger, _ = self._assess(o)
         self.danger = bool(danger.any())
         confirmed_danger = bool(self._persistence.update(self.danger))
         threat = threat_persists(o, cfg.latch)
         braking = self._latch.update(confirmed_danger, o.ego_speed, threat)
         self.warning = braking
-        max_brake = max_brake_from_info(info, cfg.max_brake_mps2)
         if not braking:
-            return decel_to_action(0.0, max_brake)
-        decel = max_brake if cfg.brake_decel_mps2 is None else cfg.brake_decel_mps2
-        return decel_to_action(decel, max_brake)
+            action = decel_to_action(0.0, limit)
+        else:
+            decel = limit if cfg.brake_decel_mps2 is None else cfg.brake_decel_mps2
+            action = decel_to_action(decel, limit)
+        self.brake_estimate.commanded(float(action[0]))
+        return action
 
 
 register_controller(
     "stopping_distance",
-    lambda **kw: StoppingDistanceController(StoppingDistanceConfig(**kw)),
+    lambda capability=None, **kw: StoppingDistanceController(
+        StoppingDistanceConfig(**kw), capability
+    ),
 )

@@ -6,15 +6,21 @@ speed v, each stage has a stopping time, the time to stop from v at that
 stage's deceleration, and a stage triggers when the time to collision of an
 in-path track falls below its stopping time plus a margin (0.1 s):
 
-    stage      deceleration             trigger: TTC <
-    FCW        (warning only)           t_react + v / a_driver + margin
-    PB1        3.8 m/s^2                L + v / 3.8 + margin
-    PB2        5.3 m/s^2                L + v / 5.3 + margin
-    FB         9.8 m/s^2 (car's limit)  L + v / min(9.8, limit) + margin
+    stage      deceleration a_s                 trigger: TTC <
+    FCW        (warning only)                   t_react + v / a_driver + margin
+    PB1        0.388 A (3.8 m/s^2 on 9.8)       L + v / a_PB1 + margin
+    PB2        0.541 A (5.3 m/s^2 on 9.8)       L + v / a_PB2 + margin
+    FB         A (the car's limit)              L + v / a_FB + margin
+
+The stage decelerations are shares of the car's nominal (dry-road) limit A
+from its ``VehicleCapability`` (the example's 3.8, 5.3 and 9.8 m/s^2 on a
+9.8 m/s^2 car), each capped at the limit the brake really shows
+(``controller.capability``: the nominal limit until the car's own braking
+shows less, e.g. on a wet road).
 
 Unlike the example, whose brake acts at once, each stopping time also
-includes the car's brake delay L (``brake_delay_s``; default: the car's own
-dead time + actuator lag constant, 0.1 + 0.3 s): the stage's deceleration
+includes the car's brake delay L (``VehicleCapability.brake_delay_s``: its
+dead time + actuator lag constant, 0.1 + 0.3 s by default): the stage's deceleration
 is only there after L. With the example's 0.1 s margin alone the stages came
 too late whenever the cascade had no time to escalate: creeping up to a
 stopped car at 1.5 m/s, PB1 triggered at TTC 0.5 s, 0.75 m out, and the
@@ -23,10 +29,10 @@ brake had not built up at contact.
 The forward collision warning leaves the driver a reaction time (1.2 s) plus
 the time to stop braking at a driver's deceleration a_driver (4 m/s^2 in the
 example; a setting). Each stage's deceleration, and so its stopping time, is
-capped at the car's brake limit (on a slippery road full braking is weaker and
-must start earlier). As in the example, the stopping times use own speed, not
-closing speed, so a slower lead triggers the stages earlier than strictly
-needed.
+capped at the brake limit the controller believes in (once the car's braking
+has shown a slippery road, full braking is weaker and must start earlier).
+As in the example, the stopping times use own speed, not closing speed, so a
+slower lead triggers the stages earlier than strictly needed.
 
 TTC = R / (-dR/dt) of a confirmed track that closes faster than
 ``min_closing_speed_mps`` and is in path: lateral offset |y| <= ``half_width_m``.
@@ -59,22 +65,16 @@ only escalates, and the brake holds until standstill or the threat is gone.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from controller.base import (
-    Controller,
-    brake_delay_from_info,
-    decel_to_action,
-    max_brake_from_info,
-    register_controller,
-)
+from controller.base import Controller, decel_to_action, register_controller
+from controller.capability import BrakeCapabilityEstimate
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
+from env.vehicle import VehicleCapability
 from radar.validation import require_range
 
 #: Stage numbers, in escalating order.
@@ -84,21 +84,23 @@ STAGE_NAMES = ("none", "fcw", "pb1", "pb2", "fb")
 
 @dataclass(frozen=True)
 class TtcAebConfig:
-    """Settings of the staged AEB (defaults: the MATLAB example)."""
+    """Settings of the staged AEB (defaults: the MATLAB example).
+
+    pb1_share, pb2_share, fb_share: each braking stage's deceleration as a share
+    of the car's nominal limit (3.8, 5.3 and 9.8 m/s^2 of the example's 9.8).
+    """
 
     reaction_time_s: float = 1.2
     driver_decel_mps2: float = 4.0
-    pb1_decel_mps2: float = 3.8
-    pb2_decel_mps2: float = 5.3
-    fb_decel_mps2: float = 9.8
+    pb1_share: float = 3.8 / 9.8
+    pb2_share: float = 5.3 / 9.8
+    fb_share: float = 1.0
     time_margin_s: float = 0.1
     half_width_m: float = 1.2
     min_closing_speed_mps: float = 0.1
     min_closing_accel_mps2: float = 1.0
     accel_smoothing: float = 0.3
     cycle_time_s: float = 0.05
-    brake_delay_s: float | None = None
-    max_brake_mps2: float | None = None
     latch: LatchConfig = field(default_factory=LatchConfig)
     persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
 
@@ -106,19 +108,15 @@ class TtcAebConfig:
         owner = "TtcAebConfig"
         require_range(owner, "reaction_time_s", self.reaction_time_s, 0.0, 5.0)
         require_range(owner, "driver_decel_mps2", self.driver_decel_mps2, 0.0, 15.0, lo_open=True)
-        require_range(owner, "pb1_decel_mps2", self.pb1_decel_mps2, 0.0, 15.0, lo_open=True)
-        require_range(owner, "pb2_decel_mps2", self.pb2_decel_mps2, self.pb1_decel_mps2, 15.0)
-        require_range(owner, "fb_decel_mps2", self.fb_decel_mps2, self.pb2_decel_mps2, 30.0)
+        require_range(owner, "pb1_share", self.pb1_share, 0.0, 1.0, lo_open=True)
+        require_range(owner, "pb2_share", self.pb2_share, self.pb1_share, 1.0)
+        require_range(owner, "fb_share", self.fb_share, self.pb2_share, 1.0)
         require_range(owner, "time_margin_s", self.time_margin_s, 0.0, 2.0)
         require_range(owner, "half_width_m", self.half_width_m, 0.0, 5.0, lo_open=True)
         require_range(owner, "min_closing_speed_mps", self.min_closing_speed_mps, 0.0, 10.0)
         require_range(owner, "min_closing_accel_mps2", self.min_closing_accel_mps2, 0.0, math.inf)
         require_range(owner, "accel_smoothing", self.accel_smoothing, 0.0, 1.0, lo_open=True)
         require_range(owner, "cycle_time_s", self.cycle_time_s, 0.0, 1.0, lo_open=True)
-        if self.brake_delay_s is not None:
-            require_range(owner, "brake_delay_s", self.brake_delay_s, 0.0, 5.0)
-        if self.max_brake_mps2 is not None:
-            require_range(owner, "max_brake_mps2", self.max_brake_mps2, 0.0, 30.0, lo_open=True)
         if not isinstance(self.latch, LatchConfig):
             raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
         if not isinstance(self.persistence, PersistenceConfig):
@@ -126,22 +124,30 @@ class TtcAebConfig:
                 f"{owner}.persistence must be a PersistenceConfig, got {self.persistence!r}"
             )
 
-    def stage_decels(self, max_brake_mps2: float) -> np.ndarray:
-        """Deceleration per braking stage (PB1, PB2, FB), capped by the car."""
-        decels = np.array([self.pb1_decel_mps2, self.pb2_decel_mps2, self.fb_decel_mps2])
-        return np.minimum(decels, max_brake_mps2)
+    def stage_decels(self, nominal_mps2: float, limit_mps2: float | None = None) -> np.ndarray:
+        """Deceleration per braking stage (PB1, PB2, FB): shares of the nominal limit,
+        capped at ``limit_mps2`` (the limit the brake shows; default the nominal)."""
+        shares = np.array([self.pb1_share, self.pb2_share, self.fb_share])
+        cap = nominal_mps2 if limit_mps2 is None else min(limit_mps2, nominal_mps2)
+        return np.minimum(shares * nominal_mps2, cap)
 
 
 def stage_thresholds(
-    ego_speed_mps: float, config: TtcAebConfig, max_brake_mps2: float, brake_delay_s: float = 0.0
+    ego_speed_mps: float,
+    config: TtcAebConfig,
+    nominal_mps2: float,
+    brake_delay_s: float = 0.0,
+    limit_mps2: float | None = None,
 ) -> np.ndarray:
     """TTC thresholds (s) of FCW, PB1, PB2, FB at own speed ``ego_speed_mps``.
 
-    ``brake_delay_s`` (the car's brake delay L) is added to the braking stages.
+    ``nominal_mps2`` is the car's nominal limit, ``limit_mps2`` the believed
+    one (``stage_decels``); ``brake_delay_s`` (the car's brake delay L) is
+    added to the braking stages.
     """
     v = max(float(ego_speed_mps), 0.0)
     fcw = config.reaction_time_s + v / config.driver_decel_mps2
-    braking = brake_delay_s + v / config.stage_decels(max_brake_mps2)
+    braking = brake_delay_s + v / config.stage_decels(nominal_mps2, limit_mps2)
     return np.concatenate(([fcw], braking)) + config.time_margin_s
 
 
@@ -219,23 +225,27 @@ class TtcAebController(Controller):
 
     name = "ttc"
 
-    def __init__(self, config: TtcAebConfig | None = None) -> None:
-        super().__init__()
+    def __init__(
+        self, config: TtcAebConfig | None = None, capability: VehicleCapability | None = None
+    ) -> None:
+        super().__init__(capability)
         self.config = TtcAebConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
         self._persistence = Persistence(self.config.persistence)
         self._closing_accel = ClosingAcceleration(
             self.config.cycle_time_s, self.config.accel_smoothing
         )
+        self.brake_estimate = BrakeCapabilityEstimate(self.capability, self.config.cycle_time_s)
         self.stage = NONE
         self.min_ttc_s = np.inf
 
-    def reset(self) -> None:
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        super().reset(capability)
         self._latch.reset()
         self._persistence.reset()
         self._closing_accel.reset()
+        self.brake_estimate.reset(self.capability)
         self.stage = NONE
-        self.warning = False
         self.min_ttc_s = np.inf
 
     def candidates(self, o: DecodedObservation) -> np.ndarray:
@@ -245,10 +255,11 @@ class TtcAebController(Controller):
         lateral_ok = np.abs(t["lateral_offset"]) <= self.config.half_width_m
         return confirmed & (lateral_ok | (t["angle_valid"] <= 0.5))
 
-    def act(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def act(self, obs: np.ndarray) -> np.ndarray:
         cfg = self.config
         o = decode(obs)
-        max_brake = max_brake_from_info(info, cfg.max_brake_mps2)
+        nominal = float(self.capability.max_decel_mps2)
+        limit = self.brake_estimate.observe(o.ego_decel, o.ego_speed)
         candidate = self.candidates(o)
         ttc = time_to_collision(
             o.tracks["range"], o.tracks["range_rate"], cfg.min_closing_speed_mps
@@ -263,10 +274,10 @@ class TtcAebController(Controller):
             accel = self._closing_accel.update(r, rr)
             if accel < -cfg.min_closing_accel_mps2:
                 self.min_ttc_s = min(self.min_ttc_s, time_to_collision_accel(r, rr, accel))
-        delay = brake_delay_from_info(info, cfg.brake_delay_s)
-        now = self._persistence.update(
-            stage_for_ttc(self.min_ttc_s, stage_thresholds(o.ego_speed, cfg, max_brake, delay))
+        thresholds = stage_thresholds(
+            o.ego_speed, cfg, nominal, self.capability.brake_delay_s, limit
         )
+        now = self._persistence.update(stage_for_ttc(self.min_ttc_s, thresholds))
 
         holding = threat_persists(o, cfg.latch)
         latched_before = self._latch.engaged
@@ -277,8 +288,14 @@ class TtcAebController(Controller):
             self.stage = now if now == FCW else NONE
         self.warning = self.stage >= FCW
         if self.stage < PB1:
-            return decel_to_action(0.0, max_brake)
-        return decel_to_action(float(cfg.stage_decels(max_brake)[self.stage - PB1]), max_brake)
+            action = decel_to_action(0.0, limit)
+        else:
+            decel = float(cfg.stage_decels(nominal, limit)[self.stage - PB1])
+            action = decel_to_action(decel, limit)
+        self.brake_estimate.commanded(float(action[0]))
+        return action
 
 
-register_controller("ttc", lambda **kw: TtcAebController(TtcAebConfig(**kw)))
+register_controller(
+    "ttc", lambda capability=None, **kw: TtcAebController(TtcAebConfig(**kw), capability)
+)

@@ -39,12 +39,13 @@ from env.traffic import (
     CutOut,
     G,
     car,
-    kph,
+    kph_to_mps,
     oncoming_car,
     parked_car,
     post_row,
     require_agents,
 )
+from env.vehicle import VehicleCapability, VehicleParams
 from radar.validation import require_generator, require_range, require_real
 
 # --------------------------------------------------------------------------- the spec
@@ -127,6 +128,13 @@ class Scenario:
     @property
     def params_dict(self) -> dict[str, float]:
         return dict(self.params)
+
+    @property
+    def capability(self) -> VehicleCapability:
+        """The ego's nominal capability (dry road): what its controller may be told."""
+        return VehicleCapability.nominal(VehicleParams(
+            actuator_tau_s=self.actuator_tau_s, dead_time_s=self.dead_time_s,
+            max_brake_mps2=self.max_brake_mps2))
 
     # ----------------------------------------------------------------- YAML
 
@@ -310,7 +318,7 @@ def _lateral_offset(overlap_pct: float, ego_width_m: float = CAR_WIDTH_M) -> flo
 
 
 def _ccr_const(p: dict[str, float], lead_kph: float, end_when_slower: bool) -> dict[str, Any]:
-    v_e, v_t = kph(p["ego_speed_kph"]), kph(lead_kph)
+    v_e, v_t = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(lead_kph)
     if v_e <= v_t:
         raise ValueError(
             f"ego_speed_kph must exceed the lead's speed {lead_kph:g} km/h, "
@@ -332,7 +340,7 @@ def _build_ccrm(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_braking_lead(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     decel = p["decel_mps2"] if "decel_mps2" in p else p["decel_g"] * G
     lead = car(p["gap_m"], 0.0, p["ego_speed_kph"],
                Braking(start_s=p["brake_start_s"], decel_mps2=decel, ramp_s=p["ramp_s"]),
@@ -347,7 +355,7 @@ def _pass_duration(gap_m: float, closing_mps: float) -> float:
 
 
 def _build_adjacent_stopped(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     gap = v * p["start_ttc_s"]
     lane = _require_side("FA_adjacent_stopped", "lane", p["lane"])
     parked = car(gap, lane * LANE_WIDTH_M, 0.0, rcs_dbsm=p["rcs_dbsm"], label="stopped")
@@ -355,7 +363,7 @@ def _build_adjacent_stopped(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_parked_cars(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     gap = v * p["start_ttc_s"]
     half = 0.5 * p["clearance_m"]
     agents = (parked_car(gap, +1, half, p["rcs_dbsm"], "parked_left"),
@@ -364,7 +372,7 @@ def _build_parked_cars(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_posts(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     duration = p["duration_s"]
     end = v * duration + 200.0
     agents = post_row(p["spacing_m"], end, p["spacing_m"], -p["offset_m"], p["rcs_dbsm"],
@@ -378,7 +386,7 @@ def _build_posts(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_oncoming(p: dict[str, float]) -> dict[str, Any]:
-    v_e, v_o = kph(p["ego_speed_kph"]), kph(p["oncoming_speed_kph"])
+    v_e, v_o = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(p["oncoming_speed_kph"])
     gap = (v_e + v_o) * p["start_ttc_s"]
     other = oncoming_car(gap, p["oncoming_speed_kph"], 1, p["rcs_dbsm"])
     return dict(agents=(other,), duration_s=_pass_duration(gap, v_e + v_o),
@@ -386,7 +394,7 @@ def _build_oncoming(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_abreast(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     keeps_going = car(p["gap_m"], 0.0, p["ego_speed_kph"], ConstantSpeed(), p["rcs_dbsm"],
                       "ego_lane")
     stops = car(p["gap_m"], LANE_WIDTH_M, p["ego_speed_kph"],
@@ -397,7 +405,7 @@ def _build_abreast(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_cut_in(p: dict[str, float]) -> dict[str, Any]:
-    v_e, v_c = kph(p["ego_speed_kph"]), kph(p["cut_in_speed_kph"])
+    v_e, v_c = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(p["cut_in_speed_kph"])
     side = _require_side("CutIn", "side", p["side"])
     trigger_gap = p["headway_s"] * v_e
     # Start one second before the trigger when closing; at the trigger when not.
@@ -416,7 +424,7 @@ def _build_cut_in(p: dict[str, float]) -> dict[str, Any]:
 
 
 def _build_cut_out(p: dict[str, float]) -> dict[str, Any]:
-    v = kph(p["ego_speed_kph"])
+    v = kph_to_mps(p["ego_speed_kph"])
     lead = car(p["lead_gap_m"], 0.0, p["ego_speed_kph"],
                CutOut(start_s=p["cut_out_start_s"], lane_change_s=p["lane_change_s"],
                       target_y_m=LANE_WIDTH_M),

@@ -47,6 +47,8 @@ class Behaviour:
 
     type: ClassVar[str] = ""
     moves: ClassVar[bool] = True
+    #: True when the behaviour moves the agent sideways (it may enter or leave the path).
+    lateral: ClassVar[bool] = False
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": self.type, **{f.name: getattr(self, f.name) for f in fields(self)}}
@@ -114,6 +116,7 @@ class CutIn(Behaviour):
     """
 
     type: ClassVar[str] = "cut_in"
+    lateral: ClassVar[bool] = True
     headway_s: float = 1.5
     lane_change_s: float = 2.0
     target_y_m: float = 0.0
@@ -149,6 +152,7 @@ class CutOut(Behaviour):
     profile over ``lane_change_s``), revealing whatever was ahead of it."""
 
     type: ClassVar[str] = "cut_out"
+    lateral: ClassVar[bool] = True
     start_s: float = 1.0
     lane_change_s: float = 2.0
     target_y_m: float = LANE_WIDTH_M
@@ -234,6 +238,12 @@ class _AgentState:
         self.t_trigger: float | None = None
         self.y_start = y
 
+    def copy(self) -> _AgentState:
+        other = _AgentState(self.x, self.y, self.vx)
+        other.vy, other.ax = self.vy, self.ax
+        other.t_trigger, other.y_start = self.t_trigger, self.y_start
+        return other
+
 
 # --------------------------------------------------------------------------- agents
 
@@ -308,8 +318,8 @@ class Agent:
         return cls(**args)
 
 
-def kph(v: float) -> float:
-    """km/h -> m/s."""
+def kph_to_mps(v: float) -> float:
+    """A speed in km/h, in m/s."""
     return float(v) / 3.6
 
 
@@ -329,8 +339,8 @@ def car(
     """
     if behaviour is None:
         behaviour = Stationary() if speed_kph == 0 else ConstantSpeed()
-    return Agent(gap_m, y_m, kph(speed_kph), length_m, width_m, rcs_dbsm, "vehicle", behaviour,
-                 label)
+    return Agent(gap_m, y_m, kph_to_mps(speed_kph), length_m, width_m, rcs_dbsm, "vehicle",
+                 behaviour, label)
 
 
 def oncoming_car(gap_m: float, speed_kph: float, lane: int = 1, rcs_dbsm: float = CAR_RCS_DBSM,
@@ -445,6 +455,26 @@ class Traffic:
             for i in self._moving
         }
 
+    def clone(self) -> Traffic:
+        """An independent copy of the current state (for "what if" rollouts: the oracle)."""
+        other = Traffic.__new__(Traffic)
+        other.agents = self.agents
+        other.length, other.width = self.length, self.width
+        other.rcs_dbsm, other.radar_width = self.rcs_dbsm, self.radar_width
+        other._moving, other._static_x, other._static_i = (
+            self._moving, self._static_x, self._static_i)
+        other._in_lane = self._in_lane  # a cache of facts about the (shared) agents
+        other.time_s = self.time_s
+        other.x, other.y, other.vx = list(self.x), list(self.y), list(self.vx)
+        other.vy, other.ax = list(self.vy), list(self.ax)
+        other._states = {i: s.copy() for i, s in self._states.items()}
+        return other
+
+    @property
+    def moving(self) -> list[int]:
+        """Indices of the agents that move (all others are stationary)."""
+        return list(self._moving)
+
     def step(self, dt: float, ego_front_x: float, ego_speed_mps: float) -> None:
         """Advance every agent by dt; the ego's state is what cut-in triggers look at."""
         t = self.time_s
@@ -491,7 +521,7 @@ class Traffic:
         """Agent i's footprint overlaps the ego's width (ego on y = 0)."""
         return abs(self.y[i]) < 0.5 * (self.width[i] + ego_width_m)
 
-    def _may_overlap(self, ego_width_m: float) -> list[int]:
+    def may_overlap(self, ego_width_m: float) -> list[int]:
         """Agents that can overlap the ego's width: the moving ones and the stationary
         ones that already do."""
         if ego_width_m not in self._in_lane:
@@ -506,7 +536,7 @@ class Traffic:
         rear = ego_front_x - ego_length_m
         best, gap = -1, math.inf
         x, length = self.x, self.length
-        for i in self._may_overlap(ego_width_m):
+        for i in self.may_overlap(ego_width_m):
             g = x[i] - ego_front_x
             if g < gap and x[i] + length[i] > rear and self.overlaps_laterally(i, ego_width_m):
                 best, gap = i, g
@@ -524,7 +554,7 @@ class Traffic:
         rear = ego_front_x - ego_length_m
         x, length = self.x, self.length
         return [
-            i for i in self._may_overlap(ego_width_m)
+            i for i in self.may_overlap(ego_width_m)
             if x[i] <= ego_front_x and x[i] + length[i] >= rear
             and self.overlaps_laterally(i, ego_width_m)
         ]
@@ -559,6 +589,6 @@ __all__ = [
     "oncoming_car",
     "parked_car",
     "post_row",
-    "kph",
+    "kph_to_mps",
     "require_agents",
 ]

@@ -67,6 +67,37 @@ class VehicleParams:
         return min(float(self.max_brake_mps2), self.friction_limit_mps2)
 
 
+@dataclass(frozen=True)
+class VehicleCapability:
+    """What a controller's designer knows about the car: nominal, never the road.
+
+    ``max_decel_mps2`` is the dry-road deceleration limit (the brake's own cap,
+    or 1 g on a dry road, whichever is lower); ``dead_time_s`` and
+    ``actuator_tau_s`` are the brake's delay. A deployable controller gets this
+    once (construction or ``reset``); it is never told the road's friction.
+    """
+
+    max_decel_mps2: float = G_MPS2
+    dead_time_s: float = 0.1
+    actuator_tau_s: float = 0.3
+
+    def __post_init__(self) -> None:
+        require_range("VehicleCapability", "max_decel_mps2", self.max_decel_mps2, 0.1, 30.0)
+        require_range("VehicleCapability", "dead_time_s", self.dead_time_s, 0.0, 2.0)
+        require_range("VehicleCapability", "actuator_tau_s", self.actuator_tau_s, 0.0, 5.0)
+
+    @property
+    def brake_delay_s(self) -> float:
+        """Dead time plus the lag constant: when most of a step demand has arrived."""
+        return float(self.dead_time_s) + float(self.actuator_tau_s)
+
+    @classmethod
+    def nominal(cls, params: VehicleParams) -> VehicleCapability:
+        """The car's nominal capability: ``params`` on a dry road (mu = 1)."""
+        cap = G_MPS2 if params.max_brake_mps2 is None else min(params.max_brake_mps2, G_MPS2)
+        return cls(float(cap), float(params.dead_time_s), float(params.actuator_tau_s))
+
+
 def actuator_transfer_function(params: VehicleParams) -> control.TransferFunction:
     """Continuous brake actuator: 1 / (tau s + 1) times a Pade dead time."""
     lag = control.tf([1.0], [float(params.actuator_tau_s), 1.0])

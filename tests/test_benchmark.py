@@ -13,7 +13,12 @@ from train.benchmark import (
     summarize,
     write_outputs,
 )
-from train.scoring import RECORD_FIELDS, wilson_interval
+from train.scoring import (
+    FALSE_ACTIVATION_DECEL_MPS2,
+    RECORD_FIELDS,
+    compare_with_oracle,
+    wilson_interval,
+)
 
 
 def _rec(
@@ -41,7 +46,16 @@ def _rec(
         "brake_onset_ttc_s": onset,
         "max_decel_mps2": decel,
         "max_jerk_mps3": jerk,
-        "false_activation": (not threat) and decel >= 2.5,
+        "false_activation": (not threat) and decel >= FALSE_ACTIVATION_DECEL_MPS2,
+        "brake_onset_time_s": 4.0 - onset,
+        "onset_vs_oracle_s": None,
+        "stop_gap_m": None if collided else 1.0,
+        "speed_loss_kph": 0.0 if threat else decel,
+        "mean_decel_mps2": decel / 2,
+        "mean_jerk_mps3": jerk / 2,
+        "nuisance_braking": None,
+        "unavoidable": False,
+        "decel_1mps2_time_s": 4.0 - onset + 0.2,
         "suite": suite,
         "seed": seed,
         "radar": "fmcw_dbf",
@@ -93,7 +107,7 @@ def records():
                 suite="false_activation",
             ),
         ]
-    return out
+    return compare_with_oracle(out)
 
 
 def test_points_follow_the_scoring_rules():
@@ -147,7 +161,12 @@ def test_outputs_are_written_and_the_json_matches_the_schema(records, tmp_path):
     assert back == records
     assert all(set(RECORD_FIELDS) <= set(r) for r in back)
     md = paths["md"].read_text()
-    assert "| euroncap | ttc | 1/4 = 25% [" in md
+    assert "| euroncap | ttc | " in md and "| 1/4 = 25% [" in md
+    # The TTC AEB braked 2.6 s before the oracle in every CCRs run: nuisance, 4 of 4.
+    assert "| 4/4 = 100% [" in md
+    assert "## Per-seed outcomes where the seeds disagree" in md
+    assert "| CCRs_80kph_100pct | ttc | nuisance | hit 20 |" in md
+    assert "| FA_parked_cars_80kph | ttc | ok | FA 3.0 |" in md
     assert "runs both avoid" in md
     for key in ("grid", "series", "bars"):
         assert paths[key].stat().st_size > 5000

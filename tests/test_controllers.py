@@ -23,10 +23,9 @@ from controller import (
     decel_to_action,
     in_path,
     make_controller,
-    max_brake_from_info,
+    require_capability,
     stopping_distance,
 )
-from controller.base import brake_delay_from_info
 from controller.persistence import Persistence, PersistenceConfig
 from controller.stopping_distance import contact_offset_sigma
 from controller.ttc import (
@@ -78,7 +77,6 @@ def make_obs(ego_speed: float, tracks: list[dict], k: int = 4, ego_decel: float 
     return obs
 
 
-INFO = {}  # deployable controllers below get max_brake_mps2 from their config
 
 
 # --- action mapping ------------------------------------------------------------------
@@ -94,17 +92,24 @@ def test_action_mapping_round_trips_and_no_brake_is_minus_one():
         decel_to_action(1.0, 0.0)
 
 
-def test_max_brake_comes_from_the_setting_or_the_vehicle():
-    class Params:
-        brake_limit_mps2 = 7.0
+def test_capability_is_the_nominal_dry_road_car_and_never_the_friction():
+    from env.scenarios import get_scenario
+    from env.vehicle import VehicleCapability, VehicleParams
 
-    class Vehicle:
-        params = Params()
-
-    assert max_brake_from_info({"ego_vehicle": Vehicle()}) == 7.0
-    assert max_brake_from_info({"ego_vehicle": Vehicle()}, 5.0) == 5.0
-    with pytest.raises(ValueError, match="max_brake_mps2"):
-        max_brake_from_info({})
+    wet = get_scenario("CCRs", mu=0.5, dead_time_s=0.2, actuator_tau_s=0.25)
+    assert wet.capability == VehicleCapability(9.81, 0.2, 0.25)  # mu plays no part
+    assert VehicleCapability.nominal(VehicleParams(max_brake_mps2=7.0)).max_decel_mps2 == 7.0
+    assert VehicleCapability.nominal(VehicleParams(max_brake_mps2=12.0)).max_decel_mps2 == 9.81
+    assert VehicleCapability().brake_delay_s == pytest.approx(0.4)
+    assert require_capability("X", None) == VehicleCapability()
+    with pytest.raises(ValueError, match="X.capability"):
+        require_capability("X", {"max_decel_mps2": 9.81})
+    with pytest.raises(ValueError, match="max_decel_mps2"):
+        VehicleCapability(max_decel_mps2=0.0)
+    c = TtcAebController(capability=VehicleCapability(6.0, 0.1, 0.3))
+    assert c.capability.max_decel_mps2 == 6.0
+    c.reset(VehicleCapability(8.0, 0.1, 0.3))
+    assert c.capability.max_decel_mps2 == 8.0 and c.brake_estimate.limit_mps2 == 8.0
 
 
 def test_registry_builds_each_controller_by_name():
@@ -207,9 +212,9 @@ def test_patent_rule_with_tolerance_brakes_for_a_50pct_overlap_car_despite_noise
     # 22 m ahead at 15 m/s: inside Ra + margin = 24.5 m; +0.3 m/s of lateral speed
     # error extrapolates the 0.9 m offset to 1.34 m at contact.
     obs = make_obs(15.0, [{"x": 22.0, "y": 0.9, "vx": -15.0, "vy": 0.3}])
-    bare = StoppingDistanceConfig(path_sigmas=0.0, max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    bare = StoppingDistanceConfig(path_sigmas=0.0, persistence=NOW)
     assert not StoppingDistanceController(bare).assess(obs)[1].any()  # noise vetoes
-    tolerant = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    tolerant = StoppingDistanceConfig(persistence=NOW)
     danger, _ = StoppingDistanceController(tolerant).assess(obs)
     assert danger.any()
 
@@ -227,95 +232,95 @@ def test_rules_ignore_a_single_cycle_threat_and_act_on_one_that_holds():
     danger = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])  # TTC 1.5 s, inside Ra + margin
     clear = make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}])
     for make in (
-        lambda: StoppingDistanceController(StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE)),
-        lambda: TtcAebController(TtcAebConfig(max_brake_mps2=MAX_BRAKE)),
+        lambda: StoppingDistanceController(StoppingDistanceConfig()),
+        lambda: TtcAebController(TtcAebConfig()),
     ):
         c = make()
-        assert [c.act(o, INFO)[0] > 0 for o in (danger, clear, clear, danger, clear)] == [
+        assert [c.act(o)[0] > 0 for o in (danger, clear, clear, danger, clear)] == [
             False] * 5
         c = make()
-        assert [c.act(o, INFO)[0] > 0 for o in (danger, danger, clear)] == [False, True, True]
+        assert [c.act(o)[0] > 0 for o in (danger, danger, clear)] == [False, True, True]
 
 
 def test_patent_rule_brakes_for_the_car_ahead_not_the_one_in_the_next_lane():
     cfg = StoppingDistanceConfig(
-        alpha_mps2=5.0, l_path_m=1.2, margin_m=2.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
+        alpha_mps2=5.0, include_brake_delay=False, l_path_m=1.2, margin_m=2.0, persistence=NOW
     )
     # Ego 20 m/s: Ra = 40 m, danger inside 42 m.
     for y, expect in ((3.5, False), (0.3, True)):
         c = StoppingDistanceController(cfg)
-        a = c.act(make_obs(20.0, [{"x": 40.0, "y": y, "vx": -20.0}]), INFO)
+        a = c.act(make_obs(20.0, [{"x": 40.0, "y": y, "vx": -20.0}]))
         assert bool(a[0] > 0) is expect and c.warning is expect
     # Outside the stopping distance: no danger.
     c = StoppingDistanceController(cfg)
-    assert c.act(make_obs(20.0, [{"x": 45.0, "y": 0.0, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    assert c.act(make_obs(20.0, [{"x": 45.0, "y": 0.0, "vx": -20.0}]))[0] == NO_BRAKE
     # An unconfirmed track is ignored.
     c = StoppingDistanceController(cfg)
     obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0, "confirmed": False}])
-    assert c.act(obs, INFO)[0] == NO_BRAKE
+    assert c.act(obs)[0] == NO_BRAKE
 
 
 def test_patent_rule_treats_a_track_without_angle_as_in_path():
-    cfg = StoppingDistanceConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    cfg = StoppingDistanceConfig(persistence=NOW)
     c = StoppingDistanceController(cfg)
     obs = make_obs(20.0, [{"x": 40.0, "y": 3.5, "vx": -20.0, "angle_valid": False}])
-    assert c.act(obs, INFO)[0] > 0
+    assert c.act(obs)[0] > 0
 
 
 def test_patent_rule_uses_the_moving_form_for_a_slower_lead():
     cfg = StoppingDistanceConfig(
-        alpha_mps2=5.0, margin_m=0.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
+        alpha_mps2=5.0, include_brake_delay=False, margin_m=0.0, persistence=NOW
     )
     # Va = 20, lead at 10 m/s (Vr = 10): Ra = 30 m. At 31 m no danger, at 29 m danger.
     assert (
-        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 31.0, "vx": -10.0}]), {})[0] < 0
+        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 31.0, "vx": -10.0}]))[0] < 0
     )
     assert (
-        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 29.0, "vx": -10.0}]), {})[0] > 0
+        StoppingDistanceController(cfg).act(make_obs(20.0, [{"x": 29.0, "vx": -10.0}]))[0] > 0
     )
 
 
 def test_patent_rule_latches_until_standstill_for_a_stopped_car():
     cfg = StoppingDistanceConfig(
-        alpha_mps2=5.0, margin_m=2.0, max_brake_mps2=MAX_BRAKE, persistence=NOW
+        alpha_mps2=5.0, include_brake_delay=False, margin_m=2.0, persistence=NOW
     )
     c = StoppingDistanceController(cfg)
-    assert c.act(make_obs(20.0, [{"x": 40.0, "vx": -20.0}]), INFO)[0] > 0
+    assert c.act(make_obs(20.0, [{"x": 40.0, "vx": -20.0}]))[0] > 0
     # Braking hard: now Ra = 5^2/10 = 2.5 m << 20 m, but the latch holds.
-    assert c.act(make_obs(5.0, [{"x": 20.0, "vx": -5.0}]), INFO)[0] > 0
-    assert c.act(make_obs(0.3, [{"x": 15.0, "vx": -0.3}]), INFO)[0] > 0
-    assert c.act(make_obs(0.0, [{"x": 15.0, "vx": 0.0}]), INFO)[0] == NO_BRAKE
+    assert c.act(make_obs(5.0, [{"x": 20.0, "vx": -5.0}]))[0] > 0
+    assert c.act(make_obs(0.3, [{"x": 15.0, "vx": -0.3}]))[0] > 0
+    assert c.act(make_obs(0.0, [{"x": 15.0, "vx": 0.0}]))[0] == NO_BRAKE
     c.reset()
     assert not c.warning
 
 
 def test_patent_rule_releases_once_a_slower_lead_is_matched():
     cfg = StoppingDistanceConfig(
-        max_brake_mps2=MAX_BRAKE, persistence=NOW, latch=LatchConfig(release_cycles=2)
+        persistence=NOW, latch=LatchConfig(release_cycles=2)
     )
     c = StoppingDistanceController(cfg)
-    assert c.act(make_obs(20.0, [{"x": 20.0, "vx": -10.0}]), INFO)[0] > 0
+    assert c.act(make_obs(20.0, [{"x": 20.0, "vx": -10.0}]))[0] > 0
     matched = make_obs(10.1, [{"x": 12.0, "vx": -0.1}])
-    assert c.act(matched, INFO)[0] > 0  # one clear cycle: still held
-    assert c.act(matched, INFO)[0] == NO_BRAKE  # second: released
+    assert c.act(matched)[0] > 0  # one clear cycle: still held
+    assert c.act(matched)[0] == NO_BRAKE  # second: released
 
 
 def test_latch_holds_while_the_track_wanders_but_not_for_the_next_lane():
     cfg = StoppingDistanceConfig(
-        max_brake_mps2=MAX_BRAKE, persistence=NOW, latch=LatchConfig(release_cycles=2)
+        persistence=NOW, latch=LatchConfig(release_cycles=2)
     )
     c = StoppingDistanceController(cfg)
-    assert c.act(make_obs(20.0, [{"x": 40.0, "y": 0.2, "vx": -20.0}]), INFO)[0] > 0
+    assert c.act(make_obs(20.0, [{"x": 40.0, "y": 0.2, "vx": -20.0}]))[0] > 0
     # Close in, the track of a wide car wanders 1.6 m sideways: outside the trigger
     # corridor (l_path 1.2 m) but inside the hold corridor (2.5 m): still braking.
     wander = make_obs(15.0, [{"x": 20.0, "y": 1.6, "vx": -15.0}])
     assert not c.assess(wander)[0].any()
     for _ in range(4):
-        assert c.act(wander, INFO)[0] > 0
+        assert c.act(wander)[0] > 0
     # Only a car in the adjacent lane left: released after two clear cycles.
     adjacent = make_obs(15.0, [{"x": 20.0, "y": 3.5, "vx": -15.0}])
-    assert c.act(adjacent, INFO)[0] > 0
-    assert c.act(adjacent, INFO)[0] == NO_BRAKE
+    assert c.act(adjacent)[0] > 0
+    assert c.act(adjacent)[0] == NO_BRAKE
 
 
 def test_config_validation_names_the_field():
@@ -323,8 +328,8 @@ def test_config_validation_names_the_field():
         StoppingDistanceConfig(alpha_mps2=-1.0)
     with pytest.raises(ValueError, match="l_path_m"):
         StoppingDistanceConfig(l_path_m=0.0)
-    with pytest.raises(ValueError, match="pb2_decel_mps2"):
-        TtcAebConfig(pb1_decel_mps2=6.0, pb2_decel_mps2=5.0)
+    with pytest.raises(ValueError, match="pb2_share"):
+        TtcAebConfig(pb1_share=0.6, pb2_share=0.5)
     with pytest.raises(ValueError, match="release_cycles"):
         LatchConfig(release_cycles=0)
 
@@ -334,11 +339,14 @@ def test_config_validation_names_the_field():
 
 def test_stage_thresholds_hand_computed():
     cfg = TtcAebConfig()
-    # v = 20 m/s: FCW 1.2 + 20/4 + 0.1 = 6.3; PB1 20/3.8 + 0.1; PB2 20/5.3 + 0.1; FB 20/9.8 + 0.1
+    # v = 20 m/s on a 9.8 m/s^2 car: FCW 1.2 + 20/4 + 0.1 = 6.3; PB1 20/3.8 + 0.1;
+    # PB2 20/5.3 + 0.1; FB 20/9.8 + 0.1 (the stages are shares of the nominal limit).
     expected = [6.3, 20 / 3.8 + 0.1, 20 / 5.3 + 0.1, 20 / 9.8 + 0.1]
-    np.testing.assert_allclose(stage_thresholds(20.0, cfg, 9.81), expected)
-    # On a slippery road (limit 5 m/s^2) full braking is capped and must start earlier.
-    assert stage_thresholds(20.0, cfg, 5.0)[3] == pytest.approx(20 / 5.0 + 0.1)
+    np.testing.assert_allclose(stage_thresholds(20.0, cfg, 9.8), expected)
+    # Once the brake has shown a slippery road (limit 5 m/s^2), the stages are capped
+    # there and full braking must start earlier.
+    assert stage_thresholds(20.0, cfg, 9.8, 0.0, 5.0)[3] == pytest.approx(20 / 5.0 + 0.1)
+    np.testing.assert_allclose(cfg.stage_decels(9.8, 5.0), [3.8, 5.0, 5.0])
     np.testing.assert_allclose(time_to_collision([40.0, 40.0], [-20.0, 1.0]), [2.0, np.inf])
 
 
@@ -347,12 +355,6 @@ def test_stage_thresholds_include_the_brake_delay():
     plain = stage_thresholds(20.0, cfg, 9.81)
     delayed = stage_thresholds(20.0, cfg, 9.81, 0.4)
     np.testing.assert_allclose(delayed - plain, [0.0, 0.4, 0.4, 0.4])  # FCW: the driver's
-    from env.vehicle import EgoVehicle, VehicleParams
-
-    info = {"ego_vehicle": EgoVehicle(VehicleParams(), 0.05, 20.0)}
-    assert brake_delay_from_info(info) == pytest.approx(0.1 + 0.3)
-    assert brake_delay_from_info(info, 0.25) == 0.25
-    assert brake_delay_from_info({}) == 0.0
 
 
 def test_enhanced_ttc_solves_constant_relative_acceleration():
@@ -368,7 +370,7 @@ def test_ttc_sees_a_braking_lead_coming_through_its_closing_acceleration():
     # Both at 20 m/s, 15 m apart; the lead brakes at 4 m/s^2. The range rate grows
     # by 0.2 m/s per cycle: plain TTC (R / closing) stays above PB1's threshold
     # (5.4 s) for 0.5 s, the enhanced TTC crosses it within a few cycles.
-    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    cfg = TtcAebConfig(persistence=NOW)
     plain = TtcAebController(replace(cfg, min_closing_accel_mps2=1e9))
     enhanced = TtcAebController(cfg)
     first = {}
@@ -376,7 +378,7 @@ def test_ttc_sees_a_braking_lead_coming_through_its_closing_acceleration():
     for k in range(12):
         obs = make_obs(20.0, [{"x": x, "vx": -closing}])
         for c in (plain, enhanced):
-            if c.act(obs, INFO)[0] > 0:
+            if c.act(obs)[0] > 0:
                 first.setdefault(c, k)
         closing += 4.0 * 0.05
         x -= closing * 0.05
@@ -385,17 +387,19 @@ def test_ttc_sees_a_braking_lead_coming_through_its_closing_acceleration():
 
 
 def test_ttc_stages_trigger_in_order_on_a_closing_track():
-    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE)
+    cfg = TtcAebConfig()
     c = TtcAebController(cfg)
     v, dt = 20.0, 0.05
-    thresholds = stage_thresholds(v, cfg, MAX_BRAKE)
+    thresholds = stage_thresholds(v, cfg, MAX_BRAKE, c.capability.brake_delay_s)
     first_ttc = {}
     stages = []
+    decel = 0.0  # the car's own measured deceleration: what the last action achieved
     for k in range(400):
         x = 150.0 - v * dt * k
         if x <= 1.0:
             break
-        c.act(make_obs(v, [{"x": x, "vx": -v}]), INFO)
+        decel = action_to_decel(c.act(make_obs(v, [{"x": x, "vx": -v}], ego_decel=decel)),
+                                MAX_BRAKE)
         stages.append(c.stage)
         first_ttc.setdefault(c.stage, x / v)
     assert stages == sorted(stages)  # only escalates
@@ -406,36 +410,36 @@ def test_ttc_stages_trigger_in_order_on_a_closing_track():
     for stage in (FCW, PB1, PB2, FB):
         ttc = first_ttc[stage]
         assert thresholds[stage - 1] - dt - lag <= ttc < thresholds[stage - 1] - lag
-    # Demands follow the stages: FB at 9.8 of 9.81.
-    assert action_to_decel(c.act(make_obs(v, [{"x": 5.0, "vx": -v}]), INFO), MAX_BRAKE) == (
-        pytest.approx(9.8)
+    # Demands follow the stages: FB is the car's full limit.
+    assert action_to_decel(c.act(make_obs(v, [{"x": 5.0, "vx": -v}])), MAX_BRAKE) == (
+        pytest.approx(9.81)
     )
 
 
 def test_ttc_ignores_the_adjacent_lane_and_warns_before_braking():
-    cfg = TtcAebConfig(max_brake_mps2=MAX_BRAKE, persistence=NOW)
+    cfg = TtcAebConfig(persistence=NOW)
     c = TtcAebController(cfg)
-    assert c.act(make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    assert c.act(make_obs(20.0, [{"x": 30.0, "y": 3.5, "vx": -20.0}]))[0] == NO_BRAKE
     assert c.stage == NONE and not c.warning
     # TTC 6 s < 6.3 s: warning only, no brake.
-    assert c.act(make_obs(20.0, [{"x": 120.0, "y": 0.5, "vx": -20.0}]), INFO)[0] == NO_BRAKE
+    assert c.act(make_obs(20.0, [{"x": 120.0, "y": 0.5, "vx": -20.0}]))[0] == NO_BRAKE
     assert c.stage == FCW and c.warning
 
 
 def test_ttc_latch_holds_then_releases_when_the_track_is_gone():
     cfg = TtcAebConfig(
-        max_brake_mps2=MAX_BRAKE, latch=LatchConfig(release_cycles=3), persistence=NOW
+        latch=LatchConfig(release_cycles=3), persistence=NOW
     )
     c = TtcAebController(cfg)
-    c.act(make_obs(20.0, [{"x": 70.0, "vx": -20.0}]), INFO)  # TTC 3.5 s: PB2
+    c.act(make_obs(20.0, [{"x": 70.0, "vx": -20.0}]))  # TTC 3.5 s: PB2
     assert c.stage == PB2
     # TTC back up to 5 s (still closing on a stopped car): stays at PB2.
-    c.act(make_obs(15.0, [{"x": 75.0, "vx": -15.0}]), INFO)
+    c.act(make_obs(15.0, [{"x": 75.0, "vx": -15.0}]))
     assert c.stage == PB2
     empty = make_obs(15.0, [])
     for _ in range(2):
-        assert c.act(empty, INFO)[0] > 0
-    assert c.act(empty, INFO)[0] == NO_BRAKE and c.stage == NONE
+        assert c.act(empty)[0] > 0
+    assert c.act(empty)[0] == NO_BRAKE and c.stage == NONE
 
 
 # --- the oracle ------------------------------------------------------------------------
@@ -517,11 +521,11 @@ def test_learned_controller_saves_reloads_and_acts_like_the_policy(tmp_path, alg
         np.testing.assert_allclose(
             ctrl.normalize(obs), venv.normalize_obs(obs), rtol=1e-5, atol=1e-5
         )
-        a = ctrl.act(obs, {})
+        a = ctrl.act(obs)
         assert a.shape == (1,) and a.dtype == np.float32 and -1.0 <= a[0] <= 1.0
         expect, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
         assert a[0] == pytest.approx(float(np.clip(expect, -1, 1)[0]), abs=1e-5)
-        np.testing.assert_array_equal(ctrl.act(obs, {}), a)  # deterministic
+        np.testing.assert_array_equal(ctrl.act(obs), a)  # deterministic
 
 
 def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(tmp_path):
@@ -531,7 +535,7 @@ def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(
     by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo")
     by_name = make_controller("learned", path=tmp_path)
     obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])
-    np.testing.assert_array_equal(by_zip.act(obs, {}), by_name.act(obs, {}))
+    np.testing.assert_array_equal(by_zip.act(obs), by_name.act(obs))
     (tmp_path / "vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="vecnormalize"):
         LearnedController.load(tmp_path)
@@ -542,35 +546,31 @@ def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(
 # --- closed loop on ground-truth tracks (no radar): the oracle and the rules -----------
 
 
-def _simulate(ctrl, v0_kph, gap0_m, lead_kph=0.0, lead_decel=0.0, lead_brake_at_s=0.0, t_max=12.0):
-    """Ego (env.vehicle) behind one lead; tracks are the truth (a perfect tracker)."""
+def _simulate(ctrl, v0_kph, gap0_m, lead_kph=0.0, lead_decel=0.0, lead_brake_at_s=0.0, t_max=12.0,
+              mu=1.0):
+    """Ego (env.vehicle) behind one lead (env.traffic); tracks are the truth (a perfect
+    tracker). The oracle gets the GroundTruth, the others the observation only."""
+    from controller.oracle import GroundTruth
+    from env.traffic import Braking, Traffic, car
     from env.vehicle import EgoVehicle, VehicleParams
     from train.scoring import EpisodeTrace
 
     dt = 0.05
-    ego = EgoVehicle(VehicleParams(), dt, v0_kph / 3.6)
-    lead_x, lead_v = gap0_m, lead_kph / 3.6
+    ego = EgoVehicle(VehicleParams(mu=mu), dt, v0_kph / 3.6)
+    behaviour = Braking(start_s=lead_brake_at_s, decel_mps2=lead_decel) if lead_decel else None
+    traffic = Traffic([car(gap0_m, 0.0, lead_kph, behaviour)])
     ctrl.reset()
     rows = []
     t = 0.0
     while t < t_max:
-        lead_a = -lead_decel if (t >= lead_brake_at_s and lead_v > 0.0) else 0.0
-        gap = lead_x - ego.position_m
-        closing = ego.speed_mps - lead_v
-        ttc = gap / closing if closing > 0 else np.inf
-        truth = {
-            "gap_m": gap,
-            "closing_speed_mps": closing,
-            "ttc_s": ttc,
-            "lead_speed_mps": lead_v,
-            "lead_accel_mps2": lead_a,
-            "ego_speed_mps": ego.speed_mps,
-            "ego_accel_mps2": ego.accel_mps2,
-            "lead_present": True,
-        }
-        info = {"ego_vehicle": ego.clone(), "truth": truth}
+        lead = traffic.lead(ego.position_m, ego.speed_mps, 4.5, 1.8)
+        gap, closing = lead.gap_m, lead.closing_speed_mps
+        ttc = lead.ttc_s
         obs = make_obs(ego.speed_mps, [{"x": gap, "vx": -closing}], ego_decel=ego.decel_mps2)
-        a = ctrl.act(obs, info)
+        if ctrl.reads_ground_truth:
+            a = ctrl.act_with_truth(obs, GroundTruth(ego.clone(), traffic, 4.5, 1.8))
+        else:
+            a = ctrl.act(obs)
         demand = action_to_decel(a, ego.params.brake_limit_mps2)
         rows.append(
             dict(
@@ -586,15 +586,8 @@ def _simulate(ctrl, v0_kph, gap0_m, lead_kph=0.0, lead_decel=0.0, lead_brake_at_
         )
         if gap <= 0.0 or ego.stopped:
             break
+        traffic.step(dt, ego.position_m, ego.speed_mps)
         ego.step(demand)
-        # The lead: exact kinematics over the step, its braking held until it stops.
-        a_l = -lead_decel if (t >= lead_brake_at_s and lead_v > 0.0) else 0.0
-        if a_l < 0.0 and lead_v + a_l * dt < 0.0:
-            lead_x += lead_v * lead_v / (-2.0 * a_l)
-            lead_v = 0.0
-        else:
-            lead_x += lead_v * dt + 0.5 * a_l * dt * dt
-            lead_v += a_l * dt
         t += dt
     return EpisodeTrace.from_steps(rows)
 
@@ -672,7 +665,7 @@ def test_rules_do_not_brake_for_cars_beside_the_path_seen_by_the_radar(scenario)
     done = False
     while not done:
         for rule in rules:
-            assert rule.act(obs, info)[0] == NO_BRAKE, (rule.name, info["time_s"])
+            assert rule.act(obs)[0] == NO_BRAKE, (rule.name, info["time_s"])
         obs, _, terminated, truncated, info = env.step(np.array([NO_BRAKE], np.float32))
         done = terminated or truncated
     assert not info["collision"]
@@ -689,7 +682,80 @@ def test_patent_rule_avoids_a_50pct_overlap_stopped_car_seen_by_the_radar():
     obs, info = env.reset(seed=0)
     done = False
     while not done:
-        obs, _, terminated, truncated, info = env.step(rule.act(obs, info))
+        obs, _, terminated, truncated, info = env.step(rule.act(obs))
         done = terminated or truncated
     assert not info["collision"]
     assert info["truth"]["ego_speed_mps"] == 0.0
+
+
+# --- the contract: observation only; the oracle's truth; the brake estimate ------------
+
+
+def test_deployable_controllers_act_on_the_observation_alone_and_the_oracle_on_truth():
+    import inspect
+
+    for ctrl in (StoppingDistanceController(), TtcAebController()):
+        assert list(inspect.signature(ctrl.act).parameters) == ["obs"]
+        assert ctrl.deployable and not ctrl.reads_ground_truth
+    with pytest.raises(TypeError, match="act_with_truth"):
+        OracleController().act(make_obs(20.0, []))
+    with pytest.raises(ValueError, match="GroundTruth"):
+        OracleController().act_with_truth(make_obs(20.0, []), {"gap_m": 10.0})
+
+
+def test_brake_estimate_learns_a_wet_road_from_the_cars_own_deceleration():
+    from controller import BrakeCapabilityEstimate
+    from env.vehicle import VehicleCapability
+
+    cap = VehicleCapability()  # 9.81 m/s^2, 0.1 s + 0.3 s: settled after 1.0 s (20 cycles)
+    est = BrakeCapabilityEstimate(cap, 0.05)
+    for _ in range(19):
+        assert est.observe(4.9, 20.0) == 9.81  # not settled yet: the nominal limit
+        est.commanded(1.0)
+    est.commanded(1.0)
+    assert est.observe(4.9, 20.0) == pytest.approx(4.9) and est.measured
+    # Half demand settling at 2.45 m/s^2 also says 4.9; a stopping car teaches nothing.
+    est.reset(cap)
+    for _ in range(20):
+        est.commanded(0.5)
+    assert est.observe(2.45, 20.0) == pytest.approx(4.9)
+    est.reset(cap)
+    for _ in range(20):
+        est.commanded(1.0)
+    assert est.observe(0.0, 0.5) == 9.81 and not est.measured
+
+
+def test_oracle_brakes_for_the_stopped_car_a_cut_out_reveals():
+    # The nearest in-path object (the lead) leaves; the stopped car beyond it is the
+    # threat. An oracle that looked only at the nearest in-path object braked too late.
+    from controller.oracle import WorldMirror
+    from env.brake_env import RadarBrakeEnv
+
+    for name in ("CutOut_80kph", "CutOut_50kph"):
+        env = RadarBrakeEnv(scenario=name)
+        oracle = OracleController()
+        obs, info = env.reset(seed=0)
+        mirror = WorldMirror(env.scenario, env.dt)
+        truth = mirror.reset(info)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(oracle.act_with_truth(obs, truth))
+            done = terminated or truncated
+            if not done:
+                truth = mirror.step(info)  # raises if the mirror left the env's truth
+        assert not info["collision"], name
+        assert info["truth"]["ego_speed_mps"] == 0.0 and 0.2 < info["truth"]["gap_m"] < 2.0
+
+
+def test_a_stopped_car_too_close_to_stop_for_is_physically_unavoidable():
+    from controller.oracle import GroundTruth, physically_unavoidable
+    from env.traffic import Traffic, car
+    from env.vehicle import EgoVehicle, VehicleParams
+
+    v = 50.0 / 3.6  # full braking from now needs about 15 m (see the analytic test)
+    for gap, expect in ((10.0, True), (20.0, False)):
+        truth = GroundTruth(EgoVehicle(VehicleParams(), 0.05, v), Traffic([car(gap)]), 4.5, 1.8)
+        assert physically_unavoidable(truth) is expect
+    # On a wet road (mu 0.5) 20 m is no longer enough.
+    wet = GroundTruth(EgoVehicle(VehicleParams(mu=0.5), 0.05, v), Traffic([car(20.0)]), 4.5, 1.8)
+    assert physically_unavoidable(wet)

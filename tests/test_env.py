@@ -12,7 +12,8 @@ from env.batched_env import BatchedRadarBrakeEnv
 from env.brake_env import RadarBrakeEnv, RewardConfig, threat_order, tracks_to_observation
 from env.observation import EMPTY_RANGE_M, N_EGO, N_TRACK_FIELDS, decode, obs_size
 from env.scenarios import Scenario, get_scenario
-from env.traffic import Agent, Braking, G, Traffic, car, kph
+from env.traffic import Agent, Braking, G, Traffic, car
+from env.traffic import kph_to_mps as kph
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
 from radar.tracking import KalmanTracker, Tracks

@@ -17,7 +17,7 @@ from env.scenarios import (
     suite,
     with_ego_speed,
 )
-from env.traffic import G, Traffic, car, kph
+from env.traffic import G, Traffic, car, kph_to_mps
 
 DT = 0.05
 
@@ -45,21 +45,21 @@ def test_euroncap_suite_follows_the_protocol():
     assert len(ccrs) == 45
     x = get_scenario("CCRs_50kph_75pct")
     (target,) = x.agents
-    assert target.x_m == pytest.approx(kph(50) * 4.0) and target.speed_mps == 0.0
+    assert target.x_m == pytest.approx(kph_to_mps(50) * 4.0) and target.speed_mps == 0.0
     assert target.y_m == pytest.approx(0.25 * x.ego_width_m)
     ccrm = by_family(s, "CCRm")
     assert sorted(x.ego_speed_kph for x in ccrm) == list(range(30, 85, 5))
     for x in ccrm:
         (target,) = x.agents
-        assert target.speed_mps == pytest.approx(kph(20))
-        assert target.x_m == pytest.approx((x.ego_speed_mps - kph(20)) * 4.0)  # TTC 4 s
+        assert target.speed_mps == pytest.approx(kph_to_mps(20))
+        assert target.x_m == pytest.approx((x.ego_speed_mps - kph_to_mps(20)) * 4.0)  # TTC 4 s
         assert x.end_when_slower_than_lead
     ccrb = by_family(s, "CCRb")
     assert {(x.params_dict["gap_m"], x.params_dict["decel_mps2"]) for x in ccrb} == {
         (12.0, 2.0), (12.0, 6.0), (40.0, 2.0), (40.0, 6.0)}
     for x in ccrb:
         (target,) = x.agents
-        assert x.ego_speed_kph == 50.0 and target.speed_mps == pytest.approx(kph(50))
+        assert x.ego_speed_kph == 50.0 and target.speed_mps == pytest.approx(kph_to_mps(50))
         assert target.behaviour.decel_mps2 == x.params_dict["decel_mps2"]
     assert len(s) == 45 + 11 + 4
 
@@ -182,7 +182,8 @@ def test_lookup_by_family_name_and_speed():
     assert sorted(s.name for s in at50) == [
         "CCRs_50kph_100pct", "CCRs_50kph_50pct", "CCRs_50kph_75pct"]
     (odd,) = scenarios_for("CCRs", ego_speed_kph=52.0)
-    assert odd.name == "CCRs_52kph_100pct" and odd.agents[0].x_m == pytest.approx(kph(52) * 4)
+    assert odd.name == "CCRs_52kph_100pct"
+    assert odd.agents[0].x_m == pytest.approx(kph_to_mps(52) * 4)
     fm80 = scenarios_for("fmvss127", ego_speed_kph=80)
     assert {s.family for s in fm80} == {"FMVSS127_stopped", "FMVSS127_slower",
                                         "FMVSS127_braking"} and len(fm80) == 6

@@ -18,7 +18,7 @@ from env.traffic import (
     Traffic,
     behaviour_from_dict,
     car,
-    kph,
+    kph_to_mps,
     oncoming_car,
     parked_car,
     post_row,
@@ -38,7 +38,7 @@ def run(traffic: Traffic, seconds: float, ego_speed: float = 0.0, ego_x0: float 
 
 
 def test_braking_lead_decelerates_and_stops_where_kinematics_say():
-    v0, decel, start = kph(50), 6.0, 1.0
+    v0, decel, start = kph_to_mps(50), 6.0, 1.0
     tr = Traffic([car(30.0, 0.0, 50.0, Braking(start_s=start, decel_mps2=decel))])
     speeds = []
     for t, _ in run(tr, 6.0):
@@ -86,7 +86,7 @@ def test_braking_never_reverses_and_stops_at_its_floor(v0, decel, start, floor):
 
 
 def test_cut_in_triggers_at_its_headway_and_reaches_the_ego_lane_then_brakes():
-    v_ego, v_car, headway, lc = kph(80), kph(50), 1.5, 2.0
+    v_ego, v_car, headway, lc = kph_to_mps(80), kph_to_mps(50), 1.5, 2.0
     gap0 = headway * v_ego + (v_ego - v_car) * 1.0  # reaches the headway after 1 s
     cut = CutIn(headway_s=headway, lane_change_s=lc, brake_decel_mps2=4.0, brake_delay_s=0.5)
     tr = Traffic([car(gap0, LANE_WIDTH_M, 50.0, cut)])
@@ -115,7 +115,7 @@ def test_cut_in_does_not_trigger_when_the_ego_is_stopped_or_the_car_is_behind():
 
 
 def test_cut_out_reveals_the_stopped_car():
-    v = kph(80)
+    v = kph_to_mps(80)
     lead = car(25.0, 0.0, 80.0, CutOut(start_s=1.0, lane_change_s=2.0))
     stopped = car(25.0 + 4.5 + v * 4.0, 0.0, 0.0)
     tr = Traffic([lead, stopped])
@@ -128,12 +128,12 @@ def test_cut_out_reveals_the_stopped_car():
 
 def test_oncoming_car_closes_in_the_adjacent_lane_and_is_no_lead():
     tr = Traffic([oncoming_car(100.0, 50.0)])
-    assert tr.vx[0] == pytest.approx(-kph(50)) and tr.y[0] == LANE_WIDTH_M
-    list(run(tr, 1.0, kph(50)))
-    assert tr.x[0] == pytest.approx(100.0 - kph(50))
-    assert not tr.lead(kph(50), kph(50), 4.5, 1.8).present
-    sc = tr.scene(kph(50), kph(50), 150.0)
-    assert sc.targets[0].vx == pytest.approx(-2 * kph(50))
+    assert tr.vx[0] == pytest.approx(-kph_to_mps(50)) and tr.y[0] == LANE_WIDTH_M
+    list(run(tr, 1.0, kph_to_mps(50)))
+    assert tr.x[0] == pytest.approx(100.0 - kph_to_mps(50))
+    assert not tr.lead(kph_to_mps(50), kph_to_mps(50), 4.5, 1.8).present
+    sc = tr.scene(kph_to_mps(50), kph_to_mps(50), 150.0)
+    assert sc.targets[0].vx == pytest.approx(-2 * kph_to_mps(50))
 
 
 def test_scene_is_the_near_face_relative_to_the_radar_within_range_and_view():

@@ -66,7 +66,7 @@ def test_training_smoke_run_saves_resumes_reloads_and_acts(tmp_path):
     e = gym.make("RadarBrake-v0", scenario="CCRs_30kph_100pct")
     obs, info = e.reset(seed=0)
     for _ in range(5):
-        action = policy.act(obs, info)
+        action = policy.act(obs)
         assert action.shape == (1,) and np.all(np.abs(action) <= 1.0)
         obs, _, terminated, truncated, info = e.step(action)
         if terminated or truncated:
@@ -127,6 +127,8 @@ def test_benchmark_over_two_scenarios_writes_json_that_matches_the_schema(tmp_pa
             "CCRs_30kph_100pct,FA_adjacent_stopped_50kph",
             "--controllers",
             "stopping_distance,oracle",
+            "--seeds",
+            "1",
             "--workers",
             "1",
             "--out",

@@ -27,6 +27,8 @@ import json
 import math
 import multiprocessing as mp
 import os
+import sys
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,8 +36,11 @@ from typing import Any
 
 import numpy as np
 
+from train.atomic_io import atomic_write_text, atomic_write_with
 from train.scoring import (
     EpisodeTrace,
+    compare_with_oracle,
+    composite_score,
     episode_record,
     euroncap_points,
     neuroncap_score,
@@ -44,6 +49,8 @@ from train.scoring import (
 )
 
 DEFAULT_CONTROLLERS: tuple[str, ...] = ("stopping_distance", "ttc", "learned", "oracle")
+#: Seeds per scenario and controller by default: one seed hid failures that three show.
+DEFAULT_SEEDS = 3
 #: Where the shipped default policy lives (the "learned" controller's default path).
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "models"
 #: Grid colour bands: impact speed as a fraction of the ego's test speed.
@@ -211,22 +218,35 @@ def scenario_facts(scenario: Any) -> dict[str, Any]:
 
 
 def run_episode(job: Job) -> dict[str, Any]:
-    """Run one episode; returns {"index", "record", "trace" (dict of lists or None)}."""
+    """Run one episode; returns {"index", "record", "trace" (dict of lists or None)}.
+
+    A deployable controller gets the scenario's nominal capability at reset and
+    the observation every cycle; only the oracle gets the ground truth
+    (``controller.oracle.WorldMirror``). Every record says whether the run was
+    physically unavoidable (full braking from the first cycle still touches).
+    """
     from controller import action_to_decel
+    from controller.oracle import WorldMirror, physically_unavoidable
     from env.brake_env import RadarBrakeEnv
 
     controller = _controller_for(job)
     env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar)
     try:
         obs, info = env.reset(seed=job.seed)
-        controller.reset()
+        controller.reset(job.scenario.capability)
+        mirror = WorldMirror(job.scenario, env.dt)
+        truth = mirror.reset(info)
+        unavoidable = physically_unavoidable(truth)
+        oracle = bool(controller.reads_ground_truth)
         rows: list[dict[str, Any]] = []
         done = False
         while not done:
-            action = controller.act(obs, info)
+            action = controller.act_with_truth(obs, truth) if oracle else controller.act(obs)
             state = _state_row(info)
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
+            if oracle and not done:
+                truth = mirror.step(info)
             demand = info.get("brake_demand_mps2")
             if demand is None:
                 demand = action_to_decel(action, info["ego_vehicle"].params.brake_limit_mps2)
@@ -248,7 +268,9 @@ def run_episode(job: Job) -> dict[str, Any]:
         threat_expected=facts["threat_expected"],
         collided=collided,
         impact_speed_kph=impact,
-        extra={"suite": job.suite, "seed": job.seed, "radar": job.radar, **facts},
+        unavoidable=unavoidable,
+        extra={"suite": job.suite, "seed": job.seed, "radar": job.radar, "mu": job.scenario.mu,
+               **facts},
     )
     record.update(_points(record))
     record["steps"] = len(rows) - 1
@@ -299,22 +321,40 @@ def _grid_points(record: Mapping[str, Any]) -> float:
 # --------------------------------------------------------------------------- the run
 
 
+BACKENDS: tuple[str, ...] = ("process", "ray")
+
+
 def run_benchmark(
     suite: str | Sequence[Any],
     controllers: Sequence[str | tuple[str, Mapping[str, Any]]]
     | Mapping[str, Mapping[str, Any]] = DEFAULT_CONTROLLERS,
     radar: str = "fmcw_dbf",
-    seeds: int | Sequence[int] = 1,
+    seeds: int | Sequence[int] = DEFAULT_SEEDS,
     out_dir: str | Path | None = None,
     n_workers: int | None = None,
     showcase: str | None = None,
     progress: bool = True,
+    backend: str = "process",
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Every scenario x controller x seed; records in (scenario, controller, seed) order.
 
-    ``n_workers`` None uses every core; 1 runs in this process. With ``out_dir``
-    the JSON, the Markdown table and the plots are written there.
+    ``backend`` "process" (default) spreads the episodes over a spawned
+    multiprocessing pool of ``n_workers`` (None = every core; 1 runs in this
+    process); "ray" makes each episode a Ray task, on a local Ray started with
+    ``n_workers`` CPUs, on the cluster at ``ray_address``, or on the Ray this
+    process already initialised. The records are the same either way. With
+    ``out_dir`` the JSON, the Markdown table and the plots are written there
+    (``write_outputs``); a path that exists and is not a directory fails
+    before any episode runs.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"run_benchmark.backend must be one of {', '.join(BACKENDS)}, "
+                         f"got {backend!r}")
+    if ray_address is not None and backend != "ray":
+        raise ValueError("run_benchmark.ray_address needs backend='ray'")
+    if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise ValueError(f"run_benchmark.out_dir {str(out_dir)!r} exists and is not a directory")
     pairs = resolve_suite(suite)
     ctrls = resolve_controllers(controllers)
     seed_list = _seeds(seeds)
@@ -339,9 +379,12 @@ def run_benchmark(
     if workers < 1:
         raise ValueError(f"run_benchmark.n_workers must be >= 1, got {n_workers!r}")
     workers = min(workers, len(jobs))
-    results = _run_jobs(jobs, workers, progress)
+    if backend == "ray":
+        results = _run_jobs_ray(jobs, workers, progress, ray_address)
+    else:
+        results = _run_jobs(jobs, workers, progress)
     results.sort(key=lambda r: r["index"])
-    records = [r["record"] for r in results]
+    records = compare_with_oracle([r["record"] for r in results])
     traces = {r["record"]["controller"]: r["trace"] for r in results if r["trace"] is not None}
     if out_dir is not None:
         meta = {
@@ -356,9 +399,32 @@ def run_benchmark(
     return records
 
 
+def spawn_safe_main() -> bool:
+    """Whether spawned workers can re-import this program's ``__main__``.
+
+    A script read from stdin (``python - < run.py``) names ``<stdin>`` as its
+    file; every spawned worker dies trying to run it and a pool would wait
+    for ever.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is None or getattr(main, "__spec__", None) is not None:
+        return True
+    return os.path.exists(path)
+
+
 def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, Any]]:
     from tqdm.auto import tqdm
 
+    if workers > 1 and not spawn_safe_main():
+        warnings.warn(
+            "run_benchmark: this program's __main__ cannot be re-imported by spawned workers "
+            "(a script read from stdin?); running the episodes in this process instead. Save "
+            "the script to a file (with an `if __name__ == '__main__':` guard) to use workers.",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        workers = 1
     bar = tqdm(total=len(jobs), desc="benchmark", unit="ep", disable=not progress)
     try:
         if workers == 1:
@@ -388,6 +454,46 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, A
         bar.close()
 
 
+def _ray_episode(job: Job) -> dict[str, Any]:
+    """One Ray task: the episode, with one torch thread in the worker (as the pool's)."""
+    _worker_init(job.controller == "learned")
+    return run_episode(job)
+
+
+def _run_jobs_ray(
+    jobs: list[Job], workers: int, progress: bool, address: str | None
+) -> list[dict[str, Any]]:
+    """Each job a Ray task (one CPU each); Ray is started here unless it already runs."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(
+            "run_benchmark.backend='ray' needs Ray: pip install 'radarbrake[ray]'"
+        ) from None
+    from tqdm.auto import tqdm
+
+    started = not ray.is_initialized()
+    if started:
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address is None:
+            kwargs["num_cpus"] = workers
+        ray.init(address=address, runtime_env={"env_vars": dict(_ONE_THREAD)}, **kwargs)
+    bar = tqdm(total=len(jobs), desc="benchmark (ray)", unit="ep", disable=not progress)
+    try:
+        task = ray.remote(num_cpus=1)(_ray_episode)
+        pending = [task.remote(job) for job in jobs]
+        out = []
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            out.extend(ray.get(done))
+            bar.update(len(done))
+        return out
+    finally:
+        bar.close()
+        if started:
+            ray.shutdown()
+
+
 # --------------------------------------------------------------------------- tables
 
 
@@ -401,8 +507,15 @@ def _mean(values: Iterable[float | None]) -> float | None:
     return float(np.mean(v)) if v else None
 
 
+def _ci(k: int, n: int) -> tuple[float, float] | None:
+    return wilson_interval(k, n) if n else None
+
+
 def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (suite, controller), in first-seen order, plus an "all" row per controller."""
+    """One row per (suite, controller), in first-seen order, plus an "all" row per controller.
+
+    Every rate comes with its 95 % Wilson interval (``*_ci``).
+    """
     groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
     for r in records:
         groups.setdefault((r.get("suite", "custom"), r["controller"]), []).append(r)
@@ -415,33 +528,100 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         threat = [r for r in rs if r["threat_expected"]]
         benign = [r for r in rs if not r["threat_expected"]]
         hits = [r for r in threat if r["collided"]]
+        unavoidable = [r for r in threat if r.get("unavoidable")]
+        avoidable = [r for r in threat if not r.get("unavoidable")]
+        avoidable_hits = [r for r in avoidable if r["collided"]]
         ncap = [r["ncap_points"] for r in threat if r.get("ncap_points") is not None]
-        lo, hi = wilson_interval(len(hits), len(threat))
         fa = sum(bool(r["false_activation"]) for r in benign)
-        fa_lo, fa_hi = wilson_interval(fa, len(benign))
+        judged = [r for r in threat if r.get("nuisance_braking") is not None]
+        nuisance = sum(bool(r["nuisance_braking"]) for r in judged)
         rows.append(
             {
                 "suite": suite_name,
                 "controller": ctrl,
+                "composite": composite_score(rs),
                 "runs": len(rs),
                 "threat_runs": len(threat),
                 "collisions": len(hits),
                 "collision_rate": len(hits) / len(threat) if threat else None,
-                "collision_ci": (lo, hi) if threat else None,
+                "collision_ci": _ci(len(hits), len(threat)),
+                "unavoidable_runs": len(unavoidable),
+                "avoidable_runs": len(avoidable),
+                "avoidable_collisions": len(avoidable_hits),
+                "avoidable_collision_rate": len(avoidable_hits) / len(avoidable)
+                if avoidable else None,
+                "avoidable_collision_ci": _ci(len(avoidable_hits), len(avoidable)),
                 "mean_impact_kph": _mean(r["impact_speed_kph"] for r in hits),
                 "ncap_points": float(np.sum(ncap)) if ncap else None,
                 "ncap_max": len(ncap),
                 "benign_runs": len(benign),
                 "false_activations": fa,
                 "false_activation_rate": fa / len(benign) if benign else None,
-                "false_activation_ci": (fa_lo, fa_hi) if benign else None,
+                "false_activation_ci": _ci(fa, len(benign)),
+                "nuisance_runs": len(judged),
+                "nuisance_brakings": nuisance,
+                "nuisance_rate": nuisance / len(judged) if judged else None,
+                "nuisance_ci": _ci(nuisance, len(judged)),
                 "median_warning_ttc_s": _median(r["warning_ttc_s"] for r in threat),
                 "median_onset_ttc_s": _median(r["brake_onset_ttc_s"] for r in threat),
+                "median_onset_vs_oracle_s": _median(r.get("onset_vs_oracle_s") for r in threat),
+                "median_stop_gap_m": _median(r.get("stop_gap_m") for r in threat),
+                "mean_speed_loss_kph": _mean(r.get("speed_loss_kph") for r in benign),
                 "mean_peak_decel_mps2": _mean(r["max_decel_mps2"] for r in threat),
+                "mean_decel_mps2": _mean(r.get("mean_decel_mps2") for r in threat),
                 "mean_peak_jerk_mps3": _mean(r["max_jerk_mps3"] for r in threat),
             }
         )
     return rows
+
+
+def outcome(record: Mapping[str, Any]) -> str:
+    """A run's outcome in a few characters: "hit 12" (impact km/h), "FA 3.1" (peak m/s^2),
+    "nuisance", or "ok"."""
+    if record["collided"]:
+        return f"hit {record['impact_speed_kph']:.0f}"
+    if record["false_activation"]:
+        return f"FA {record['max_decel_mps2']:.1f}"
+    if record.get("nuisance_braking"):
+        return "nuisance"
+    return "ok"
+
+
+def seed_disagreements(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """(scenario, controller) groups whose outcome differs between seeds, with each seed's."""
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r["scenario"], r["controller"]), []).append(r)
+    out = []
+    for (scenario, ctrl), rs in groups.items():
+        kinds = {outcome(r).split(" ")[0] for r in rs}
+        if len(rs) > 1 and len(kinds) > 1:
+            out.append({"scenario": scenario, "controller": ctrl,
+                        "outcomes": {int(r["seed"]): outcome(r) for r in rs}})
+    return out
+
+
+def failures_by_family(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per (controller, family, road friction): collisions, false activations and nuisance
+    brakings, for the groups that have any."""
+    groups: dict[tuple[str, str, float], list[Mapping[str, Any]]] = {}
+    for r in records:
+        key = (r["controller"], str(r["family"]), float(r.get("mu", 1.0)))
+        groups.setdefault(key, []).append(r)
+    out = []
+    for (ctrl, family, mu), rs in groups.items():
+        threat = [r for r in rs if r["threat_expected"]]
+        row = {
+            "controller": ctrl, "family": family, "mu": mu, "runs": len(rs),
+            "collisions": sum(r["collided"] for r in threat), "threat_runs": len(threat),
+            "unavoidable": sum(bool(r.get("unavoidable")) for r in threat),
+            "false_activations": sum(bool(r["false_activation"]) for r in rs),
+            "benign_runs": len(rs) - len(threat),
+            "nuisance": sum(bool(r.get("nuisance_braking")) for r in threat),
+        }
+        if row["collisions"] or row["false_activations"] or row["nuisance"]:
+            out.append(row)
+    return out
 
 
 def paired_against(
@@ -498,54 +678,91 @@ def _rate(rate: float | None, ci: tuple[float, float] | None, k: int, n: int) ->
     return f"{k}/{n} = {100 * rate:.0f}% [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
 
 
+#: At most this many per-seed disagreement rows go into benchmark.md.
+MAX_SEED_ROWS = 80
+
+
 def markdown_table(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
-    """benchmark.md: the per-suite table and the paired comparison."""
+    """benchmark.md: the per-suite table, failures by family, per-seed outcomes where the
+    seeds disagree, and the paired comparison."""
     lines = [
         "# Benchmark",
         "",
         f"Suite `{meta.get('suite')}`, radar `{meta.get('radar')}`, seeds {meta.get('seeds')}, "
         f"{meta.get('episodes')} episodes.",
         "",
-        "Collision rate over runs where a collision was coming (95 % Wilson interval); "
-        "impact speed is the relative speed at contact, mean over collisions; Euro NCAP-style "
-        "points summed over CCR runs (out of the number of runs); false activation = peak "
-        "braking >= 2.5 m/s^2 where no collision was coming; TTCs are medians, peak "
-        "deceleration and jerk means, over threat runs.",
+        "Rates carry their 95 % Wilson interval. Collisions are over runs where a collision was "
+        "coming (threat runs); *unavoidable* runs are those where full braking from the first "
+        "cycle still touches, and the avoidable-collision column leaves them out. Impact speed "
+        "is the relative speed at contact, mean over collisions; Euro NCAP-style points are "
+        "summed over CCR runs. False activation = peak braking >= 0.25 g (2.4525 m/s²) where no "
+        "collision was coming. Nuisance = braking >= 1 m/s² more than 1 s before the oracle's "
+        "onset (same scenario and seed), over threat runs. Onset vs oracle = brake onset minus "
+        "the oracle's, median (negative = earlier). Stop gap = gap at standstill, median. Speed "
+        "loss: mean over no-threat runs. Peak deceleration and jerk: means over threat runs. "
+        "Composite (0-100, higher is better) = 100 x (0.6 A + 0.25 (1 - FA rate) + 0.15 "
+        "(1 - nuisance rate)), A = mean NeuroNCAP score / 5 over avoidable threat runs.",
         "",
-        "| suite | controller | collisions | mean impact km/h | NCAP points | false activations "
-        "| warning TTC s | onset TTC s | peak decel m/s² | peak jerk m/s³ |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| suite | controller | composite | collisions | avoidable collisions | unavoidable "
+        "| mean impact km/h | NCAP points | false activations | nuisance braking "
+        "| onset vs oracle s | stop gap m | speed loss km/h | peak decel m/s² | peak jerk m/s³ |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in summarize(records):
         ncap = "—" if row["ncap_points"] is None else f"{row['ncap_points']:.2f}/{row['ncap_max']}"
-        lines.append(
-            "| "
-            + " | ".join(
-                [
-                    row["suite"],
-                    row["controller"],
-                    _rate(
-                        row["collision_rate"],
-                        row["collision_ci"],
-                        row["collisions"],
-                        row["threat_runs"],
-                    ),
-                    _f(row["mean_impact_kph"], "{:.1f}"),
-                    ncap,
-                    _rate(
-                        row["false_activation_rate"],
-                        row["false_activation_ci"],
-                        row["false_activations"],
-                        row["benign_runs"],
-                    ),
-                    _f(row["median_warning_ttc_s"]),
-                    _f(row["median_onset_ttc_s"]),
-                    _f(row["mean_peak_decel_mps2"]),
-                    _f(row["mean_peak_jerk_mps3"], "{:.1f}"),
-                ]
+        cells = [
+            row["suite"],
+            row["controller"],
+            _f(row["composite"], "{:.1f}"),
+            _rate(row["collision_rate"], row["collision_ci"], row["collisions"],
+                  row["threat_runs"]),
+            _rate(row["avoidable_collision_rate"], row["avoidable_collision_ci"],
+                  row["avoidable_collisions"], row["avoidable_runs"]),
+            str(row["unavoidable_runs"]),
+            _f(row["mean_impact_kph"], "{:.1f}"),
+            ncap,
+            _rate(row["false_activation_rate"], row["false_activation_ci"],
+                  row["false_activations"], row["benign_runs"]),
+            _rate(row["nuisance_rate"], row["nuisance_ci"], row["nuisance_brakings"],
+                  row["nuisance_runs"]),
+            _f(row["median_onset_vs_oracle_s"]),
+            _f(row["median_stop_gap_m"], "{:.1f}"),
+            _f(row["mean_speed_loss_kph"], "{:.1f}"),
+            _f(row["mean_peak_decel_mps2"]),
+            _f(row["mean_peak_jerk_mps3"], "{:.1f}"),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    failures = failures_by_family(records)
+    if failures:
+        lines += [
+            "",
+            "## Failures by scenario family and road friction",
+            "",
+            "| controller | family | mu | collisions (unavoidable) | false activations "
+            "| nuisance braking |",
+            "|---|---|---|---|---|---|",
+        ]
+        for f in failures:
+            lines.append(
+                f"| {f['controller']} | {f['family']} | {f['mu']:g} | {f['collisions']}/"
+                f"{f['threat_runs']} ({f['unavoidable']}) | {f['false_activations']}/"
+                f"{f['benign_runs']} | {f['nuisance']}/{f['threat_runs']} |"
             )
-            + " |"
-        )
+    differ = seed_disagreements(records)
+    if differ:
+        seeds = sorted({s for d in differ for s in d["outcomes"]})
+        lines += [
+            "",
+            "## Per-seed outcomes where the seeds disagree",
+            "",
+            "| scenario | controller | " + " | ".join(f"seed {s}" for s in seeds) + " |",
+            "|---|---|" + "---|" * len(seeds),
+        ]
+        for d in differ[:MAX_SEED_ROWS]:
+            cells = [d["outcomes"].get(s, "—") for s in seeds]
+            lines.append(f"| {d['scenario']} | {d['controller']} | " + " | ".join(cells) + " |")
+        if len(differ) > MAX_SEED_ROWS:
+            lines.append(f"\n({len(differ) - MAX_SEED_ROWS} more in benchmark.json)")
     ctrls = {r["controller"] for r in records}
     if "ttc" in ctrls and len(ctrls) > 1:
         lines += [
@@ -576,6 +793,14 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _save(fig: Any, path: Path) -> None:
+    """PNG at ``path``, atomically; the figure is closed."""
+    try:
+        atomic_write_with(path, lambda f: fig.savefig(f, format="png", dpi=120))
+    finally:
+        _plt().close(fig)
 
 
 def plot_outcome_grid(records: Sequence[Mapping[str, Any]], path: Path) -> None:
@@ -630,8 +855,7 @@ def plot_outcome_grid(records: Sequence[Mapping[str, Any]], path: Path) -> None:
     labels = ["avoided", "impact < 10 %", "< 30 %", "< 60 %", ">= 60 % of test speed"]
     fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_time_series(
@@ -654,17 +878,16 @@ def plot_time_series(
     axes[0].set_title(scenario)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 _BAR_METRICS = (
+    ("composite", "composite score", 1.0, "0-100"),
     ("collision_rate", "collision rate", 100.0, "%"),
-    ("mean_impact_kph", "mean impact speed", 1.0, "km/h"),
     ("false_activation_rate", "false-activation rate", 100.0, "%"),
-    ("median_onset_ttc_s", "brake onset TTC (median)", 1.0, "s"),
+    ("nuisance_rate", "nuisance-braking rate", 100.0, "%"),
+    ("median_onset_vs_oracle_s", "brake onset minus oracle's (median)", 1.0, "s"),
     ("mean_peak_decel_mps2", "peak deceleration (mean)", 1.0, "m/s²"),
-    ("mean_peak_jerk_mps3", "peak jerk (mean)", 1.0, "m/s³"),
 )
 
 
@@ -686,8 +909,7 @@ def plot_metric_bars(records: Sequence[Mapping[str, Any]], path: Path) -> None:
         ax.set_ylabel(unit)
         ax.tick_params(axis="x", labelsize=7, rotation=20)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def write_outputs(
@@ -696,7 +918,16 @@ def write_outputs(
     out_dir: Path,
     meta: Mapping[str, Any],
 ) -> dict[str, Path]:
-    """benchmark.json, benchmark.md and the three plots; returns their paths."""
+    """The three plots, then benchmark.md, then benchmark.json; returns their paths.
+
+    Each file is replaced atomically (``train.atomic_io``), and benchmark.json
+    is written last: a run killed while plotting leaves the previous JSON (and
+    table) in place, never a new JSON beside old plots; once benchmark.json is
+    new, everything beside it is.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"write_outputs.out_dir {str(out_dir)!r} is not a directory")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {
         "json": out_dir / "benchmark.json",
@@ -705,12 +936,13 @@ def write_outputs(
         "series": out_dir / "time_series.png",
         "bars": out_dir / "metrics.png",
     }
-    paths["json"].write_text(json.dumps(list(records), indent=1, allow_nan=False) + "\n")
-    paths["md"].write_text(markdown_table(records, meta))
+    text = json.dumps(list(records), indent=1, allow_nan=False) + "\n"  # fails before any write
     plot_outcome_grid(records, paths["grid"])
     if traces:
         plot_time_series(traces, str(meta.get("showcase", "")), paths["series"])
     plot_metric_bars(records, paths["bars"])
+    atomic_write_text(paths["md"], markdown_table(records, meta))
+    atomic_write_text(paths["json"], text)
     return paths
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from env.scenarios import SUITE_NAMES
+from train.benchmark import BACKENDS, DEFAULT_SEEDS
 from train.cli import positive_int
-
-SUITES = ("euroncap", "fmvss127", "false_activation", "all")
 
 
 def add_common_arguments(
@@ -18,7 +18,7 @@ def add_common_arguments(
     parser.add_argument(
         "--suite",
         default=suite,
-        help=f"{', '.join(SUITES)}, a comma-separated list of them, or scenario names "
+        help=f"{', '.join(SUITE_NAMES)}, a comma-separated list of them, or scenario names "
         f"(default {suite})",
     )
     parser.add_argument(
@@ -35,8 +35,8 @@ def add_common_arguments(
     parser.add_argument(
         "--seeds",
         type=positive_int,
-        default=1,
-        help="seeds per scenario and controller (default 1)",
+        default=DEFAULT_SEEDS,
+        help=f"seeds per scenario and controller (default {DEFAULT_SEEDS})",
     )
     parser.add_argument(
         "--workers", type=positive_int, default=None, help="worker processes (default: every core)"
@@ -45,6 +45,19 @@ def add_common_arguments(
         "--model",
         default=None,
         help="policy directory or .zip for 'learned' (default train/models/)",
+    )
+    parser.add_argument(
+        "--backend",
+        default="process",
+        choices=BACKENDS,
+        help="process: a local worker pool (default); ray: each episode a Ray task "
+        "(needs the [ray] extra)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: the address of a running Ray cluster (default: start a "
+        "local Ray with --workers CPUs)",
     )
     parser.add_argument("--out", default=out, help=f"output directory (default {out})")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -59,6 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_from_args(args: argparse.Namespace) -> int:
     """Run the benchmark the arguments describe, print the table, say where the files are."""
     from train.benchmark import run_benchmark
+
+    out_path = Path(args.out)
+    if out_path.exists() and not out_path.is_dir():
+        raise SystemExit(f"radarbrake: error: --out {args.out} exists and is not a directory")
 
     controllers: list[str | tuple[str, dict]] = []
     for name in (c.strip() for c in args.controllers.split(",") if c.strip()):
@@ -75,6 +92,8 @@ def run_from_args(args: argparse.Namespace) -> int:
             out_dir=args.out,
             n_workers=args.workers,
             progress=not args.no_progress,
+            backend=args.backend,
+            ray_address=args.ray_address,
         )
     except ValueError as err:
         raise SystemExit(f"radarbrake: error: {err}") from None

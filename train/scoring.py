@@ -2,14 +2,34 @@
 
 An episode is scored from its per-step trace (``EpisodeTrace``: time, true gap,
 closing speed, TTC, ego speed, achieved deceleration, brake demand, warning
-flag). ``episode_record`` returns the DESIGN.md record (scenario, controller,
-collided, impact_speed_kph, min_ttc_s, min_gap_m, warning_ttc_s,
-brake_onset_ttc_s, max_decel_mps2, max_jerk_mps3, false_activation); values
-that do not exist for an episode (no warning, never closing) are None, so a
-record is JSON as it stands.
+flag). ``episode_record`` returns the record (``RECORD_FIELDS``); values that
+do not exist for an episode (no warning, never closing) are None, so a record
+is JSON as it stands. The definitions, as a Euro NCAP or FMVSS 127 reader
+would check them:
+
+- ``brake_onset_time_s`` / ``brake_onset_ttc_s``: the first cycle whose brake
+  demand is >= ``BRAKE_ONSET_MPS2`` (0.5 m/s^2).
+- ``stop_gap_m``: the true gap to the in-path object at standstill (None when
+  the ego did not stop, collided, or had nothing ahead).
+- ``speed_loss_kph``: start speed minus the lowest speed of the run.
+- ``max_decel_mps2`` / ``mean_decel_mps2``: peak and mean achieved
+  deceleration, the mean over the cycles braking at >= 0.5 m/s^2 (0 if none);
+  ``max_jerk_mps3`` / ``mean_jerk_mps3`` likewise for |d decel / dt| while moving.
+- ``false_activation``: where no threat is expected, a peak deceleration of at
+  least 0.25 g, exactly ``FALSE_ACTIVATION_DECEL_MPS2`` = 0.25 x 9.81 =
+  2.4525 m/s^2 (FMVSS 127's false-activation criterion).
+- ``unavoidable``: full braking from the first cycle still touches an object
+  (the benchmark works it out on the ground truth); no controller could avoid it.
+- ``onset_vs_oracle_s`` and ``nuisance_braking`` need the oracle's run of the
+  same scenario and seed and are filled in by ``compare_with_oracle``:
+  brake onset minus the oracle's (negative = earlier), and, in threat scenes,
+  whether the ego braked at >= ``NUISANCE_DECEL_MPS2`` (1 m/s^2, achieved)
+  more than ``NUISANCE_LEAD_S`` (1 s) before the oracle's onset (or at all,
+  when the oracle never had to brake).
 
 Aggregates: the Wilson score interval for rates, Euro NCAP-style points from
-the relative impact speed, and the NeuroNCAP score.
+the relative impact speed, the NeuroNCAP score and the composite
+(``composite_score``) that ranks the controllers.
 """
 
 from __future__ import annotations
@@ -21,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from env.vehicle import G_MPS2
 from radar.validation import require_choice, require_int, require_range
 
 #: The fields of one benchmark record, in order (DESIGN.md).
@@ -36,6 +57,15 @@ RECORD_FIELDS: tuple[str, ...] = (
     "max_decel_mps2",
     "max_jerk_mps3",
     "false_activation",
+    "brake_onset_time_s",
+    "onset_vs_oracle_s",
+    "stop_gap_m",
+    "speed_loss_kph",
+    "mean_decel_mps2",
+    "mean_jerk_mps3",
+    "nuisance_braking",
+    "unavoidable",
+    "decel_1mps2_time_s",
 )
 
 #: The per-step quantities a trace holds.
@@ -51,10 +81,14 @@ TRACE_FIELDS: tuple[str, ...] = (
 )
 
 MPS_TO_KPH = 3.6
-#: FMVSS 127 false activation: automatic braking adding 0.25 g or more (rounded to 2.5 m/s^2).
-FALSE_ACTIVATION_DECEL_MPS2 = 2.5
+#: FMVSS 127 false activation: automatic braking of 0.25 g or more (0.25 x 9.81 = 2.4525 m/s^2).
+FALSE_ACTIVATION_DECEL_MPS2 = 0.25 * G_MPS2
 #: A brake demand at or above this counts as brake onset (ignores numerical dribble).
 BRAKE_ONSET_MPS2 = 0.5
+#: Nuisance braking: achieved deceleration at or above this ...
+NUISANCE_DECEL_MPS2 = 1.0
+#: ... more than this long before the oracle's brake onset, in a threat scene.
+NUISANCE_LEAD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -141,6 +175,30 @@ def max_jerk_mps3(trace: EpisodeTrace) -> float:
     return float(rate.max()) if rate.size else 0.0
 
 
+def mean_jerk_mps3(trace: EpisodeTrace, braking_mps2: float = BRAKE_ONSET_MPS2) -> float:
+    """Mean |d decel / dt| over the moving steps where either end brakes at >= braking_mps2."""
+    if len(trace) < 2:
+        return 0.0
+    rate = np.abs(np.diff(trace.decel_mps2)) / np.diff(trace.time_s)
+    moving = (trace.ego_speed_mps[:-1] > 0.0) & (trace.ego_speed_mps[1:] > 0.0)
+    braking = (trace.decel_mps2[:-1] >= braking_mps2) | (trace.decel_mps2[1:] >= braking_mps2)
+    rate = rate[moving & braking]
+    return float(rate.mean()) if rate.size else 0.0
+
+
+def time_at_first(trace: EpisodeTrace, mask: np.ndarray) -> float | None:
+    """Time of the first step where ``mask`` holds (None if never)."""
+    idx = np.flatnonzero(np.asarray(mask, dtype=bool))
+    return None if idx.size == 0 else float(trace.time_s[idx[0]])
+
+
+def stop_gap_m(trace: EpisodeTrace, collided: bool) -> float | None:
+    """Gap at standstill to the in-path object (None: no stop, a collision, nothing ahead)."""
+    if collided or trace.ego_speed_mps[-1] > 0.0:
+        return None
+    return _none_if_not_finite(float(trace.gap_m[-1]))
+
+
 def is_false_activation(
     max_decel_mps2: float,
     threat_expected: bool,
@@ -159,6 +217,7 @@ def episode_record(
     impact_speed_kph: float | None = None,
     brake_onset_mps2: float = BRAKE_ONSET_MPS2,
     false_activation_mps2: float = FALSE_ACTIVATION_DECEL_MPS2,
+    unavoidable: bool = False,
     extra: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The benchmark record of one episode (``RECORD_FIELDS`` first, then ``extra``).
@@ -178,6 +237,7 @@ def episode_record(
     else:
         impact = 0.0
     max_decel = float(np.max(trace.decel_mps2))
+    braking = trace.decel_mps2[trace.decel_mps2 >= brake_onset_mps2]
     record: dict[str, Any] = {
         "scenario": str(scenario),
         "controller": str(controller),
@@ -190,6 +250,15 @@ def episode_record(
         "max_decel_mps2": max_decel,
         "max_jerk_mps3": max_jerk_mps3(trace),
         "false_activation": is_false_activation(max_decel, threat_expected, false_activation_mps2),
+        "brake_onset_time_s": time_at_first(trace, trace.brake_demand_mps2 >= brake_onset_mps2),
+        "onset_vs_oracle_s": None,
+        "stop_gap_m": stop_gap_m(trace, hit),
+        "speed_loss_kph": float(trace.ego_speed_mps[0] - trace.ego_speed_mps.min()) * MPS_TO_KPH,
+        "mean_decel_mps2": float(braking.mean()) if braking.size else 0.0,
+        "mean_jerk_mps3": mean_jerk_mps3(trace, brake_onset_mps2),
+        "nuisance_braking": None,
+        "unavoidable": bool(unavoidable),
+        "decel_1mps2_time_s": time_at_first(trace, trace.decel_mps2 >= NUISANCE_DECEL_MPS2),
     }
     if extra:
         clash = set(extra) & set(record)
@@ -197,6 +266,65 @@ def episode_record(
             raise ValueError(f"episode_record.extra may not override {sorted(clash)}")
         record.update(extra)
     return record
+
+
+def compare_with_oracle(
+    records: list[dict[str, Any]], oracle: str = "oracle"
+) -> list[dict[str, Any]]:
+    """Fill ``onset_vs_oracle_s`` and ``nuisance_braking`` from the oracle's run of the same
+    scenario and seed (module docstring); records without one keep None. In place; returned."""
+    ref = {(r["scenario"], r.get("seed")): r for r in records if r["controller"] == oracle}
+    for r in records:
+        o = ref.get((r["scenario"], r.get("seed")))
+        if o is None:
+            continue
+        onset, o_onset = r["brake_onset_time_s"], o["brake_onset_time_s"]
+        r["onset_vs_oracle_s"] = (
+            None if onset is None or o_onset is None else float(onset - o_onset)
+        )
+        if not r["threat_expected"]:
+            r["nuisance_braking"] = None
+            continue
+        first = r["decel_1mps2_time_s"]
+        r["nuisance_braking"] = bool(
+            first is not None and (o_onset is None or first < o_onset - NUISANCE_LEAD_S)
+        )
+    return records
+
+
+#: Composite weights: avoidance (NeuroNCAP / 5 over avoidable threat runs),
+#: no false activation, no nuisance braking. They sum to 1; see ``composite_score``.
+COMPOSITE_WEIGHTS: tuple[float, float, float] = (0.6, 0.25, 0.15)
+
+
+def composite_score(records: Iterable[Mapping[str, Any]]) -> float | None:
+    """One number in [0, 100] that ranks controllers over the same runs (higher is better).
+
+    100 x (0.6 A + 0.25 (1 - F) + 0.15 (1 - N)), where A is the mean NeuroNCAP
+    score / 5 over the threat runs that were not physically unavoidable (1 =
+    every collision avoided; a collision scores less the harder the impact), F
+    the false-activation rate over no-threat runs and N the nuisance-braking
+    rate over threat runs that have an oracle to compare with. A missing part
+    (no such runs) takes its weight out and the rest are renormalised; None
+    when there is nothing to score.
+    """
+    rs = list(records)
+    parts: list[tuple[float, float]] = []
+    avoidable = [r for r in rs if r["threat_expected"] and not r.get("unavoidable", False)]
+    scores = [r["neuroncap_score"] for r in avoidable if r.get("neuroncap_score") is not None]
+    if scores:
+        parts.append((COMPOSITE_WEIGHTS[0], float(np.mean(scores)) / 5.0))
+    benign = [r for r in rs if not r["threat_expected"]]
+    if benign:
+        fa = float(np.mean([bool(r["false_activation"]) for r in benign]))
+        parts.append((COMPOSITE_WEIGHTS[1], 1.0 - fa))
+    nuisance = [r["nuisance_braking"] for r in rs if r.get("nuisance_braking") is not None]
+    if nuisance:
+        parts.append((COMPOSITE_WEIGHTS[2], 1.0 - float(np.mean(nuisance))))
+    if not parts:
+        return None
+    total = sum(w for w, _ in parts)
+    return 100.0 * sum(w * v for w, v in parts) / total
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
