@@ -38,8 +38,10 @@ from env.traffic import (
     CutIn,
     CutOut,
     G,
+    OvertakeCutIn,
     car,
     kph_to_mps,
+    motorcycle,
     oncoming_car,
     parked_car,
     post_row,
@@ -270,6 +272,9 @@ class Family:
     name_keys: tuple[tuple[str, str], ...]
     description: str
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: Parameters spelled in the name (value and unit suffix) only when they differ
+    #: from their default, e.g. CCRm_60kph at 100 % overlap but CCRm_60kph_-50pct.
+    optional_name_keys: tuple[tuple[str, str], ...] = ()
 
     def make(self, name: str | None = None, **params: Any) -> Scenario:
         allowed = {**COMMON_DEFAULTS, **self.defaults}
@@ -295,9 +300,11 @@ class Family:
         )
 
     def scenario_name(self, p: Mapping[str, float]) -> str:
-        parts = [self.name] + [f"{_g(p[k])}{unit}" for k, unit in self.name_keys]
-        named = {k for k, _ in self.name_keys}
         defaults = {**COMMON_DEFAULTS, **self.defaults}
+        parts = [self.name] + [f"{_g(p[k])}{unit}" for k, unit in self.name_keys]
+        parts += [f"{_g(p[k])}{unit}" for k, unit in self.optional_name_keys
+                  if p[k] != defaults[k]]
+        named = {k for k, _ in self.name_keys + self.optional_name_keys}
         parts += [f"{k}={_g(p[k])}" for k in defaults if k not in named and p[k] != defaults[k]]
         return "_".join(parts)
 
@@ -342,7 +349,7 @@ def _build_ccrm(p: dict[str, float]) -> dict[str, Any]:
 def _build_braking_lead(p: dict[str, float]) -> dict[str, Any]:
     v = kph_to_mps(p["ego_speed_kph"])
     decel = p["decel_mps2"] if "decel_mps2" in p else p["decel_g"] * G
-    lead = car(p["gap_m"], 0.0, p["ego_speed_kph"],
+    lead = car(p["gap_m"], _lateral_offset(p.get("overlap_pct", 100.0)), p["ego_speed_kph"],
                Braking(start_s=p["brake_start_s"], decel_mps2=decel, ramp_s=p["ramp_s"]),
                rcs_dbsm=p["rcs_dbsm"], label="target")
     duration = p["brake_start_s"] + p["ramp_s"] + v / decel + 5.0
@@ -434,6 +441,80 @@ def _build_cut_out(p: dict[str, float]) -> dict[str, Any]:
     return dict(agents=(lead, stopped), duration_s=stopped_gap / v + 6.0, threat_expected=True)
 
 
+def _build_braking_headway(p: dict[str, float]) -> dict[str, Any]:
+    """Euro NCAP 2026 CCRb: both at the test speed, the gap set by a time headway."""
+    v = kph_to_mps(p["ego_speed_kph"])
+    gap = v * p["headway_s"]
+    lead = car(gap, _lateral_offset(p["overlap_pct"]), p["ego_speed_kph"],
+               Braking(start_s=p["brake_start_s"], decel_mps2=p["decel_mps2"],
+                       ramp_s=p["ramp_s"]),
+               rcs_dbsm=p["rcs_dbsm"], label="target")
+    duration = p["brake_start_s"] + p["ramp_s"] + v / p["decel_mps2"] + 5.0
+    return dict(agents=(lead,), duration_s=duration, threat_expected=True)
+
+
+def _build_stopped_beside_moving(p: dict[str, float]) -> dict[str, Any]:
+    """A stopped car in the ego lane; a slower car in the next lane reaches the same
+    range as the stopped car when the ego's TTC to it is ``alongside_ttc_s``."""
+    v, w = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(p["adjacent_speed_kph"])
+    gap = v * p["start_ttc_s"]
+    t_along = max(p["start_ttc_s"] - p["alongside_ttc_s"], 0.0)
+    lane = _require_side("StoppedBesideMoving", "lane", p["lane"])
+    stopped = car(gap, 0.0, 0.0, rcs_dbsm=p["rcs_dbsm"], label="stopped")
+    moving = car(gap - w * t_along, lane * LANE_WIDTH_M, p["adjacent_speed_kph"],
+                 rcs_dbsm=p["rcs_dbsm"], label="next_lane")
+    return dict(agents=(stopped, moving), duration_s=p["start_ttc_s"] + 6.0,
+                threat_expected=True)
+
+
+def _build_motorcycle_beside_car(p: dict[str, float]) -> dict[str, Any]:
+    """A motorcycle in the ego lane (offset ``motorcycle_y_m``) abreast of a car in the
+    next lane, both at ``target_speed_kph``, the motorcycle at TTC ``start_ttc_s``."""
+    v, w = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(p["target_speed_kph"])
+    if v <= w:
+        raise ValueError(
+            f"MotorcycleBesideCar.ego_speed_kph must exceed target_speed_kph "
+            f"{p['target_speed_kph']:g}, got {p['ego_speed_kph']!r}"
+        )
+    gap = (v - w) * p["start_ttc_s"]
+    bike = motorcycle(gap, p["motorcycle_y_m"], p["target_speed_kph"])
+    lane = _require_side("MotorcycleBesideCar", "lane", p["lane"])
+    other = car(gap, lane * LANE_WIDTH_M, p["target_speed_kph"], rcs_dbsm=p["rcs_dbsm"],
+                label="next_lane")
+    return dict(agents=(bike, other), duration_s=p["start_ttc_s"] + 6.0, threat_expected=True,
+                end_when_slower_than_lead=w > 0.0)
+
+
+def _build_lead_pulling_away(p: dict[str, float]) -> dict[str, Any]:
+    """A faster lead in the ego lane, ``gap_m`` ahead: it pulls away, nothing to brake for."""
+    if p["lead_speed_kph"] <= p["ego_speed_kph"]:
+        raise ValueError(
+            f"LeadPullingAway.lead_speed_kph must exceed ego_speed_kph "
+            f"{p['ego_speed_kph']:g}, got {p['lead_speed_kph']!r}"
+        )
+    lead = car(p["gap_m"], 0.0, p["lead_speed_kph"], rcs_dbsm=p["rcs_dbsm"], label="lead")
+    return dict(agents=(lead,), duration_s=p["duration_s"], threat_expected=False)
+
+
+def _build_overtake_cut_in(p: dict[str, float]) -> dict[str, Any]:
+    """A faster car overtakes in the next lane, cuts in ``headway_s`` ahead, may then brake."""
+    v_e, v_o = kph_to_mps(p["ego_speed_kph"]), kph_to_mps(p["overtake_speed_kph"])
+    if v_o <= v_e:
+        raise ValueError(
+            f"OvertakeCutIn.overtake_speed_kph must exceed ego_speed_kph "
+            f"{p['ego_speed_kph']:g}, got {p['overtake_speed_kph']!r}"
+        )
+    side = _require_side("OvertakeCutIn", "side", p["side"])
+    other = car(p["start_x_m"], side * LANE_WIDTH_M, p["overtake_speed_kph"],
+                OvertakeCutIn(headway_s=p["headway_s"], lane_change_s=p["lane_change_s"],
+                              brake_decel_mps2=p["brake_decel_mps2"],
+                              brake_delay_s=p["brake_delay_s"]),
+                p["rcs_dbsm"], "overtaking")
+    catch_up = (p["headway_s"] * v_e - p["start_x_m"]) / (v_o - v_e)
+    return dict(agents=(other,), duration_s=catch_up + p["lane_change_s"] + 10.0,
+                threat_expected=p["brake_decel_mps2"] > 0.0)
+
+
 _CAR = {"rcs_dbsm": CAR_RCS_DBSM}
 
 FAMILIES: dict[str, Family] = {
@@ -452,15 +533,29 @@ FAMILIES: dict[str, Family] = {
                "Euro NCAP car-to-car rear, moving target at 20 km/h; starts at TTC 4 s, "
                "ends when the ego drops below the target's speed.",
                {"ego_speed_kph": (5.0, 150.0), "target_speed_kph": (1.0, 140.0),
-                "overlap_pct": (-100.0, 100.0), "start_ttc_s": (1.0, 20.0)}),
+                "overlap_pct": (-100.0, 100.0), "start_ttc_s": (1.0, 20.0)},
+               (("overlap_pct", "pct"), ("target_speed_kph", "kph_target"))),
         Family("CCRb", _build_braking_lead,
                {"ego_speed_kph": 50.0, "gap_m": 12.0, "decel_mps2": 6.0, "brake_start_s": 1.0,
-                "ramp_s": 0.5, **_CAR},
+                "ramp_s": 0.5, "overlap_pct": 100.0, **_CAR},
                (("ego_speed_kph", "kph"), ("gap_m", "m"), ("decel_mps2", "mps2")),
                "Euro NCAP car-to-car rear, braking target: both at 50 km/h, the target "
                "brakes after 1 s (ramped over 0.5 s; the protocol allows 1 s).",
                {"ego_speed_kph": (5.0, 150.0), "gap_m": (2.0, 200.0),
-                "decel_mps2": (0.5, 12.0), "brake_start_s": (0.0, 30.0)}),
+                "decel_mps2": (0.5, 12.0), "brake_start_s": (0.0, 30.0),
+                "overlap_pct": (-100.0, 100.0)},
+               (("overlap_pct", "pct"),)),
+        Family("CCRb_headway", _build_braking_headway,
+               {"ego_speed_kph": 100.0, "headway_s": 1.0, "decel_mps2": 4.0,
+                "brake_start_s": 1.0, "ramp_s": 0.5, "overlap_pct": 100.0, **_CAR},
+               (("ego_speed_kph", "kph"), ("headway_s", "s"), ("decel_mps2", "mps2")),
+               "Euro NCAP 2026 car-to-car rear, braking target at a time headway: both at "
+               "the test speed (30-130 km/h), 1 s apart, the target brakes at 4 m/s^2 after "
+               "1 s (Euro NCAP AEB Car-to-Car test protocol, 2026 version).",
+               {"ego_speed_kph": (5.0, 150.0), "headway_s": (0.2, 10.0),
+                "decel_mps2": (0.5, 12.0), "brake_start_s": (0.0, 30.0),
+                "overlap_pct": (-100.0, 100.0)},
+               (("overlap_pct", "pct"),)),
         Family("FMVSS127_stopped", _build_ccrs,
                {"ego_speed_kph": 50.0, "start_ttc_s": 4.0, **_CAR},
                (("ego_speed_kph", "kph"),),
@@ -521,6 +616,39 @@ FAMILIES: dict[str, Family] = {
                "threat only if it is slower than the ego or brakes.",
                {"ego_speed_kph": (5.0, 150.0), "cut_in_speed_kph": (0.0, 150.0),
                 "side": (-1.0, 1.0)}),
+        Family("StoppedBesideMoving", _build_stopped_beside_moving,
+               {"ego_speed_kph": 60.0, "adjacent_speed_kph": 30.0, "start_ttc_s": 4.0,
+                "alongside_ttc_s": 2.0, "lane": 1.0, **_CAR},
+               (("ego_speed_kph", "kph"), ("adjacent_speed_kph", "kph")),
+               "A stopped car in the ego lane while a slower car in the next lane passes it "
+               "at about the same range (the radar must keep the two apart).",
+               {"ego_speed_kph": (5.0, 150.0), "adjacent_speed_kph": (0.0, 150.0),
+                "start_ttc_s": (1.0, 20.0), "alongside_ttc_s": (0.0, 20.0), "lane": (-1.0, 1.0)}),
+        Family("MotorcycleBesideCar", _build_motorcycle_beside_car,
+               {"ego_speed_kph": 60.0, "target_speed_kph": 20.0, "start_ttc_s": 4.0,
+                "motorcycle_y_m": 0.5, "lane": 1.0, **_CAR},
+               (("ego_speed_kph", "kph"), ("target_speed_kph", "kph")),
+               "A slow motorcycle in the ego lane (0.5 m left of centre, 0 dBsm) abreast of a "
+               "car in the next lane at the same speed and range.",
+               {"ego_speed_kph": (5.0, 150.0), "target_speed_kph": (0.0, 140.0),
+                "start_ttc_s": (1.0, 20.0), "motorcycle_y_m": (-1.5, 1.5), "lane": (-1.0, 1.0)}),
+        Family("LeadPullingAway", _build_lead_pulling_away,
+               {"ego_speed_kph": 60.0, "lead_speed_kph": 80.0, "gap_m": 15.0,
+                "duration_s": 10.0, **_CAR},
+               (("ego_speed_kph", "kph"), ("lead_speed_kph", "kph")),
+               "No threat: a faster lead close ahead in the ego lane pulls away.",
+               {"ego_speed_kph": (5.0, 150.0), "lead_speed_kph": (5.0, 200.0),
+                "gap_m": (2.0, 200.0), "duration_s": (1.0, 60.0)}),
+        Family("OvertakeCutIn", _build_overtake_cut_in,
+               {"ego_speed_kph": 80.0, "overtake_speed_kph": 100.0, "start_x_m": -10.0,
+                "headway_s": 0.8, "lane_change_s": 2.0, "brake_decel_mps2": 0.0,
+                "brake_delay_s": 0.5, "side": 1.0, **_CAR},
+               (("ego_speed_kph", "kph"), ("overtake_speed_kph", "kph")),
+               "A faster car overtakes in the next lane and cuts in headway_s ahead; a threat "
+               "only if it then brakes.",
+               {"ego_speed_kph": (5.0, 150.0), "overtake_speed_kph": (5.0, 200.0),
+                "start_x_m": (-100.0, 50.0), "side": (-1.0, 1.0)},
+               (("brake_decel_mps2", "mps2"),)),
         Family("CutOut", _build_cut_out,
                {"ego_speed_kph": 80.0, "lead_gap_m": 25.0, "cut_out_start_s": 1.0,
                 "stopped_ttc_s": 3.0, "lane_change_s": 2.0, **_CAR},
@@ -536,33 +664,86 @@ FAMILIES: dict[str, Family] = {
 # --------------------------------------------------------------------------- library
 
 
+#: Euro NCAP CCR overlaps: the share of the ego's width the target covers, negative
+#: for a target offset to the right (Euro NCAP tests both sides).
+OVERLAPS_PCT: tuple[float, ...] = (-75.0, -50.0, 50.0, 75.0, 100.0)
+#: Road friction variants: wet 0.5-0.7, snow 0.3 (dry is mu 1.0, the default).
+WET_MU: tuple[float, ...] = (0.5, 0.7)
+SNOW_MU = 0.3
+FRICTION_MUS: tuple[float, ...] = (*WET_MU, SNOW_MU)
+
+
 def _euroncap() -> list[Scenario]:
+    """CCRs 10-80 km/h and CCRm 30-80 km/h (target 20 km/h) at every overlap; CCRb
+    (50 km/h, 12/40 m, 2/6 m/s^2) at every overlap."""
     out = [FAMILIES["CCRs"].make(ego_speed_kph=v, overlap_pct=ov)
-           for v in range(10, 85, 5) for ov in (50, 75, 100)]
-    out += [FAMILIES["CCRm"].make(ego_speed_kph=v) for v in range(30, 85, 5)]
-    out += [FAMILIES["CCRb"].make(gap_m=g, decel_mps2=d) for g in (12, 40) for d in (2, 6)]
+           for v in range(10, 85, 5) for ov in OVERLAPS_PCT]
+    out += [FAMILIES["CCRm"].make(ego_speed_kph=v, overlap_pct=ov)
+            for v in range(30, 85, 5) for ov in OVERLAPS_PCT]
+    out += [FAMILIES["CCRb"].make(gap_m=g, decel_mps2=d, overlap_pct=ov)
+            for g in (12, 40) for d in (2, 6) for ov in OVERLAPS_PCT]
+    return out
+
+
+def _euroncap_2026() -> list[Scenario]:
+    """The high-speed range of the Euro NCAP AEB Car-to-Car test protocol, 2026 version.
+
+    CCRm up to 130 km/h against 20 km/h and against 70 km/h targets (the 2026
+    protocol's "130/70 km/h"), and CCRb at 30-130 km/h with both cars 1 s
+    apart and the target braking at 4 m/s^2 (REFERENCES.md: "Euro NCAP 2026
+    extends CCRm to 130/70 km/h and CCRb to 30-130 km/h at 1 s headway and
+    4 m/s^2").
+    """
+    out = [FAMILIES["CCRm"].make(ego_speed_kph=v) for v in range(90, 140, 10)]
+    out += [FAMILIES["CCRm"].make(ego_speed_kph=v, target_speed_kph=70.0)
+            for v in range(90, 140, 10)]
+    out += [FAMILIES["CCRb_headway"].make(ego_speed_kph=v) for v in range(30, 140, 10)]
     return out
 
 
 def _fmvss127() -> list[Scenario]:
+    """FMVSS 127 (49 CFR 571.127) lead-vehicle tests and its pass-between false-activation
+    test (two parked cars, 80 km/h)."""
     out = [FAMILIES["FMVSS127_stopped"].make(ego_speed_kph=v) for v in range(10, 110, 10)]
     out += [FAMILIES["FMVSS127_slower"].make(ego_speed_kph=v) for v in range(40, 110, 10)]
     out += [FAMILIES["FMVSS127_braking"].make(ego_speed_kph=v, gap_m=g, decel_g=a)
-            for v in (50, 80) for g in (12, 40) for a in (0.3, 0.5)]
+            for v in (50, 80, 100) for g in (12, 40) for a in (0.3, 0.5)]
+    out += [FAMILIES["FA_parked_cars"].make(name="FMVSS127_pass_between_80kph",
+                                             ego_speed_kph=80.0, clearance_m=4.5)]
+    return out
+
+
+def _friction() -> list[Scenario]:
+    """Wet (mu 0.5, 0.7) and snow (0.3) variants of CCRs, CCRm and FMVSS 127."""
+    out = []
+    for mu in FRICTION_MUS:
+        out += [FAMILIES["CCRs"].make(ego_speed_kph=v, overlap_pct=ov, mu=mu)
+                for v in range(20, 90, 10) for ov in (-50.0, 75.0, 100.0)]
+        out += [FAMILIES["CCRm"].make(ego_speed_kph=v, overlap_pct=ov, mu=mu)
+                for v in range(40, 90, 10) for ov in (-50.0, 100.0)]
+        out += [FAMILIES["FMVSS127_stopped"].make(ego_speed_kph=v, mu=mu)
+                for v in range(20, 110, 10)]
+        out += [FAMILIES["FMVSS127_slower"].make(ego_speed_kph=v, mu=mu) for v in (60, 80, 100)]
+        out += [FAMILIES["FMVSS127_braking"].make(ego_speed_kph=v, gap_m=12.0, decel_g=0.3,
+                                                  mu=mu) for v in (50, 80)]
     return out
 
 
 def _false_activation() -> list[Scenario]:
-    return [
-        FAMILIES["FA_adjacent_stopped"].make(ego_speed_kph=50),
-        FAMILIES["FA_adjacent_stopped"].make(ego_speed_kph=80),
-        FAMILIES["FA_parked_cars"].make(ego_speed_kph=80),
-        FAMILIES["FA_roadside_posts"].make(ego_speed_kph=80),
-        FAMILIES["FA_oncoming"].make(ego_speed_kph=50),
-        FAMILIES["FA_abreast"].make(ego_speed_kph=60),
-        FAMILIES["CutIn"].make(name="CutIn_60kph_faster_80kph", ego_speed_kph=60,
-                               cut_in_speed_kph=80, headway_s=1.0),
-    ]
+    """No-threat scenes: every one must be driven through without braking."""
+    out = [FAMILIES["FA_adjacent_stopped"].make(ego_speed_kph=v, lane=lane)
+           for v in range(30, 110, 10) for lane in (1.0, -1.0)]
+    out += [FAMILIES["FA_parked_cars"].make(ego_speed_kph=v, clearance_m=c)
+            for v in (40, 60, 80) for c in (4.5, 5.5)]
+    out += [FAMILIES["FA_roadside_posts"].make(ego_speed_kph=v, sides=sides)
+            for v in (50, 80, 110) for sides in (1.0, 2.0)]
+    out += [FAMILIES["FA_oncoming"].make(ego_speed_kph=v, oncoming_speed_kph=v)
+            for v in (50, 80, 100)]
+    out += [FAMILIES["FA_abreast"].make(ego_speed_kph=v) for v in (40, 60, 80)]
+    out += [FAMILIES["CutIn"].make(name=f"CutIn_{v}kph_faster_{v + 20}kph", ego_speed_kph=v,
+                                   cut_in_speed_kph=v + 20, headway_s=1.0)
+            for v in (40, 60, 80)]
+    return out
 
 
 def _cut_in_out() -> list[Scenario]:
@@ -575,24 +756,110 @@ def _cut_in_out() -> list[Scenario]:
     ]
 
 
+def _traffic() -> list[Scenario]:
+    """Scenes that test the radar hard: objects side by side, short-range cut-ins, cut-outs,
+    and traffic that must not be braked for (a lead pulling away, an overtaker driving on).
+
+    The overhead gantry and the steel trench plate need target height, which
+    the radar does not model yet; they are not here.
+    """
+    out = [FAMILIES["StoppedBesideMoving"].make(ego_speed_kph=v, adjacent_speed_kph=w)
+           for v, w in ((50, 20), (60, 30), (80, 40), (100, 60))]
+    out += [FAMILIES["MotorcycleBesideCar"].make(ego_speed_kph=v, target_speed_kph=w)
+            for v, w in ((50, 20), (70, 30), (90, 50))]
+    out += [FAMILIES["MotorcycleBesideCar"].make(ego_speed_kph=60, target_speed_kph=0.0,
+                                                 motorcycle_y_m=-0.5, lane=-1.0)]
+    # Short range: a car cutting in 10 m ahead at 60 km/h, 20 km/h slower, and kin.
+    out += [FAMILIES["CutIn"].make(name=f"CutIn_short_{v}kph_{w}kph", ego_speed_kph=v,
+                                   cut_in_speed_kph=w, headway_s=round(10.0 / (v / 3.6), 2))
+            for v, w in ((60, 40), (50, 30), (80, 60))]
+    out += [FAMILIES["OvertakeCutIn"].make(ego_speed_kph=v, overtake_speed_kph=v + 20,
+                                           brake_decel_mps2=5.0) for v in (60, 90)]
+    out += [FAMILIES["CutOut"].make(ego_speed_kph=v, lead_gap_m=g)
+            for v, g in ((40, 12.0), (60, 20.0), (100, 30.0))]
+    # No threat: a lead pulling away, an overtaking car cutting in and driving on.
+    out += [FAMILIES["LeadPullingAway"].make(ego_speed_kph=v, lead_speed_kph=v + 20.0)
+            for v in (40, 60, 90)]
+    out += [FAMILIES["OvertakeCutIn"].make(ego_speed_kph=v, overtake_speed_kph=v + 20)
+            for v in (60, 90)]
+    return out
+
+
+def _early_start() -> list[Scenario]:
+    """Runs that start far before the threat (TTC 8 s), so that early braking shows."""
+    out = [FAMILIES["CCRs"].make(ego_speed_kph=v, start_ttc_s=8.0) for v in (30, 50, 70)]
+    out += [FAMILIES["CCRm"].make(ego_speed_kph=100, target_speed_kph=70.0, start_ttc_s=8.0),
+            FAMILIES["CCRm"].make(ego_speed_kph=80, start_ttc_s=8.0),
+            FAMILIES["FMVSS127_stopped"].make(ego_speed_kph=80, start_ttc_s=8.0)]
+    return out
+
+
+#: The scenarios of ``make demo``'s quick benchmark: at least one of every failure the
+#: full suite turns up, in a few minutes.
+QUICK_SCENARIOS: tuple[str, ...] = (
+    "CCRs_50kph_100pct", "CCRs_80kph_100pct", "CCRs_50kph_-50pct", "CCRs_70kph_-50pct",
+    "CCRs_80kph_-75pct", "CCRm_60kph", "CCRm_70kph_-50pct", "CCRb_50kph_12m_6mps2",
+    "CCRm_130kph_70kph_target", "CCRb_headway_100kph_1s_4mps2", "FMVSS127_stopped_100kph",
+    "FMVSS127_braking_80kph_12m_0.5g", "CCRs_70kph_100pct_mu=0.5",
+    "FMVSS127_stopped_100kph_mu=0.5", "CCRs_50kph_100pct_mu=0.3", "CutIn_short_60kph_40kph",
+    "CutIn_80kph_50kph", "CutOut_80kph", "StoppedBesideMoving_60kph_30kph",
+    "MotorcycleBesideCar_70kph_30kph", "OvertakeCutIn_90kph_110kph_5mps2",
+    "CCRm_100kph_70kph_target_start_ttc_s=8", "CCRs_50kph_100pct_start_ttc_s=8",
+    "FA_adjacent_stopped_80kph", "FA_parked_cars_80kph", "FA_abreast_60kph",
+    "FA_roadside_posts_80kph", "FA_oncoming_50kph", "LeadPullingAway_60kph_80kph",
+    "CutIn_60kph_faster_80kph",
+)
+
+
+def _quick() -> list[Scenario]:
+    lib = _library()
+    return [lib[name] for name in QUICK_SCENARIOS]
+
+
 _SUITES: dict[str, Callable[[], list[Scenario]]] = {
     "euroncap": _euroncap,
+    "euroncap_2026": _euroncap_2026,
     "fmvss127": _fmvss127,
+    "friction": _friction,
     "false_activation": _false_activation,
     "cut_in_out": _cut_in_out,
+    "traffic": _traffic,
+    "early_start": _early_start,
 }
-SUITE_NAMES = (*_SUITES, "all")
+#: Every suite name, the one list (the CLI and the benchmark import it): the parts,
+#: "default" (every part, each scenario once; "all" is the same) and "quick".
+SUITE_NAMES = (*_SUITES, "default", "all", "quick")
+#: The suites "default" (and "all") are made of, in order.
+DEFAULT_PARTS: tuple[str, ...] = tuple(_SUITES)
+
+
+def suite_parts(name: str) -> list[tuple[str, Scenario]]:
+    """(part suite, Scenario) pairs of a suite, each scenario once (the first part that
+    has it names it): "default" / "all" spread over their parts, others are one part."""
+    if name not in SUITE_NAMES:
+        raise ValueError(f"unknown suite {name!r}; valid suites: {', '.join(SUITE_NAMES)}")
+    parts = DEFAULT_PARTS if name in ("default", "all") else (name,)
+    seen: set[str] = set()
+    out = []
+    for part in parts:
+        for s in _suite_cached(part):
+            if s.name not in seen:
+                seen.add(s.name)
+                out.append((part, s))
+    return out
 
 
 @cache
 def _suite_cached(name: str) -> tuple[Scenario, ...]:
-    if name == "all":
-        return tuple(s for n in _SUITES for s in _suite_cached(n))
+    if name in ("default", "all"):
+        return tuple(s for _, s in suite_parts(name))
+    if name == "quick":
+        return tuple(_quick())
     return tuple(_SUITES[name]())
 
 
 def suite(name: str) -> list[Scenario]:
-    """The scenarios of a suite: "euroncap", "fmvss127", "false_activation", "cut_in_out", "all"."""
+    """The scenarios of a suite (``SUITE_NAMES``), each once."""
     if name not in SUITE_NAMES:
         raise ValueError(f"unknown suite {name!r}; valid suites: {', '.join(SUITE_NAMES)}")
     return list(_suite_cached(name))
@@ -600,7 +867,7 @@ def suite(name: str) -> list[Scenario]:
 
 @cache
 def _library() -> dict[str, Scenario]:
-    return {s.name: s for s in _suite_cached("all")}
+    return {s.name: s for part in DEFAULT_PARTS for s in _suite_cached(part)}
 
 
 def scenario_names() -> list[str]:
@@ -669,8 +936,13 @@ ACTUATOR_TAUS_S = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45)
 DEAD_TIMES_S = (0.05, 0.1, 0.15, 0.2, 0.25)
 NOISE_OFFSETS_DB = (-3.0, 0.0, 3.0, 6.0)
 
-#: Families the training distribution draws from, equally likely.
-RANDOM_FAMILIES: tuple[str, ...] = tuple(FAMILIES)
+#: Families the training distribution draws from, equally likely (the shipped policy's
+#: distribution; the families added for the benchmark since are not in it).
+RANDOM_FAMILIES: tuple[str, ...] = (
+    "CCRs", "CCRm", "CCRb", "FMVSS127_stopped", "FMVSS127_slower", "FMVSS127_braking",
+    "FA_adjacent_stopped", "FA_parked_cars", "FA_roadside_posts", "FA_oncoming", "FA_abreast",
+    "CutIn", "CutOut",
+)
 
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -767,6 +1039,8 @@ __all__ = [
     "SUITE_NAMES",
     "RANDOM_FAMILIES",
     "suite",
+    "suite_parts",
+    "DEFAULT_PARTS",
     "get_scenario",
     "scenarios_for",
     "scenario_names",

@@ -170,8 +170,45 @@ class CutOut(Behaviour):
             _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
 
 
+@dataclass(frozen=True)
+class OvertakeCutIn(Behaviour):
+    """Overtakes the ego in another lane and moves into ``target_y_m`` once its near end
+    is ``headway_s`` x the ego's speed ahead of the ego's front bumper, then may brake.
+
+    Unlike ``CutIn`` (which triggers when a car ahead is closed on) this one triggers
+    when a faster car has pulled ahead; the lane change and the braking (at
+    ``brake_decel_mps2``, 0 = none, ``brake_delay_s`` after the lane change ends)
+    are the same.
+    """
+
+    type: ClassVar[str] = "overtake_cut_in"
+    lateral: ClassVar[bool] = True
+    headway_s: float = 0.8
+    lane_change_s: float = 2.0
+    target_y_m: float = 0.0
+    brake_decel_mps2: float = 0.0
+    brake_delay_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._check({"headway_s": (0.0, 20.0, True), "lane_change_s": (0.0, 20.0, True),
+                     "target_y_m": (-20.0, 20.0, False), "brake_decel_mps2": (0.0, 15.0, False),
+                     "brake_delay_s": (0.0, 60.0, False)})
+
+    def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
+        if s.t_trigger is None and s.x - ego_x >= self.headway_s * max(ego_v, 0.1):
+            s.t_trigger = t
+            s.y_start = s.y
+        accel = 0.0
+        if s.t_trigger is not None and self.brake_decel_mps2 > 0.0:
+            brake_from = s.t_trigger + self.lane_change_s + self.brake_delay_s
+            accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, self.brake_decel_mps2, 0.0, 0.0)
+        _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
+        if s.t_trigger is not None:
+            _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
+
+
 BEHAVIOURS: dict[str, type[Behaviour]] = {
-    b.type: b for b in (Stationary, ConstantSpeed, Braking, CutIn, CutOut)
+    b.type: b for b in (Stationary, ConstantSpeed, Braking, CutIn, CutOut, OvertakeCutIn)
 }
 
 
@@ -288,7 +325,9 @@ class Agent:
             raise ValueError(
                 f"Agent.speed_mps must be 0 for a stationary agent, got {self.speed_mps!r}"
             )
-        if isinstance(self.behaviour, Braking | CutIn | CutOut) and self.speed_mps < 0.0:
+        if isinstance(self.behaviour, Braking | CutIn | CutOut | OvertakeCutIn) and (
+            self.speed_mps < 0.0
+        ):
             raise ValueError(
                 f"Agent.speed_mps must be >= 0 for a {self.behaviour.type} agent, "
                 f"got {self.speed_mps!r}"
@@ -341,6 +380,19 @@ def car(
         behaviour = Stationary() if speed_kph == 0 else ConstantSpeed()
     return Agent(gap_m, y_m, kph_to_mps(speed_kph), length_m, width_m, rcs_dbsm, "vehicle",
                  behaviour, label)
+
+
+MOTORCYCLE_LENGTH_M = 2.2
+MOTORCYCLE_WIDTH_M = 0.8
+#: A motorcycle's rear seen by a 77 GHz radar: about 0 dBsm, 10 dB under a car's.
+MOTORCYCLE_RCS_DBSM = 0.0
+
+
+def motorcycle(gap_m: float, y_m: float = 0.0, speed_kph: float = 0.0,
+               behaviour: Behaviour | None = None, label: str = "motorcycle") -> Agent:
+    """A motorcycle (2.2 m x 0.8 m, 0 dBsm) whose rear is ``gap_m`` ahead at t = 0."""
+    return car(gap_m, y_m, speed_kph, behaviour, MOTORCYCLE_RCS_DBSM, label,
+               MOTORCYCLE_LENGTH_M, MOTORCYCLE_WIDTH_M)
 
 
 def oncoming_car(gap_m: float, speed_kph: float, lane: int = 1, rcs_dbsm: float = CAR_RCS_DBSM,
@@ -581,11 +633,13 @@ __all__ = [
     "Braking",
     "CutIn",
     "CutOut",
+    "OvertakeCutIn",
     "BEHAVIOURS",
     "behaviour_from_dict",
     "LeadTruth",
     "Traffic",
     "car",
+    "motorcycle",
     "oncoming_car",
     "parked_car",
     "post_row",

@@ -76,29 +76,35 @@ class Job:
 
 
 def resolve_suite(suite: str | Sequence[Any]) -> list[tuple[str, Any]]:
-    """(suite name, Scenario) pairs from a suite name ("euroncap", "all", "a,b"), or a
-    list of scenario names / Scenario objects (suite "custom")."""
+    """(suite name, Scenario) pairs from a suite name ("quick", "default", "euroncap,traffic")
+    or scenario names, or a list of scenario names / Scenario objects (suite "custom").
+
+    "default" and "all" name each scenario by the part suite it comes from; a scenario
+    named twice runs once.
+    """
     from env import scenarios as sc
 
     if isinstance(suite, str):
         out: list[tuple[str, Any]] = []
-        names = [s.strip() for s in suite.split(",") if s.strip()]
-        if names == ["all"]:
-            names = [n for n in sc.SUITE_NAMES if n != "all"]
-        for name in names:
+        for name in (s.strip() for s in suite.split(",") if s.strip()):
             if name in sc.SUITE_NAMES:
-                out.extend((name, s) for s in sc.suite(name))
+                out.extend(sc.suite_parts(name))
             else:
                 out.append(("custom", sc.get_scenario(name)))
         if not out:
             raise ValueError(f"run_benchmark.suite names no scenarios: {suite!r}")
-        return out
-    pairs = []
-    for item in suite:
-        pairs.append(("custom", sc.get_scenario(item) if isinstance(item, str) else item))
-    if not pairs:
-        raise ValueError("run_benchmark.suite is empty")
-    return pairs
+    else:
+        out = [("custom", sc.get_scenario(item) if isinstance(item, str) else item)
+               for item in suite]
+        if not out:
+            raise ValueError("run_benchmark.suite is empty")
+    seen: set[str] = set()
+    unique = []
+    for part, scenario in out:
+        if scenario.name not in seen:
+            seen.add(scenario.name)
+            unique.append((part, scenario))
+    return unique
 
 
 def resolve_controllers(
