@@ -171,3 +171,77 @@ def test_outputs_are_written_and_the_json_matches_the_schema(records, tmp_path):
     for key in ("grid", "series", "bars"):
         assert paths[key].stat().st_size > 5000
     assert markdown_table(records, meta) == md
+
+
+def test_a_kill_while_plotting_leaves_the_old_json_and_table(records, tmp_path, monkeypatch):
+    import train.benchmark as tb
+
+    meta = {"suite": "all", "radar": "fmcw_dbf", "seeds": [0, 1], "episodes": 12}
+    old = write_outputs(records[:6], {}, tmp_path, {**meta, "episodes": 6})
+    old_json, old_md = old["json"].read_text(), old["md"].read_text()
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tb, "plot_metric_bars", killed)  # dies after the outcome grid
+    with pytest.raises(KeyboardInterrupt):
+        write_outputs(records, {}, tmp_path, meta)
+    # The JSON is written last: a new benchmark.json never sits beside old plots.
+    assert old["json"].read_text() == old_json and old["md"].read_text() == old_md
+    assert not list(tmp_path.glob("*.tmp*")) and not list(tmp_path.glob(".*"))
+
+
+def test_out_that_is_a_file_fails_before_any_episode(tmp_path, monkeypatch):
+    import train.benchmark as tb
+    from train import cli
+
+    def no_episode(job):
+        raise AssertionError("an episode ran")
+
+    monkeypatch.setattr(tb, "run_episode", no_episode)
+    target = tmp_path / "benchmark.json"
+    target.write_text("[]")
+    with pytest.raises(ValueError, match="not a directory"):
+        tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, out_dir=target, n_workers=1)
+    with pytest.raises(SystemExit, match="not a directory"):
+        cli.main(["benchmark", "--suite", "CCRs_30kph_100pct", "--out", str(target)])
+    with pytest.raises(ValueError, match="backend"):
+        tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], backend="threads")
+
+
+def test_workers_from_a_script_read_from_stdin_do_not_hang(tmp_path):
+    # Spawned workers re-import __main__; "<stdin>" cannot be, and a pool of workers
+    # that die at start waited for ever. The runner falls back to this process.
+    import subprocess
+    import sys
+
+    script = (
+        "import warnings\n"
+        "from train.benchmark import run_benchmark\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    rs = run_benchmark('CCRs_20kph_100pct', ['ttc'], seeds=2, n_workers=2,\n"
+        "                       progress=False)\n"
+        "print(len(rs), any('stdin' in str(x.message) for x in w))\n"
+    )
+    out = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["2", "True"]
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_process_backends_records():
+    ray = pytest.importorskip("ray")
+    from train.benchmark import run_benchmark
+
+    args = dict(suite="CCRs_30kph_100pct,CutOut_50kph", controllers=["ttc", "oracle"],
+                seeds=[1], progress=False)
+    local = run_benchmark(**args, n_workers=1)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = run_benchmark(**args, backend="ray")
+        assert ray.is_initialized()  # a Ray the caller started stays up
+    finally:
+        ray.shutdown()
+    assert remote == local

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from train.scoring import (
+    FALSE_ACTIVATION_DECEL_MPS2,
     RECORD_FIELDS,
     EpisodeTrace,
+    compare_with_oracle,
+    composite_score,
     episode_record,
     euroncap_points,
     max_jerk_mps3,
@@ -45,14 +48,82 @@ def test_record_of_an_avoided_run_hand_computed():
     assert rec["max_decel_mps2"] == 8.0
     assert rec["max_jerk_mps3"] == pytest.approx(40.0)  # (6 - 2) / 0.1
     assert rec["false_activation"] is False
+    assert rec["brake_onset_time_s"] == pytest.approx(0.2)
+    assert rec["stop_gap_m"] is None  # still moving at the end
+    assert rec["speed_loss_kph"] == pytest.approx((20.0 - 12.0) * 3.6)
+    assert rec["mean_decel_mps2"] == pytest.approx((2 + 6 + 8 + 8) / 4)
+    # |jerk| over the moving braking steps: 20, 40, 20, 0 m/s^3.
+    assert rec["mean_jerk_mps3"] == pytest.approx((20 + 40 + 20 + 0) / 4)
+    assert rec["decel_1mps2_time_s"] == pytest.approx(0.1)
+    assert rec["unavoidable"] is False
+    assert rec["onset_vs_oracle_s"] is None and rec["nuisance_braking"] is None
     json.dumps(rec)  # a record is JSON as it stands
+
+
+def test_stop_gap_is_the_gap_at_standstill():
+    stopped = _trace(ego_speed_mps=[20.0, 15.0, 10.0, 5.0, 0.0])
+    assert episode_record(stopped, "CCRs", "ttc", True)["stop_gap_m"] == 1.0
+    assert episode_record(stopped, "CCRs", "ttc", True, collided=True)["stop_gap_m"] is None
+
+
+def _rec(controller, seed, onset, first_1mps2, threat=True, scenario="CCRs_50kph_100pct"):
+    return {"scenario": scenario, "controller": controller, "seed": seed,
+            "threat_expected": threat, "brake_onset_time_s": onset,
+            "decel_1mps2_time_s": first_1mps2, "onset_vs_oracle_s": None,
+            "nuisance_braking": None}
+
+
+def test_onset_vs_oracle_and_nuisance_braking_use_the_same_seed():
+    records = [
+        _rec("oracle", 0, 3.0, 3.1),
+        _rec("oracle", 1, 2.0, 2.1),
+        _rec("ttc", 0, 1.5, 1.9),  # 1.1 s before the oracle's onset: nuisance
+        _rec("ttc", 1, 1.5, 1.5),  # 0.5 s before the seed-1 oracle: not
+        _rec("late", 0, 3.5, 3.6),
+        _rec("never", 0, None, None),
+        _rec("ttc", 0, 1.0, 1.0, threat=False, scenario="FA_x"),
+        _rec("oracle", 0, None, None, threat=False, scenario="FA_x"),
+    ]
+    compare_with_oracle(records)
+    by = {(r["controller"], r["seed"], r["scenario"]): r for r in records}
+    assert by[("ttc", 0, "CCRs_50kph_100pct")]["onset_vs_oracle_s"] == pytest.approx(-1.5)
+    assert by[("ttc", 0, "CCRs_50kph_100pct")]["nuisance_braking"] is True
+    assert by[("ttc", 1, "CCRs_50kph_100pct")]["onset_vs_oracle_s"] == pytest.approx(-0.5)
+    assert by[("ttc", 1, "CCRs_50kph_100pct")]["nuisance_braking"] is False
+    assert by[("late", 0, "CCRs_50kph_100pct")]["onset_vs_oracle_s"] == pytest.approx(0.5)
+    assert by[("never", 0, "CCRs_50kph_100pct")]["nuisance_braking"] is False
+    assert by[("never", 0, "CCRs_50kph_100pct")]["onset_vs_oracle_s"] is None
+    assert by[("ttc", 0, "FA_x")]["nuisance_braking"] is None  # a no-threat scene: FA instead
+
+
+def test_composite_score_hand_computed():
+    def r(threat, score=None, fa=False, nuisance=None, unavoidable=False):
+        return {"threat_expected": threat, "neuroncap_score": score, "false_activation": fa,
+                "nuisance_braking": nuisance, "unavoidable": unavoidable}
+
+    records = [
+        r(True, 5.0, nuisance=False),
+        r(True, 2.0, nuisance=True),
+        r(True, 0.0, nuisance=False, unavoidable=True),  # left out of A
+        r(False, fa=True),
+        r(False),
+    ]
+    # A = (5 + 2) / 2 / 5 = 0.7, FA = 0.5, N = 1/3.
+    expect = 100 * (0.6 * 0.7 + 0.25 * 0.5 + 0.15 * (2 / 3))
+    assert composite_score(records) == pytest.approx(expect)
+    assert composite_score([r(False)]) == pytest.approx(100.0)  # only the FA part
+    assert composite_score([]) is None
 
 
 def test_false_activation_is_peak_braking_without_a_coming_collision():
     assert episode_record(_trace(), "parked", "ttc", threat_expected=False)["false_activation"]
     gentle = _trace(decel_mps2=[0.0, 1.0, 2.0, 2.4, 2.4])
     assert not episode_record(gentle, "parked", "ttc", threat_expected=False)["false_activation"]
-    at = _trace(decel_mps2=[0.0, 1.0, 2.0, 2.5, 2.5])
+    # The threshold is exactly 0.25 g = 2.4525 m/s^2.
+    assert FALSE_ACTIVATION_DECEL_MPS2 == pytest.approx(2.4525, abs=1e-12)
+    below = _trace(decel_mps2=[0.0, 1.0, 2.0, 2.452, 2.452])
+    assert not episode_record(below, "parked", "ttc", threat_expected=False)["false_activation"]
+    at = _trace(decel_mps2=[0.0, 1.0, 2.0, 2.4525, 2.4525])
     assert episode_record(at, "parked", "ttc", threat_expected=False)["false_activation"]
 
 
