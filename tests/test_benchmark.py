@@ -245,3 +245,13 @@ def test_ray_backend_gives_the_process_backends_records():
     finally:
         ray.shutdown()
     assert remote == local
+
+
+def test_cli_takes_the_backend_and_the_ray_address_and_defaults_to_three_seeds():
+    from train import cli
+
+    args = cli.build_parser("benchmark").parse_args(
+        ["benchmark", "--backend", "ray", "--ray-address", "ray://head:10001"])
+    assert (args.backend, args.ray_address, args.seeds) == ("ray", "ray://head:10001", 3)
+    with pytest.raises(SystemExit):
+        cli.build_parser("benchmark").parse_args(["benchmark", "--backend", "threads"])

@@ -759,3 +759,20 @@ def test_a_stopped_car_too_close_to_stop_for_is_physically_unavoidable():
     # On a wet road (mu 0.5) 20 m is no longer enough.
     wet = GroundTruth(EgoVehicle(VehicleParams(mu=0.5), 0.05, v), Traffic([car(20.0)]), 4.5, 1.8)
     assert physically_unavoidable(wet)
+
+
+def test_ttc_stage_demand_follows_what_a_wet_road_gives():
+    # PB1 held on a road that gives half the nominal limit (the env maps an action to
+    # that share of the real limit): once the car's own deceleration shows it, the
+    # controller asks for twice the fraction, so PB1 delivers its 3.8 m/s^2 again.
+    c = TtcAebController(TtcAebConfig(persistence=NOW))
+    real_limit = 0.5 * MAX_BRAKE
+    decel, fractions = 0.0, []
+    for _ in range(40):
+        a = c.act(make_obs(20.0, [{"x": 100.0, "vx": -20.0}], ego_decel=decel))  # TTC 5 s
+        fractions.append(float(a[0]))
+        decel = action_to_decel(a, real_limit)
+    assert c.stage == PB1
+    assert fractions[0] == pytest.approx(3.8 / 9.8, rel=1e-3)
+    assert c.brake_estimate.limit_mps2 == pytest.approx(real_limit, rel=1e-3)
+    assert decel == pytest.approx(3.8 / 9.8 * MAX_BRAKE, rel=1e-3)
