@@ -1,24 +1,30 @@
 """Run every scenario x controller x seed, score each episode, tabulate and plot.
 
-``run_benchmark(suite, controllers, radar, seeds, out_dir, n_workers)`` spreads
-the episodes over worker processes (multiprocessing, "spawn", one torch thread
-each) with a tqdm progress bar and returns one record per episode (the
-DESIGN.md fields from ``train.scoring`` plus suite, seed, radar, scenario
-family and variant, speeds, the threat label, Euro NCAP-style points and the
-NeuroNCAP score). Results are ordered by (scenario, controller, seed) whatever
-the scheduling, and every episode is seeded, so the output is the same for the
-same seeds. With ``out_dir`` it writes:
+``run_benchmark(suite, controllers, radar, seeds, out_dir, n_workers, backend,
+ray_address)`` spreads the episodes over worker processes (``backend="process"``:
+multiprocessing, "spawn", one torch thread each) or Ray tasks
+(``backend="ray"``) with a tqdm progress bar and returns one record per
+episode (the fields of ``train.scoring`` plus suite, seed, radar, friction,
+scenario family and variant, speeds, the threat label, Euro NCAP-style points
+and the NeuroNCAP score). Deployable controllers get the observation only; the
+oracle alone gets the ground truth. Results are ordered by (scenario,
+controller, seed) whatever the scheduling or the backend, and every episode is
+seeded, so the output is the same for the same arguments. Three seeds by
+default. With ``out_dir`` it writes, each file atomically and in this order:
 
-- ``benchmark.json``: the list of records;
-- ``benchmark.md``: per suite and controller: collision rate with a Wilson
-  interval, mean impact speed, Euro NCAP-style points, false-activation rate,
-  median warning and brake-onset TTC, mean peak deceleration and jerk; and a
-  paired table against the staged TTC AEB on the runs both avoid;
 - ``outcome_grid.png``: speed x scenario variant per controller, coloured like
   the Euro NCAP result grids (the worst seed of each cell);
 - ``time_series.png``: gap, speed and deceleration of one scenario for every
   controller;
-- ``metrics.png``: bars per metric and controller.
+- ``metrics.png``: bars per metric and controller;
+- ``benchmark.md``: per suite and controller: the composite score, collision,
+  false-activation and nuisance-braking rates with Wilson intervals, the
+  unavoidable runs, mean impact speed, Euro NCAP-style points, brake onset
+  against the oracle's, stop gap, speed loss, peak deceleration and jerk; the
+  failures by scenario family and friction; per-seed outcomes where the seeds
+  disagree; and a paired table against the staged TTC AEB on the runs both avoid;
+- ``benchmark.json``: the list of records, last, so that it is never newer
+  than the plots beside it.
 """
 
 from __future__ import annotations
