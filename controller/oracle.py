@@ -45,7 +45,7 @@ import numpy as np
 
 from controller.base import Controller, decel_to_action, register_controller
 from env.traffic import Traffic
-from env.vehicle import EgoVehicle
+from env.vehicle import EgoVehicle, VehicleCapability
 from radar.validation import require_range
 
 #: How closely the mirror's in-path gap must follow the env's (m).
@@ -177,7 +177,7 @@ class OracleController(Controller):
         self.rollouts = 0  # "wait one cycle, then brake" rollouts (the bound skips the rest)
         self.coast_rollouts = 0  # "keep coasting" rollouts while latched
 
-    def reset(self, capability: Any = None) -> None:
+    def reset(self, capability: VehicleCapability | None = None) -> None:
         super().reset(capability)
         self.engaged = False
         self.rollouts = 0
