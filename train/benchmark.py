@@ -163,15 +163,16 @@ def _seeds(seeds: int | Sequence[int]) -> list[int]:
 
 def pick_showcase(pairs: Sequence[tuple[str, Any]]) -> str:
     """The scenario drawn in the time-series plot: a threat run nearest 50 km/h
-    (CCRs at full overlap first)."""
+    (CCRs at full overlap on a dry road, started at TTC 4 s, first)."""
     threat = [s for _, s in pairs if s.threat_expected] or [s for _, s in pairs]
 
-    def key(s: Any) -> tuple[float, int, int]:
+    def key(s: Any) -> tuple[float, int, int, int]:
         full_overlap = dict(s.params).get("overlap_pct", 100.0) == 100.0
         return (
             abs(s.ego_speed_kph - 50.0),
             0 if s.family == "CCRs" else 1,
             0 if full_overlap else 1,
+            0 if s.mu == 1.0 and dict(s.params).get("start_ttc_s", 4.0) == 4.0 else 1,
         )
 
     return min(threat, key=key).name
