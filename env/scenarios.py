@@ -9,9 +9,19 @@ from a few parameters, and remember both, so ``get_scenario(name, **params)``
 can rebuild one with any parameter changed.
 
 Protocol facts (../shared/REFERENCES.md): Euro NCAP CCRs/CCRm runs start at
-TTC 4 s; CCRb starts with both cars at 50 km/h and a 12 or 40 m gap; FMVSS 127
-stopped, slower and braking leads; the false-activation scenes are where
-braking is wrong (``threat_expected`` False).
+TTC 4 s, at -75/-50/+50/+75/100 % overlap; CCRb starts with both cars at
+50 km/h and a 12 or 40 m gap; the Euro NCAP AEB Car-to-Car test protocol,
+2026 version, extends CCRm to 130 km/h (20 and 70 km/h targets) and CCRb to
+30-130 km/h at 1 s headway and 4 m/s^2; FMVSS 127 (49 CFR 571.127) has
+stopped, slower and braking leads and a pass-between-parked-cars
+false-activation test; the false-activation scenes are where braking is wrong
+(``threat_expected`` False).
+
+Suites (``SUITE_NAMES``, the one list every user imports): the parts
+``euroncap``, ``euroncap_2026``, ``fmvss127``, ``friction`` (wet mu 0.5/0.7,
+snow 0.3), ``false_activation``, ``cut_in_out``, ``traffic`` and
+``early_start`` (TTC 8 s); ``default`` (= ``all``) is every part, each
+scenario once; ``quick`` (``QUICK_SCENARIOS``) is what ``make demo`` runs.
 """
 
 from __future__ import annotations
