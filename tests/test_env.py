@@ -20,7 +20,8 @@ from env.observation import (
     tracks_to_observation,
 )
 from env.scenarios import Scenario, get_scenario
-from env.traffic import Agent, Braking, G, Traffic, car, kph
+from env.traffic import Agent, Braking, G, Traffic, car
+from env.traffic import kph_to_mps as kph
 from radar.base import RadarFrontEnd
 from radar.detections import Detections
 from radar.tracking import KalmanTracker, Tracks
