@@ -191,7 +191,7 @@ def test_a_kill_while_plotting_leaves_the_old_json_and_table(records, tmp_path, 
     assert not list(tmp_path.glob("*.tmp*")) and not list(tmp_path.glob(".*"))
 
 
-def test_out_that_is_a_file_fails_before_any_episode(tmp_path, monkeypatch):
+def test_out_that_is_a_file_fails_before_any_episode(tmp_path, monkeypatch, capsys):
     import train.benchmark as tb
     from train import cli
 
@@ -203,8 +203,10 @@ def test_out_that_is_a_file_fails_before_any_episode(tmp_path, monkeypatch):
     target.write_text("[]")
     with pytest.raises(ValueError, match="not a directory"):
         tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, out_dir=target, n_workers=1)
-    with pytest.raises(SystemExit, match="not a directory"):
+    with pytest.raises(SystemExit) as exit_info:
         cli.main(["benchmark", "--suite", "CCRs_30kph_100pct", "--out", str(target)])
+    assert exit_info.value.code == 1  # one line on stderr, no traceback
+    assert "not a directory" in capsys.readouterr().err
     with pytest.raises(ValueError, match="backend"):
         tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], backend="threads")
 

@@ -28,11 +28,7 @@ PICKLED_SHA256 = "33971100cc5ecb1862001942603fa24479f5ef47373f8766b9f3a0c3f59264
 
 
 def act(ctrl: LearnedController, obs: np.ndarray) -> np.ndarray:
-    """``ctrl.act`` whether it takes (obs) or (obs, info)."""
-    import inspect
-
-    n = len(inspect.signature(ctrl.act).parameters)
-    return ctrl.act(obs) if n == 1 else ctrl.act(obs, {})
+    return ctrl.act(obs)
 
 
 def test_the_converted_policy_acts_exactly_as_the_pickled_one_did():
