@@ -342,7 +342,7 @@ class RadarBrakeEnv(gym.Env):
                                dead_time_s=sc.dead_time_s, max_brake_mps2=sc.max_brake_mps2)
         self._ego = EgoVehicle(params, self.dt, sc.ego_speed_mps)
         self._brake_limit = params.brake_limit_mps2
-        self._radar = self.radar_pool.get(sc.noise_figure_offset_db)
+        self._radar = self.radar_pool.get(sc.noise_figure_offset_db, sc.radar_faults)
         self._radar.reset()
         self.tracker.reset()
         self._v_start = sc.ego_speed_mps

@@ -32,6 +32,7 @@ from typing import Any
 import yaml
 
 from env.traffic import BEHAVIOURS, Agent
+from radar.faults import RadarFaults
 
 if typing.TYPE_CHECKING:
     from env.scenarios import Scenario
@@ -180,6 +181,15 @@ def _check_agents(path: str, agents: Any) -> None:
         _check_fields(f"{path}[{i}]", a, Agent, {"behaviour": _check_behaviour}, "an agent")
 
 
+def _check_faults(path: str, value: Any) -> None:
+    if value is None:
+        return
+    try:
+        RadarFaults.from_dict(value)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
 def _scenarios():
     """env.scenarios, imported on use: it re-exports this module's functions."""
     from env import scenarios
@@ -202,7 +212,8 @@ def _check_entry(path: str, entry: Any) -> None:
         return
     if "agents" in entry:
         _check_fields(path, entry, _scenarios().Scenario,
-                      {"agents": _check_agents, "params": _check_number_map}, "a scenario")
+                      {"agents": _check_agents, "params": _check_number_map,
+                       "radar_faults": _check_faults}, "a scenario")
         return
     extra = sorted(set(entry) - {"family", "name", "params"})
     if extra:

@@ -56,6 +56,7 @@ from env.traffic import (
     require_agents,
 )
 from env.vehicle import VehicleCapability, VehicleParams
+from radar.faults import RadarFaults
 from radar.validation import require_generator, require_range, require_real
 
 # --------------------------------------------------------------------------- the spec
@@ -74,6 +75,9 @@ class Scenario:
     - ``threat_expected``: an in-path object closes on the ego within the run
       if it does not brake (the false-activation label).
     - ``family`` / ``params``: how the library built it ("" / () for a custom one).
+    - ``radar_faults``: a ``radar.RadarFaults`` the radar suffers in this run
+      (None: the env's ``radar_faults``, healthy by default); YAML gives it as
+      a mapping of its fields.
     """
 
     name: str
@@ -92,6 +96,7 @@ class Scenario:
     family: str = ""
     params: tuple[tuple[str, float], ...] = ()
     description: str = ""
+    radar_faults: RadarFaults | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -123,6 +128,11 @@ class Scenario:
         if not isinstance(self.family, str) or not isinstance(self.description, str):
             raise ValueError("Scenario.family and Scenario.description must be strings")
         set_(self, "params", _require_params(self.params))
+        if isinstance(self.radar_faults, Mapping):
+            set_(self, "radar_faults", RadarFaults.from_dict(dict(self.radar_faults)))
+        elif self.radar_faults is not None and not isinstance(self.radar_faults, RadarFaults):
+            raise ValueError(f"Scenario.radar_faults must be a radar.RadarFaults, a mapping of "
+                             f"its fields or None, got {self.radar_faults!r}")
         for i, a in enumerate(self.agents):
             lateral = abs(a.y_m) < 0.5 * (a.width_m + self.ego_width_m)
             if lateral and a.x_m <= 0.0 and a.x_m + a.length_m >= -self.ego_length_m:
@@ -156,6 +166,8 @@ class Scenario:
                 v = [a.to_dict() for a in v]
             elif f.name == "params":
                 v = dict(v)
+            elif f.name == "radar_faults" and v is not None:
+                v = v.to_dict()
             out[f.name] = v
         return out
 

@@ -151,8 +151,12 @@ class RadarFaults:
         return (10.0 ** (-db / 20.0)).astype(np.float32)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (for YAML, JSON records)."""
-        return dataclasses.asdict(self)
+        """Plain data (for YAML, JSON records): sequences as lists."""
+        out = dataclasses.asdict(self)
+        out["interferers"] = [dict(i) for i in out["interferers"]]
+        if isinstance(out["blockage_db"], tuple):
+            out["blockage_db"] = list(out["blockage_db"])
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RadarFaults:

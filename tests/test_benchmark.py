@@ -257,3 +257,21 @@ def test_cli_takes_the_backend_and_the_ray_address_and_defaults_to_three_seeds()
     assert (args.backend, args.ray_address, args.seeds) == ("ray", "ray://head:10001", 3)
     with pytest.raises(SystemExit):
         cli.build_parser("benchmark").parse_args(["benchmark", "--backend", "threads"])
+
+
+def test_fault_conditions_run_over_the_grid_and_are_scored_apart(tmp_path):
+    import train.benchmark as tb
+    from radar import RadarFaults
+
+    records = tb.run_benchmark("CCRs_30kph_100pct", ["ttc", "oracle"], seeds=1, n_workers=1,
+                               progress=False, faults="none,dropout30")
+    assert [(r["faults"], r["controller"]) for r in records] == [
+        ("none", "ttc"), ("none", "oracle"), ("dropout30", "ttc"), ("dropout30", "oracle")]
+    # The oracle reads truth, so the radar's faults leave its run unchanged.
+    assert records[1]["min_gap_m"] == records[3]["min_gap_m"]
+    rows = {(r["suite"], r["controller"]) for r in tb.summarize(records)}
+    assert any(s.endswith("[dropout30]") and c == "ttc" for s, c in rows)
+    with pytest.raises(ValueError, match="unknown radar fault preset 'mud'"):
+        tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, n_workers=1, faults="mud")
+    custom = tb.resolve_faults([RadarFaults(blockage_db=6.0), "none"])
+    assert [n for n, _ in custom] == ["custom0", "none"]

@@ -79,6 +79,31 @@ class Job:
     radar: str
     seed: int
     keep_trace: bool
+    faults: Any = None  # radar.RadarFaults (None: healthy, or the scenario's own)
+    faults_name: str = "none"
+
+
+def resolve_faults(faults: Any) -> list[tuple[str, Any]]:
+    """(name, RadarFaults or None) conditions from None, a preset name (or "a,b"), a
+    ``RadarFaults``, or a list of these; None and "none" mean a healthy radar."""
+    from radar.faults import RadarFaults, parse_fault_presets
+
+    if faults is None:
+        return [("none", None)]
+    items = faults if isinstance(faults, list | tuple) else [faults]
+    out: list[tuple[str, Any]] = []
+    for i, item in enumerate(items):
+        if isinstance(item, str):
+            out += [(n, None if f.healthy else f) for n, f in parse_fault_presets(item)]
+        elif isinstance(item, RadarFaults):
+            out.append(("none" if item.healthy else f"custom{i}", None if item.healthy else item))
+        else:
+            raise ValueError(f"run_benchmark.faults must be preset names or radar.RadarFaults, "
+                             f"got {item!r}")
+    names = [n for n, _ in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f"run_benchmark.faults names a condition twice: {names}")
+    return out
 
 
 def resolve_suite(suite: str | Sequence[Any]) -> list[tuple[str, Any]]:
@@ -243,7 +268,7 @@ def run_episode(job: Job) -> dict[str, Any]:
     from env.brake_env import RadarBrakeEnv
 
     controller = _controller_for(job)
-    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar)
+    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults)
     try:
         obs, info = env.reset(seed=job.seed)
         controller.reset(job.scenario.capability)
@@ -283,7 +308,7 @@ def run_episode(job: Job) -> dict[str, Any]:
         impact_speed_kph=impact,
         unavoidable=unavoidable,
         extra={"suite": job.suite, "seed": job.seed, "radar": job.radar, "mu": job.scenario.mu,
-               **facts},
+               "faults": job.faults_name, **facts},
     )
     record.update(_points(record))
     record["steps"] = len(rows) - 1
@@ -349,6 +374,7 @@ def run_benchmark(
     progress: bool = True,
     backend: str = "process",
     ray_address: str | None = None,
+    faults: Any = None,
 ) -> list[dict[str, Any]]:
     """Every scenario x controller x seed; records in (scenario, controller, seed) order.
 
@@ -356,7 +382,10 @@ def run_benchmark(
     multiprocessing pool of ``n_workers`` (None = every core; 1 runs in this
     process); "ray" makes each episode a Ray task, on a local Ray started with
     ``n_workers`` CPUs, on the cluster at ``ray_address``, or on the Ray this
-    process already initialised. The records are the same either way. With
+    process already initialised. The records are the same either way.
+    ``faults``: a ``radar.RadarFaults``, a preset name (``radar.FAULT_PRESETS``),
+    or a list of either, each run over the whole grid (records carry its name
+    in ``faults``; a scenario's own ``radar_faults`` win over "none"). With
     ``out_dir`` the JSON, the Markdown table and the plots are written there
     (``write_outputs``); a path that exists and is not a directory fails
     before any episode runs.
@@ -371,23 +400,28 @@ def run_benchmark(
     pairs = resolve_suite(suite)
     ctrls = resolve_controllers(controllers)
     seed_list = _seeds(seeds)
+    conditions = resolve_faults(faults)
     show = showcase or pick_showcase(pairs)
     jobs: list[Job] = []
-    for suite_name, scenario in pairs:
-        for name, kwargs in ctrls:
-            for seed in seed_list:
-                jobs.append(
-                    Job(
-                        index=len(jobs),
-                        suite=suite_name,
-                        scenario=scenario,
-                        controller=name,
-                        controller_kwargs=tuple(sorted(kwargs.items())),
-                        radar=radar,
-                        seed=seed,
-                        keep_trace=scenario.name == show and seed == seed_list[0],
+    for fault_name, fault in conditions:
+        for suite_name, scenario in pairs:
+            for name, kwargs in ctrls:
+                for seed in seed_list:
+                    jobs.append(
+                        Job(
+                            index=len(jobs),
+                            suite=suite_name,
+                            scenario=scenario,
+                            controller=name,
+                            controller_kwargs=tuple(sorted(kwargs.items())),
+                            radar=radar,
+                            seed=seed,
+                            keep_trace=(scenario.name == show and seed == seed_list[0]
+                                        and fault_name == conditions[0][0]),
+                            faults=fault,
+                            faults_name=fault_name,
+                        )
                     )
-                )
     workers = (os.cpu_count() or 1) if n_workers is None else int(n_workers)
     if workers < 1:
         raise ValueError(f"run_benchmark.n_workers must be >= 1, got {n_workers!r}")
@@ -405,6 +439,7 @@ def run_benchmark(
             "controllers": [n for n, _ in ctrls],
             "radar": radar,
             "seeds": seed_list,
+            "faults": [n for n, _ in conditions],
             "episodes": len(records),
             "showcase": show,
         }
@@ -527,11 +562,16 @@ def _ci(k: int, n: int) -> tuple[float, float] | None:
 def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """One row per (suite, controller), in first-seen order, plus an "all" row per controller.
 
-    Every rate comes with its 95 % Wilson interval (``*_ci``).
+    Every rate comes with its 95 % Wilson interval (``*_ci``). Records of
+    radar-fault conditions other than "none" form suites of their own,
+    named ``suite [faults]``.
     """
     groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
     for r in records:
-        groups.setdefault((r.get("suite", "custom"), r["controller"]), []).append(r)
+        suite_name = r.get("suite", "custom")
+        if r.get("faults", "none") != "none":
+            suite_name = f"{suite_name} [{r['faults']}]"
+        groups.setdefault((suite_name, r["controller"]), []).append(r)
     suites = list(dict.fromkeys(s for s, _ in groups))
     if len(suites) > 1:
         for r in records:

@@ -59,6 +59,10 @@ def add_common_arguments(
         help="with --backend ray: the address of a running Ray cluster (default: start a "
         "local Ray with --workers CPUs)",
     )
+    parser.add_argument(
+        "--faults", default=None, metavar="PRESET[,PRESET]",
+        help="radar fault presets to run, each over the whole grid (radar.FAULT_PRESETS: "
+             "none, dropout30, blockage12, interferer1, ...); default: a healthy radar")
     parser.add_argument("--out", default=out, help=f"output directory (default {out})")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -94,6 +98,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             backend=args.backend,
             ray_address=args.ray_address,
+            faults=args.faults,
         )
     except ValueError as err:
         raise SystemExit(f"radarbrake: error: {err}") from None

@@ -272,10 +272,14 @@ def compare_with_oracle(
     records: list[dict[str, Any]], oracle: str = "oracle"
 ) -> list[dict[str, Any]]:
     """Fill ``onset_vs_oracle_s`` and ``nuisance_braking`` from the oracle's run of the same
-    scenario and seed (module docstring); records without one keep None. In place; returned."""
-    ref = {(r["scenario"], r.get("seed")): r for r in records if r["controller"] == oracle}
+    scenario, seed and radar-fault condition (module docstring); records without one keep
+    None. In place; returned."""
+    def key(r: Mapping[str, Any]) -> tuple:
+        return r["scenario"], r.get("seed"), r.get("faults", "none")
+
+    ref = {key(r): r for r in records if r["controller"] == oracle}
     for r in records:
-        o = ref.get((r["scenario"], r.get("seed")))
+        o = ref.get(key(r))
         if o is None:
             continue
         onset, o_onset = r["brake_onset_time_s"], o["brake_onset_time_s"]
