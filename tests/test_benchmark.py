@@ -275,3 +275,18 @@ def test_fault_conditions_run_over_the_grid_and_are_scored_apart(tmp_path):
         tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, n_workers=1, faults="mud")
     custom = tb.resolve_faults([RadarFaults(blockage_db=6.0), "none"])
     assert [n for n, _ in custom] == ["custom0", "none"]
+
+
+def test_radar_overrides_reach_the_env_and_fail_fast():
+    import train.benchmark as tb
+
+    with pytest.raises(ValueError, match="radar_overrides"):
+        tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, n_workers=1,
+                         radar_overrides={"no_such_field": 1})
+    with pytest.raises(ValueError, match="interference_mitigation"):
+        tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, n_workers=1,
+                         radar_overrides={"interference_mitigation": "clip"})
+    recs = tb.run_benchmark("CCRs_30kph_100pct", ["ttc"], seeds=1, n_workers=1, progress=False,
+                            faults="interferer1",
+                            radar_overrides={"interference_mitigation": "zero"})
+    assert recs[0]["faults"] == "interferer1" and not recs[0]["collided"]

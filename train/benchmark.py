@@ -81,6 +81,19 @@ class Job:
     keep_trace: bool
     faults: Any = None  # radar.RadarFaults (None: healthy, or the scenario's own)
     faults_name: str = "none"
+    radar_overrides: tuple[tuple[str, Any], ...] = ()
+
+
+def _check_radar(radar: str, overrides: Mapping[str, Any] | None) -> None:
+    """Build the radar once here, so a bad name or config field fails before any episode."""
+    from radar.registry import make_radar
+
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ValueError(f"run_benchmark.radar_overrides must be a mapping, got {overrides!r}")
+    try:
+        make_radar(radar, **dict(overrides or {}))
+    except TypeError as exc:
+        raise ValueError(f"run_benchmark.radar_overrides: {exc}") from None
 
 
 def resolve_faults(faults: Any) -> list[tuple[str, Any]]:
@@ -268,7 +281,8 @@ def run_episode(job: Job) -> dict[str, Any]:
     from env.brake_env import RadarBrakeEnv
 
     controller = _controller_for(job)
-    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults)
+    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults,
+                        radar_overrides=dict(job.radar_overrides) or None)
     try:
         obs, info = env.reset(seed=job.seed)
         controller.reset(job.scenario.capability)
@@ -375,6 +389,7 @@ def run_benchmark(
     backend: str = "process",
     ray_address: str | None = None,
     faults: Any = None,
+    radar_overrides: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Every scenario x controller x seed; records in (scenario, controller, seed) order.
 
@@ -385,7 +400,9 @@ def run_benchmark(
     process already initialised. The records are the same either way.
     ``faults``: a ``radar.RadarFaults``, a preset name (``radar.FAULT_PRESETS``),
     or a list of either, each run over the whole grid (records carry its name
-    in ``faults``; a scenario's own ``radar_faults`` win over "none"). With
+    in ``faults``; a scenario's own ``radar_faults`` win over "none").
+    ``radar_overrides``: config fields of the named radar (e.g.
+    ``{"interference_mitigation": "zero"}``), the same for every run. With
     ``out_dir`` the JSON, the Markdown table and the plots are written there
     (``write_outputs``); a path that exists and is not a directory fails
     before any episode runs.
@@ -401,6 +418,7 @@ def run_benchmark(
     ctrls = resolve_controllers(controllers)
     seed_list = _seeds(seeds)
     conditions = resolve_faults(faults)
+    _check_radar(radar, radar_overrides)
     show = showcase or pick_showcase(pairs)
     jobs: list[Job] = []
     for fault_name, fault in conditions:
@@ -420,6 +438,7 @@ def run_benchmark(
                                         and fault_name == conditions[0][0]),
                             faults=fault,
                             faults_name=fault_name,
+                            radar_overrides=tuple(sorted((radar_overrides or {}).items())),
                         )
                     )
     workers = (os.cpu_count() or 1) if n_workers is None else int(n_workers)
@@ -440,6 +459,7 @@ def run_benchmark(
             "radar": radar,
             "seeds": seed_list,
             "faults": [n for n, _ in conditions],
+            "radar_overrides": dict(radar_overrides or {}),
             "episodes": len(records),
             "showcase": show,
         }
