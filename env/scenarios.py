@@ -42,6 +42,7 @@ from env.traffic import (
     POST_RCS_DBSM,
     Agent,
     Braking,
+    Stationary,
     ConstantSpeed,
     CutIn,
     CutOut,
@@ -363,6 +364,24 @@ def _build_parked_cars(p: dict[str, float]) -> dict[str, Any]:
     return dict(agents=agents, duration_s=_pass_duration(gap, v), threat_expected=False)
 
 
+def _build_plate(p: dict[str, float]) -> dict[str, Any]:
+    v = kph_to_mps(p["ego_speed_kph"])
+    gap = v * p["start_ttc_s"]
+    plate = Agent(x_m=gap, y_m=0.0, length_m=p["length_m"], width_m=p["width_m"],
+                  rcs_dbsm=p["rcs_dbsm"], kind="plate", behaviour=Stationary(),
+                  label="trench_plate")
+    return dict(agents=(plate,), duration_s=_pass_duration(gap, v), threat_expected=False)
+
+
+def _build_gantry(p: dict[str, float]) -> dict[str, Any]:
+    v = kph_to_mps(p["ego_speed_kph"])
+    gap = v * p["start_ttc_s"]
+    gantry = Agent(x_m=gap, y_m=0.0, length_m=1.0, width_m=p["width_m"],
+                   rcs_dbsm=p["rcs_dbsm"], kind="gantry", behaviour=Stationary(),
+                   label="sign_gantry")
+    return dict(agents=(gantry,), duration_s=_pass_duration(gap, v), threat_expected=False)
+
+
 def _build_posts(p: dict[str, float]) -> dict[str, Any]:
     v = kph_to_mps(p["ego_speed_kph"])
     duration = p["duration_s"]
@@ -571,6 +590,21 @@ FAMILIES: dict[str, Family] = {
                "False activation (FMVSS 127 pass-through): driving between two parked cars "
                "with clearance_m between their facing sides (4.5 m: unverified default).",
                {"ego_speed_kph": (5.0, 150.0), "clearance_m": (2.5, 10.0)}),
+        Family("FMVSS127_plate", _build_plate,
+               {"ego_speed_kph": 80.0, "start_ttc_s": 6.0, "length_m": 3.7, "width_m": 2.4,
+                "rcs_dbsm": 5.0},
+               (("ego_speed_kph", "kph"),),
+               "False activation (FMVSS 127): a steel trench plate on the lane, driven "
+               "over (2.4 m x 3.7 m as in NHTSA's earlier CIB procedure; unverified for "
+               "FMVSS 127; 5 dBsm, an assumption).",
+               {"ego_speed_kph": (5.0, 150.0), "length_m": (0.5, 10.0),
+                "width_m": (0.5, 5.0)}),
+        Family("FA_gantry", _build_gantry,
+               {"ego_speed_kph": 80.0, "start_ttc_s": 6.0, "width_m": 16.0, "rcs_dbsm": 25.0},
+               (("ego_speed_kph", "kph"),),
+               "False activation: an overhead sign gantry (beam at 5.5 m) across the road, "
+               "driven under.",
+               {"ego_speed_kph": (5.0, 150.0), "width_m": (1.0, 30.0)}),
         Family("FA_roadside_posts", _build_posts,
                {"ego_speed_kph": 80.0, "spacing_m": 8.0, "offset_m": 4.0, "sides": 1.0,
                 "duration_s": 6.0, "rcs_dbsm": POST_RCS_DBSM},
@@ -687,14 +721,15 @@ def _euroncap_2026() -> list[Scenario]:
 
 
 def _fmvss127() -> list[Scenario]:
-    """FMVSS 127 (49 CFR 571.127) lead-vehicle tests and its pass-between false-activation
-    test (two parked cars, 80 km/h)."""
+    """FMVSS 127 (49 CFR 571.127) lead-vehicle tests and its false-activation tests at
+    80 km/h: driving between two parked cars, and over a steel trench plate."""
     out = [FAMILIES["FMVSS127_stopped"].make(ego_speed_kph=v) for v in range(10, 110, 10)]
     out += [FAMILIES["FMVSS127_slower"].make(ego_speed_kph=v) for v in range(40, 110, 10)]
     out += [FAMILIES["FMVSS127_braking"].make(ego_speed_kph=v, gap_m=g, decel_g=a)
             for v in (50, 80, 100) for g in (12, 40) for a in (0.3, 0.5)]
     out += [FAMILIES["FA_parked_cars"].make(name="FMVSS127_pass_between_80kph",
                                              ego_speed_kph=80.0, clearance_m=4.5)]
+    out += [FAMILIES["FMVSS127_plate"].make(ego_speed_kph=80.0)]
     return out
 
 
@@ -725,6 +760,8 @@ def _false_activation() -> list[Scenario]:
     out += [FAMILIES["FA_oncoming"].make(ego_speed_kph=v, oncoming_speed_kph=v)
             for v in (50, 80, 100)]
     out += [FAMILIES["FA_abreast"].make(ego_speed_kph=v) for v in (40, 60, 80)]
+    out += [FAMILIES["FA_gantry"].make(ego_speed_kph=v) for v in (60, 100)]
+    out += [FAMILIES["FMVSS127_plate"].make(ego_speed_kph=v) for v in (50, 110)]
     out += [FAMILIES["CutIn"].make(name=f"CutIn_{v}kph_faster_{v + 20}kph", ego_speed_kph=v,
                                    cut_in_speed_kph=v + 20, headway_s=1.0)
             for v in (40, 60, 80)]
@@ -792,7 +829,7 @@ QUICK_SCENARIOS: tuple[str, ...] = (
     "CCRm_100kph_70kph_target_start_ttc_s=8", "CCRs_50kph_100pct_start_ttc_s=8",
     "FA_adjacent_stopped_80kph", "FA_parked_cars_80kph", "FA_abreast_60kph",
     "FA_roadside_posts_80kph", "FA_oncoming_50kph", "LeadPullingAway_60kph_80kph",
-    "CutIn_60kph_faster_80kph",
+    "CutIn_60kph_faster_80kph", "FMVSS127_plate_80kph", "FA_gantry_100kph",
 )
 
 

@@ -284,7 +284,14 @@ class _AgentState:
 
 # --------------------------------------------------------------------------- agents
 
-KINDS = ("vehicle", "post")
+KINDS = ("vehicle", "post", "plate", "gantry")
+#: Radar return height (centre above the road, m) and vertical extent of the kinds
+#: the ego does not hit: a steel trench plate on the road (FMVSS 127's
+#: false-activation test, 25 mm thick) and an overhead sign gantry (its beam at
+#: 5.5 m). Vehicles and posts use the radar's car defaults (``radar.scene``).
+RETURN_HEIGHT_M: dict[str, tuple[float, float]] = {"plate": (0.0, 0.025), "gantry": (5.5, 1.0)}
+#: The kinds the ego can drive over or under: never contact, never the lead.
+DRIVABLE_KINDS = frozenset(RETURN_HEIGHT_M)
 
 
 @dataclass(frozen=True)
@@ -292,7 +299,10 @@ class Agent:
     """One road user or roadside object at t = 0 (road frame, see the module doc).
 
     ``kind`` "vehicle" shows the radar its whole rear face (``width_m`` spread
-    over beams); "post" is a point reflector.
+    over beams); "post" is a point reflector; "plate" (a steel plate on the
+    road) and "gantry" (an overhead sign gantry, up to 30 m wide) show their
+    width at their own height (``RETURN_HEIGHT_M``) and are driven over or
+    under, never hit.
     """
 
     x_m: float
@@ -311,7 +321,7 @@ class Agent:
             ("y_m", -50.0, 50.0, False),
             ("speed_mps", -70.0, 70.0, False),
             ("length_m", 0.0, 30.0, True),
-            ("width_m", 0.0, 5.0, True),
+            ("width_m", 0.0, 30.0 if self.kind == "gantry" else 5.0, True),
             ("rcs_dbsm", -40.0, 50.0, False),
         ):
             value = require_range("Agent", name, getattr(self, name), lo, hi, lo_open=lo_open)
@@ -335,8 +345,8 @@ class Agent:
 
     @property
     def radar_width_m(self) -> float:
-        """Width of the face shown to the radar: the rear face for vehicles, 0 for posts."""
-        return self.width_m if self.kind == "vehicle" else 0.0
+        """Width of the face shown to the radar: 0 for posts, the whole width otherwise."""
+        return 0.0 if self.kind == "post" else self.width_m
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -452,7 +462,7 @@ class LeadTruth:
 
 
 def _trusted_target(x: float, y: float, vx: float, vy: float, rcs_dbsm: float,
-                    width_m: float) -> Target:
+                    width_m: float, height: tuple[float, float] | None = None) -> Target:
     """A Target built without re-running its validation (about 8 us a target, per step).
 
     Everything here derives from validated Agents: finite floats, RCS within
@@ -462,6 +472,8 @@ def _trusted_target(x: float, y: float, vx: float, vy: float, rcs_dbsm: float,
     """
     t = object.__new__(Target)
     t.__dict__.update(x=x, y=y, vx=vx, vy=vy, rcs_dbsm=rcs_dbsm, width_m=width_m)
+    if height is not None:  # otherwise the Target's car defaults
+        t.__dict__.update(z_m=height[0], height_m=height[1])
     return t
 
 
@@ -485,6 +497,8 @@ class Traffic:
         self.width = [a.width_m for a in self.agents]
         self.rcs_dbsm = [a.rcs_dbsm for a in self.agents]
         self.radar_width = [a.radar_width_m for a in self.agents]
+        self.return_height = [RETURN_HEIGHT_M.get(a.kind) for a in self.agents]
+        self.drivable = [a.kind in DRIVABLE_KINDS for a in self.agents]
         self._moving = [i for i, a in enumerate(self.agents) if a.behaviour.moves]
         static = sorted((a.x_m, i) for i, a in enumerate(self.agents) if not a.behaviour.moves)
         self._static_x = [x for x, _ in static]
@@ -564,14 +578,16 @@ class Traffic:
             if max(abs(y) - half, 0.0) > rel_x * tan_fov or math.hypot(rel_x, y) > max_range_m:
                 continue
             targets.append(_trusted_target(rel_x, y, self.vx[i] - ego_speed_mps, self.vy[i],
-                                           self.rcs_dbsm[i], 2.0 * half))
+                                           self.rcs_dbsm[i], 2.0 * half,
+                                           self.return_height[i]))
         return Scene(targets)
 
     # ----------------------------------------------------------------- ground truth
 
     def overlaps_laterally(self, i: int, ego_width_m: float) -> bool:
-        """Agent i's footprint overlaps the ego's width (ego on y = 0)."""
-        return abs(self.y[i]) < 0.5 * (self.width[i] + ego_width_m)
+        """Agent i's footprint overlaps the ego's width (ego on y = 0); never for a plate
+        or a gantry, which the ego drives over or under."""
+        return not self.drivable[i] and abs(self.y[i]) < 0.5 * (self.width[i] + ego_width_m)
 
     def may_overlap(self, ego_width_m: float) -> list[int]:
         """Agents that can overlap the ego's width: the moving ones and the stationary
