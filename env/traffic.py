@@ -527,6 +527,7 @@ class Traffic:
         other.agents = self.agents
         other.length, other.width = self.length, self.width
         other.rcs_dbsm, other.radar_width = self.rcs_dbsm, self.radar_width
+        other.return_height, other.drivable = self.return_height, self.drivable
         other._moving, other._static_x, other._static_i = (
             self._moving, self._static_x, self._static_i)
         other._in_lane = self._in_lane  # a cache of facts about the (shared) agents

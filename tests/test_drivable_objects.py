@@ -40,3 +40,10 @@ def test_plate_and_gantry_are_in_the_suites_and_their_heights_reach_the_radar():
     assert not tr.overlaps_laterally(0, 1.8)
     with pytest.raises(ValueError, match="width_m"):
         Agent(x_m=10.0, width_m=16.0, kind="plate", behaviour=Stationary())
+
+
+def test_a_clone_knows_the_drivable_objects():
+    tr = Traffic(get_scenario("FA_gantry_60kph").agents)
+    twin = tr.clone()
+    assert twin.lead(0.0, 16.7, 4.5, 1.8).gap_m == tr.lead(0.0, 16.7, 4.5, 1.8).gap_m
+    assert twin.return_height == tr.return_height and twin.drivable == [True]
