@@ -299,7 +299,7 @@ def test_reward_config_validates():
 def test_scenario_choice_per_reset():
     e = RadarBrakeEnv(scenario="false_activation", radar=BlindRadar())
     names = {e.reset(seed=s)[1]["scenario"] for s in range(30)}
-    assert len(names) > 3 and all(n.startswith(("FA_", "CutIn")) for n in names)
+    assert len(names) > 3 and all(n.startswith(("FA_", "CutIn", "FMVSS127_plate")) for n in names)
     _, info = e.reset(seed=0, options={"scenario": "CCRb_50kph_40m_2mps2"})
     assert info["scenario"] == "CCRb_50kph_40m_2mps2"
     r = RadarBrakeEnv(scenario="random", radar=BlindRadar(), random_families=["CutOut"])

@@ -95,8 +95,9 @@ def test_fmvss127_suite():
         assert x.ego_speed_kph in (50.0, 80.0, 100.0) and lead.x_m in (12.0, 40.0)
         assert lead.behaviour.decel_mps2 / G in (pytest.approx(0.3), pytest.approx(0.5))
         assert lead.speed_mps == pytest.approx(x.ego_speed_mps)
-    (between,) = [x for x in s if not x.threat_expected]
+    between, plate = [x for x in s if not x.threat_expected]
     assert between.name == "FMVSS127_pass_between_80kph" and len(between.agents) == 2
+    assert plate.name == "FMVSS127_plate_80kph" and plate.agents[0].kind == "plate"
 
 
 def test_friction_variants_cover_wet_and_snow_for_ccrs_ccrm_and_fmvss127():
@@ -241,7 +242,8 @@ def test_lookup_by_family_name_and_speed():
     assert odd.agents[0].x_m == pytest.approx(kph_to_mps(52) * 4)
     fm80 = scenarios_for("fmvss127", ego_speed_kph=80)
     assert {s.family for s in fm80} == {"FMVSS127_stopped", "FMVSS127_slower",
-                                        "FMVSS127_braking", "FA_parked_cars"} and len(fm80) == 7
+                                        "FMVSS127_braking", "FA_parked_cars",
+                                        "FMVSS127_plate"} and len(fm80) == 8
     faster = with_ego_speed(get_scenario("CCRs_50kph_100pct"), 70.0)
     assert faster == get_scenario("CCRs_70kph_100pct")
     assert get_scenario("CCRs_50kph_100pct", mu=0.5).name == "CCRs_50kph_100pct_mu=0.5"

@@ -241,6 +241,7 @@ def test_indexed_lookups_match_a_brute_force_search():
         brute.agents, brute.length, brute.width = tr.agents, tr.length, tr.width
         brute.x, brute.y, brute.vx, brute.vy, brute.ax = tr.x, tr.y, tr.vx, tr.vy, tr.ax
         brute.rcs_dbsm, brute.radar_width = tr.rcs_dbsm, tr.radar_width
+        brute.return_height, brute.drivable = tr.return_height, tr.drivable
         brute._moving = list(range(len(agents)))  # everything treated as moving
         brute._static_x, brute._static_i, brute._in_lane = [], [], {}
         width = float(rng.choice([1.8, 2.5]))

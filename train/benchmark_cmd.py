@@ -84,7 +84,8 @@ def run_from_args(args: argparse.Namespace) -> int:
     controllers: list[str | tuple[str, dict]] = []
     for name in (c.strip() for c in args.controllers.split(",") if c.strip()):
         if name == "learned" and args.model is not None:
-            controllers.append(("learned", {"path": args.model}))
+            controllers.append(("learned", {"path": args.model,
+                                            "trust_pickle": bool(args.trust_pickle)}))
         else:
             controllers.append(name)
     try:

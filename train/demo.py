@@ -37,21 +37,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from train import benchmark_cmd, radar_demo
-    from train.benchmark import DEFAULT_SEEDS
 
     print("== 1. radar: one multi-target scene through the FMCW-DBF radar ==")
     radar_demo.run(argparse.Namespace(out=args.out / "radar", seed=0))
     print("\n== 2. benchmark: every controller on the quick suite, three seeds ==")
-    bench_args = argparse.Namespace(
-        suite=args.suite,
-        controllers=DEMO_CONTROLLERS,
-        radar="fmcw_dbf",
-        seeds=DEFAULT_SEEDS,
-        workers=args.workers,
-        model=None,
-        out=str(args.out / "benchmark"),
-        no_progress=args.no_progress,
-        backend="process",
-        ray_address=None,
-    )
+    # The benchmark command's own parser fills every other option with its default.
+    parser = argparse.ArgumentParser(prog="radarbrake demo")
+    benchmark_cmd.add_arguments(parser)
+    bench_args = parser.parse_args(
+        ["--suite", args.suite, "--controllers", DEMO_CONTROLLERS,
+         "--out", str(args.out / "benchmark")]
+        + ([] if args.workers is None else ["--workers", str(args.workers)])
+        + (["--no-progress"] if args.no_progress else []))
     return benchmark_cmd.run_from_args(bench_args)
