@@ -11,7 +11,8 @@ One step (``dt``, the radar cycle, default 50 ms):
 
 The observation (env/observation.py layout) holds only the ego's own speed and
 deceleration and the K most threatening tracks; ground truth is in ``info``
-(INTERFACES.md) and never in the observation.
+(for the reward, the scoring and the oracle's runner; DESIGN.md's public API)
+and never in the observation.
 
 Reward, per step (``RewardConfig``; every term listed in ``info["reward_terms"]``):
 
