@@ -24,11 +24,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from radar.constants import G_MPS2
 from radar.scene import Scene, Target
 from radar.validation import require_choice, require_range
 
 LANE_WIDTH_M = 3.5
-G = 9.81  # m/s^2, as env/vehicle.py
+G = G_MPS2  # one home: radar.constants
 CAR_LENGTH_M = 4.5
 CAR_WIDTH_M = 1.8
 CAR_RCS_DBSM = 10.0

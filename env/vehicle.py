@@ -24,10 +24,8 @@ from functools import lru_cache
 import control
 import numpy as np
 
+from radar.constants import G_MPS2
 from radar.validation import require_int, require_positive, require_range, require_real
-
-#: Standard gravity, m/s^2.
-G_MPS2 = 9.81
 
 
 @dataclass(frozen=True)

@@ -10,5 +10,7 @@ BOLTZMANN_J_PER_K = 1.380649e-23
 T0_K = 290.0
 #: k T0, the thermal noise density at 290 K, W/Hz.
 BOLTZMANN_T0_W_PER_HZ = BOLTZMANN_J_PER_K * T0_K
-#: Standard gravity, m/s^2.
-G_MPS2 = 9.80665
+#: Gravity for the vehicle model, friction limits and the 0.25 g false-activation
+#: criterion, m/s^2: standard gravity (9.80665) to the 9.81 the vehicle models,
+#: scores and published AEB figures use.
+G_MPS2 = 9.81
