@@ -77,6 +77,7 @@ from radar import two_echo
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
+from radar.fmcw_tables import EchoTable, GroupFit, GroupTable, PeakTable
 from radar.phasors import cis
 from radar.registry import register_radar
 from radar.scene import Scene, batch_scatterers
@@ -576,20 +577,16 @@ class FmcwDbfRadar(RadarFrontEnd):
         nb = signals.shape[0]
         power = self._maps(signals)
         peaks = self._level_peaks(power)
-        groups = self._group(power, peaks)
-        echoes = self._refine(signals, groups)
+        label, groups = self._group(power, peaks)
+        echoes, fit = self._refine(signals, groups)
         dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
         if not return_intermediate:
             return dets
-        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
-        by_beam = np.lexsort((peaks["bin"], peaks["beam"], peaks["interval"], peaks["frame"]))
-        inter = [
-            self._intermediate(f, power, peaks, by_beam, groups, echoes, pairs_per_frame[f])
-            for f in range(nb)
-        ]
+        inter = [self._intermediate(f, power, peaks, label, groups, fit, echoes,
+                                    pairs_per_frame[f]) for f in range(nb)]
         return dets, inter
 
-    def _level_peaks(self, power: np.ndarray) -> dict[str, np.ndarray]:
+    def _level_peaks(self, power: np.ndarray) -> PeakTable:
         """Local maxima in beat frequency per beam above the threshold (whole batch at once).
 
         Only cells above the threshold are candidates, so the neighbour tests
@@ -608,7 +605,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         keep = ~self._range_sidelobes(rest * nbeam + j, m, v)
         c, v, rest, j, m = c[keep], v[keep], rest[keep], j[keep], m[keep]
         f, i = np.divmod(rest, 2)
-        return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
+        return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
 
     def _range_sidelobes(self, key: np.ndarray, m: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Peaks that the beat window's sidelobes of a stronger peak of the same beam explain.
@@ -644,7 +641,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         out[a[v[a] <= v[b] * env * margin]] = True
         return out
 
-    def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:
         """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
 
         Groups are numbered by their first peak in (frame, interval, beam, bin)
@@ -653,19 +650,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         otherwise peaks link to the next beam within the tolerance and the
         groups are the connected components of the whole batch's graph.
         """
-        npk = pk["frame"].size
+        npk = pk.frame.size
         nbin, nbeam = power.shape[2], power.shape[3]
         if npk == 0:
-            e, z = np.zeros(0, int), np.zeros(0)
-            return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
-                    "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
-                    "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool),
-                    "wide_left_deg": z, "wide_right_deg": z}
-        f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
+            e, z = np.zeros(0, np.int64), np.zeros(0)
+            return e, GroupTable(
+                frame=e, interval=e, beam=e, bin=e, level=np.zeros(0, np.float32), jmin=e,
+                jmax=e, left_deg=z, right_deg=z, width_deg=z, wide_left_deg=z, wide_right_deg=z,
+                profile=np.zeros((0, nbeam), np.float32), lp_bins=np.zeros((0, 3), np.float32),
+                angle0_deg=z, sidelobe=np.zeros(0, bool))
+        f, i, j, m, level = pk.frame, pk.interval, pk.beam, pk.bin, pk.level
         if self.config.group_tolerance_bins == 0:
             start = np.ones(npk, bool)
-            start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
+            start[1:] = (np.diff(pk.flat) != 1) | (j[1:] == 0)
             start |= self._valleys(level, start)
             run = np.cumsum(start) - 1
             first = np.flatnonzero(start)
@@ -698,13 +695,14 @@ class FmcwDbfRadar(RadarFrontEnd):
                                     np.r_[jmin, jmin], np.r_[jmax, jmax], drop)
         left, wide_left = left2[:ng], left2[ng:]
         right, wide_right = right2[:ng], right2[ng:]
-        g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
-             "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
-             "right_deg": right, "width_deg": right - left, "profile": profile,
-             "lp_bins": lp_bins, "wide_left_deg": wide_left, "wide_right_deg": wide_right}
-        g["angle0_deg"] = self._interp_angle(g)
-        g["sidelobe"] = self._sidelobe_guard(g)
-        return g
+        angle0 = self._interp_angle(profile, gj)
+        gl = level[top]
+        sidelobe = self._sidelobe_guard(gf * 2 + gi, gj, gm, gl, angle0)
+        return label, GroupTable(
+            frame=gf, interval=gi, beam=gj, bin=gm, level=gl, jmin=jmin, jmax=jmax,
+            left_deg=left, right_deg=right, width_deg=right - left, wide_left_deg=wide_left,
+            wide_right_deg=wide_right, profile=profile, lp_bins=lp_bins, angle0_deg=angle0,
+            sidelobe=sidelobe)
 
     def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Peaks where a run of adjacent beams must break: a beam-profile valley.
@@ -736,7 +734,7 @@ class FmcwDbfRadar(RadarFrontEnd):
     def _components(self, pk, nbin: int, nbeam: int):
         """Groups as connected components when beats may differ by the grouping tolerance."""
         tol = self.config.group_tolerance_bins
-        flat, j, m = pk["flat"], pk["beam"], pk["bin"]
+        flat, j, m = pk.flat, pk.beam, pk.bin
         npk = flat.size
         ids = np.arange(npk)
         src, dst = [ids], [ids]
@@ -751,13 +749,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
         ng, comp = connected_components(graph, directed=False)
         # Number the components by their first peak in (frame, interval, beam, bin) order.
-        key = ((pk["frame"] * 2 + pk["interval"]) * nbeam + j) * nbin + m
+        key = ((pk.frame * 2 + pk.interval) * nbeam + j) * nbin + m
         first_key = np.full(ng, np.iinfo(np.int64).max)
         np.minimum.at(first_key, comp, key)
         rank = np.empty(ng, np.int64)
         rank[np.argsort(first_key)] = np.arange(ng)
         label = rank[comp]
-        order = np.lexsort((key, -pk["level"], label))
+        order = np.lexsort((key, -pk.level, label))
         first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
         top = order[first]
         jmin = np.minimum.reduceat(j[order], first)
@@ -792,19 +790,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         right = cross(hi, np.clip(hi - 1, 0, nbeam - 1))
         return left, right
 
-    def _interp_angle(self, g) -> np.ndarray:
+    def _interp_angle(self, profile: np.ndarray, gj: np.ndarray) -> np.ndarray:
         """Typical angle interpolated between beams (parabola through the log levels)."""
-        nbeam = g["profile"].shape[1]
-        rows = np.arange(g["n"])
-        gj = g["beam"]
+        nbeam = profile.shape[1]
+        rows = np.arange(gj.size)
         jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
-        lb = np.log(np.maximum(g["profile"][rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
+        lb = np.log(np.maximum(profile[rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
                                1e-30))
         inner = (gj > 0) & (gj < nbeam - 1)
         dj = np.where(inner, _parabolic(lb[:, 0], lb[:, 1], lb[:, 2]), 0.0)
         return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
 
-    def _sidelobe_guard(self, g) -> np.ndarray:
+    def _sidelobe_guard(self, key: np.ndarray, beam: np.ndarray, bins: np.ndarray,
+                        level: np.ndarray, angle0_deg: np.ndarray) -> np.ndarray:
         """Groups that a stronger group at the same beat explains through its sidelobes.
 
         A group is a sidelobe when its peak is no more than ``sidelobe_margin_db``
@@ -812,7 +810,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         group of the same frame, interval and beat (+- the grouping tolerance).
         """
         cfg = self.config
-        key = g["frame"] * 2 + g["interval"]
         order = np.argsort(key, kind="stable")
         ks = key[order]
         starts = np.searchsorted(ks, ks, side="left")
@@ -821,18 +818,18 @@ class FmcwDbfRadar(RadarFrontEnd):
         a = np.repeat(order, counts)
         offs = np.arange(a.size) - np.repeat(np.cumsum(counts) - counts, counts)
         b = order[np.repeat(starts, counts) + offs]
-        cand = (a != b) & (g["level"][b] > g["level"][a]) & (
-            np.abs(g["bin"][b] - g["bin"][a]) <= max(cfg.group_tolerance_bins, 1))
+        cand = (a != b) & (level[b] > level[a]) & (
+            np.abs(bins[b] - bins[a]) <= max(cfg.group_tolerance_bins, 1))
         a, b = a[cand], b[cand]
-        du = self._beam_u[g["beam"][a]] - np.sin(np.radians(g["angle0_deg"][b]))
+        du = self._beam_u[beam[a]] - np.sin(np.radians(angle0_deg[b]))
         env = np.interp(np.abs(du), self._env_du, self._env_resp)
         margin = 10.0 ** (cfg.sidelobe_margin_db / 10.0)
-        explained = g["level"][a] <= g["level"][b] * env * margin
-        out = np.zeros(g["n"], bool)
+        explained = level[a] <= level[b] * env * margin
+        out = np.zeros(key.size, bool)
         out[a[explained]] = True
         return out
 
-    def _echo_sidelobes(self, e: dict[str, np.ndarray], g) -> np.ndarray:
+    def _echo_sidelobes(self, e: EchoTable, g: GroupTable) -> np.ndarray:
         """Echoes that the sidelobes of stronger echoes of other groups explain.
 
         The group guard compares beam-map peaks; after the split, the echoes'
@@ -847,11 +844,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         echoes at least 6 dB stronger count, so that two resolved echoes of
         about equal level (two cars abreast) never explain each other.
         """
-        n = e["u"].size
+        n = e.u.size
         out = np.zeros(n, bool)
         if n < 2:
             return out
-        key = e["frame"] * 2 + e["interval"]
+        key = e.frame * 2 + e.interval
         order = np.argsort(key, kind="stable")
         ks = key[order]
         starts = np.searchsorted(ks, ks, side="left")
@@ -859,22 +856,22 @@ class FmcwDbfRadar(RadarFrontEnd):
         a = np.repeat(order, counts)
         b = order[np.repeat(starts, counts) + np.arange(a.size)
                   - np.repeat(np.cumsum(counts) - counts, counts)]
-        gb = g["bin"]
-        cand = ((e["group"][a] != e["group"][b])
-                & (e["snr"][b] > e["snr"][a] * _ECHO_GUARD_MIN_RATIO)
-                & (np.abs(gb[e["group"][b]] - gb[e["group"][a]])
+        gb = g.bin
+        cand = ((e.group[a] != e.group[b])
+                & (e.snr[b] > e.snr[a] * _ECHO_GUARD_MIN_RATIO)
+                & (np.abs(gb[e.group[b]] - gb[e.group[a]])
                    <= max(self.config.group_tolerance_bins, 1)))
         a, b = a[cand], b[cand]
         if a.size == 0:
             return out
-        du = e["u"][a] - e["u"][b]
+        du = e.u[a] - e.u[b]
         # The pattern with its nulls filled by the sidelobe envelope: an extended face
         # (a car, several scatterers) fills the nulls of a point's pattern.
         resp = np.maximum(np.interp(du, self._std_du, self._std_resp),
                           np.interp(np.abs(du), self._env_du, self._env_resp))
-        field = np.bincount(a, weights=np.sqrt(e["snr"][b] * resp), minlength=n)
+        field = np.bincount(a, weights=np.sqrt(e.snr[b] * resp), minlength=n)
         margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        return (field > 0.0) & (e["snr"] <= field**2 * margin)
+        return (field > 0.0) & (e.snr <= field**2 * margin)
 
     # ---------------------------------------------------------- refinement
     def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
@@ -921,7 +918,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             return ph
         return (ph[:, :nc, None] * ph[:, None, nc:]).reshape(nu.size, self._time.size)
 
-    def _refine(self, signals, g) -> dict[str, np.ndarray]:
+    def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
 
         The contractions of the raw samples (K x N per interval) with the
@@ -930,17 +927,17 @@ class FmcwDbfRadar(RadarFrontEnd):
         no per-group copy of the signal is made.
         """
         cfg = self.config
-        ng = g["n"]
+        ng = g.n
         g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
         g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
-        live = np.nonzero(~g["sidelobe"])[0]
+        live = np.nonzero(~g.sidelobe)[0]
         nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
-        gf, gi, gm = g["frame"][live], g["interval"][live], g["bin"][live]
-        lp = np.log(np.maximum(g["lp_bins"][live], 1e-30))
+        gf, gi, gm = g.frame[live], g.interval[live], g.bin[live]
+        lp = np.log(np.maximum(g.lp_bins[live], 1e-30))
         dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
         nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
-        u = np.sin(np.radians(g["angle0_deg"][live]))
+        u = np.sin(np.radians(g.angle0_deg[live]))
         # Slot of each live group: its (frame, interval), and there a block of
         # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
         # order). Every product has the same shape whatever the batch, so a frame's
@@ -987,22 +984,22 @@ class FmcwDbfRadar(RadarFrontEnd):
         # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
-        wide = g["width_deg"][live] > cfg.max_group_width_deg
+        wide = g.width_deg[live] > cfg.max_group_width_deg
         # A group narrower than half a beam that one echo does not explain is a noise
         # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
         # weak real echo is narrow too (its flanks under the threshold) but fits.
         fragment = misfit & ~wide & (
-            g["width_deg"][live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
+            g.width_deg[live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
         suspect = (misfit | wide) & ~fragment
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         # The refined (rectangular) estimate of a single echo cannot be much above
         # the group's (Hann) map peak; when it is, the group is a noise peak and the
         # estimate the slow sinc leakage of a far stronger echo in another bin.
-        leak = snr > g["level"][live] * _MAX_REFINED_OVER_MAP
+        leak = snr > g.level[live] * _MAX_REFINED_OVER_MAP
         keep = ~suspect & ~leak & ~fragment
-        parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
-                  "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
+        parts = [(live[keep], nu[keep], u[keep], snr[keep], g.width_deg[live][keep],
+                  np.zeros(keep.sum(), bool))]
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
@@ -1022,17 +1019,14 @@ class FmcwDbfRadar(RadarFrontEnd):
                 off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
                 take &= ~(off & two[:, None])
                 q_of = np.nonzero(take)[0]
-            parts.append({"group": gg[q_of], "nu": src_nu[take], "u": src_u[take],
-                          "snr": src_snr[take],
-                          "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
-                          "split": two[q_of]})
-        e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-        e_out["frame"] = g["frame"][e_out["group"]]
-        e_out["interval"] = g["interval"][e_out["group"]]
-        keep = ~self._echo_sidelobes(e_out, g)
-        e_out = {key: val[keep] for key, val in e_out.items()}
-        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
-        return e_out
+            parts.append((gg[q_of], src_nu[take], src_u[take], src_snr[take],
+                          np.where(two, self.beamwidth_deg, g.width_deg[gg])[q_of], two[q_of]))
+        grp, e_nu, e_u, e_snr, e_width, e_split = (
+            np.concatenate(c) for c in zip(*parts, strict=True))
+        echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,
+                           u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
+        echoes = echoes.take(~self._echo_sidelobes(echoes, g))
+        return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
 
     def _split_beats(self, x: np.ndarray, u: np.ndarray, nu: np.ndarray,
                      t_step: float) -> np.ndarray:
@@ -1083,11 +1077,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
         # The window spans the group's wide edges (two lobes in one run, say two cars
         # abreast with no valley between them).
-        left_all, right_all = g["wide_left_deg"], g["wide_right_deg"]
+        left_all, right_all = g.wide_left_deg, g.wide_right_deg
         lo_deg = left_all[gg] - half_bw
         hi_deg = right_all[gg] + half_bw
         # Every other group of the same frame and interval: (suspect, other) candidates.
-        key = g["frame"] * 2 + g["interval"]
+        key = g.frame * 2 + g.interval
         order = np.argsort(key, kind="stable")
         ks = key[order]
         first = np.searchsorted(ks, key[gg], side="left")
@@ -1096,12 +1090,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         oi = order[np.repeat(first, count) + np.arange(qi.size)
                    - np.repeat(np.cumsum(count) - count, count)]
         same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
-                & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
+                & (np.abs(g.bin[oi] - g.bin[gg[qi]]) <= cfg.group_tolerance_bins + 2))
         ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
         # Near: inside the window, or a lobe of the same run that a valley cut off
         # (its beams touch this group's): one fit must explain both.
-        touch = (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= 1) & (
-            (g["jmin"][oi] == g["jmax"][gg[qi]] + 1) | (g["jmax"][oi] + 1 == g["jmin"][gg[qi]]))
+        touch = (np.abs(g.bin[oi] - g.bin[gg[qi]]) <= 1) & (
+            (g.jmin[oi] == g.jmax[gg[qi]] + 1) | (g.jmax[oi] + 1 == g.jmin[gg[qi]]))
         near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
         far = same & ~near
         lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
@@ -1110,11 +1104,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         fov = cfg.fov_half_angle_deg
         lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
         # Patent step S21: subtract the standard distribution at the typical angle.
-        prof = g["profile"][gg]
+        prof = g.profile[gg]
         beams = np.arange(prof.shape[1])
-        prof = np.where((beams < g["jmin"][gg][:, None]) | (beams > g["jmax"][gg][:, None]),
+        prof = np.where((beams < g.jmin[gg][:, None]) | (beams > g.jmax[gg][:, None]),
                         np.float32(0.0), prof)
-        jt = g["beam"][gg]
+        jt = g.beam[gg]
         remainder = prof - prof[rows, jt][:, None] * self._std_rows[jt]
         jr = np.argmax(remainder, axis=1)
         sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
@@ -1150,7 +1144,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         amps = np.where(np.isfinite(amps) & (np.abs(amps) < 1e100), amps, np.inf)
         snrs = np.abs(amps) ** 2 * gain
         significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
-        wide = g["width_deg"][gg] > cfg.max_group_width_deg
+        wide = g.width_deg[gg] > cfg.max_group_width_deg
         # Two large echoes that mostly cancel are a fitting artefact (of an
         # extended target, say), not two targets.
         cancel = k * np.sum(np.abs(amps) ** 2, axis=1) / np.maximum(
@@ -1182,15 +1176,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         echo indices of each frame's detections (else None).
         """
         cfg = self.config
-        beat = e["nu"] * cfg.sample_rate_hz
-        ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
-        level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
+        beat = e.nu * cfg.sample_rate_hz
+        ang = np.degrees(np.arcsin(np.clip(e.u, -1.0, 1.0)))
+        level_db = 10.0 * np.log10(np.maximum(e.snr, 1e-30))
         alive = self._unique_echoes(e, beat, ang)
-        up = np.nonzero(alive & (e["interval"] == 0))[0]
-        dn = np.nonzero(alive & (e["interval"] == 1))[0]
-        up = up[np.argsort(e["frame"][up], kind="stable")]
-        dn = dn[np.argsort(e["frame"][dn], kind="stable")]
-        fu, fdn = e["frame"][up], e["frame"][dn]
+        up = np.nonzero(alive & (e.interval == 0))[0]
+        dn = np.nonzero(alive & (e.interval == 1))[0]
+        up = up[np.argsort(e.frame[up], kind="stable")]
+        dn = dn[np.argsort(e.frame[dn], kind="stable")]
+        fu, fdn = e.frame[up], e.frame[dn]
         cu = np.bincount(fu, minlength=nb)
         cd = np.bincount(fdn, minlength=nb)
         su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
@@ -1208,10 +1202,10 @@ class FmcwDbfRadar(RadarFrontEnd):
             ok &= dang <= cfg.pair_angle_tolerance_deg
             cost = (dang / cfg.pair_angle_tolerance_deg
                     + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
-                    + np.abs(e["width_deg"][a] - e["width_deg"][b]) / _PAIR_WIDTH_SCALE_DEG)
+                    + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
             cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
-                e["frame"][a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+                e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -1239,17 +1233,17 @@ class FmcwDbfRadar(RadarFrontEnd):
             rd[od] = np.arange(dn.size) - sd[fdn[od]]
             pick = np.nonzero(ok & (ru[ci] == rd[cj]))[0]
         pa, pb = a[pick], b[pick]
-        pf = e["frame"][pa]
+        pf = e.frame[pa]
         o = np.argsort(pf, kind="stable")
         pa, pb, pf = pa[o], pb[o], pf[o]
         fr = (beat[pa] + beat[pb]) / 2.0
         fdop = (beat[pb] - beat[pa]) / 2.0
-        wu, wd = e["snr"][pa], e["snr"][pb]
-        az = np.arcsin(np.clip((e["u"][pa] * wu + e["u"][pb] * wd) / (wu + wd), -1.0, 1.0))
+        wu, wd = e.snr[pa], e.snr[pb]
+        az = np.arcsin(np.clip((e.u[pa] * wu + e.u[pb] * wd) / (wu + wd), -1.0, 1.0))
         rng_m = cfg.beat_to_range_m(fr)
         rate = -cfg.doppler_to_speed_mps(fdop)
         snr_db = 10.0 * np.log10((wu + wd) / 2.0)
-        split = e["split"][pa] | e["split"][pb]
+        split = e.split[pa] | e.split[pb]
         cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
         beat_up, beat_down = beat[pa], beat[pb]
         dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
@@ -1317,8 +1311,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
         alive = np.ones(beat.size, bool)
-        o = np.lexsort((beat, e["interval"], e["frame"]))
-        key, bo = e["frame"][o] * 2 + e["interval"][o], beat[o]
+        o = np.lexsort((beat, e.interval, e.frame))
+        key, bo = e.frame[o] * 2 + e.interval[o], beat[o]
         first, second = [], []
         for d in range(1, beat.size):
             near = (key[d:] == key[:-d]) & (bo[d:] - bo[:-d] <= tol_hz)
@@ -1337,7 +1331,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             repeats.setdefault(q, []).append(p)
         nodes = np.array(sorted(repeats))
         kept: set[int] = set()
-        for q in nodes[np.lexsort((nodes, -e["snr"][nodes]))].tolist():
+        for q in nodes[np.lexsort((nodes, -e.snr[nodes]))].tolist():
             if any(p in kept for p in repeats[q]):
                 alive[q] = False
             else:
@@ -1345,19 +1339,23 @@ class FmcwDbfRadar(RadarFrontEnd):
         return alive
 
     # -------------------------------------------------------- intermediate
-    def _intermediate(self, f, power, pk, by_beam, g, e, pairs) -> FmcwIntermediate:
+    def _intermediate(self, f: int, power: np.ndarray, pk: PeakTable, label: np.ndarray,
+                      g: GroupTable, fit: GroupFit, e: EchoTable,
+                      pairs: list[tuple[int, int]]) -> FmcwIntermediate:
+        """Frame ``f``'s intermediate products from the batch's tables."""
         cfg = self.config
         # Maps as (beams, bins), the way the patent draws them.
         to_db = np.ascontiguousarray(
             10.0 * np.log10(np.maximum(power[f].transpose(0, 2, 1), 1e-30)))
-        pk = {key: val[by_beam] for key, val in pk.items()}
-        pk["label"] = g["label"][by_beam]
+        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
+        by_beam = np.lexsort((pk.bin, pk.beam, pk.interval, pk.frame))
+        pk, label = pk.take(by_beam), label[by_beam]
         peaks = []
         for i in range(2):
-            sel = (pk["frame"] == f) & (pk["interval"] == i)
-            peaks.append(np.column_stack([pk["beam"][sel], pk["bin"][sel],
-                                          10.0 * np.log10(pk["level"][sel])]))
-        gids = np.nonzero(g["frame"] == f)[0]
+            sel = (pk.frame == f) & (pk.interval == i)
+            peaks.append(np.column_stack([pk.beam[sel], pk.bin[sel],
+                                          10.0 * np.log10(pk.level[sel])]))
+        gids = np.nonzero(g.frame == f)[0]
         gmap = {int(q): p for p, q in enumerate(gids)}
 
         def deg(u):
@@ -1368,30 +1366,30 @@ class FmcwDbfRadar(RadarFrontEnd):
 
         groups = []
         for q in gids:
-            sel = pk["label"] == q
+            sel = label == q
             groups.append(PeakGroup(
-                interval=INTERVALS[g["interval"][q]],
-                beams=pk["beam"][sel], bins=pk["bin"][sel],
-                levels_db=10.0 * np.log10(pk["level"][sel]),
-                typical_beam=int(g["beam"][q]),
-                typical_angle_deg=float(self.beam_angles_deg[g["beam"][q]]),
-                left_edge_deg=float(g["left_deg"][q]), right_edge_deg=float(g["right_deg"][q]),
-                width_deg=float(g["width_deg"][q]),
-                beat_hz=float(e["g_nu"][q] * cfg.sample_rate_hz),
-                angle_deg=deg(e["g_u"][q]),
-                level_db=db(e["g_snr"][q]),
-                sidelobe=bool(g["sidelobe"][q]),
-                split=bool(e["g_split"][q]),
-                subtraction_angle_deg=float(e["g_sub_deg"][q]),
+                interval=INTERVALS[g.interval[q]],
+                beams=pk.beam[sel], bins=pk.bin[sel],
+                levels_db=10.0 * np.log10(pk.level[sel]),
+                typical_beam=int(g.beam[q]),
+                typical_angle_deg=float(self.beam_angles_deg[g.beam[q]]),
+                left_edge_deg=float(g.left_deg[q]), right_edge_deg=float(g.right_deg[q]),
+                width_deg=float(g.width_deg[q]),
+                beat_hz=float(fit.nu[q] * cfg.sample_rate_hz),
+                angle_deg=deg(fit.u[q]),
+                level_db=db(fit.snr[q]),
+                sidelobe=bool(g.sidelobe[q]),
+                split=bool(fit.split[q]),
+                subtraction_angle_deg=float(fit.sub_deg[q]),
             ))
-        eids = np.nonzero(e["frame"] == f)[0]
+        eids = np.nonzero(e.frame == f)[0]
         emap = {int(q): p for p, q in enumerate(eids)}
         echoes = tuple(
             Echo(
-                interval=INTERVALS[e["interval"][q]], group=gmap[int(e["group"][q])],
-                beat_hz=float(e["nu"][q] * cfg.sample_rate_hz),
-                angle_deg=deg(e["u"][q]), snr_db=db(e["snr"][q]),
-                width_deg=float(e["width_deg"][q]),
+                interval=INTERVALS[e.interval[q]], group=gmap[int(e.group[q])],
+                beat_hz=float(e.nu[q] * cfg.sample_rate_hz),
+                angle_deg=deg(e.u[q]), snr_db=db(e.snr[q]),
+                width_deg=float(e.width_deg[q]),
             )
             for q in eids
         )
