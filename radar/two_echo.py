@@ -12,11 +12,9 @@ s = |a^H y|^2 / |a|^2 (a = P a(u)); two echoes at (u1, u2) explain
 c_i = a_i^H y, g_ij = a_i^H a_j, b_i = a_i c_i / g_ii: the projection of y
 onto span(a1, a2). The two-echo fit is a grid search over all pairs of a
 per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
-best pair, each a fifth of the previous step. Every snapshot of a batch is
-fitted in the same array operations: grids are padded (and masked), and the
-pair search over U angles is the U x U matrix of J from three real matrix
-products (Re and Im of the normalised Gram matrix, and
-Re(b_i^H b_j)).
+best pair, each a fifth of the previous step. The search is one compiled
+kernel (numba, nopython) looping over snapshots and pairs: each column's
+a / |a| and b are formed once, and a pair costs two K-term dot products.
 """
 
 from __future__ import annotations
@@ -25,12 +23,11 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 #: Zoom stages of the two-echo search after the grid, and their candidates per angle.
 ZOOMS = 3
 ZOOM_POINTS = 11
-#: Snapshots fitted together (their U x U pair matrices should stay in cache).
-CHUNK = 64
 
 
 class PairFit(NamedTuple):
@@ -74,103 +71,134 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     is padding); ``proj`` (Q, K, K) the nuisance projections. Pairs closer
     than ``min_sep_rad`` (in angle) are not considered. Ties go to the first
     grid pair in row-major (u1, u2) order, as a sequential search would.
-    Snapshots are fitted in chunks of similar grid length (less padding, and
-    the U x U matrices stay in cache).
+    Each snapshot is fitted on its own, so its result does not depend on the
+    rest of the batch.
     """
     nq = n_grid.size
     out = PairFit(np.empty(nq), np.empty(nq), np.empty(nq, bool), np.empty(nq),
                   np.empty((nq, 2)))
-    order = np.argsort(n_grid, kind="stable") if nq > CHUNK else np.arange(nq)
-    for start in range(0, nq, CHUNK):
-        sel = order[start:start + CHUNK]
-        width = max(int(n_grid[sel].max()), 2)
-        part = _fit_chunk(elem, proj[sel], y[sel], grid_u[sel, :width], n_grid[sel], min_sep_rad)
-        for dst, src in zip(out, part, strict=True):
-            dst[sel] = src
+    if nq:
+        _fit_kernel(np.ascontiguousarray(elem, np.float64),
+                    np.ascontiguousarray(proj, np.complex128),
+                    np.ascontiguousarray(y, np.complex128),
+                    np.ascontiguousarray(grid_u, np.float64),
+                    np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out)
     return out
 
 
-def _fit_chunk(elem, proj, y, grid_u, n_grid, min_sep_rad) -> PairFit:
-    """fit_pairs for one chunk."""
+@njit(cache=True)
+def _columns(elem, proj, y, u, s, an, b) -> None:
+    """Columns a = P a(u) for the angles u (U,): single-echo powers s (U,), the
+    normalised columns a / |a| and b = a c / |a|^2 (U, K), c = a^H y."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    for i in range(u.size):
+        for m in range(k):
+            ph = 2.0 * np.pi * elem[m] * u[i]
+            raw[m] = complex(np.cos(ph), np.sin(ph))
+        g = 0.0
+        c = 0j
+        for r in range(k):
+            acc = 0j
+            for m in range(k):
+                acc += proj[r, m] * raw[m]
+            col[r] = acc
+            g += acc.real * acc.real + acc.imag * acc.imag
+            c += acc.conjugate() * y[r]
+        g = max(g, 1e-12)
+        s[i] = (c.real * c.real + c.imag * c.imag) / g
+        inv = 1.0 / np.sqrt(g)
+        for r in range(k):
+            an[i, r] = col[r] * inv
+            b[i, r] = col[r] * (c / g)
+
+
+@njit(cache=True)
+def _pair(s, an, b, i, j) -> float:
+    """J of columns i and j (of the same or of two column sets stacked)."""
+    gram = 0j
+    cross = 0.0
+    for r in range(an.shape[1]):
+        gram += an[i, r].conjugate() * an[j, r]
+        cross += (b[i, r].conjugate() * b[j, r]).real
+    den = max(1.0 - (gram.real * gram.real + gram.imag * gram.imag), 1e-12)
+    return (s[i] + s[j] - 2.0 * cross) / den
+
+
+@njit(cache=True)
+def _fit_kernel(elem, proj, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
+                pair_power, pair_u) -> None:
+    """fit_pairs' search, snapshot by snapshot (see fit_pairs)."""
     nq, nu = grid_u.shape
-    rows = np.arange(nq)
-    s, an, b = _columns(elem, proj, y, grid_u)
-    valid = np.arange(nu) < n_grid[:, None]
-    single = np.where(valid, s, -np.inf)
-    q1 = np.argmax(single, axis=1)
-    single_power, single_u = single[rows, q1], grid_u[rows, q1]
-
-    ang = np.where(valid, np.arcsin(grid_u), np.nan)
-    ok = (ang[:, None, :] - ang[:, :, None]) >= min_sep_rad  # False wherever padding
-    if min_sep_rad <= 0.0:
-        ok &= np.triu(np.ones((nu, nu), bool), k=1)
-    j = _pair_power(s, an, b, s, an, b)
-    flat = np.argmax(np.where(ok, j, -np.inf).reshape(nq, -1), axis=1)
-    has_pair = ok.reshape(nq, -1)[rows, flat]
-    best = j.reshape(nq, -1)[rows, flat]
-    u1 = grid_u[rows, flat // nu]
-    u2 = grid_u[rows, flat % nu]
-
-    # Zoom: step from the median grid spacing, then a fifth of it per stage.
-    diffs = np.where(valid[:, 1:], np.diff(grid_u, axis=1), np.inf)
-    diffs.sort(axis=1)
-    m = np.maximum(n_grid - 1, 1)
-    step = 0.5 * (diffs[rows, (m - 1) // 2] + diffs[rows, m // 2])
-    active = has_pair.copy()
-    frac = np.arange(ZOOM_POINTS)
+    k = elem.size
     z = ZOOM_POINTS
-    for _ in range(ZOOMS):
-        # np.linspace(-step, step, ZOOM_POINTS), row by row.
-        d = frac * (2.0 * step[:, None] / (z - 1)) - step[:, None]
-        d[:, -1] = step
-        cand = np.concatenate([u1[:, None] + d, u2[:, None] + d], axis=1)  # (Q, 2Z)
-        ang = np.arcsin(np.clip(cand, -1, 1))
-        ok = (ang[:, None, z:] - ang[:, :z, None]) >= min_sep_rad
-        active &= ok.reshape(nq, -1).any(axis=1)
-        s, an, b = _columns(elem, proj, y, cand)
-        jj = _pair_power(s[:, :z], an[..., :z], b[..., :z], s[:, z:], an[..., z:], b[..., z:])
-        q = np.argmax(np.where(ok, jj, -np.inf).reshape(nq, -1), axis=1)
-        jq = jj.reshape(nq, -1)[rows, q]
-        better = active & (jq > best)
-        u1 = np.where(better, cand[rows, q // z], u1)
-        u2 = np.where(better, cand[rows, z + q % z], u2)
-        best = np.where(better, jq, best)
-        step = step / 5.0
-    return PairFit(single_power, single_u, has_pair, np.where(has_pair, best, -np.inf),
-                   np.stack([u1, u2], axis=1))
-
-
-def _columns(elem, proj, y, u):
-    """For steering columns a = P a(u) (Q, K, U): single-echo powers s (Q, U), the
-    normalised columns a / |a| and b = sqrt(2) a c / |a|^2, both as real stacks
-    (Q, 2K, U) of real over imaginary parts."""
-    a = proj @ steering(elem, u)
-    c = np.einsum("qku,qk->qu", a.conj(), y)
-    g = np.einsum("qku,qku->qu", a.real, a.real) + np.einsum("qku,qku->qu", a.imag, a.imag)
-    g = np.maximum(g, 1e-12)
-    s = (c.real**2 + c.imag**2) / g
-    an = a / np.sqrt(g)[:, None, :]
-    b = a * (np.sqrt(2.0) * c / g)[:, None, :]
-    return (s, np.concatenate([an.real, an.imag], axis=1),
-            np.concatenate([b.real, b.imag], axis=1))
-
-
-def _pair_power(s1, an1, b1, s2, an2, b2):
-    """J for every pair of column i of set 1 and column j of set 2: (Q, I, J)."""
-    k = an1.shape[1] // 2
-    t1 = an1.transpose(0, 2, 1)
-    g_re = np.matmul(t1, an2)  # Re(a_i^H a_j) / (|a_i| |a_j|)
-    g_im = np.matmul(t1, np.concatenate([an2[:, k:], -an2[:, :k]], axis=1))  # Im(...)
-    cross = np.matmul(b1.transpose(0, 2, 1), b2)  # 2 Re(b_i^H b_j)
-    j = s1[:, :, None] + s2[:, None, :]
-    j -= cross
-    np.square(g_re, out=g_re)
-    np.square(g_im, out=g_im)
-    g_re += g_im
-    np.subtract(1.0, g_re, out=g_re)
-    np.maximum(g_re, 1e-12, out=g_re)
-    j /= g_re
-    return j
+    s = np.empty(max(nu, 2 * z))
+    an = np.empty((max(nu, 2 * z), k), np.complex128)
+    b = np.empty((max(nu, 2 * z), k), np.complex128)
+    ang = np.empty(max(nu, 2 * z))
+    cand = np.empty(2 * z)
+    diffs = np.empty(max(nu - 1, 1))
+    for q in range(nq):
+        n = n_grid[q]
+        grid = grid_u[q, :max(n, 1)]
+        _columns(elem, proj[q], y[q], grid, s, an, b)
+        q1 = 0
+        for i in range(1, n):
+            if s[i] > s[q1]:
+                q1 = i
+        single_power[q] = s[q1] if n > 0 else -np.inf
+        single_u[q] = grid_u[q, q1]
+        for i in range(n):
+            ang[i] = np.arcsin(grid[i])
+        best = -np.inf
+        found = False
+        bi = 0
+        bj = 0
+        for i in range(n):
+            for j in range(n):
+                if ang[j] - ang[i] < min_sep_rad or (min_sep_rad <= 0.0 and j <= i):
+                    continue
+                jj = _pair(s, an, b, i, j)
+                if not found or jj > best:
+                    best, bi, bj, found = jj, i, j, True
+        has_pair[q] = found
+        u1 = grid_u[q, bi]
+        u2 = grid_u[q, bj]
+        if found:
+            # Zoom: step from the median grid spacing, then a fifth of it per stage.
+            m = max(n - 1, 1)
+            for i in range(m):
+                diffs[i] = grid[i + 1] - grid[i] if i + 1 < n else np.inf
+            srt = np.sort(diffs[:m])
+            step = 0.5 * (srt[(m - 1) // 2] + srt[m // 2])
+            for _ in range(ZOOMS):
+                for t in range(z):
+                    d = step if t == z - 1 else t * (2.0 * step / (z - 1)) - step
+                    cand[t] = u1 + d
+                    cand[z + t] = u2 + d
+                for t in range(2 * z):
+                    ang[t] = np.arcsin(min(max(cand[t], -1.0), 1.0))
+                _columns(elem, proj[q], y[q], cand, s, an, b)
+                zbest = -np.inf
+                zfound = False
+                zi = 0
+                zj = 0
+                for i in range(z):
+                    for j in range(z, 2 * z):
+                        if ang[j] - ang[i] < min_sep_rad:
+                            continue
+                        jj = _pair(s, an, b, i, j)
+                        if not zfound or jj > zbest:
+                            zbest, zi, zj, zfound = jj, i, j, True
+                if not zfound:
+                    break  # no admissible candidate: this and later stages change nothing
+                if zbest > best:
+                    best, u1, u2 = zbest, cand[zi], cand[zj]
+                step = step / 5.0
+        pair_power[q] = best if found else -np.inf
+        pair_u[q, 0] = u1
+        pair_u[q, 1] = u2
 
 
 def ls_amplitudes(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, us: np.ndarray) -> np.ndarray:

@@ -80,9 +80,9 @@ def test_batched_fit_finds_what_a_plain_search_finds():
             np.testing.assert_allclose(fit.pair_u[q], [u1, u2], atol=1e-12)
 
 
-def test_chunking_and_padding_leave_each_fit_as_it_is_alone():
+def test_batch_and_padding_leave_each_fit_as_it_is_alone():
     rng = np.random.default_rng(1)
-    q = two_echo.CHUNK + 9  # two chunks of different grid lengths
+    q = 73  # grids of different lengths, padded to the longest
     proj, y, grid, n, _ = snapshots(rng, q, with_projection=False)
     fit = two_echo.fit_pairs(ELEM, proj, y, grid, n, MIN_SEP)
     for i in (0, 5, q - 1):
@@ -90,6 +90,7 @@ def test_chunking_and_padding_leave_each_fit_as_it_is_alone():
                                    n[i:i + 1], MIN_SEP)
         np.testing.assert_allclose(fit.pair_u[i], alone.pair_u[0], atol=1e-12)
         np.testing.assert_allclose(fit.pair_power[i], alone.pair_power[0], rtol=1e-12)
+        assert fit.has_pair[i] == alone.has_pair[0]
 
 
 def test_amplitudes_are_the_least_squares_solution():
