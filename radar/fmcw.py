@@ -73,7 +73,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import two_echo
+from radar import fmcw_kernels, two_echo
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
@@ -121,12 +121,6 @@ _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
-# Groups of one (frame, interval) refined together in one matrix product.
-_SLOT_WIDTH = 4
-# Newton on a tone: columns of s (sum, first, second derivative) whose products
-# s[L] conj(s[R]) are |s0|^2, conj(s0) s1, conj(s0) s2 and |s1|^2.
-_NEWTON_LEFT = np.array([0, 1, 2, 1])
-_NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 10.0
@@ -409,16 +403,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         fine = 16 if n % 16 == 0 else 1
         self._synth_coarse = np.arange(0, n, fine).astype(float)
         self._synth_fine = np.arange(fine).astype(float)
-        # Phases in cycles per unit nu of the conjugate steering (-m_k) and of the
-        # time phasors (-t: the coarse sample times, then the first 16 offsets).
-        self._elem_cycles = -self._elem
-        self._time_coarse = n // 16 if n % 16 == 0 else 0
-        self._time_cycles = -(np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse
-                              else self._time)
-        # Newton on a tone over sample times or element positions: 1, -j w, -w^2 (w = 2 pi pos).
-        self._deriv_time, self._deriv_elem = (
-            np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
-            for w in ((2.0 * np.pi * pos).astype(np.float32) for pos in (self._time, self._elem)))
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -874,57 +858,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         return (field > 0.0) & (e.snr <= field**2 * margin)
 
     # ---------------------------------------------------------- refinement
-    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
-                     max_step: float, steps: int) -> np.ndarray:
-        """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu per row (vectorised Newton).
-
-        ``deriv`` (L, 3) holds 1, -j w, -w^2 (w = 2 pi pos): one product gives
-        the sum and its first two derivatives. Steps are clipped to
-        ``max_step``; a row whose result is worse than its start, or wandered
-        off the main lobe, keeps its start.
-        """
-        nu0 = nu
-        for it in range(steps + 1):
-            s = ((z * self._phasors(nu, pos)) @ deriv).astype(complex)
-            # |s0|^2, conj(s0) s1, conj(s0) s2, |s1|^2 in one product.
-            w = s[:, _NEWTON_LEFT] * np.conj(s[:, _NEWTON_RIGHT])
-            p_now = w[:, 0].real
-            if it == 0:
-                p_start = p_now
-            if it == steps:
-                break
-            # Half the first and second derivatives of |s0|^2 (the factor cancels).
-            d1 = w[:, 1].real
-            d2 = w[:, 2].real + w[:, 3].real
-            step = np.sign(d1) * max_step
-            np.divide(-d1, d2, out=step, where=d2 < 0.0)  # Newton where concave
-            nu = nu + np.minimum(np.maximum(step, -max_step), max_step)
-        worse = (p_now < p_start) | (np.abs(nu - nu0) > 4.0 * max_step)
-        return np.where(worse, nu0, nu)
-
-    def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``radar.phasors.cis``).
-
-        For a multiple of 16 samples only a coarse (every 16th) and a fine
-        (first 16) factor of the time phasors are computed; their outer
-        product is the rest. Steering phases stay within a few cycles and
-        need no reduction.
-        """
-        if pos is not self._time:
-            return cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
-        ph = cis(np.multiply.outer(nu, self._time_cycles))
-        nc = self._time_coarse
-        if not nc:
-            return ph
-        return (ph[:, :nc, None] * ph[:, None, nc:]).reshape(nu.size, self._time.size)
-
     def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
 
-        The contractions of the raw samples (K x N per interval) with the
-        groups' steering and time phasors are batched matrix products over
-        (frame, interval) slots: the groups of one slot share its samples, so
-        no per-group copy of the signal is made.
+        The maximum-likelihood fit of each group (and the beats of each split's
+        echoes) is compiled (radar.fmcw_kernels), group by group on the raw
+        K x N samples of its (frame, interval); the tests on its results are
+        array operations over the batch's groups.
         """
         cfg = self.config
         ng = g.n
@@ -938,47 +878,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
         nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
         u = np.sin(np.radians(g.angle0_deg[live]))
-        # Slot of each live group: its (frame, interval), and there a block of
-        # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
-        # order). Every product has the same shape whatever the batch, so a frame's
-        # numbers do not depend on the other frames of its batch. A (frame,
-        # interval) with more groups than one block adds slots for the rest.
         x = signals.reshape(nb * 2, k, n)
         fi = gf * 2 + gi
-        per_fi = np.bincount(fi, minlength=nb * 2)
-        block, col = np.divmod(np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi],
-                               _SLOT_WIDTH)
-        slot = fi
-        if np.any(block):
-            more, slot_more = np.unique(block * (nb * 2) + fi, return_inverse=True)
-            slot = np.where(block > 0, nb * 2 + slot_more - np.count_nonzero(more < nb * 2), fi)
-            x = np.concatenate([x, x[more[more >= nb * 2] % (nb * 2)]])
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
-        for steps in (3, 2):
-            steer = np.zeros((x.shape[0], _SLOT_WIDTH, k), np.complex64)
-            steer[slot, col] = self._phasors(u, self._elem)
-            zt = np.matmul(steer, x)[slot, col]  # (G, N): the samples beamed at u
-            nu = self._newton_tone(zt, self._time, self._deriv_time, nu, t_step, steps)
-            e = self._phasors(nu, self._time)
-            # Snapshots at the beat: rectangular (for the ML angle) and, last, Hann
-            # weighted (for the split test, little leakage from other bins).
-            last = steps == 2
-            tones = np.zeros((x.shape[0], n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH),
-                             np.complex64)
-            tones[slot, :, col] = e
-            if last:
-                tones[slot, :, _SLOT_WIDTH + col] = e * self._window32
-            snap = np.matmul(x, tones)
-            y = snap[slot, :, col]  # (G, K)
-            u = self._newton_tone(y, self._elem, self._deriv_elem, u, u_step, steps)
-        yh = snap[slot, :, _SLOT_WIDTH + col]
-        a_conj = self._phasors(u, self._elem)
-        amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
-        snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
+        nu, u, amp2, resid, total, yh = fmcw_kernels.refine_groups(
+            x, fi, nu, u, self._elem, self._time, self._window, t_step, u_step)
+        snr = amp2 * self.processing_gain / self.noise_power
         s2 = self.noise_power * np.sum(self._window**2)
-        ah = np.einsum("gk,gk->g", yh, a_conj)
-        total = np.sum(np.abs(yh) ** 2, axis=1)
-        resid = total - np.abs(ah) ** 2 / k
         # A single echo must leave a significant residual (noise test), and
         # optionally a set part of the snapshot: an extended target (a car's
         # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
@@ -1011,8 +917,9 @@ class FmcwDbfRadar(RadarFrontEnd):
             # Each echo of a split gets its own beat (its own range and rate).
             src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
             if np.any(two):
-                src_nu[two] = self._split_beats(x[slot[sus][two]], src_u[two], nu[sus][two],
-                                                t_step)
+                src_nu[two] = fmcw_kernels.split_beats(
+                    x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
+                    _SPLIT_BEAT_GRID_BINS, t_step)
                 # An echo whose own beat lies more than a bin from its group's is the
                 # leak of another bin's echo (which that bin's group reports): not this
                 # group's.
@@ -1027,34 +934,6 @@ class FmcwDbfRadar(RadarFrontEnd):
                            u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
         echoes = echoes.take(~self._echo_sidelobes(echoes, g))
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
-
-    def _split_beats(self, x: np.ndarray, u: np.ndarray, nu: np.ndarray,
-                     t_step: float) -> np.ndarray:
-        """The beat of each echo of split groups, with the other echo nulled.
-
-        ``x`` (Q, K, N) are the raw samples of each split group's interval, ``u``
-        (Q, 2) its two echoes' sin(angle), ``nu`` (Q,) the group's common beat.
-        Echo i is beamed with a(u_i) made orthogonal to a(u_j) (the other echo
-        contributes nothing), and its beat refined by Newton from the group's:
-        two cars at one range but different speeds then keep their own rates.
-        """
-        k = self.config.n_channels
-        c = self._phasors(u.reshape(-1), self._elem).reshape(-1, 2, k)  # conj(a(u)), (Q, 2, K)
-        other = c[:, ::-1]
-        # w_i^H = a_i^H - (a_i^H a_j / K) a_j^H.
-        overlap = np.sum(c * np.conj(other), axis=2, keepdims=True) / k
-        w = c - overlap * other
-        z = np.einsum("qik,qkn->qin", w.astype(np.complex64), x).reshape(-1, x.shape[2])
-        # The echo's beat may be up to a couple of bins from the group's (an echo
-        # of a neighbouring bin seen in this group's snapshot): a coarse search
-        # first, so that Newton starts on the echo's own main lobe.
-        n = self.config.n_samples
-        grid = np.repeat(nu, 2)[:, None] + _SPLIT_BEAT_GRID_BINS[None, :] / n
-        tone = self._phasors(grid.reshape(-1), self._time).reshape(grid.shape + (n,))
-        best = np.argmax(np.abs(np.einsum("qn,qgn->qg", z, tone)), axis=1)
-        start = grid[np.arange(grid.shape[0]), best]
-        nu2 = self._newton_tone(z, self._time, self._deriv_time, start, t_step, 3)
-        return nu2.reshape(-1, 2)
 
     def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
         """Fit one or two echoes to each suspect group's snapshot, all groups at once.
