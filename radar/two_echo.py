@@ -78,8 +78,9 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     out = PairFit(np.empty(nq), np.empty(nq), np.empty(nq, bool), np.empty(nq),
                   np.empty((nq, 2)))
     if nq:
-        _fit_kernel(np.ascontiguousarray(elem, np.float64),
-                    np.ascontiguousarray(proj, np.complex128),
+        proj = np.ascontiguousarray(proj, np.complex128)
+        plain = np.all(proj.reshape(nq, -1) == np.eye(elem.size).reshape(-1), axis=1)
+        _fit_kernel(np.ascontiguousarray(elem, np.float64), proj, plain,
                     np.ascontiguousarray(y, np.complex128),
                     np.ascontiguousarray(grid_u, np.float64),
                     np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out)
@@ -87,62 +88,90 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
 
 
 @njit(cache=True)
-def _columns(elem, proj, y, u, s, an, b) -> None:
+def _columns(elem, proj, plain, y, u, s, an, b) -> None:
     """Columns a = P a(u) for the angles u (U,): single-echo powers s (U,), the
-    normalised columns a / |a| and b = a c / |a|^2 (U, K), c = a^H y."""
+    normalised columns a / |a| and b = a c / |a|^2 (c = a^H y) as real stacks
+    (U, 2K) of real over imaginary parts. ``plain``: P is the identity.
+
+    Equally spaced positions get a(u) by the recurrence a_(k+1) = a_k
+    exp(j 2 pi (m_(k+1) - m_k) u): two trigonometric calls per column."""
     k = elem.size
     raw = np.empty(k, np.complex128)
     col = np.empty(k, np.complex128)
+    step = elem[1] - elem[0] if k > 1 else 0.0
+    uniform = True
+    for m in range(1, k):
+        if abs(elem[m] - elem[m - 1] - step) > 1e-12 * max(abs(step), 1.0):
+            uniform = False
     for i in range(u.size):
-        for m in range(k):
-            ph = 2.0 * np.pi * elem[m] * u[i]
-            raw[m] = complex(np.cos(ph), np.sin(ph))
+        if uniform:
+            ph = 2.0 * np.pi * elem[0] * u[i]
+            cur = complex(np.cos(ph), np.sin(ph))
+            dph = 2.0 * np.pi * step * u[i]
+            rot = complex(np.cos(dph), np.sin(dph))
+            for m in range(k):
+                raw[m] = cur
+                cur *= rot
+        else:
+            for m in range(k):
+                ph = 2.0 * np.pi * elem[m] * u[i]
+                raw[m] = complex(np.cos(ph), np.sin(ph))
         g = 0.0
         c = 0j
         for r in range(k):
-            acc = 0j
-            for m in range(k):
-                acc += proj[r, m] * raw[m]
+            if plain:
+                acc = raw[r]
+            else:
+                acc = 0j
+                for m in range(k):
+                    acc += proj[r, m] * raw[m]
             col[r] = acc
             g += acc.real * acc.real + acc.imag * acc.imag
             c += acc.conjugate() * y[r]
         g = max(g, 1e-12)
         s[i] = (c.real * c.real + c.imag * c.imag) / g
         inv = 1.0 / np.sqrt(g)
+        cg = c / g
         for r in range(k):
-            an[i, r] = col[r] * inv
-            b[i, r] = col[r] * (c / g)
+            an[i, r] = col[r].real * inv
+            an[i, k + r] = col[r].imag * inv
+            v = col[r] * cg
+            b[i, r] = v.real
+            b[i, k + r] = v.imag
 
 
 @njit(cache=True)
 def _pair(s, an, b, i, j) -> float:
     """J of columns i and j (of the same or of two column sets stacked)."""
-    gram = 0j
+    k = an.shape[1] // 2
+    g_re = 0.0
+    g_im = 0.0
     cross = 0.0
-    for r in range(an.shape[1]):
-        gram += an[i, r].conjugate() * an[j, r]
-        cross += (b[i, r].conjugate() * b[j, r]).real
-    den = max(1.0 - (gram.real * gram.real + gram.imag * gram.imag), 1e-12)
+    for r in range(k):
+        g_re += an[i, r] * an[j, r] + an[i, k + r] * an[j, k + r]
+        g_im += an[i, r] * an[j, k + r] - an[i, k + r] * an[j, r]
+        cross += b[i, r] * b[j, r] + b[i, k + r] * b[j, k + r]
+    den = max(1.0 - (g_re * g_re + g_im * g_im), 1e-12)
     return (s[i] + s[j] - 2.0 * cross) / den
 
 
 @njit(cache=True)
-def _fit_kernel(elem, proj, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
+def _fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
                 pair_power, pair_u) -> None:
     """fit_pairs' search, snapshot by snapshot (see fit_pairs)."""
     nq, nu = grid_u.shape
     k = elem.size
     z = ZOOM_POINTS
     s = np.empty(max(nu, 2 * z))
-    an = np.empty((max(nu, 2 * z), k), np.complex128)
-    b = np.empty((max(nu, 2 * z), k), np.complex128)
+    an = np.empty((max(nu, 2 * z), 2 * k))
+    b = np.empty((max(nu, 2 * z), 2 * k))
     ang = np.empty(max(nu, 2 * z))
     cand = np.empty(2 * z)
     diffs = np.empty(max(nu - 1, 1))
     for q in range(nq):
         n = n_grid[q]
         grid = grid_u[q, :max(n, 1)]
-        _columns(elem, proj[q], y[q], grid, s, an, b)
+        _columns(elem, proj[q], plain[q], y[q], grid, s, an, b)
         q1 = 0
         for i in range(1, n):
             if s[i] > s[q1]:
@@ -156,8 +185,8 @@ def _fit_kernel(elem, proj, y, grid_u, n_grid, min_sep_rad, single_power, single
         bi = 0
         bj = 0
         for i in range(n):
-            for j in range(n):
-                if ang[j] - ang[i] < min_sep_rad or (min_sep_rad <= 0.0 and j <= i):
+            for j in range(i + 1, n) if min_sep_rad <= 0.0 else range(n):
+                if ang[j] - ang[i] < min_sep_rad:
                     continue
                 jj = _pair(s, an, b, i, j)
                 if not found or jj > best:
@@ -179,7 +208,7 @@ def _fit_kernel(elem, proj, y, grid_u, n_grid, min_sep_rad, single_power, single
                     cand[z + t] = u2 + d
                 for t in range(2 * z):
                     ang[t] = np.arcsin(min(max(cand[t], -1.0), 1.0))
-                _columns(elem, proj[q], y[q], cand, s, an, b)
+                _columns(elem, proj[q], plain[q], y[q], cand, s, an, b)
                 zbest = -np.inf
                 zfound = False
                 zi = 0
