@@ -47,18 +47,31 @@ def newton_tone(z: np.ndarray, pos: np.ndarray, nu: float, max_step: float, step
     nu0 = nu
     p_start = 0.0
     p_now = 0.0
+    dpos = pos[1] - pos[0] if pos.size > 1 else 0.0
     for it in range(steps + 1):
-        _tone(nu, pos, ph)
-        s0 = 0j
-        s1 = 0j
-        s2 = 0j
+        ph0 = -_TWO_PI * nu * pos[0]
+        dph = -_TWO_PI * nu * dpos
+        cur_re, cur_im = np.cos(ph0), np.sin(ph0)
+        rot_re, rot_im = np.cos(dph), np.sin(dph)
+        # Sums of v_l, v_l w_l and v_l w_l^2 (v_l = z_l exp(-j 2 pi nu pos_l),
+        # w_l = 2 pi pos_l); s1 = -j (second sum), s2 = -(third sum).
+        a0r = a0i = a1r = a1i = a2r = a2i = 0.0
         for i in range(pos.size):
-            v = z[i] * ph[i]
+            zr, zi = z[i].real, z[i].imag
+            vr = zr * cur_re - zi * cur_im
+            vi = zr * cur_im + zi * cur_re
             w = _TWO_PI * pos[i]
-            s0 += v
-            s1 += v * complex(0.0, -w)
-            s2 -= v * (w * w)
-        p_now = s0.real * s0.real + s0.imag * s0.imag
+            a0r += vr
+            a0i += vi
+            a1r += vr * w
+            a1i += vi * w
+            a2r += vr * (w * w)
+            a2i += vi * (w * w)
+            cur_re, cur_im = cur_re * rot_re - cur_im * rot_im, cur_re * rot_im + cur_im * rot_re
+        s0 = complex(a0r, a0i)
+        s1 = complex(a1i, -a1r)
+        s2 = complex(-a2r, -a2i)
+        p_now = a0r * a0r + a0i * a0i
         if it == 0:
             p_start = p_now
         if it == steps:
@@ -102,6 +115,7 @@ def refine_groups(x: np.ndarray, fi: np.ndarray, nu0: np.ndarray, u0: np.ndarray
     zt = np.empty(n, np.complex128)
     y = np.empty(k, np.complex128)
     e = np.empty(n, np.complex128)
+    ew = np.empty(n, np.complex128)
     a = np.empty(k, np.complex128)
     for g in range(ng):
         xs = x[fi[g]]
@@ -109,11 +123,11 @@ def refine_groups(x: np.ndarray, fi: np.ndarray, nu0: np.ndarray, u0: np.ndarray
         u = u0[g]
         for steps in (3, 2):
             _tone(u, elem, a)
-            for t in range(n):
-                acc = 0j
-                for c in range(k):
-                    acc += a[c] * xs[c, t]
-                zt[t] = acc
+            zt[:] = 0.0
+            for c in range(k):
+                ac = a[c]
+                for t in range(n):
+                    zt[t] += ac * xs[c, t]
             nu = newton_tone(zt, time, nu, t_step, steps, e)
             _tone(nu, time, e)
             for c in range(k):
@@ -121,6 +135,8 @@ def refine_groups(x: np.ndarray, fi: np.ndarray, nu0: np.ndarray, u0: np.ndarray
                 for t in range(n):
                     acc += xs[c, t] * e[t]
                 y[c] = acc
+            for t in range(n):
+                ew[t] = e[t] * window[t]
             u = newton_tone(y, elem, u, u_step, steps, a)
         _tone(u, elem, a)
         amp = 0j
@@ -129,7 +145,7 @@ def refine_groups(x: np.ndarray, fi: np.ndarray, nu0: np.ndarray, u0: np.ndarray
         for c in range(k):
             acc = 0j
             for t in range(n):
-                acc += xs[c, t] * (e[t] * window[t])
+                acc += xs[c, t] * ew[t]
             yh[g, c] = acc
             amp += y[c] * a[c]
             ah += acc * a[c]

@@ -14,7 +14,8 @@ onto span(a1, a2). The two-echo fit is a grid search over all pairs of a
 per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
 best pair, each a fifth of the previous step. The search is one compiled
 kernel (numba, nopython) looping over snapshots and pairs: each column's
-a / |a| and b are formed once, and a pair costs two K-term dot products.
+a / |a| and c / |a| are formed once, and a pair costs one K-term product
+(b_i^H b_j = conj(c_i) c_j g_ij / (g_ii g_jj)).
 """
 
 from __future__ import annotations
@@ -88,10 +89,10 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
 
 
 @njit(cache=True)
-def _columns(elem, proj, plain, y, u, s, an, b) -> None:
+def _columns(elem, proj, plain, y, u, s, an, cn) -> None:
     """Columns a = P a(u) for the angles u (U,): single-echo powers s (U,), the
-    normalised columns a / |a| and b = a c / |a|^2 (c = a^H y) as real stacks
-    (U, 2K) of real over imaginary parts. ``plain``: P is the identity.
+    normalised columns a / |a| as real stacks (U, 2K) of real over imaginary
+    parts, and cn = c / |a| (c = a^H y). ``plain``: P is the identity.
 
     Equally spaced positions get a(u) by the recurrence a_(k+1) = a_k
     exp(j 2 pi (m_(k+1) - m_k) u): two trigonometric calls per column."""
@@ -131,28 +132,40 @@ def _columns(elem, proj, plain, y, u, s, an, b) -> None:
         g = max(g, 1e-12)
         s[i] = (c.real * c.real + c.imag * c.imag) / g
         inv = 1.0 / np.sqrt(g)
-        cg = c / g
         for r in range(k):
             an[i, r] = col[r].real * inv
             an[i, k + r] = col[r].imag * inv
-            v = col[r] * cg
-            b[i, r] = v.real
-            b[i, k + r] = v.imag
+        cn[i] = c * inv
 
 
 @njit(cache=True)
-def _pair(s, an, b, i, j) -> float:
-    """J of columns i and j (of the same or of two column sets stacked)."""
+def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
+    """The best pair (J, i, j, found) of column i in [i0, i1) and j in [j0, j1) with
+    ang_j - ang_i >= min_sep_rad (and j > i if ``upper``); ties to the first in
+    row-major order. With the normalised Gram term G = a_i^H a_j / (|a_i| |a_j|),
+    2 Re(b_i^H b_j) = 2 Re(conj(cn_i) cn_j G): one K-term product per pair."""
     k = an.shape[1] // 2
-    g_re = 0.0
-    g_im = 0.0
-    cross = 0.0
-    for r in range(k):
-        g_re += an[i, r] * an[j, r] + an[i, k + r] * an[j, k + r]
-        g_im += an[i, r] * an[j, k + r] - an[i, k + r] * an[j, r]
-        cross += b[i, r] * b[j, r] + b[i, k + r] * b[j, k + r]
-    den = max(1.0 - (g_re * g_re + g_im * g_im), 1e-12)
-    return (s[i] + s[j] - 2.0 * cross) / den
+    best = -np.inf
+    found = False
+    bi = i0
+    bj = j0
+    for i in range(i0, i1):
+        lo = max(j0, i + 1) if upper else j0
+        ci = cn[i].conjugate()
+        for j in range(lo, j1):
+            if ang[j] - ang[i] < min_sep_rad:
+                continue
+            g_re = 0.0
+            g_im = 0.0
+            for r in range(k):
+                g_re += an[i, r] * an[j, r] + an[i, k + r] * an[j, k + r]
+                g_im += an[i, r] * an[j, k + r] - an[i, k + r] * an[j, r]
+            cross = (ci * cn[j] * complex(g_re, g_im)).real
+            den = max(1.0 - (g_re * g_re + g_im * g_im), 1e-12)
+            jj = (s[i] + s[j] - 2.0 * cross) / den
+            if not found or jj > best:
+                best, bi, bj, found = jj, i, j, True
+    return best, bi, bj, found
 
 
 @njit(cache=True)
@@ -163,15 +176,16 @@ def _fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power,
     k = elem.size
     z = ZOOM_POINTS
     s = np.empty(max(nu, 2 * z))
-    an = np.empty((max(nu, 2 * z), 2 * k))
-    b = np.empty((max(nu, 2 * z), 2 * k))
+    width = max(nu, 2 * z)
+    an = np.empty((width, 2 * k))
+    cn = np.empty(width, np.complex128)
     ang = np.empty(max(nu, 2 * z))
     cand = np.empty(2 * z)
     diffs = np.empty(max(nu - 1, 1))
     for q in range(nq):
         n = n_grid[q]
         grid = grid_u[q, :max(n, 1)]
-        _columns(elem, proj[q], plain[q], y[q], grid, s, an, b)
+        _columns(elem, proj[q], plain[q], y[q], grid, s, an, cn)
         q1 = 0
         for i in range(1, n):
             if s[i] > s[q1]:
@@ -180,17 +194,10 @@ def _fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power,
         single_u[q] = grid_u[q, q1]
         for i in range(n):
             ang[i] = np.arcsin(grid[i])
-        best = -np.inf
-        found = False
-        bi = 0
-        bj = 0
-        for i in range(n):
-            for j in range(i + 1, n) if min_sep_rad <= 0.0 else range(n):
-                if ang[j] - ang[i] < min_sep_rad:
-                    continue
-                jj = _pair(s, an, b, i, j)
-                if not found or jj > best:
-                    best, bi, bj, found = jj, i, j, True
+        best, bi, bj, found = _best_pair(s, an, cn, ang, 0, n, 0, n, min_sep_rad,
+                                         min_sep_rad <= 0.0)
+        if not found:
+            bi = bj = 0
         has_pair[q] = found
         u1 = grid_u[q, bi]
         u2 = grid_u[q, bj]
@@ -208,18 +215,9 @@ def _fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power,
                     cand[z + t] = u2 + d
                 for t in range(2 * z):
                     ang[t] = np.arcsin(min(max(cand[t], -1.0), 1.0))
-                _columns(elem, proj[q], plain[q], y[q], cand, s, an, b)
-                zbest = -np.inf
-                zfound = False
-                zi = 0
-                zj = 0
-                for i in range(z):
-                    for j in range(z, 2 * z):
-                        if ang[j] - ang[i] < min_sep_rad:
-                            continue
-                        jj = _pair(s, an, b, i, j)
-                        if not zfound or jj > zbest:
-                            zbest, zi, zj, zfound = jj, i, j, True
+                _columns(elem, proj[q], plain[q], y[q], cand, s, an, cn)
+                zbest, zi, zj, zfound = _best_pair(s, an, cn, ang, 0, z, z, 2 * z,
+                                                   min_sep_rad, False)
                 if not zfound:
                     break  # no admissible candidate: this and later stages change nothing
                 if zbest > best:
