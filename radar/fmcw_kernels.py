@@ -112,43 +112,33 @@ def refine_groups(x: np.ndarray, fi: np.ndarray, nu0: np.ndarray, u0: np.ndarray
     resid = np.empty(ng)
     total = np.empty(ng)
     yh = np.empty((ng, k), np.complex128)
-    zt = np.empty(n, np.complex128)
-    y = np.empty(k, np.complex128)
-    e = np.empty(n, np.complex128)
-    ew = np.empty(n, np.complex128)
-    a = np.empty(k, np.complex128)
+    e = np.empty(n, np.complex64)
+    ew = np.empty(n, np.complex64)
+    a = np.empty(k, np.complex64)
+    scratch = np.empty(max(n, k), np.complex128)
     for g in range(ng):
         xs = x[fi[g]]
         nu = nu0[g]
         u = u0[g]
         for steps in (3, 2):
             _tone(u, elem, a)
-            zt[:] = 0.0
-            for c in range(k):
-                ac = a[c]
-                for t in range(n):
-                    zt[t] += ac * xs[c, t]
-            nu = newton_tone(zt, time, nu, t_step, steps, e)
+            zt = np.dot(a, xs)  # the samples beamed at u (complex64 products, as BLAS)
+            nu = newton_tone(zt, time, nu, t_step, steps, scratch)
             _tone(nu, time, e)
-            for c in range(k):
-                acc = 0j
-                for t in range(n):
-                    acc += xs[c, t] * e[t]
-                y[c] = acc
-            for t in range(n):
-                ew[t] = e[t] * window[t]
-            u = newton_tone(y, elem, u, u_step, steps, a)
+            y = np.dot(xs, e)  # the rectangular snapshot at the beat
+            u = newton_tone(y, elem, u, u_step, steps, scratch)
+        for t in range(n):
+            ew[t] = e[t] * window[t]
+        yw = np.dot(xs, ew)  # Hann weighted (little leakage from other bins)
         _tone(u, elem, a)
         amp = 0j
         ah = 0j
         tot = 0.0
         for c in range(k):
-            acc = 0j
-            for t in range(n):
-                acc += xs[c, t] * ew[t]
+            acc = complex(yw[c])
             yh[g, c] = acc
-            amp += y[c] * a[c]
-            ah += acc * a[c]
+            amp += complex(y[c]) * complex(a[c])
+            ah += acc * complex(a[c])
             tot += acc.real * acc.real + acc.imag * acc.imag
         amp /= n * k
         nu_out[g] = nu
@@ -176,8 +166,7 @@ def split_beats(x: np.ndarray, fi: np.ndarray, u: np.ndarray, nu: np.ndarray,
     out = np.empty((nq, 2))
     ca = np.empty(k, np.complex128)
     cb = np.empty(k, np.complex128)
-    w = np.empty(k, np.complex128)
-    z = np.empty(n, np.complex128)
+    w = np.empty(k, np.complex64)
     ph = np.empty(n, np.complex128)
     for q in range(nq):
         xs = x[fi[q]]
@@ -190,11 +179,7 @@ def split_beats(x: np.ndarray, fi: np.ndarray, u: np.ndarray, nu: np.ndarray,
             overlap /= k
             for c in range(k):
                 w[c] = ca[c] - overlap * cb[c]
-            for t in range(n):
-                acc = 0j
-                for c in range(k):
-                    acc += w[c] * xs[c, t]
-                z[t] = acc
+            z = np.dot(w, xs)
             # A coarse search first, so that Newton starts on the echo's own main lobe.
             best = -1.0
             start = nu[q]
