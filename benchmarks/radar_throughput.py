@@ -8,14 +8,16 @@ Generic over radars: every name ``radar.radar_names()`` knows is measured
 - ``wide cars``: the same with the cars 1.8 m wide (extended echoes, which
   send groups through the slower two-echo split fit);
 - ``env``: a typical RadarBrake-v0 frame: a 1.8 m wide car ahead, a wide car
-  in the adjacent lane and four -10 dBsm roadside posts.
+  in the adjacent lane and two -10 dBsm roadside posts.
 
 Targets (the env steps the radar once per step, so its budget is the
-single-frame latency): batch of 64 >= 5,000 frames/s for point targets and
->= 2,000 for wide cars; single-frame ``observe`` <= 1 ms for the env scene.
-Ratios to the targets are printed (the machine may be shared: compare runs
-by ratio). A profile of the env scene (own time per function, cProfile) says
-what dominates now.
+single-frame latency): batch of 64 >= 5,000 frames/s for point targets,
+>= 2,000 for wide cars and >= 10,000 for the env scene (issue 8); single-frame
+``observe`` <= 200 us for the env scene. Times are CPU time of this process
+(``time.process_time``), the best of three blocks, so that other processes on
+a shared machine disturb them less; ratios to the targets are printed. A
+profile of the env scene (own time per function, cProfile) says what
+dominates now.
 
 Threads: BLAS and OpenMP pools are asked for one thread through the
 environment (effective when this module is imported before numpy, as with
@@ -45,8 +47,8 @@ from radar import Scene, Target  # noqa: E402
 RADARS: list[str] | None = None  # None: every registered radar
 BATCH = 64
 #: Batch frames/s targets per scene, and the single-frame latency target (ms) per scene.
-TARGET_BATCH_FPS = {"point": 5000.0, "wide cars": 2000.0}
-TARGET_LATENCY_MS = {"env": 1.0}
+TARGET_BATCH_FPS = {"point": 5000.0, "wide cars": 2000.0, "env": 10000.0}
+TARGET_LATENCY_MS = {"env": 0.2}
 PROFILE_TOP = 4
 
 
@@ -67,11 +69,11 @@ def typical_scene(car_width_m: float = 0.0) -> Scene:
 
 
 def env_scene() -> Scene:
-    """Ego at 20 m/s: a wide car ahead, a wide car in the next lane, four posts by the road."""
+    """Ego at 20 m/s: a wide car ahead, a wide car in the next lane, two posts by the road."""
     cars = [Target(x=40.0, y=0.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8),
             Target(x=25.0, y=3.5, vx=-2.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8)]
     posts = [Target(x=x, y=-4.0, vx=-20.0, vy=0.0, rcs_dbsm=-10.0)
-             for x in (25.0, 40.0, 55.0, 70.0)]
+             for x in (25.0, 55.0)]
     return Scene(cars + posts)
 
 
@@ -80,16 +82,16 @@ SCENES = {"point": lambda: typical_scene(0.0), "wide cars": lambda: typical_scen
 
 
 def _time(fn, min_seconds: float) -> float:
-    """Seconds per call: the best of three blocks of at least ``min_seconds / 3`` each
-    (the best block is the least disturbed by other processes on a shared machine)."""
-    fn()  # warm up
+    """CPU seconds per call: the best of three blocks of at least ``min_seconds / 3``
+    each (the best block is the least disturbed by other processes on a shared machine)."""
+    fn()  # warm up (and compile)
     best = float("inf")
     for _ in range(3):
-        n, start = 0, time.perf_counter()
+        n, start = 0, time.process_time()
         while True:
             fn()
             n += 1
-            elapsed = time.perf_counter() - start
+            elapsed = time.process_time() - start
             if elapsed >= min_seconds / 3:
                 break
         best = min(best, elapsed / n)
@@ -121,7 +123,7 @@ def run(quick: bool = False) -> dict:
           + ", ".join(f"{s} {v:.0f} frames/s" for s, v in TARGET_BATCH_FPS.items())
           + "; latency " + ", ".join(f"{s} {v:g} ms" for s, v in TARGET_LATENCY_MS.items()))
     print(f"{'radar':>10} {'scene':>10} {'latency ms':>11} {'single fps':>11} {'batch fps':>10} "
-          f"{'vs target':>9} {'peak MiB (batch)':>17}")
+          f"{'vs target':>15} {'peak MiB (batch)':>17}")
     notes = []
     with _one_thread():
         for name in names:
@@ -145,9 +147,9 @@ def run(quick: bool = False) -> dict:
                     ratio = f"{row['ratio_to_target']:.2f}"
                 if label in TARGET_LATENCY_MS:
                     row["latency_ratio_to_target"] = TARGET_LATENCY_MS[label] / (single * 1e3)
-                    ratio = f"{row['latency_ratio_to_target']:.2f} (lat)"
+                    ratio += f" {row['latency_ratio_to_target']:.2f}(lat)"
                 print(f"{name:>10} {label:>10} {single * 1e3:11.3f} {1.0 / single:11.0f} "
-                      f"{fps:10.0f} {ratio:>9} {peak / 2**20:17.1f}")
+                      f"{fps:10.0f} {ratio:>15} {peak / 2**20:17.1f}")
                 out[f"{name}/{label}"] = row
             scene = env_scene()
             rdr = radar.make_radar(name)
