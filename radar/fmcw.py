@@ -1003,7 +1003,14 @@ class FmcwDbfRadar(RadarFrontEnd):
             # P = I - B B^+ = I - U U^H over the singular vectors B^+ keeps (as pinv).
             left, sv, _ = np.linalg.svd(b[has], full_matrices=False)
             rtol = max(b.shape[1:]) * np.finfo(float).eps
-            left = left * (sv > rtol * sv.max(axis=1, keepdims=True))[:, None, :]
+            kept = sv > rtol * sv.max(axis=1, keepdims=True)
+            # A projection leaving fewer than three dimensions makes every pair (two
+            # left) or every single echo (one left) explain the same power: the fit
+            # would be rounding. Such a window (many other groups at this beat, as
+            # guardrail posts on both sides give) is fitted unprojected; its angular
+            # window alone keeps the other groups out.
+            kept &= (k - np.count_nonzero(kept, axis=1) >= 3)[:, None]
+            left = left * kept[:, None, :]
             proj[has] -= left @ left.conj().transpose(0, 2, 1)
         yp = (proj @ y.astype(complex)[..., None])[..., 0]
         # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.

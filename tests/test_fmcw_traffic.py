@@ -211,3 +211,15 @@ def test_guardrail_posts_pair_without_many_ghosts():
                           & (np.abs(y - t.y) <= 0.75))
         ghosts += int(np.sum(~explained))
     assert ghosts / len(scenes) <= 0.5
+
+
+def test_car_at_the_range_of_guardrail_posts_is_found():
+    # A stopped car at 30 m among posts every 10 m on both sides (posts at its range):
+    # many groups share its beat, and projecting them all out of its split window left
+    # one or two dimensions, where the fit was rounding noise. Main found the car in
+    # 60 of 64 frames of this seed (0.94); the window is now fitted unprojected then.
+    from benchmarks.radar_traffic import measure
+
+    m = measure(RADAR, "posts 80", 30.0, 64, np.random.default_rng(3))
+    assert m["pd"] >= 0.97
+    assert m["inpath_ghosts"] <= 0.02
