@@ -49,14 +49,14 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    R = c fr / (4 df fm), v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
-every stage works on the whole batch in array operations, with no Python
-loop over groups or peaks (Python loops only build each frame's Detections,
-assign the few frames with ambiguous pairings and visit repeat candidates).
-Phasors are float32 cosines and sines (radar.phasors), signals and maps
-complex64/float32. Matrix products have shapes that do not depend on the
-rest of the batch, so a frame gives the same numbers alone or in any batch
-(bit for bit, except the split fit, whose padded pair matrices leave
-differences of order 1e-17).
+stages pass typed tables (radar.fmcw_tables: peaks, groups, group fits,
+echoes), every stage works on the whole batch's table, and the stages that
+dominated the cost are compiled (numba, nopython, cached): the refinement and
+the split echoes' beats (radar.fmcw_kernels) and the two-echo pair search
+(radar.two_echo), each looping over its table's rows. The FFT stays in
+scipy.fft (complex64), the beam former one numpy matrix product per frame;
+signals and maps are complex64/float32. Each compiled row depends only on its
+own frame's samples, so a frame gives the same numbers alone or in any batch.
 """
 
 from __future__ import annotations

@@ -7,7 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from radar import FmcwDbfConfig, FmcwDbfRadar, Scene, Target, make_radar, radar_names, testing
+from radar import (
+    FmcwDbfConfig,
+    FmcwDbfRadar,
+    Scene,
+    Target,
+    fmcw_kernels,
+    make_radar,
+    radar_names,
+    testing,
+)
 from radar.fmcw import batch_scatterers
 
 RADAR = FmcwDbfRadar()
@@ -277,3 +286,62 @@ def test_wrong_frame_shape_and_unresolving_sweep_are_refused():
     # The default array's far-field distance 2 D^2 / lambda is about that.
     aperture = (cfg.n_channels - 1) * cfg.element_spacing_wavelengths * cfg.wavelength_m
     assert 2.0 * aperture**2 / cfg.wavelength_m == pytest.approx(cfg.min_range_m, rel=0.05)
+
+
+def _tones(nus, us, amps, radar=RADAR):
+    """Noise-free samples (1, K, N) of echoes at beats nus (cycles per sample) and sin(angle) us."""
+    elem, t = radar._elem, np.arange(radar.config.n_samples) - (radar.config.n_samples - 1) / 2
+    x = sum(a * np.exp(2j * np.pi * np.outer(elem * u, np.ones_like(t)))
+            * np.exp(2j * np.pi * nu * t)[None, :] for nu, u, a in zip(nus, us, amps, strict=True))
+    return x.astype(np.complex64)[None]
+
+
+def test_compiled_refinement_finds_a_noise_free_tone_exactly():
+    # Starts 0.3 bin and 0.3 deg off; the ML beat and angle of one echo are exact
+    # (to complex64 rounding), its power is |amplitude|^2 and it leaves no residual.
+    n, k = RADAR.config.n_samples, RADAR.config.n_channels
+    nu, u = 0.2037, math.sin(math.radians(2.3))
+    x = _tones([nu], [u], [3.0 - 4.0j])
+    got_nu, got_u, amp2, resid, total, yh = fmcw_kernels.refine_groups(
+        x, np.array([0]), np.array([nu + 0.3 / n]), np.array([math.sin(math.radians(2.0))]),
+        RADAR._elem, np.arange(n) - (n - 1) / 2, RADAR._window, 0.25 / n, 0.25 / (k * 2.0))
+    assert abs(got_nu[0] - nu) * n < 1e-5  # bins
+    assert abs(math.degrees(math.asin(got_u[0]) - math.asin(u))) < 1e-4
+    np.testing.assert_allclose(amp2[0], 25.0, rtol=1e-5)
+    assert resid[0] <= 1e-5 * total[0]
+    assert yh.shape == (1, k)
+
+
+def test_compiled_split_beats_give_each_echo_its_own_beat():
+    # Two echoes 2.5 deg apart, 0.4 bin apart in beat: with the other echo nulled,
+    # each Newton search recovers its own beat from the group's common one.
+    n = RADAR.config.n_samples
+    nus = [0.1500, 0.1500 + 0.4 / n]
+    us = np.sin(np.radians([-1.0, 1.5]))
+    x = _tones(nus, us, [1.0, 0.8j])
+    got = fmcw_kernels.split_beats(
+        x, np.array([0]), us[None, :], np.array([np.mean(nus)]), RADAR._elem,
+        np.arange(n) - (n - 1) / 2, np.arange(-3.0, 3.01, 0.5), 0.25 / n)
+    np.testing.assert_allclose(got[0] * n, np.array(nus) * n, atol=1e-4)
+
+
+def test_mixed_frames_match_the_truth():
+    # A handful of frames of four well separated point targets at 30 dB: every target
+    # once, within the tolerances of the single-target test (the compiled chain on
+    # whole frames, batched and alone).
+    rng = np.random.default_rng(21)
+    scenes = []
+    for _ in range(6):
+        r = rng.uniform(10.0, 25.0)
+        scenes.append(Scene([point_at(r, -7.0, 5.0, 30.0), point_at(r + 15.0, -2.0, -10.0, 30.0),
+                             point_at(r + 35.0, 3.0, 15.0, 30.0),
+                             point_at(r + 55.0, 7.5, 0.5, 30.0)]))
+    noise = np.random.default_rng(5)
+    signals = RADAR._synthesize_batch(scenes, noise)
+    batch = RADAR.process(signals)
+    for q, (scene, dets) in enumerate(zip(scenes, batch, strict=True)):
+        table = testing.match_detections(scene, dets, range_tol=0.25, rate_tol=0.3,
+                                         azimuth_tol=math.radians(0.3))
+        assert len(table.matches) == 4 and not table.ghosts
+        alone = RADAR.process(signals[q])
+        np.testing.assert_allclose(np.sort(alone.range_m), np.sort(dets.range_m), atol=1e-6)
