@@ -73,7 +73,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import fmcw_kernels, two_echo
+from radar import fmcw_grouping, fmcw_kernels, two_echo
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
@@ -571,59 +571,24 @@ class FmcwDbfRadar(RadarFrontEnd):
         return dets, inter
 
     def _level_peaks(self, power: np.ndarray) -> PeakTable:
-        """Local maxima in beat frequency per beam above the threshold (whole batch at once).
+        """Local maxima in beat frequency per beam above the threshold, without the
+        range sidelobes of stronger peaks of the same beam (whole batch at once,
+        compiled: radar.fmcw_grouping.level_peaks).
 
-        Only cells above the threshold are candidates, so the neighbour tests
-        run on a few thousand cells rather than the whole map.
+        The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an octave)
+        of a very strong echo (a car at a few metres, 60-120 dB) rise above the
+        threshold for many bins and would pair into ghosts. A peak ``d`` >= 2
+        bins from a stronger one is a sidelobe when its level is within
+        ``sidelobe_margin_db`` of that one's times the window's envelope at
+        ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
         """
         nbin, nbeam = power.shape[2], power.shape[3]
-        flat = power.reshape(-1)
-        c = np.flatnonzero(flat > self.threshold)
-        m = (c // nbeam) % nbin
-        c = c[(m > 0) & (m < nbin - 1)]
-        v = flat[c]
-        peak = (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
-        c, v = c[peak], v[peak]
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        c, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env, margin)
         rest, j = np.divmod(c, nbeam)
         rest, m = np.divmod(rest, nbin)
-        keep = ~self._range_sidelobes(rest * nbeam + j, m, v)
-        c, v, rest, j, m = c[keep], v[keep], rest[keep], j[keep], m[keep]
         f, i = np.divmod(rest, 2)
         return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
-
-    def _range_sidelobes(self, key: np.ndarray, m: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Peaks that the beat window's sidelobes of a stronger peak of the same beam explain.
-
-        ``key`` is each peak's (frame, interval, beam), ``m`` its bin, ``v`` its
-        level. The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an
-        octave) of a very strong echo (a car at a few metres, 60-120 dB) rise
-        above the threshold for many bins and would pair into ghosts. A peak
-        ``d`` >= 2 bins from a stronger one is a sidelobe when its level is
-        within ``sidelobe_margin_db`` of that one's times the window's envelope
-        at ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
-        Only peaks whose sidelobes can reach the threshold are sources.
-        """
-        out = np.zeros(v.size, bool)
-        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        src = np.nonzero(v * self._range_env[2] * margin > self.threshold)[0]
-        if src.size == 0:
-            return out
-        # Peaks are in (frame, interval, bin, beam) order: sort by (key, bin) to find a
-        # source's beam mates with searchsorted.
-        order = np.lexsort((m, key))
-        ks = key[order]
-        lo = np.searchsorted(ks, key[src], side="left")
-        hi = np.searchsorted(ks, key[src], side="right")
-        count = hi - lo
-        b = np.repeat(src, count)
-        a = order[np.repeat(lo, count) + np.arange(int(count.sum()))
-                  - np.repeat(np.cumsum(count) - count, count)]
-        d = np.abs(m[a] - m[b])
-        cand = (d >= 2) & (v[b] > v[a])
-        a, b, d = a[cand], b[cand], d[cand]
-        env = self._range_env[np.minimum(d, self._range_env.size - 1)]
-        out[a[v[a] <= v[b] * env * margin]] = True
-        return out
 
     def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:
         """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
@@ -643,77 +608,30 @@ class FmcwDbfRadar(RadarFrontEnd):
                 jmax=e, left_deg=z, right_deg=z, width_deg=z, wide_left_deg=z, wide_right_deg=z,
                 profile=np.zeros((0, nbeam), np.float32), lp_bins=np.zeros((0, 3), np.float32),
                 angle0_deg=z, sidelobe=np.zeros(0, bool))
+        cfg = self.config
         f, i, j, m, level = pk.frame, pk.interval, pk.beam, pk.bin, pk.level
-        if self.config.group_tolerance_bins == 0:
-            start = np.ones(npk, bool)
-            start[1:] = (np.diff(pk.flat) != 1) | (j[1:] == 0)
-            start |= self._valleys(level, start)
-            run = np.cumsum(start) - 1
-            first = np.flatnonzero(start)
-            last = np.r_[first[1:] - 1, npk - 1]
-            # Highest peak of each run (the first of equals, i.e. the lowest beam).
-            is_top = level == np.maximum.reduceat(level, first)[run]
-            cand = np.flatnonzero(is_top)
-            top = cand[np.r_[True, run[cand[1:]] != run[cand[:-1]]]]
-            key = ((f[first] * 2 + i[first]) * nbeam + j[first]) * nbin + m[first]
-            perm = np.argsort(key)
-            ng = first.size
-            rank = np.empty(ng, np.int64)
-            rank[perm] = np.arange(ng)
-            label = rank[run]
-            top, jmin, jmax = top[perm], j[first][perm], j[last][perm]
+        if cfg.group_tolerance_bins == 0:
+            label, top, jmin, jmax = fmcw_grouping.peak_runs(pk.flat, j, level, nbin, nbeam,
+                                                              cfg.group_valley_db)
         else:
-            label, ng, top, jmin, jmax = self._components(pk, nbin, nbeam)
+            label, _, top, jmin, jmax = self._components(pk, nbin, nbeam)
         gf, gi, gj, gm = f[top], i[top], j[top], m[top]
-        # Beam profile at the typical bin (the group's level distribution) and the
-        # beat spectrum around the typical bin at the typical beam.
-        profile = power[gf, gi, gm]  # (G, beams)
-        mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
-        lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
         # Edges at edge_drop_db, and the split's search window where the level has
         # fallen _SPLIT_WINDOW_DROP_DB (it holds both lobes of a group of two echoes,
-        # whose dip is shallower): one call over the rows twice.
-        ng = gj.size
-        drop = np.r_[np.full(ng, self.config.edge_drop_db), np.full(ng, _SPLIT_WINDOW_DROP_DB)]
-        left2, right2 = self._edges(np.concatenate([profile, profile]), np.r_[gj, gj],
-                                    np.r_[jmin, jmin], np.r_[jmax, jmax], drop)
-        left, wide_left = left2[:ng], left2[ng:]
-        right, wide_right = right2[:ng], right2[ng:]
-        angle0 = self._interp_angle(profile, gj)
+        # whose dip is shallower).
+        profile, lp_bins, left, right, angle0, sidelobe = fmcw_grouping.group_stats(
+            power, gf, gi, gj, gm, jmin, jmax, self.beam_angles_deg, self._beam_u,
+            np.array([cfg.edge_drop_db, _SPLIT_WINDOW_DROP_DB]), cfg.beam_step_deg,
+            self._env_du, self._env_resp, max(cfg.group_tolerance_bins, 1),
+            10.0 ** (cfg.sidelobe_margin_db / 10.0))
+        left, wide_left = left
+        right, wide_right = right
         gl = level[top]
-        sidelobe = self._sidelobe_guard(gf * 2 + gi, gj, gm, gl, angle0)
         return label, GroupTable(
             frame=gf, interval=gi, beam=gj, bin=gm, level=gl, jmin=jmin, jmax=jmax,
             left_deg=left, right_deg=right, width_deg=right - left, wide_left_deg=wide_left,
             wide_right_deg=wide_right, profile=profile, lp_bins=lp_bins, angle0_deg=angle0,
             sidelobe=sidelobe)
-
-    def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """Peaks where a run of adjacent beams must break: a beam-profile valley.
-
-        Within a run (``start`` marks each run's first peak), a peak lower than
-        its left neighbour and no higher than its right one is a valley when the
-        highest peak on each side of it (within the run) is more than
-        ``group_valley_db`` above it: one echo's main lobe has no such dip, so
-        the run holds separate lobes (two targets, or a target and its
-        sidelobes at high SNR) and the right side starts a new group.
-        """
-        npk = level.size
-        if npk < 3:
-            return np.zeros(npk, bool)
-        run = np.cumsum(start) - 1
-        lv = np.log10(np.maximum(level, 1e-30))
-        # Running maxima inside each run: runs are offset so that no maximum leaks across.
-        offset = run * (2.0 * (np.abs(lv).max() + 1.0))
-        left_max = np.maximum.accumulate(lv + offset) - offset
-        right_max = (np.maximum.accumulate((lv - offset)[::-1]) + offset[::-1])[::-1]
-        same_prev = np.r_[False, ~start[1:]]
-        same_next = np.r_[~start[1:], False]
-        prev_lv = np.r_[np.inf, lv[:-1]]
-        next_lv = np.r_[lv[1:], -np.inf]
-        dip = same_prev & same_next & (lv < prev_lv) & (lv <= next_lv)
-        depth = np.minimum(np.r_[-np.inf, left_max[:-1]], np.r_[right_max[1:], -np.inf]) - lv
-        return dip & (depth > self.config.group_valley_db / 10.0)
 
     def _components(self, pk, nbin: int, nbeam: int):
         """Groups as connected components when beats may differ by the grouping tolerance."""
@@ -745,73 +663,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         jmin = np.minimum.reduceat(j[order], first)
         jmax = np.maximum.reduceat(j[order], first)
         return label, ng, top, jmin, jmax
-
-    def _edges(self, profile, gj, jmin, jmax, drop_db: np.ndarray):
-        """Edge angles where the level falls ``drop_db`` (per row) below the typical peak
-        (interpolated)."""
-        ng, nbeam = profile.shape
-        rows = np.arange(ng)
-        jj = np.arange(nbeam)[None, :]
-        peak = profile[rows, gj]
-        floor = peak * 10.0 ** (-drop_db / 10.0)
-        below = (profile < floor[:, None]) | (jj < jmin[:, None] - 1) | (jj > jmax[:, None] + 1)
-        lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
-        hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
-        ang = self.beam_angles_deg
-        lf = np.log(floor)
-
-        def cross(out, inner):
-            valid = (out >= 0) & (out < nbeam)
-            o = np.clip(out, 0, nbeam - 1)
-            # Log levels of the two beams only (not of the whole profile).
-            a_out, a_in = np.log(np.maximum(profile[rows[:, None], np.stack([o, inner], axis=1)],
-                                            1e-30)).T
-            frac = np.where(valid, (a_in - lf) / np.maximum(a_in - a_out, 1e-12), 0.0)
-            frac = np.clip(frac, 0.0, 1.0)
-            return ang[inner] + frac * (ang[o] - ang[inner])
-
-        left = cross(lo, np.clip(lo + 1, 0, nbeam - 1))
-        right = cross(hi, np.clip(hi - 1, 0, nbeam - 1))
-        return left, right
-
-    def _interp_angle(self, profile: np.ndarray, gj: np.ndarray) -> np.ndarray:
-        """Typical angle interpolated between beams (parabola through the log levels)."""
-        nbeam = profile.shape[1]
-        rows = np.arange(gj.size)
-        jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
-        lb = np.log(np.maximum(profile[rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
-                               1e-30))
-        inner = (gj > 0) & (gj < nbeam - 1)
-        dj = np.where(inner, _parabolic(lb[:, 0], lb[:, 1], lb[:, 2]), 0.0)
-        return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
-
-    def _sidelobe_guard(self, key: np.ndarray, beam: np.ndarray, bins: np.ndarray,
-                        level: np.ndarray, angle0_deg: np.ndarray) -> np.ndarray:
-        """Groups that a stronger group at the same beat explains through its sidelobes.
-
-        A group is a sidelobe when its peak is no more than ``sidelobe_margin_db``
-        above the sidelobe envelope of the standard distribution of a stronger
-        group of the same frame, interval and beat (+- the grouping tolerance).
-        """
-        cfg = self.config
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.searchsorted(ks, ks, side="left")
-        ends = np.searchsorted(ks, ks, side="right")
-        counts = ends - starts
-        a = np.repeat(order, counts)
-        offs = np.arange(a.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        b = order[np.repeat(starts, counts) + offs]
-        cand = (a != b) & (level[b] > level[a]) & (
-            np.abs(bins[b] - bins[a]) <= max(cfg.group_tolerance_bins, 1))
-        a, b = a[cand], b[cand]
-        du = self._beam_u[beam[a]] - np.sin(np.radians(angle0_deg[b]))
-        env = np.interp(np.abs(du), self._env_du, self._env_resp)
-        margin = 10.0 ** (cfg.sidelobe_margin_db / 10.0)
-        explained = level[a] <= level[b] * env * margin
-        out = np.zeros(key.size, bool)
-        out[a[explained]] = True
-        return out
 
     def _echo_sidelobes(self, e: EchoTable, g: GroupTable) -> np.ndarray:
         """Echoes that the sidelobes of stronger echoes of other groups explain.
