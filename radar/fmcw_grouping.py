@@ -38,25 +38,22 @@ def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, marg
     nb, ni, nbin, nbeam = power.shape
     flat = power.reshape(-1)
     thr32 = np.float32(threshold)
-    cap = 1024
-    idx = np.empty(cap, np.int64)
+    # Two passes (count, then fill), so that the scan's loop has no reallocation.
+    is_peak = np.zeros(flat.size, np.bool_)
     n = 0
     for fi in range(nb * ni):
         base = fi * nbin * nbeam
-        for m in range(1, nbin - 1):
-            row = base + m * nbeam
-            for j in range(nbeam):
-                c = row + j
-                v = flat[c]
-                if v > thr32 and v > flat[c - nbeam] and v >= flat[c + nbeam]:
-                    if n == cap:
-                        cap *= 2
-                        grown = np.empty(cap, np.int64)
-                        grown[:n] = idx[:n]
-                        idx = grown
-                    idx[n] = c
-                    n += 1
-    idx = idx[:n]
+        for c in range(base + nbeam, base + (nbin - 1) * nbeam):
+            v = flat[c]
+            if v > thr32 and v > flat[c - nbeam] and v >= flat[c + nbeam]:
+                is_peak[c] = True
+                n += 1
+    idx = np.empty(n, np.int64)
+    p = 0
+    for c in range(flat.size):
+        if is_peak[c]:
+            idx[p] = c
+            p += 1
     level = np.empty(n, np.float32)
     for p in range(n):
         level[p] = flat[idx[p]]
