@@ -73,7 +73,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import fmcw_grouping, fmcw_kernels, two_echo
+from radar import fmcw_grouping, fmcw_kernels, fmcw_split
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
@@ -760,7 +760,16 @@ class FmcwDbfRadar(RadarFrontEnd):
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
-            n_src, src_u, src_snr, g_sub[gg] = self._split_groups(gg, g, yh[sus], s2, g_u)
+            n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
+                gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
+                g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
+                self.beam_angles_deg, self._std_rows,
+                _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
+                _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
+                cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
+                self._glrt_threshold,
+                self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
+                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION)
             two = n_src == 2
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
@@ -785,125 +794,6 @@ class FmcwDbfRadar(RadarFrontEnd):
                            u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
         echoes = echoes.take(~self._echo_sidelobes(echoes, g))
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
-
-    def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
-        """Fit one or two echoes to each suspect group's snapshot, all groups at once.
-
-        ``gg`` (Q,) are the suspect groups, ``y`` (Q, K) their Hann-weighted
-        snapshots at the refined beat. Other groups at about the same beat but
-        outside a group's angular window are projected out (they are separate
-        targets); the fit is restricted to the window. The patent's power
-        subtraction of the standard distribution gives the second typical angle
-        (``sub_deg``, reported in the intermediate products); the coherent
-        two-echo least-squares fit (radar.two_echo) then places both echoes.
-        Returns (n_src, u, snr, sub_deg): per group 0, 1 or 2 echoes (0: the
-        group has no echo of its own, a leak of another target) with their
-        sin(angle) and SNR in (Q, 2) arrays.
-        """
-        cfg = self.config
-        k = cfg.n_channels
-        nq = gg.size
-        rows = np.arange(nq)
-        half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
-        # The window spans the group's wide edges (two lobes in one run, say two cars
-        # abreast with no valley between them).
-        left_all, right_all = g.wide_left_deg, g.wide_right_deg
-        lo_deg = left_all[gg] - half_bw
-        hi_deg = right_all[gg] + half_bw
-        # Every other group of the same frame and interval: (suspect, other) candidates.
-        key = g.frame * 2 + g.interval
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        first = np.searchsorted(ks, key[gg], side="left")
-        count = np.searchsorted(ks, key[gg], side="right") - first
-        qi = np.repeat(rows, count)
-        oi = order[np.repeat(first, count) + np.arange(qi.size)
-                   - np.repeat(np.cumsum(count) - count, count)]
-        same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
-                & (np.abs(g.bin[oi] - g.bin[gg[qi]]) <= cfg.group_tolerance_bins + 2))
-        ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
-        # Near: inside the window, or a lobe of the same run that a valley cut off
-        # (its beams touch this group's): one fit must explain both.
-        touch = (np.abs(g.bin[oi] - g.bin[gg[qi]]) <= 1) & (
-            (g.jmin[oi] == g.jmax[gg[qi]] + 1) | (g.jmax[oi] + 1 == g.jmin[gg[qi]]))
-        near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
-        far = same & ~near
-        lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
-        np.minimum.at(lo_deg, qi[near], left_all[oi[near]] - half_bw)
-        np.maximum.at(hi_deg, qi[near], right_all[oi[near]] + half_bw)
-        fov = cfg.fov_half_angle_deg
-        lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
-        # Patent step S21: subtract the standard distribution at the typical angle.
-        prof = g.profile[gg]
-        beams = np.arange(prof.shape[1])
-        prof = np.where((beams < g.jmin[gg][:, None]) | (beams > g.jmax[gg][:, None]),
-                        np.float32(0.0), prof)
-        jt = g.beam[gg]
-        remainder = prof - prof[rows, jt][:, None] * self._std_rows[jt]
-        jr = np.argmax(remainder, axis=1)
-        sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
-
-        proj = np.repeat(np.eye(k, dtype=complex)[None], nq, axis=0)
-        if np.any(far):
-            qf = qi[far]
-            nf = np.bincount(qf, minlength=nq)
-            slot = np.arange(qf.size) - np.repeat(np.cumsum(nf) - nf, nf)  # qf is sorted
-            b = np.zeros((nq, k, int(nf.max())), complex)
-            b[qf, :, slot] = np.exp(2j * np.pi * np.outer(u_all[oi[far]], self._elem))
-            has = nf > 0
-            # P = I - B B^+ = I - U U^H over the singular vectors B^+ keeps (as pinv).
-            left, sv, _ = np.linalg.svd(b[has], full_matrices=False)
-            rtol = max(b.shape[1:]) * np.finfo(float).eps
-            kept = sv > rtol * sv.max(axis=1, keepdims=True)
-            # A projection leaving fewer than three dimensions makes every pair (two
-            # left) or every single echo (one left) explain the same power: the fit
-            # would be rounding. Such a window (many other groups at this beat, as
-            # guardrail posts on both sides give) is fitted unprojected; its angular
-            # window alone keeps the other groups out.
-            kept &= (k - np.count_nonzero(kept, axis=1) >= 3)[:, None]
-            left = left * kept[:, None, :]
-            proj[has] -= left @ left.conj().transpose(0, 2, 1)
-        yp = (proj @ y.astype(complex)[..., None])[..., 0]
-        # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.
-        n_grid = np.maximum(np.ceil((hi_deg + 1e-9 - lo_deg) / _SPLIT_GRID_DEG), 0).astype(int)
-        delta = (lo_deg + _SPLIT_GRID_DEG) - lo_deg
-        idx = np.arange(max(int(n_grid.max()), 2))
-        grid_deg = lo_deg[:, None] + idx * delta[:, None]
-        grid_deg[:, 1] = lo_deg + _SPLIT_GRID_DEG
-        grid_deg = np.where(idx < n_grid[:, None], grid_deg, lo_deg[:, None])
-        fit = two_echo.fit_pairs(self._elem, proj, yp, np.sin(np.radians(grid_deg)), n_grid,
-                                 math.radians(0.5 * cfg.min_split_separation_deg))
-        gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
-        us = fit.pair_u
-        amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
-        # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
-        # they come out as inf and fail the cancellation test below.
-        amps = np.where(np.isfinite(amps) & (np.abs(amps) < 1e100), amps, np.inf)
-        snrs = np.abs(amps) ** 2 * gain
-        significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
-        wide = g.width_deg[gg] > cfg.max_group_width_deg
-        # Two large echoes that mostly cancel are a fitting artefact (of an
-        # extended target, say), not two targets.
-        cancel = k * np.sum(np.abs(amps) ** 2, axis=1) / np.maximum(
-            np.sum(np.abs(yp) ** 2, axis=1), 1e-30)
-        # The fit searched down to half the minimum separation: a best pair
-        # closer than the minimum is an artefact (of an extended target, say).
-        apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
-        # A second echo far weaker than the first is what an extended, glinting face
-        # leaves after a point fit (its residual), not a second target.
-        balanced = np.min(snrs, axis=1) * _MAX_SPLIT_LEVEL_RATIO >= np.max(snrs, axis=1)
-        two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
-               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg)
-               & balanced)
-        snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
-                                             fit.single_u[:, None])[:, 0]) ** 2 * gain
-        # No echo of its own when the single fit is at the noise (a sidelobe or a
-        # leak), or when the window is too narrow for a grid.
-        n_src = np.where(two, 2, (snr1 > self.threshold).astype(int))
-        n_src[n_grid < 2] = 0
-        src_u = np.where(two[:, None], us, fit.single_u[:, None])
-        src_snr = np.where(two[:, None], snrs, snr1[:, None])
-        return n_src, src_u, src_snr, sub_deg
 
     # ------------------------------------------------------------- pairing
     def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):

@@ -81,7 +81,7 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     if nq:
         proj = np.ascontiguousarray(proj, np.complex128)
         plain = np.all(proj.reshape(nq, -1) == np.eye(elem.size).reshape(-1), axis=1)
-        _fit_kernel(np.ascontiguousarray(elem, np.float64), proj, plain,
+        fit_kernel(np.ascontiguousarray(elem, np.float64), proj, plain,
                     np.ascontiguousarray(y, np.complex128),
                     np.ascontiguousarray(grid_u, np.float64),
                     np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out)
@@ -169,9 +169,11 @@ def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
 
 
 @njit(cache=True)
-def _fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
+def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
                 pair_power, pair_u) -> None:
-    """fit_pairs' search, snapshot by snapshot (see fit_pairs)."""
+    """fit_pairs' search, snapshot by snapshot, into the result arrays (see fit_pairs;
+    ``plain`` marks the snapshots whose projection is the identity). For
+    compiled callers that have their arrays at hand."""
     nq, nu = grid_u.shape
     k = elem.size
     z = ZOOM_POINTS

@@ -1,0 +1,211 @@
+"""Compiled split decision of the FMCW-DBF radar's suspect groups (radar.fmcw, stage 7).
+
+``split_groups`` fits one or two echoes to each suspect group's Hann-weighted
+snapshot, group by group (numba, nopython, cached): the angular search window
+from the group's wide edges, widened by the groups it must explain with it;
+the other groups at about its beat outside the window projected out; the
+patent's power subtraction of the standard distribution (the second typical
+angle); the coherent two-echo least-squares fit on the window's grid
+(radar.two_echo); and the tests that accept two echoes, one, or none.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from radar.two_echo import fit_kernel
+
+
+@njit(cache=True)
+def _steer(elem, u, out) -> None:
+    """a(u)_k = exp(j 2 pi m_k u) into ``out``."""
+    for m in range(elem.size):
+        ph = 2.0 * np.pi * elem[m] * u
+        out[m] = complex(np.cos(ph), np.sin(ph))
+
+
+@njit(cache=True)
+def _amplitudes(elem, proj, y, u1, u2, two):
+    """Least-squares amplitudes of echoes at u1 (and u2 if ``two``) in snapshot y after
+    the projection: the normal equations in closed form."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    a1 = np.empty(k, np.complex128)
+    a2 = np.empty(k, np.complex128)
+    _steer(elem, u1, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a1[r] = acc
+    g11 = 0.0
+    r1 = 0j
+    for r in range(k):
+        g11 += (a1[r].conjugate() * a1[r]).real
+        r1 += a1[r].conjugate() * y[r]
+    if not two:
+        return r1 / max(g11, 1e-300), 0j
+    _steer(elem, u2, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a2[r] = acc
+    g22 = 0.0
+    g12 = 0j
+    r2 = 0j
+    for r in range(k):
+        g22 += (a2[r].conjugate() * a2[r]).real
+        g12 += a1[r].conjugate() * a2[r]
+        r2 += a2[r].conjugate() * y[r]
+    det = max(g11 * g22 - (g12.real * g12.real + g12.imag * g12.imag), 1e-300)
+    return (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12.conjugate() * r1) / det
+
+
+@njit(cache=True)
+def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_right, width,
+                 profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
+                 bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_threshold, gain,
+                 max_level_ratio, max_cancellation):
+    """One or two echoes for each suspect group ``gg`` (Q,) from its snapshot ``y`` (Q, K).
+
+    The group columns (frame .. profile) are the GroupTable's, ``u_all`` each
+    group's refined single-echo sin(angle) (NaN if dropped). Other groups of
+    the frame and interval within ``bin_tol`` bins are near (inside the window,
+    or a lobe of the same run a valley cut off: the window is widened to hold
+    them) or far (projected out, unless that would leave fewer than three
+    dimensions, where every pair or every single echo would explain the same
+    power). Returns (n_src (Q,), u (Q, 2), snr (Q, 2), sub_deg (Q,)).
+    """
+    nq = gg.size
+    ng = frame.size
+    k = elem.size
+    nbeam = profile.shape[1]
+    lo = np.empty(nq)
+    hi = np.empty(nq)
+    sub_deg = np.empty(nq)
+    proj = np.zeros((nq, k, k), np.complex128)
+    plain = np.ones(nq, np.bool_)
+    yp = np.empty((nq, k), np.complex128)
+    far_u = np.empty(ng)
+    for q in range(nq):
+        g = gg[q]
+        lo0 = wide_left[g] - half_bw
+        hi0 = wide_right[g] + half_bw
+        lo_q, hi_q = lo0, hi0
+        nf = 0
+        for o in range(ng):
+            if frame[o] != frame[g] or interval[o] != interval[g] or o == g:
+                continue
+            if not np.isfinite(u_all[o]) or abs(bins[o] - bins[g]) > bin_tol:
+                continue
+            ang_o = np.degrees(np.arcsin(min(max(u_all[o], -1.0), 1.0)))
+            touch = abs(bins[o] - bins[g]) <= 1 and (jmin[o] == jmax[g] + 1
+                                                     or jmax[o] + 1 == jmin[g])
+            if (lo0 <= ang_o <= hi0) or touch:
+                lo_q = min(lo_q, wide_left[o] - half_bw)
+                hi_q = max(hi_q, wide_right[o] + half_bw)
+            else:
+                far_u[nf] = u_all[o]
+                nf += 1
+        lo[q] = max(lo_q, -fov_deg)
+        hi[q] = min(hi_q, fov_deg)
+        # Patent step S21: subtract the standard distribution at the typical angle.
+        jt = beam[g]
+        best = -np.inf
+        jr = 0
+        pt = profile[g, jt] if jmin[g] <= jt <= jmax[g] else np.float32(0.0)
+        for j in range(nbeam):
+            pj = profile[g, j] if jmin[g] <= j <= jmax[g] else np.float32(0.0)
+            rem = pj - pt * std_rows[jt, j]
+            if rem > best:
+                best, jr = rem, j
+        sub_deg[q] = beam_angles[jr] if best > threshold else np.nan
+        for r in range(k):
+            proj[q, r, r] = 1.0
+        if nf:
+            b = np.empty((k, nf), np.complex128)
+            for c in range(nf):
+                _steer(elem, far_u[c], b[:, c])
+            left, sv, _ = np.linalg.svd(b, full_matrices=False)
+            rtol = max(k, nf) * np.finfo(np.float64).eps
+            kept = sv > rtol * sv.max()
+            if k - np.count_nonzero(kept) >= 3:
+                for c in range(sv.size):
+                    if kept[c]:
+                        plain[q] = False
+                        for r in range(k):
+                            for m in range(k):
+                                proj[q, r, m] -= left[r, c] * left[m, c].conjugate()
+        for r in range(k):
+            acc = 0j
+            for m in range(k):
+                acc += proj[q, r, m] * y[q, m]
+            yp[q, r] = acc
+    # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) gives it.
+    n_grid = np.empty(nq, np.int64)
+    for q in range(nq):
+        n_grid[q] = max(int(np.ceil((hi[q] + 1e-9 - lo[q]) / grid_deg)), 0)
+    width_u = max(n_grid.max() if nq else 0, 2)
+    grid_u = np.empty((nq, width_u))
+    for q in range(nq):
+        delta = (lo[q] + grid_deg) - lo[q]
+        for i in range(width_u):
+            if i >= n_grid[q]:
+                d = lo[q]
+            elif i == 1:
+                d = lo[q] + grid_deg
+            else:
+                d = lo[q] + i * delta
+            grid_u[q, i] = np.sin(np.radians(d))
+    single_power = np.empty(nq)
+    single_u = np.empty(nq)
+    has_pair = np.empty(nq, np.bool_)
+    pair_power = np.empty(nq)
+    pair_u = np.empty((nq, 2))
+    fit_kernel(elem, proj, plain, yp, grid_u, n_grid, np.radians(0.5 * min_sep_deg),
+               single_power, single_u, has_pair, pair_power, pair_u)
+    n_src = np.zeros(nq, np.int64)
+    src_u = np.empty((nq, 2))
+    src_snr = np.empty((nq, 2))
+    for q in range(nq):
+        g = gg[q]
+        c1, c2 = _amplitudes(elem, proj[q], yp[q], pair_u[q, 0], pair_u[q, 1], True)
+        # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
+        # they fail the cancellation test.
+        if not (np.isfinite(c1.real) and np.isfinite(c1.imag) and abs(c1) < 1e100):
+            c1 = complex(np.inf, 0.0)
+        if not (np.isfinite(c2.real) and np.isfinite(c2.imag) and abs(c2) < 1e100):
+            c2 = complex(np.inf, 0.0)
+        p1 = c1.real * c1.real + c1.imag * c1.imag
+        p2 = c2.real * c2.real + c2.imag * c2.imag
+        snr_a, snr_b = p1 * gain, p2 * gain
+        significant = (pair_power[q] - single_power[q]) / s2 > glrt_threshold
+        total = 0.0
+        for r in range(k):
+            total += yp[q, r].real * yp[q, r].real + yp[q, r].imag * yp[q, r].imag
+        # Two large echoes that mostly cancel are a fitting artefact (of an extended
+        # target, say), not two targets; so is a best pair closer than the minimum
+        # (the search went down to half of it), and a second echo far weaker than the
+        # first (what an extended, glinting face leaves after a point fit).
+        cancel = k * (p1 + p2) / max(total, 1e-30)
+        apart = abs(np.degrees(np.arcsin(pair_u[q, 1]) - np.arcsin(pair_u[q, 0])))
+        balanced = min(snr_a, snr_b) * max_level_ratio >= max(snr_a, snr_b)
+        two = (has_pair[q] and (significant or width[g] > max_width_deg)
+               and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
+               and apart >= min_sep_deg and balanced)
+        c0, _ = _amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
+        snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
+        if two:
+            n_src[q] = 2
+            src_u[q, 0], src_u[q, 1] = pair_u[q, 0], pair_u[q, 1]
+            src_snr[q, 0], src_snr[q, 1] = snr_a, snr_b
+        else:
+            # No echo of its own when the single fit is at the noise (a sidelobe or a leak).
+            n_src[q] = 1 if snr1 > threshold else 0
+            src_u[q, 0] = src_u[q, 1] = single_u[q]
+            src_snr[q, 0] = src_snr[q, 1] = snr1
+        if n_grid[q] < 2:
+            n_src[q] = 0  # the window is too narrow for a grid
+    return n_src, src_u, src_snr, sub_deg
