@@ -14,53 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from radar.two_echo import fit_kernel
-
-
-@njit(cache=True)
-def _steer(elem, u, out) -> None:
-    """a(u)_k = exp(j 2 pi m_k u) into ``out``."""
-    for m in range(elem.size):
-        ph = 2.0 * np.pi * elem[m] * u
-        out[m] = complex(np.cos(ph), np.sin(ph))
-
-
-@njit(cache=True)
-def _amplitudes(elem, proj, y, u1, u2, two):
-    """Least-squares amplitudes of echoes at u1 (and u2 if ``two``) in snapshot y after
-    the projection: the normal equations in closed form."""
-    k = elem.size
-    raw = np.empty(k, np.complex128)
-    a1 = np.empty(k, np.complex128)
-    a2 = np.empty(k, np.complex128)
-    _steer(elem, u1, raw)
-    for r in range(k):
-        acc = 0j
-        for m in range(k):
-            acc += proj[r, m] * raw[m]
-        a1[r] = acc
-    g11 = 0.0
-    r1 = 0j
-    for r in range(k):
-        g11 += (a1[r].conjugate() * a1[r]).real
-        r1 += a1[r].conjugate() * y[r]
-    if not two:
-        return r1 / max(g11, 1e-300), 0j
-    _steer(elem, u2, raw)
-    for r in range(k):
-        acc = 0j
-        for m in range(k):
-            acc += proj[r, m] * raw[m]
-        a2[r] = acc
-    g22 = 0.0
-    g12 = 0j
-    r2 = 0j
-    for r in range(k):
-        g22 += (a2[r].conjugate() * a2[r]).real
-        g12 += a1[r].conjugate() * a2[r]
-        r2 += a2[r].conjugate() * y[r]
-    det = max(g11 * g22 - (g12.real * g12.real + g12.imag * g12.imag), 1e-300)
-    return (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12.conjugate() * r1) / det
+from radar.two_echo import amplitudes, fit_kernel, steer
 
 
 @njit(cache=True)
@@ -127,7 +81,7 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
         if nf:
             b = np.empty((k, nf), np.complex128)
             for c in range(nf):
-                _steer(elem, far_u[c], b[:, c])
+                steer(elem, far_u[c], b[:, c])
             left, sv, _ = np.linalg.svd(b, full_matrices=False)
             rtol = max(k, nf) * np.finfo(np.float64).eps
             kept = sv > rtol * sv.max()
@@ -171,7 +125,7 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     src_snr = np.empty((nq, 2))
     for q in range(nq):
         g = gg[q]
-        c1, c2 = _amplitudes(elem, proj[q], yp[q], pair_u[q, 0], pair_u[q, 1], True)
+        c1, c2 = amplitudes(elem, proj[q], yp[q], pair_u[q, 0], pair_u[q, 1], True)
         # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
         # they fail the cancellation test.
         if not (np.isfinite(c1.real) and np.isfinite(c1.imag) and abs(c1) < 1e100):
@@ -195,7 +149,7 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
         two = (has_pair[q] and (significant or width[g] > max_width_deg)
                and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
                and apart >= min_sep_deg and balanced)
-        c0, _ = _amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
+        c0, _ = amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
         snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
         if two:
             n_src[q] = 2

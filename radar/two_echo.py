@@ -20,7 +20,6 @@ a / |a| and c / |a| are formed once, and a pair costs one K-term product
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -39,29 +38,6 @@ class PairFit(NamedTuple):
     has_pair: np.ndarray  # (Q,) bool: some grid pair is at least the minimum separation apart
     pair_power: np.ndarray  # (Q,) power the best pair explains (-inf without a pair)
     pair_u: np.ndarray  # (Q, 2) the pair, u1 < u2
-
-
-def steering(elem: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U), complex128.
-
-    For element positions symmetric about the centre (m_(K-1-k) = -m_k) only
-    half the exponentials are computed; the other half are their conjugates.
-    """
-    half = _symmetric_half(tuple(elem.tolist()))
-    if half is None:
-        return np.exp(2j * np.pi * elem[:, None] * u[..., None, :])
-    right = np.exp(2j * np.pi * elem[half:, None] * u[..., None, :])
-    left = right[..., ::-1, :].conj() if 2 * half == elem.size else right[..., :0:-1, :].conj()
-    return np.concatenate([left, right], axis=-2)
-
-
-@lru_cache(maxsize=16)
-def _symmetric_half(elem: tuple[float, ...]) -> int | None:
-    """Index of the first non-negative position if positions are symmetric, else None."""
-    m = np.asarray(elem)
-    if m.size < 2 or not np.array_equal(m, -m[::-1]) or not np.all(np.diff(m) > 0):
-        return None
-    return m.size // 2
 
 
 def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndarray,
@@ -230,15 +206,72 @@ def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, 
         pair_u[q, 1] = u2
 
 
+@njit(cache=True)
+def steer(elem, u, out) -> None:
+    """a(u)_k = exp(j 2 pi m_k u) into ``out``."""
+    for m in range(elem.size):
+        ph = 2.0 * np.pi * elem[m] * u
+        out[m] = complex(np.cos(ph), np.sin(ph))
+
+
+@njit(cache=True)
+def amplitudes(elem, proj, y, u1, u2, two):
+    """Least-squares complex amplitudes of echoes at u1 (and u2 if ``two``; else the
+    second is 0) in snapshot y (K,) after the projection ``proj`` (K, K): the
+    normal equations in closed form."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    a1 = np.empty(k, np.complex128)
+    a2 = np.empty(k, np.complex128)
+    steer(elem, u1, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a1[r] = acc
+    g11 = 0.0
+    r1 = 0j
+    for r in range(k):
+        g11 += (a1[r].conjugate() * a1[r]).real
+        r1 += a1[r].conjugate() * y[r]
+    if not two:
+        return r1 / max(g11, 1e-300), 0j
+    steer(elem, u2, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a2[r] = acc
+    g22 = 0.0
+    g12 = 0j
+    r2 = 0j
+    for r in range(k):
+        g22 += (a2[r].conjugate() * a2[r]).real
+        g12 += a1[r].conjugate() * a2[r]
+        r2 += a2[r].conjugate() * y[r]
+    det = max(g11 * g22 - (g12.real * g12.real + g12.imag * g12.imag), 1e-300)
+    return (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12.conjugate() * r1) / det
+
+
 def ls_amplitudes(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, us: np.ndarray) -> np.ndarray:
     """Least-squares complex amplitudes (Q, E) of E = 1 or 2 echoes at us (Q, E) in
-    snapshots y (Q, K): the normal equations, solved in closed form."""
-    a = proj @ steering(elem, us)
-    ah = a.conj().transpose(0, 2, 1)
-    gram = ah @ a
-    rhs = (ah @ y[..., None])[..., 0]
-    if us.shape[1] == 1:
-        return rhs / np.maximum(gram[:, :, 0].real, 1e-300)
-    det = np.maximum(gram[:, 0, 0].real * gram[:, 1, 1].real - np.abs(gram[:, 0, 1]) ** 2, 1e-300)
-    return np.stack([gram[:, 1, 1] * rhs[:, 0] - gram[:, 0, 1] * rhs[:, 1],
-                     gram[:, 0, 0] * rhs[:, 1] - gram[:, 1, 0] * rhs[:, 0]], axis=1) / det[:, None]
+    snapshots y (Q, K) after the projections proj (Q, K, K)."""
+    if us.shape[1] not in (1, 2):
+        raise ValueError(f"us must hold 1 or 2 echoes per snapshot, got {us.shape[1]}")
+    return _ls_batch(np.ascontiguousarray(elem, np.float64),
+                     np.ascontiguousarray(proj, np.complex128),
+                     np.ascontiguousarray(y, np.complex128),
+                     np.ascontiguousarray(us, np.float64))
+
+
+@njit(cache=True)
+def _ls_batch(elem, proj, y, us):
+    """ls_amplitudes row by row."""
+    nq, ne = us.shape
+    out = np.empty((nq, ne), np.complex128)
+    for q in range(nq):
+        c1, c2 = amplitudes(elem, proj[q], y[q], us[q, 0], us[q, ne - 1], ne == 2)
+        out[q, 0] = c1
+        if ne == 2:
+            out[q, 1] = c2
+    return out
