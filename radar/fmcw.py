@@ -73,7 +73,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import fmcw_grouping, fmcw_kernels, fmcw_split
+from radar import fmcw_grouping, fmcw_kernels, fmcw_pairing, fmcw_split
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
@@ -679,34 +679,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         echoes at least 6 dB stronger count, so that two resolved echoes of
         about equal level (two cars abreast) never explain each other.
         """
-        n = e.u.size
-        out = np.zeros(n, bool)
-        if n < 2:
-            return out
-        key = e.frame * 2 + e.interval
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.searchsorted(ks, ks, side="left")
-        counts = np.searchsorted(ks, ks, side="right") - starts
-        a = np.repeat(order, counts)
-        b = order[np.repeat(starts, counts) + np.arange(a.size)
-                  - np.repeat(np.cumsum(counts) - counts, counts)]
-        gb = g.bin
-        cand = ((e.group[a] != e.group[b])
-                & (e.snr[b] > e.snr[a] * _ECHO_GUARD_MIN_RATIO)
-                & (np.abs(gb[e.group[b]] - gb[e.group[a]])
-                   <= max(self.config.group_tolerance_bins, 1)))
-        a, b = a[cand], b[cand]
-        if a.size == 0:
-            return out
-        du = e.u[a] - e.u[b]
-        # The pattern with its nulls filled by the sidelobe envelope: an extended face
-        # (a car, several scatterers) fills the nulls of a point's pattern.
-        resp = np.maximum(np.interp(du, self._std_du, self._std_resp),
-                          np.interp(np.abs(du), self._env_du, self._env_resp))
-        field = np.bincount(a, weights=np.sqrt(e.snr[b] * resp), minlength=n)
-        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        return (field > 0.0) & (e.snr <= field**2 * margin)
+        return fmcw_pairing.echo_sidelobes(
+            e.frame * 2 + e.interval, e.group, g.bin, e.u, e.snr, _ECHO_GUARD_MIN_RATIO,
+            max(self.config.group_tolerance_bins, 1), self._std_du, self._std_resp,
+            self._env_du, self._env_resp, 10.0 ** (self.config.sidelobe_margin_db / 10.0))
 
     # ---------------------------------------------------------- refinement
     def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
@@ -899,71 +875,25 @@ class FmcwDbfRadar(RadarFrontEnd):
         assignment. The radar needs no ego speed for this; moving targets are
         not affected, as their pairs do not fall into the peak.
         """
-        cfg = self.config
-        out = np.zeros(frame.size, bool)
-        if frame.size < _STATIONARY_MIN_VOTES:
-            return out
-        rate = -cfg.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
+        rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
         speed = -rate / np.cos(np.radians(ang_deg))
-        nbin = int(_STATIONARY_MAX_MPS / _STATIONARY_BIN_MPS) + 2
-        sb = np.floor(speed / _STATIONARY_BIN_MPS).astype(np.int64)
-        inside = (sb >= 0) & (sb < nbin)
-        votes = np.bincount(frame[inside] * nbin + sb[inside], minlength=nb * nbin)
-        votes = votes.reshape(nb, nbin).astype(float)
-        smooth = votes + np.pad(votes[:, 1:], ((0, 0), (0, 1))) + np.pad(votes[:, :-1],
-                                                                         ((0, 0), (1, 0)))
-        peak = np.argmax(smooth, axis=1)
-        strong = smooth[np.arange(nb), peak] >= _STATIONARY_MIN_VOTES
-        centre = (peak + 0.5) * _STATIONARY_BIN_MPS
-        near = inside & strong[frame] & (np.abs(speed - centre[frame])
-                                         <= 1.5 * _STATIONARY_BIN_MPS)
-        # The stationary speed: the mean of the peak's candidates.
-        total = np.bincount(frame[near], weights=speed[near], minlength=nb)
-        count = np.bincount(frame[near], minlength=nb)
-        v_stat = total / np.maximum(count, 1)
-        out = inside & strong[frame] & (np.abs(speed - v_stat[frame]) <= _STATIONARY_TOL_MPS)
-        return out
+        return fmcw_pairing.stationary_consistent(
+            frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
+            _STATIONARY_TOL_MPS)
 
-    def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,
         about the same beat and angle): a split group's echo found again by a
         neighbour, or one target whose peaks straddle two bins.
 
         Echoes are visited strongest first (ties by index); one is dropped when
-        a kept echo repeats it. Only echoes with a repeat candidate need the
-        visit, so the candidates are found in sorted beat order for the whole
-        batch and the (few) of them are visited in Python.
+        a kept echo repeats it (compiled: radar.fmcw_pairing.unique_echoes).
         """
         cfg = self.config
         tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        alive = np.ones(beat.size, bool)
-        o = np.lexsort((beat, e.interval, e.frame))
-        key, bo = e.frame[o] * 2 + e.interval[o], beat[o]
-        first, second = [], []
-        for d in range(1, beat.size):
-            near = (key[d:] == key[:-d]) & (bo[d:] - bo[:-d] <= tol_hz)
-            if not np.any(near):
-                break
-            a, b = o[:-d][near], o[d:][near]
-            same = np.abs(ang[a] - ang[b]) <= tol_deg
-            first.append(a[same])
-            second.append(b[same])
-        if not first or not sum(x.size for x in first):
-            return alive
-        a, b = np.concatenate(first), np.concatenate(second)
-        repeats: dict[int, list[int]] = {}
-        for p, q in zip(a.tolist(), b.tolist(), strict=True):
-            repeats.setdefault(p, []).append(q)
-            repeats.setdefault(q, []).append(p)
-        nodes = np.array(sorted(repeats))
-        kept: set[int] = set()
-        for q in nodes[np.lexsort((nodes, -e.snr[nodes]))].tolist():
-            if any(p in kept for p in repeats[q]):
-                alive[q] = False
-            else:
-                kept.add(q)
-        return alive
+        return fmcw_pairing.unique_echoes(e.frame * 2 + e.interval, beat, ang, e.snr, tol_hz,
+                                          tol_deg)
 
     # -------------------------------------------------------- intermediate
     def _intermediate(self, f: int, power: np.ndarray, pk: PeakTable, label: np.ndarray,
