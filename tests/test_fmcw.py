@@ -345,3 +345,12 @@ def test_mixed_frames_match_the_truth():
         assert len(table.matches) == 4 and not table.ghosts
         alone = RADAR.process(signals[q])
         np.testing.assert_allclose(np.sort(alone.range_m), np.sort(dets.range_m), atol=1e-6)
+
+
+def test_grouping_with_a_beat_tolerance_still_measures_a_point_target():
+    # group_tolerance_bins > 0 groups by connected components (scipy) and then runs
+    # the same compiled statistics, refinement and pairing.
+    radar = FmcwDbfRadar(FmcwDbfConfig(group_tolerance_bins=1))
+    target = point_at(45.0, 3.0, 8.0, 30.0, radar=radar)
+    testing.assert_detects(radar, Scene([target]), np.random.default_rng(4),
+                           range_tol=0.25, rate_tol=0.3, azimuth_tol=math.radians(0.3))
