@@ -168,6 +168,12 @@ def split_beats(x: np.ndarray, fi: np.ndarray, u: np.ndarray, nu: np.ndarray,
     cb = np.empty(k, np.complex128)
     w = np.empty(k, np.complex64)
     ph = np.empty(n, np.complex128)
+    base = np.empty(n, np.complex64)
+    zb = np.empty(n, np.complex64)
+    # The grid's tones relative to the group's beat: exp(-j 2 pi (d / N) t), (D, N).
+    offsets = np.empty((grid_bins.size, n), np.complex64)
+    for d in range(grid_bins.size):
+        _tone(grid_bins[d] / n, time, offsets[d])
     for q in range(nq):
         xs = x[fi[q]]
         for i in range(2):
@@ -180,18 +186,18 @@ def split_beats(x: np.ndarray, fi: np.ndarray, u: np.ndarray, nu: np.ndarray,
             for c in range(k):
                 w[c] = ca[c] - overlap * cb[c]
             z = np.dot(w, xs)
-            # A coarse search first, so that Newton starts on the echo's own main lobe.
+            # A coarse search first, so that Newton starts on the echo's own main lobe:
+            # the samples turned down by the group's beat, against the grid's offsets.
+            _tone(nu[q], time, base)
+            for t in range(n):
+                zb[t] = z[t] * base[t]
+            sums = np.dot(offsets, zb)
             best = -1.0
             start = nu[q]
             for d in range(grid_bins.size):
-                cand = nu[q] + grid_bins[d] / n
-                _tone(cand, time, ph)
-                acc = 0j
-                for t in range(n):
-                    acc += z[t] * ph[t]
-                mag = abs(acc)
+                mag = abs(sums[d])
                 if mag > best:
                     best = mag
-                    start = cand
+                    start = nu[q] + grid_bins[d] / n
             out[q, i] = newton_tone(z, time, start, t_step, 3, ph)
     return out

@@ -43,14 +43,15 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     plain = np.ones(nq, np.bool_)
     yp = np.empty((nq, k), np.complex128)
     far_u = np.empty(ng)
+    key = frame * 2 + interval  # groups are in (frame, interval) order
     for q in range(nq):
         g = gg[q]
         lo0 = wide_left[g] - half_bw
         hi0 = wide_right[g] + half_bw
         lo_q, hi_q = lo0, hi0
         nf = 0
-        for o in range(ng):
-            if frame[o] != frame[g] or interval[o] != interval[g] or o == g:
+        for o in range(np.searchsorted(key, key[g]), np.searchsorted(key, key[g], "right")):
+            if o == g:
                 continue
             if not np.isfinite(u_all[o]) or abs(bins[o] - bins[g]) > bin_tol:
                 continue
