@@ -213,13 +213,32 @@ def test_guardrail_posts_pair_without_many_ghosts():
     assert ghosts / len(scenes) <= 0.5
 
 
-def test_car_at_the_range_of_guardrail_posts_is_found():
-    # A stopped car at 30 m among posts every 10 m on both sides (posts at its range):
-    # many groups share its beat, and projecting them all out of its split window left
-    # one or two dimensions, where the fit was rounding noise. Main found the car in
-    # 60 of 64 frames of this seed (0.94); the window is now fitted unprojected then.
-    from benchmarks.radar_traffic import measure
 
-    m = measure(RADAR, "posts 80", 30.0, 64, np.random.default_rng(3))
-    assert m["pd"] >= 0.97
-    assert m["inpath_ghosts"] <= 0.02
+def test_split_window_crowded_by_other_groups_is_fitted_unprojected():
+    # Two echoes 1.7 deg apart in a suspect group's window, and six weak groups at the
+    # same beat outside it (posts on both sides): projecting all six out leaves two
+    # dimensions, where every pair explains the same power, and main's fit returned
+    # one echo at -0.19 deg. Fitted unprojected, both echoes are found.
+    from radar import fmcw as f
+    from radar import fmcw_split
+
+    r, cfg = RADAR, RADAR.config
+    angs = np.array([0.0, -9.0, -7.0, -5.5, 5.5, 7.0, 9.0])
+    ng = angs.size
+    j = np.abs(r.beam_angles_deg[None, :] - angs[:, None]).argmin(axis=1)
+    gain = r.processing_gain / r.noise_power / np.sum(r._window) ** 2
+    c = math.sqrt(1e3 / gain)  # 30 dB
+    echoes = [(c, -0.8), (0.9j * c, 0.9)] + [(0.05 * c, a) for a in angs[1:]]
+    y = sum(a * np.exp(2j * np.pi * r._elem * math.sin(math.radians(t))) for a, t in echoes)
+    zeros = np.zeros(ng, np.int64)
+    n_src, u, snr, _ = fmcw_split.split_groups(
+        np.array([0]), zeros, zeros, np.full(ng, 50), j - 1, j + 1, j, angs - 1.9, angs + 1.9,
+        np.full(ng, 3.8), np.zeros((ng, r.beam_angles_deg.size), np.float32),
+        np.sin(np.radians(angs)), y[None], r._elem, r.beam_angles_deg, r._std_rows,
+        f._SPLIT_MARGIN_BEAMWIDTHS * r.beamwidth_deg, cfg.fov_half_angle_deg, f._SPLIT_GRID_DEG,
+        cfg.group_tolerance_bins + 2, r.threshold, cfg.min_split_separation_deg,
+        cfg.max_group_width_deg, r.noise_power * np.sum(r._window**2), r._glrt_threshold, gain,
+        f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION)
+    assert n_src[0] == 2
+    np.testing.assert_allclose(np.degrees(np.arcsin(u[0])), [-0.8, 0.9], atol=0.05)
+    np.testing.assert_allclose(10.0 * np.log10(snr[0]), [30.0, 29.1], atol=0.3)
