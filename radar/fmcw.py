@@ -1,6 +1,6 @@
 """FMCW radar with 8-channel digital beam forming, grouping and up/down pairing (Toyota).
 
-Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of frames:
+Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
 
 1. ``synthesize``: the complex baseband beat signal of a triangular sweep,
    shape (batch, 2 intervals, channels, samples), from geometry and the radar
@@ -28,15 +28,15 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    stronger group's sidelobe envelope explains, the envelope taken over the
    offsets reachable inside the field of view (not the grating lobe).
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
-   raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
-   from the interpolated map peak), which is what reaches the Cramer-Rao bound.
+   raw 8 x 128 samples (rectangular weighting, a few Newton steps from the
+   interpolated map peak; radar.fmcw_kernels), which is what reaches the Cramer-Rao bound.
 7. Splitting: a group wider than ``max_group_width_deg`` (the patent's test),
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
    channel snapshot at the peak bin over the group's beams and the lobes a
-   valley cut off, because echoes add as fields (all suspect groups of the
-   batch at once, radar.two_echo). Each echo of a split then gets its own
+   valley cut off, because echoes add as fields (radar.fmcw_split,
+   radar.two_echo). Each echo of a split then gets its own
    beat (beamed with the other echo nulled), so two targets of one group keep
    their own ranges and rates; an echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
