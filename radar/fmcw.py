@@ -1,6 +1,6 @@
 """FMCW radar with 8-channel digital beam forming, grouping and up/down pairing (Toyota).
 
-Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of frames:
+Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
 
 1. ``synthesize``: the complex baseband beat signal of a triangular sweep,
    shape (batch, 2 intervals, channels, samples), from geometry and the radar
@@ -28,15 +28,15 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    stronger group's sidelobe envelope explains, the envelope taken over the
    offsets reachable inside the field of view (not the grating lobe).
 6. Refinement per group: maximum-likelihood beat frequency and angle on the
-   raw 8 x 128 samples (rectangular weighting, a few vectorised Newton steps
-   from the interpolated map peak), which is what reaches the Cramer-Rao bound.
+   raw 8 x 128 samples (rectangular weighting, a few Newton steps from the
+   interpolated map peak; radar.fmcw_kernels), which is what reaches the Cramer-Rao bound.
 7. Splitting: a group wider than ``max_group_width_deg`` (the patent's test),
    or one whose snapshot a single echo does not explain (noise-referenced
    residual test), is split: first the patent's power subtraction of the
    standard distribution, then a coherent two-source least-squares fit on the
    channel snapshot at the peak bin over the group's beams and the lobes a
-   valley cut off, because echoes add as fields (all suspect groups of the
-   batch at once, radar.two_echo). Each echo of a split then gets its own
+   valley cut off, because echoes add as fields (radar.fmcw_split,
+   radar.two_echo). Each echo of a split then gets its own
    beat (beamed with the other echo nulled), so two targets of one group keep
    their own ranges and rates; an echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
@@ -49,14 +49,14 @@ Signal chain (PATENT_NOTES.md section 3), one vectorised path for a batch of fra
    R = c fr / (4 df fm), v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
-every stage works on the whole batch in array operations, with no Python
-loop over groups or peaks (Python loops only build each frame's Detections,
-assign the few frames with ambiguous pairings and visit repeat candidates).
-Phasors are float32 cosines and sines (radar.phasors), signals and maps
-complex64/float32. Matrix products have shapes that do not depend on the
-rest of the batch, so a frame gives the same numbers alone or in any batch
-(bit for bit, except the split fit, whose padded pair matrices leave
-differences of order 1e-17).
+stages pass typed tables (radar.fmcw_tables: peaks, groups, group fits,
+echoes), every stage works on the whole batch's table, and the stages that
+dominated the cost are compiled (numba, nopython, cached): the refinement and
+the split echoes' beats (radar.fmcw_kernels) and the two-echo pair search
+(radar.two_echo), each looping over its table's rows. The FFT stays in
+scipy.fft (complex64), the beam former one numpy matrix product per frame;
+signals and maps are complex64/float32. Each compiled row depends only on its
+own frame's samples, so a frame gives the same numbers alone or in any batch.
 """
 
 from __future__ import annotations
@@ -73,11 +73,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import two_echo
+from radar import fmcw_grouping, fmcw_kernels, fmcw_pairing, fmcw_split
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
 from radar.faults import RadarFaults
+from radar.fmcw_tables import EchoTable, GroupFit, GroupTable, PeakTable
 from radar.interference import (
     MITIGATIONS,
     MitigationConfig,
@@ -128,12 +129,6 @@ _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
-# Groups of one (frame, interval) refined together in one matrix product.
-_SLOT_WIDTH = 4
-# Newton on a tone: columns of s (sum, first, second derivative) whose products
-# s[L] conj(s[R]) are |s0|^2, conj(s0) s1, conj(s0) s2 and |s1|^2.
-_NEWTON_LEFT = np.array([0, 1, 2, 1])
-_NEWTON_RIGHT = np.array([0, 0, 0, 1])
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 10.0
@@ -434,16 +429,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         fine = 16 if n % 16 == 0 else 1
         self._synth_coarse = np.arange(0, n, fine).astype(float)
         self._synth_fine = np.arange(fine).astype(float)
-        # Phases in cycles per unit nu of the conjugate steering (-m_k) and of the
-        # time phasors (-t: the coarse sample times, then the first 16 offsets).
-        self._elem_cycles = -self._elem
-        self._time_coarse = n // 16 if n % 16 == 0 else 0
-        self._time_cycles = -(np.r_[self._time[::16], np.arange(16.0)] if self._time_coarse
-                              else self._time)
-        # Newton on a tone over sample times or element positions: 1, -j w, -w^2 (w = 2 pi pos).
-        self._deriv_time, self._deriv_elem = (
-            np.stack([np.ones_like(w), -1j * w, -(w**2)], axis=1).astype(np.complex64)
-            for w in ((2.0 * np.pi * pos).astype(np.float32) for pos in (self._time, self._elem)))
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -668,75 +653,36 @@ class FmcwDbfRadar(RadarFrontEnd):
             signals = mitigate(signals, self._mitigation)[0]
         power = self._maps(signals)
         peaks = self._level_peaks(power)
-        groups = self._group(power, peaks)
-        echoes = self._refine(signals, groups)
+        label, groups = self._group(power, peaks)
+        echoes, fit = self._refine(signals, groups)
         dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
         if not return_intermediate:
             return dets
-        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
-        by_beam = np.lexsort((peaks["bin"], peaks["beam"], peaks["interval"], peaks["frame"]))
-        inter = [
-            self._intermediate(f, power, peaks, by_beam, groups, echoes, pairs_per_frame[f])
-            for f in range(nb)
-        ]
+        inter = [self._intermediate(f, power, peaks, label, groups, fit, echoes,
+                                    pairs_per_frame[f]) for f in range(nb)]
         return dets, inter
 
-    def _level_peaks(self, power: np.ndarray) -> dict[str, np.ndarray]:
-        """Local maxima in beat frequency per beam above the threshold (whole batch at once).
+    def _level_peaks(self, power: np.ndarray) -> PeakTable:
+        """Local maxima in beat frequency per beam above the threshold, without the
+        range sidelobes of stronger peaks of the same beam (whole batch at once,
+        compiled: radar.fmcw_grouping.level_peaks).
 
-        Only cells above the threshold are candidates, so the neighbour tests
-        run on a few thousand cells rather than the whole map.
+        The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an octave)
+        of a very strong echo (a car at a few metres, 60-120 dB) rise above the
+        threshold for many bins and would pair into ghosts. A peak ``d`` >= 2
+        bins from a stronger one is a sidelobe when its level is within
+        ``sidelobe_margin_db`` of that one's times the window's envelope at
+        ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
         """
         nbin, nbeam = power.shape[2], power.shape[3]
-        flat = power.reshape(-1)
-        c = np.flatnonzero(flat > self.threshold)
-        m = (c // nbeam) % nbin
-        c = c[(m > 0) & (m < nbin - 1)]
-        v = flat[c]
-        peak = (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
-        c, v = c[peak], v[peak]
+        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
+        c, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env, margin)
         rest, j = np.divmod(c, nbeam)
         rest, m = np.divmod(rest, nbin)
-        keep = ~self._range_sidelobes(rest * nbeam + j, m, v)
-        c, v, rest, j, m = c[keep], v[keep], rest[keep], j[keep], m[keep]
         f, i = np.divmod(rest, 2)
-        return {"flat": c, "frame": f, "interval": i, "beam": j, "bin": m, "level": v}
+        return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
 
-    def _range_sidelobes(self, key: np.ndarray, m: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Peaks that the beat window's sidelobes of a stronger peak of the same beam explain.
-
-        ``key`` is each peak's (frame, interval, beam), ``m`` its bin, ``v`` its
-        level. The Hann window's spectral sidelobes (-31.5 dB, falling 18 dB an
-        octave) of a very strong echo (a car at a few metres, 60-120 dB) rise
-        above the threshold for many bins and would pair into ghosts. A peak
-        ``d`` >= 2 bins from a stronger one is a sidelobe when its level is
-        within ``sidelobe_margin_db`` of that one's times the window's envelope
-        at ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
-        Only peaks whose sidelobes can reach the threshold are sources.
-        """
-        out = np.zeros(v.size, bool)
-        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        src = np.nonzero(v * self._range_env[2] * margin > self.threshold)[0]
-        if src.size == 0:
-            return out
-        # Peaks are in (frame, interval, bin, beam) order: sort by (key, bin) to find a
-        # source's beam mates with searchsorted.
-        order = np.lexsort((m, key))
-        ks = key[order]
-        lo = np.searchsorted(ks, key[src], side="left")
-        hi = np.searchsorted(ks, key[src], side="right")
-        count = hi - lo
-        b = np.repeat(src, count)
-        a = order[np.repeat(lo, count) + np.arange(int(count.sum()))
-                  - np.repeat(np.cumsum(count) - count, count)]
-        d = np.abs(m[a] - m[b])
-        cand = (d >= 2) & (v[b] > v[a])
-        a, b, d = a[cand], b[cand], d[cand]
-        env = self._range_env[np.minimum(d, self._range_env.size - 1)]
-        out[a[v[a] <= v[b] * env * margin]] = True
-        return out
-
-    def _group(self, power: np.ndarray, pk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:
         """Connected groups of peaks with about equal beat in adjacent beams, with their stats.
 
         Groups are numbered by their first peak in (frame, interval, beam, bin)
@@ -745,90 +691,44 @@ class FmcwDbfRadar(RadarFrontEnd):
         otherwise peaks link to the next beam within the tolerance and the
         groups are the connected components of the whole batch's graph.
         """
-        npk = pk["frame"].size
+        npk = pk.frame.size
         nbin, nbeam = power.shape[2], power.shape[3]
         if npk == 0:
-            e, z = np.zeros(0, int), np.zeros(0)
-            return {"label": e, "n": 0, "frame": e, "interval": e, "beam": e, "bin": e,
-                    "level": z, "jmin": e, "jmax": e, "left_deg": z, "right_deg": z,
-                    "width_deg": z, "profile": np.zeros((0, nbeam)), "lp_bins": np.zeros((0, 3)),
-                    "angle0_deg": z, "sidelobe": np.zeros(0, bool),
-                    "wide_left_deg": z, "wide_right_deg": z}
-        f, i, j, m, level = pk["frame"], pk["interval"], pk["beam"], pk["bin"], pk["level"]
-        if self.config.group_tolerance_bins == 0:
-            start = np.ones(npk, bool)
-            start[1:] = (np.diff(pk["flat"]) != 1) | (j[1:] == 0)
-            start |= self._valleys(level, start)
-            run = np.cumsum(start) - 1
-            first = np.flatnonzero(start)
-            last = np.r_[first[1:] - 1, npk - 1]
-            # Highest peak of each run (the first of equals, i.e. the lowest beam).
-            is_top = level == np.maximum.reduceat(level, first)[run]
-            cand = np.flatnonzero(is_top)
-            top = cand[np.r_[True, run[cand[1:]] != run[cand[:-1]]]]
-            key = ((f[first] * 2 + i[first]) * nbeam + j[first]) * nbin + m[first]
-            perm = np.argsort(key)
-            ng = first.size
-            rank = np.empty(ng, np.int64)
-            rank[perm] = np.arange(ng)
-            label = rank[run]
-            top, jmin, jmax = top[perm], j[first][perm], j[last][perm]
+            e, z = np.zeros(0, np.int64), np.zeros(0)
+            return e, GroupTable(
+                frame=e, interval=e, beam=e, bin=e, level=np.zeros(0, np.float32), jmin=e,
+                jmax=e, left_deg=z, right_deg=z, width_deg=z, wide_left_deg=z, wide_right_deg=z,
+                profile=np.zeros((0, nbeam), np.float32), lp_bins=np.zeros((0, 3), np.float32),
+                angle0_deg=z, sidelobe=np.zeros(0, bool))
+        cfg = self.config
+        f, i, j, m, level = pk.frame, pk.interval, pk.beam, pk.bin, pk.level
+        if cfg.group_tolerance_bins == 0:
+            label, top, jmin, jmax = fmcw_grouping.peak_runs(pk.flat, j, level, nbin, nbeam,
+                                                              cfg.group_valley_db)
         else:
-            label, ng, top, jmin, jmax = self._components(pk, nbin, nbeam)
+            label, _, top, jmin, jmax = self._components(pk, nbin, nbeam)
         gf, gi, gj, gm = f[top], i[top], j[top], m[top]
-        # Beam profile at the typical bin (the group's level distribution) and the
-        # beat spectrum around the typical bin at the typical beam.
-        profile = power[gf, gi, gm]  # (G, beams)
-        mm = np.clip(gm[:, None] + np.arange(-1, 2), 0, nbin - 1)
-        lp_bins = power[gf[:, None], gi[:, None], mm, gj[:, None]]
         # Edges at edge_drop_db, and the split's search window where the level has
         # fallen _SPLIT_WINDOW_DROP_DB (it holds both lobes of a group of two echoes,
-        # whose dip is shallower): one call over the rows twice.
-        ng = gj.size
-        drop = np.r_[np.full(ng, self.config.edge_drop_db), np.full(ng, _SPLIT_WINDOW_DROP_DB)]
-        left2, right2 = self._edges(np.concatenate([profile, profile]), np.r_[gj, gj],
-                                    np.r_[jmin, jmin], np.r_[jmax, jmax], drop)
-        left, wide_left = left2[:ng], left2[ng:]
-        right, wide_right = right2[:ng], right2[ng:]
-        g = {"label": label, "n": ng, "frame": gf, "interval": gi, "beam": gj, "bin": gm,
-             "level": level[top], "jmin": jmin, "jmax": jmax, "left_deg": left,
-             "right_deg": right, "width_deg": right - left, "profile": profile,
-             "lp_bins": lp_bins, "wide_left_deg": wide_left, "wide_right_deg": wide_right}
-        g["angle0_deg"] = self._interp_angle(g)
-        g["sidelobe"] = self._sidelobe_guard(g)
-        return g
-
-    def _valleys(self, level: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """Peaks where a run of adjacent beams must break: a beam-profile valley.
-
-        Within a run (``start`` marks each run's first peak), a peak lower than
-        its left neighbour and no higher than its right one is a valley when the
-        highest peak on each side of it (within the run) is more than
-        ``group_valley_db`` above it: one echo's main lobe has no such dip, so
-        the run holds separate lobes (two targets, or a target and its
-        sidelobes at high SNR) and the right side starts a new group.
-        """
-        npk = level.size
-        if npk < 3:
-            return np.zeros(npk, bool)
-        run = np.cumsum(start) - 1
-        lv = np.log10(np.maximum(level, 1e-30))
-        # Running maxima inside each run: runs are offset so that no maximum leaks across.
-        offset = run * (2.0 * (np.abs(lv).max() + 1.0))
-        left_max = np.maximum.accumulate(lv + offset) - offset
-        right_max = (np.maximum.accumulate((lv - offset)[::-1]) + offset[::-1])[::-1]
-        same_prev = np.r_[False, ~start[1:]]
-        same_next = np.r_[~start[1:], False]
-        prev_lv = np.r_[np.inf, lv[:-1]]
-        next_lv = np.r_[lv[1:], -np.inf]
-        dip = same_prev & same_next & (lv < prev_lv) & (lv <= next_lv)
-        depth = np.minimum(np.r_[-np.inf, left_max[:-1]], np.r_[right_max[1:], -np.inf]) - lv
-        return dip & (depth > self.config.group_valley_db / 10.0)
+        # whose dip is shallower).
+        profile, lp_bins, left, right, angle0, sidelobe = fmcw_grouping.group_stats(
+            power, gf, gi, gj, gm, jmin, jmax, self.beam_angles_deg, self._beam_u,
+            np.array([cfg.edge_drop_db, _SPLIT_WINDOW_DROP_DB]), cfg.beam_step_deg,
+            self._env_du, self._env_resp, max(cfg.group_tolerance_bins, 1),
+            10.0 ** (cfg.sidelobe_margin_db / 10.0))
+        left, wide_left = left
+        right, wide_right = right
+        gl = level[top]
+        return label, GroupTable(
+            frame=gf, interval=gi, beam=gj, bin=gm, level=gl, jmin=jmin, jmax=jmax,
+            left_deg=left, right_deg=right, width_deg=right - left, wide_left_deg=wide_left,
+            wide_right_deg=wide_right, profile=profile, lp_bins=lp_bins, angle0_deg=angle0,
+            sidelobe=sidelobe)
 
     def _components(self, pk, nbin: int, nbeam: int):
         """Groups as connected components when beats may differ by the grouping tolerance."""
         tol = self.config.group_tolerance_bins
-        flat, j, m = pk["flat"], pk["beam"], pk["bin"]
+        flat, j, m = pk.flat, pk.beam, pk.bin
         npk = flat.size
         ids = np.arange(npk)
         src, dst = [ids], [ids]
@@ -843,88 +743,20 @@ class FmcwDbfRadar(RadarFrontEnd):
         graph = coo_matrix((np.ones(src_a.size, np.int8), (src_a, dst_a)), shape=(npk, npk))
         ng, comp = connected_components(graph, directed=False)
         # Number the components by their first peak in (frame, interval, beam, bin) order.
-        key = ((pk["frame"] * 2 + pk["interval"]) * nbeam + j) * nbin + m
+        key = ((pk.frame * 2 + pk.interval) * nbeam + j) * nbin + m
         first_key = np.full(ng, np.iinfo(np.int64).max)
         np.minimum.at(first_key, comp, key)
         rank = np.empty(ng, np.int64)
         rank[np.argsort(first_key)] = np.arange(ng)
         label = rank[comp]
-        order = np.lexsort((key, -pk["level"], label))
+        order = np.lexsort((key, -pk.level, label))
         first = np.r_[0, np.nonzero(np.diff(label[order]))[0] + 1]
         top = order[first]
         jmin = np.minimum.reduceat(j[order], first)
         jmax = np.maximum.reduceat(j[order], first)
         return label, ng, top, jmin, jmax
 
-    def _edges(self, profile, gj, jmin, jmax, drop_db: np.ndarray):
-        """Edge angles where the level falls ``drop_db`` (per row) below the typical peak
-        (interpolated)."""
-        ng, nbeam = profile.shape
-        rows = np.arange(ng)
-        jj = np.arange(nbeam)[None, :]
-        peak = profile[rows, gj]
-        floor = peak * 10.0 ** (-drop_db / 10.0)
-        below = (profile < floor[:, None]) | (jj < jmin[:, None] - 1) | (jj > jmax[:, None] + 1)
-        lo = np.where(below & (jj < gj[:, None]), jj, -1).max(axis=1)  # first beam out, left
-        hi = np.where(below & (jj > gj[:, None]), jj, nbeam).min(axis=1)  # first beam out, right
-        ang = self.beam_angles_deg
-        lf = np.log(floor)
-
-        def cross(out, inner):
-            valid = (out >= 0) & (out < nbeam)
-            o = np.clip(out, 0, nbeam - 1)
-            # Log levels of the two beams only (not of the whole profile).
-            a_out, a_in = np.log(np.maximum(profile[rows[:, None], np.stack([o, inner], axis=1)],
-                                            1e-30)).T
-            frac = np.where(valid, (a_in - lf) / np.maximum(a_in - a_out, 1e-12), 0.0)
-            frac = np.clip(frac, 0.0, 1.0)
-            return ang[inner] + frac * (ang[o] - ang[inner])
-
-        left = cross(lo, np.clip(lo + 1, 0, nbeam - 1))
-        right = cross(hi, np.clip(hi - 1, 0, nbeam - 1))
-        return left, right
-
-    def _interp_angle(self, g) -> np.ndarray:
-        """Typical angle interpolated between beams (parabola through the log levels)."""
-        nbeam = g["profile"].shape[1]
-        rows = np.arange(g["n"])
-        gj = g["beam"]
-        jlo, jhi = np.maximum(gj - 1, 0), np.minimum(gj + 1, nbeam - 1)
-        lb = np.log(np.maximum(g["profile"][rows[:, None], np.stack([jlo, gj, jhi], axis=1)],
-                               1e-30))
-        inner = (gj > 0) & (gj < nbeam - 1)
-        dj = np.where(inner, _parabolic(lb[:, 0], lb[:, 1], lb[:, 2]), 0.0)
-        return self.beam_angles_deg[gj] + dj * self.config.beam_step_deg
-
-    def _sidelobe_guard(self, g) -> np.ndarray:
-        """Groups that a stronger group at the same beat explains through its sidelobes.
-
-        A group is a sidelobe when its peak is no more than ``sidelobe_margin_db``
-        above the sidelobe envelope of the standard distribution of a stronger
-        group of the same frame, interval and beat (+- the grouping tolerance).
-        """
-        cfg = self.config
-        key = g["frame"] * 2 + g["interval"]
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.searchsorted(ks, ks, side="left")
-        ends = np.searchsorted(ks, ks, side="right")
-        counts = ends - starts
-        a = np.repeat(order, counts)
-        offs = np.arange(a.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        b = order[np.repeat(starts, counts) + offs]
-        cand = (a != b) & (g["level"][b] > g["level"][a]) & (
-            np.abs(g["bin"][b] - g["bin"][a]) <= max(cfg.group_tolerance_bins, 1))
-        a, b = a[cand], b[cand]
-        du = self._beam_u[g["beam"][a]] - np.sin(np.radians(g["angle0_deg"][b]))
-        env = np.interp(np.abs(du), self._env_du, self._env_resp)
-        margin = 10.0 ** (cfg.sidelobe_margin_db / 10.0)
-        explained = g["level"][a] <= g["level"][b] * env * margin
-        out = np.zeros(g["n"], bool)
-        out[a[explained]] = True
-        return out
-
-    def _echo_sidelobes(self, e: dict[str, np.ndarray], g) -> np.ndarray:
+    def _echo_sidelobes(self, e: EchoTable, g: GroupTable) -> np.ndarray:
         """Echoes that the sidelobes of stronger echoes of other groups explain.
 
         The group guard compares beam-map peaks; after the split, the echoes'
@@ -939,166 +771,73 @@ class FmcwDbfRadar(RadarFrontEnd):
         echoes at least 6 dB stronger count, so that two resolved echoes of
         about equal level (two cars abreast) never explain each other.
         """
-        n = e["u"].size
-        out = np.zeros(n, bool)
-        if n < 2:
-            return out
-        key = e["frame"] * 2 + e["interval"]
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.searchsorted(ks, ks, side="left")
-        counts = np.searchsorted(ks, ks, side="right") - starts
-        a = np.repeat(order, counts)
-        b = order[np.repeat(starts, counts) + np.arange(a.size)
-                  - np.repeat(np.cumsum(counts) - counts, counts)]
-        gb = g["bin"]
-        cand = ((e["group"][a] != e["group"][b])
-                & (e["snr"][b] > e["snr"][a] * _ECHO_GUARD_MIN_RATIO)
-                & (np.abs(gb[e["group"][b]] - gb[e["group"][a]])
-                   <= max(self.config.group_tolerance_bins, 1)))
-        a, b = a[cand], b[cand]
-        if a.size == 0:
-            return out
-        du = e["u"][a] - e["u"][b]
-        # The pattern with its nulls filled by the sidelobe envelope: an extended face
-        # (a car, several scatterers) fills the nulls of a point's pattern.
-        resp = np.maximum(np.interp(du, self._std_du, self._std_resp),
-                          np.interp(np.abs(du), self._env_du, self._env_resp))
-        field = np.bincount(a, weights=np.sqrt(e["snr"][b] * resp), minlength=n)
-        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        return (field > 0.0) & (e["snr"] <= field**2 * margin)
+        return fmcw_pairing.echo_sidelobes(
+            e.frame * 2 + e.interval, e.group, g.bin, e.u, e.snr, _ECHO_GUARD_MIN_RATIO,
+            max(self.config.group_tolerance_bins, 1), self._std_du, self._std_resp,
+            self._env_du, self._env_resp, 10.0 ** (self.config.sidelobe_margin_db / 10.0))
 
     # ---------------------------------------------------------- refinement
-    def _newton_tone(self, z: np.ndarray, pos: np.ndarray, deriv: np.ndarray, nu: np.ndarray,
-                     max_step: float, steps: int) -> np.ndarray:
-        """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu per row (vectorised Newton).
-
-        ``deriv`` (L, 3) holds 1, -j w, -w^2 (w = 2 pi pos): one product gives
-        the sum and its first two derivatives. Steps are clipped to
-        ``max_step``; a row whose result is worse than its start, or wandered
-        off the main lobe, keeps its start.
-        """
-        nu0 = nu
-        for it in range(steps + 1):
-            s = ((z * self._phasors(nu, pos)) @ deriv).astype(complex)
-            # |s0|^2, conj(s0) s1, conj(s0) s2, |s1|^2 in one product.
-            w = s[:, _NEWTON_LEFT] * np.conj(s[:, _NEWTON_RIGHT])
-            p_now = w[:, 0].real
-            if it == 0:
-                p_start = p_now
-            if it == steps:
-                break
-            # Half the first and second derivatives of |s0|^2 (the factor cancels).
-            d1 = w[:, 1].real
-            d2 = w[:, 2].real + w[:, 3].real
-            step = np.sign(d1) * max_step
-            np.divide(-d1, d2, out=step, where=d2 < 0.0)  # Newton where concave
-            nu = nu + np.minimum(np.maximum(step, -max_step), max_step)
-        worse = (p_now < p_start) | (np.abs(nu - nu0) > 4.0 * max_step)
-        return np.where(worse, nu0, nu)
-
-    def _phasors(self, nu: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """exp(-j 2 pi nu_g pos_l) as complex64 (G, L) (``radar.phasors.cis``).
-
-        For a multiple of 16 samples only a coarse (every 16th) and a fine
-        (first 16) factor of the time phasors are computed; their outer
-        product is the rest. Steering phases stay within a few cycles and
-        need no reduction.
-        """
-        if pos is not self._time:
-            return cis(np.multiply.outer(nu, self._elem_cycles), reduce=False)
-        ph = cis(np.multiply.outer(nu, self._time_cycles))
-        nc = self._time_coarse
-        if not nc:
-            return ph
-        return (ph[:, :nc, None] * ph[:, None, nc:]).reshape(nu.size, self._time.size)
-
-    def _refine(self, signals, g) -> dict[str, np.ndarray]:
+    def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
 
-        The contractions of the raw samples (K x N per interval) with the
-        groups' steering and time phasors are batched matrix products over
-        (frame, interval) slots: the groups of one slot share its samples, so
-        no per-group copy of the signal is made.
+        The maximum-likelihood fit of each group (and the beats of each split's
+        echoes) is compiled (radar.fmcw_kernels), group by group on the raw
+        K x N samples of its (frame, interval); the tests on its results are
+        array operations over the batch's groups.
         """
         cfg = self.config
-        ng = g["n"]
+        ng = g.n
         g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
         g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
-        live = np.nonzero(~g["sidelobe"])[0]
+        live = np.nonzero(~g.sidelobe)[0]
         nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
-        gf, gi, gm = g["frame"][live], g["interval"][live], g["bin"][live]
-        lp = np.log(np.maximum(g["lp_bins"][live], 1e-30))
+        gf, gi, gm = g.frame[live], g.interval[live], g.bin[live]
+        lp = np.log(np.maximum(g.lp_bins[live], 1e-30))
         dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
         nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
-        u = np.sin(np.radians(g["angle0_deg"][live]))
-        # Slot of each live group: its (frame, interval), and there a block of
-        # _SLOT_WIDTH groups and a column (groups are numbered in frame, interval
-        # order). Every product has the same shape whatever the batch, so a frame's
-        # numbers do not depend on the other frames of its batch. A (frame,
-        # interval) with more groups than one block adds slots for the rest.
+        u = np.sin(np.radians(g.angle0_deg[live]))
         x = signals.reshape(nb * 2, k, n)
         fi = gf * 2 + gi
-        per_fi = np.bincount(fi, minlength=nb * 2)
-        block, col = np.divmod(np.arange(live.size) - (np.cumsum(per_fi) - per_fi)[fi],
-                               _SLOT_WIDTH)
-        slot = fi
-        if np.any(block):
-            more, slot_more = np.unique(block * (nb * 2) + fi, return_inverse=True)
-            slot = np.where(block > 0, nb * 2 + slot_more - np.count_nonzero(more < nb * 2), fi)
-            x = np.concatenate([x, x[more[more >= nb * 2] % (nb * 2)]])
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
-        for steps in (3, 2):
-            steer = np.zeros((x.shape[0], _SLOT_WIDTH, k), np.complex64)
-            steer[slot, col] = self._phasors(u, self._elem)
-            zt = np.matmul(steer, x)[slot, col]  # (G, N): the samples beamed at u
-            nu = self._newton_tone(zt, self._time, self._deriv_time, nu, t_step, steps)
-            e = self._phasors(nu, self._time)
-            # Snapshots at the beat: rectangular (for the ML angle) and, last, Hann
-            # weighted (for the split test, little leakage from other bins).
-            last = steps == 2
-            tones = np.zeros((x.shape[0], n, 2 * _SLOT_WIDTH if last else _SLOT_WIDTH),
-                             np.complex64)
-            tones[slot, :, col] = e
-            if last:
-                tones[slot, :, _SLOT_WIDTH + col] = e * self._window32
-            snap = np.matmul(x, tones)
-            y = snap[slot, :, col]  # (G, K)
-            u = self._newton_tone(y, self._elem, self._deriv_elem, u, u_step, steps)
-        yh = snap[slot, :, _SLOT_WIDTH + col]
-        a_conj = self._phasors(u, self._elem)
-        amp = np.einsum("gk,gk->g", y, a_conj) / (n * k)
-        snr = np.abs(amp) ** 2 * self.processing_gain / self.noise_power
+        nu, u, amp2, resid, total, yh = fmcw_kernels.refine_groups(
+            x, fi, nu, u, self._elem, self._time, self._window, t_step, u_step)
+        snr = amp2 * self.processing_gain / self.noise_power
         s2 = self.noise_power * np.sum(self._window**2)
-        ah = np.einsum("gk,gk->g", yh, a_conj)
-        total = np.sum(np.abs(yh) ** 2, axis=1)
-        resid = total - np.abs(ah) ** 2 / k
         # A single echo must leave a significant residual (noise test), and
         # optionally a set part of the snapshot: an extended target (a car's
         # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
         misfit = (resid / s2 > self._res_threshold) & (
             resid > cfg.split_min_residual_fraction * total)
-        wide = g["width_deg"][live] > cfg.max_group_width_deg
+        wide = g.width_deg[live] > cfg.max_group_width_deg
         # A group narrower than half a beam that one echo does not explain is a noise
         # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
         # weak real echo is narrow too (its flanks under the threshold) but fits.
         fragment = misfit & ~wide & (
-            g["width_deg"][live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
+            g.width_deg[live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
         suspect = (misfit | wide) & ~fragment
         g_nu[live], g_u[live], g_snr[live] = nu, u, snr
 
         # The refined (rectangular) estimate of a single echo cannot be much above
         # the group's (Hann) map peak; when it is, the group is a noise peak and the
         # estimate the slow sinc leakage of a far stronger echo in another bin.
-        leak = snr > g["level"][live] * _MAX_REFINED_OVER_MAP
+        leak = snr > g.level[live] * _MAX_REFINED_OVER_MAP
         keep = ~suspect & ~leak & ~fragment
-        parts = [{"group": live[keep], "nu": nu[keep], "u": u[keep], "snr": snr[keep],
-                  "width_deg": g["width_deg"][live][keep], "split": np.zeros(keep.sum(), bool)}]
+        parts = [(live[keep], nu[keep], u[keep], snr[keep], g.width_deg[live][keep],
+                  np.zeros(keep.sum(), bool))]
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
-            n_src, src_u, src_snr, g_sub[gg] = self._split_groups(gg, g, yh[sus], s2, g_u)
+            n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
+                gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
+                g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
+                self.beam_angles_deg, self._std_rows,
+                _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
+                _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
+                cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
+                self._glrt_threshold,
+                self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
+                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION)
             two = n_src == 2
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
@@ -1106,165 +845,23 @@ class FmcwDbfRadar(RadarFrontEnd):
             # Each echo of a split gets its own beat (its own range and rate).
             src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
             if np.any(two):
-                src_nu[two] = self._split_beats(x[slot[sus][two]], src_u[two], nu[sus][two],
-                                                t_step)
+                src_nu[two] = fmcw_kernels.split_beats(
+                    x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
+                    _SPLIT_BEAT_GRID_BINS, t_step)
                 # An echo whose own beat lies more than a bin from its group's is the
                 # leak of another bin's echo (which that bin's group reports): not this
                 # group's.
                 off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
                 take &= ~(off & two[:, None])
                 q_of = np.nonzero(take)[0]
-            parts.append({"group": gg[q_of], "nu": src_nu[take], "u": src_u[take],
-                          "snr": src_snr[take],
-                          "width_deg": np.where(two, self.beamwidth_deg, g["width_deg"][gg])[q_of],
-                          "split": two[q_of]})
-        e_out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-        e_out["frame"] = g["frame"][e_out["group"]]
-        e_out["interval"] = g["interval"][e_out["group"]]
-        keep = ~self._echo_sidelobes(e_out, g)
-        e_out = {key: val[keep] for key, val in e_out.items()}
-        e_out.update(g_nu=g_nu, g_u=g_u, g_snr=g_snr, g_split=g_split, g_sub_deg=g_sub)
-        return e_out
-
-    def _split_beats(self, x: np.ndarray, u: np.ndarray, nu: np.ndarray,
-                     t_step: float) -> np.ndarray:
-        """The beat of each echo of split groups, with the other echo nulled.
-
-        ``x`` (Q, K, N) are the raw samples of each split group's interval, ``u``
-        (Q, 2) its two echoes' sin(angle), ``nu`` (Q,) the group's common beat.
-        Echo i is beamed with a(u_i) made orthogonal to a(u_j) (the other echo
-        contributes nothing), and its beat refined by Newton from the group's:
-        two cars at one range but different speeds then keep their own rates.
-        """
-        k = self.config.n_channels
-        c = self._phasors(u.reshape(-1), self._elem).reshape(-1, 2, k)  # conj(a(u)), (Q, 2, K)
-        other = c[:, ::-1]
-        # w_i^H = a_i^H - (a_i^H a_j / K) a_j^H.
-        overlap = np.sum(c * np.conj(other), axis=2, keepdims=True) / k
-        w = c - overlap * other
-        z = np.einsum("qik,qkn->qin", w.astype(np.complex64), x).reshape(-1, x.shape[2])
-        # The echo's beat may be up to a couple of bins from the group's (an echo
-        # of a neighbouring bin seen in this group's snapshot): a coarse search
-        # first, so that Newton starts on the echo's own main lobe.
-        n = self.config.n_samples
-        grid = np.repeat(nu, 2)[:, None] + _SPLIT_BEAT_GRID_BINS[None, :] / n
-        tone = self._phasors(grid.reshape(-1), self._time).reshape(grid.shape + (n,))
-        best = np.argmax(np.abs(np.einsum("qn,qgn->qg", z, tone)), axis=1)
-        start = grid[np.arange(grid.shape[0]), best]
-        nu2 = self._newton_tone(z, self._time, self._deriv_time, start, t_step, 3)
-        return nu2.reshape(-1, 2)
-
-    def _split_groups(self, gg: np.ndarray, g, y: np.ndarray, s2: float, u_all: np.ndarray):
-        """Fit one or two echoes to each suspect group's snapshot, all groups at once.
-
-        ``gg`` (Q,) are the suspect groups, ``y`` (Q, K) their Hann-weighted
-        snapshots at the refined beat. Other groups at about the same beat but
-        outside a group's angular window are projected out (they are separate
-        targets); the fit is restricted to the window. The patent's power
-        subtraction of the standard distribution gives the second typical angle
-        (``sub_deg``, reported in the intermediate products); the coherent
-        two-echo least-squares fit (radar.two_echo) then places both echoes.
-        Returns (n_src, u, snr, sub_deg): per group 0, 1 or 2 echoes (0: the
-        group has no echo of its own, a leak of another target) with their
-        sin(angle) and SNR in (Q, 2) arrays.
-        """
-        cfg = self.config
-        k = cfg.n_channels
-        nq = gg.size
-        rows = np.arange(nq)
-        half_bw = _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg
-        # The window spans the group's wide edges (two lobes in one run, say two cars
-        # abreast with no valley between them).
-        left_all, right_all = g["wide_left_deg"], g["wide_right_deg"]
-        lo_deg = left_all[gg] - half_bw
-        hi_deg = right_all[gg] + half_bw
-        # Every other group of the same frame and interval: (suspect, other) candidates.
-        key = g["frame"] * 2 + g["interval"]
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        first = np.searchsorted(ks, key[gg], side="left")
-        count = np.searchsorted(ks, key[gg], side="right") - first
-        qi = np.repeat(rows, count)
-        oi = order[np.repeat(first, count) + np.arange(qi.size)
-                   - np.repeat(np.cumsum(count) - count, count)]
-        same = (np.isfinite(u_all[oi]) & (oi != gg[qi])
-                & (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= cfg.group_tolerance_bins + 2))
-        ang_o = np.degrees(np.arcsin(np.clip(u_all[oi], -1, 1)))  # NaN (not same) never near
-        # Near: inside the window, or a lobe of the same run that a valley cut off
-        # (its beams touch this group's): one fit must explain both.
-        touch = (np.abs(g["bin"][oi] - g["bin"][gg[qi]]) <= 1) & (
-            (g["jmin"][oi] == g["jmax"][gg[qi]] + 1) | (g["jmax"][oi] + 1 == g["jmin"][gg[qi]]))
-        near = same & (((ang_o >= lo_deg[qi]) & (ang_o <= hi_deg[qi])) | touch)
-        far = same & ~near
-        lo_deg, hi_deg = lo_deg.copy(), hi_deg.copy()
-        np.minimum.at(lo_deg, qi[near], left_all[oi[near]] - half_bw)
-        np.maximum.at(hi_deg, qi[near], right_all[oi[near]] + half_bw)
-        fov = cfg.fov_half_angle_deg
-        lo_deg, hi_deg = np.maximum(lo_deg, -fov), np.minimum(hi_deg, fov)
-        # Patent step S21: subtract the standard distribution at the typical angle.
-        prof = g["profile"][gg]
-        beams = np.arange(prof.shape[1])
-        prof = np.where((beams < g["jmin"][gg][:, None]) | (beams > g["jmax"][gg][:, None]),
-                        np.float32(0.0), prof)
-        jt = g["beam"][gg]
-        remainder = prof - prof[rows, jt][:, None] * self._std_rows[jt]
-        jr = np.argmax(remainder, axis=1)
-        sub_deg = np.where(remainder[rows, jr] > self.threshold, self.beam_angles_deg[jr], np.nan)
-
-        proj = np.repeat(np.eye(k, dtype=complex)[None], nq, axis=0)
-        if np.any(far):
-            qf = qi[far]
-            nf = np.bincount(qf, minlength=nq)
-            slot = np.arange(qf.size) - np.repeat(np.cumsum(nf) - nf, nf)  # qf is sorted
-            b = np.zeros((nq, k, int(nf.max())), complex)
-            b[qf, :, slot] = np.exp(2j * np.pi * np.outer(u_all[oi[far]], self._elem))
-            has = nf > 0
-            # P = I - B B^+ = I - U U^H over the singular vectors B^+ keeps (as pinv).
-            left, sv, _ = np.linalg.svd(b[has], full_matrices=False)
-            rtol = max(b.shape[1:]) * np.finfo(float).eps
-            left = left * (sv > rtol * sv.max(axis=1, keepdims=True))[:, None, :]
-            proj[has] -= left @ left.conj().transpose(0, 2, 1)
-        yp = (proj @ y.astype(complex)[..., None])[..., 0]
-        # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) would give it.
-        n_grid = np.maximum(np.ceil((hi_deg + 1e-9 - lo_deg) / _SPLIT_GRID_DEG), 0).astype(int)
-        delta = (lo_deg + _SPLIT_GRID_DEG) - lo_deg
-        idx = np.arange(max(int(n_grid.max()), 2))
-        grid_deg = lo_deg[:, None] + idx * delta[:, None]
-        grid_deg[:, 1] = lo_deg + _SPLIT_GRID_DEG
-        grid_deg = np.where(idx < n_grid[:, None], grid_deg, lo_deg[:, None])
-        fit = two_echo.fit_pairs(self._elem, proj, yp, np.sin(np.radians(grid_deg)), n_grid,
-                                 math.radians(0.5 * cfg.min_split_separation_deg))
-        gain = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
-        us = fit.pair_u
-        amps = two_echo.ls_amplitudes(self._elem, proj, yp, us)
-        # A nearly singular pair (two angles a hair apart) can give huge amplitudes:
-        # they come out as inf and fail the cancellation test below.
-        amps = np.where(np.isfinite(amps) & (np.abs(amps) < 1e100), amps, np.inf)
-        snrs = np.abs(amps) ** 2 * gain
-        significant = (fit.pair_power - fit.single_power) / s2 > self._glrt_threshold
-        wide = g["width_deg"][gg] > cfg.max_group_width_deg
-        # Two large echoes that mostly cancel are a fitting artefact (of an
-        # extended target, say), not two targets.
-        cancel = k * np.sum(np.abs(amps) ** 2, axis=1) / np.maximum(
-            np.sum(np.abs(yp) ** 2, axis=1), 1e-30)
-        # The fit searched down to half the minimum separation: a best pair
-        # closer than the minimum is an artefact (of an extended target, say).
-        apart = np.abs(np.degrees(np.arcsin(us[:, 1]) - np.arcsin(us[:, 0])))
-        # A second echo far weaker than the first is what an extended, glinting face
-        # leaves after a point fit (its residual), not a second target.
-        balanced = np.min(snrs, axis=1) * _MAX_SPLIT_LEVEL_RATIO >= np.max(snrs, axis=1)
-        two = (fit.has_pair & (significant | wide) & np.all(snrs > self.threshold, axis=1)
-               & (cancel <= _MAX_SPLIT_CANCELLATION) & (apart >= cfg.min_split_separation_deg)
-               & balanced)
-        snr1 = np.abs(two_echo.ls_amplitudes(self._elem, proj, yp,
-                                             fit.single_u[:, None])[:, 0]) ** 2 * gain
-        # No echo of its own when the single fit is at the noise (a sidelobe or a
-        # leak), or when the window is too narrow for a grid.
-        n_src = np.where(two, 2, (snr1 > self.threshold).astype(int))
-        n_src[n_grid < 2] = 0
-        src_u = np.where(two[:, None], us, fit.single_u[:, None])
-        src_snr = np.where(two[:, None], snrs, snr1[:, None])
-        return n_src, src_u, src_snr, sub_deg
+            parts.append((gg[q_of], src_nu[take], src_u[take], src_snr[take],
+                          np.where(two, self.beamwidth_deg, g.width_deg[gg])[q_of], two[q_of]))
+        grp, e_nu, e_u, e_snr, e_width, e_split = (
+            np.concatenate(c) for c in zip(*parts, strict=True))
+        echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,
+                           u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
+        echoes = echoes.take(~self._echo_sidelobes(echoes, g))
+        return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
 
     # ------------------------------------------------------------- pairing
     def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):
@@ -1274,15 +871,15 @@ class FmcwDbfRadar(RadarFrontEnd):
         echo indices of each frame's detections (else None).
         """
         cfg = self.config
-        beat = e["nu"] * cfg.sample_rate_hz
-        ang = np.degrees(np.arcsin(np.clip(e["u"], -1.0, 1.0)))
-        level_db = 10.0 * np.log10(np.maximum(e["snr"], 1e-30))
+        beat = e.nu * cfg.sample_rate_hz
+        ang = np.degrees(np.arcsin(np.clip(e.u, -1.0, 1.0)))
+        level_db = 10.0 * np.log10(np.maximum(e.snr, 1e-30))
         alive = self._unique_echoes(e, beat, ang)
-        up = np.nonzero(alive & (e["interval"] == 0))[0]
-        dn = np.nonzero(alive & (e["interval"] == 1))[0]
-        up = up[np.argsort(e["frame"][up], kind="stable")]
-        dn = dn[np.argsort(e["frame"][dn], kind="stable")]
-        fu, fdn = e["frame"][up], e["frame"][dn]
+        up = np.nonzero(alive & (e.interval == 0))[0]
+        dn = np.nonzero(alive & (e.interval == 1))[0]
+        up = up[np.argsort(e.frame[up], kind="stable")]
+        dn = dn[np.argsort(e.frame[dn], kind="stable")]
+        fu, fdn = e.frame[up], e.frame[dn]
         cu = np.bincount(fu, minlength=nb)
         cd = np.bincount(fdn, minlength=nb)
         su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
@@ -1300,10 +897,10 @@ class FmcwDbfRadar(RadarFrontEnd):
             ok &= dang <= cfg.pair_angle_tolerance_deg
             cost = (dang / cfg.pair_angle_tolerance_deg
                     + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
-                    + np.abs(e["width_deg"][a] - e["width_deg"][b]) / _PAIR_WIDTH_SCALE_DEG)
+                    + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
             cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
-                e["frame"][a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+                e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -1331,17 +928,17 @@ class FmcwDbfRadar(RadarFrontEnd):
             rd[od] = np.arange(dn.size) - sd[fdn[od]]
             pick = np.nonzero(ok & (ru[ci] == rd[cj]))[0]
         pa, pb = a[pick], b[pick]
-        pf = e["frame"][pa]
+        pf = e.frame[pa]
         o = np.argsort(pf, kind="stable")
         pa, pb, pf = pa[o], pb[o], pf[o]
         fr = (beat[pa] + beat[pb]) / 2.0
         fdop = (beat[pb] - beat[pa]) / 2.0
-        wu, wd = e["snr"][pa], e["snr"][pb]
-        az = np.arcsin(np.clip((e["u"][pa] * wu + e["u"][pb] * wd) / (wu + wd), -1.0, 1.0))
+        wu, wd = e.snr[pa], e.snr[pb]
+        az = np.arcsin(np.clip((e.u[pa] * wu + e.u[pb] * wd) / (wu + wd), -1.0, 1.0))
         rng_m = cfg.beat_to_range_m(fr)
         rate = -cfg.doppler_to_speed_mps(fdop)
         snr_db = 10.0 * np.log10((wu + wd) / 2.0)
-        split = e["split"][pa] | e["split"][pb]
+        split = e.split[pa] | e.split[pb]
         cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
         beat_up, beat_down = beat[pa], beat[pb]
         dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
@@ -1370,86 +967,44 @@ class FmcwDbfRadar(RadarFrontEnd):
         assignment. The radar needs no ego speed for this; moving targets are
         not affected, as their pairs do not fall into the peak.
         """
-        cfg = self.config
-        out = np.zeros(frame.size, bool)
-        if frame.size < _STATIONARY_MIN_VOTES:
-            return out
-        rate = -cfg.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
+        rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
         speed = -rate / np.cos(np.radians(ang_deg))
-        nbin = int(_STATIONARY_MAX_MPS / _STATIONARY_BIN_MPS) + 2
-        sb = np.floor(speed / _STATIONARY_BIN_MPS).astype(np.int64)
-        inside = (sb >= 0) & (sb < nbin)
-        votes = np.bincount(frame[inside] * nbin + sb[inside], minlength=nb * nbin)
-        votes = votes.reshape(nb, nbin).astype(float)
-        smooth = votes + np.pad(votes[:, 1:], ((0, 0), (0, 1))) + np.pad(votes[:, :-1],
-                                                                         ((0, 0), (1, 0)))
-        peak = np.argmax(smooth, axis=1)
-        strong = smooth[np.arange(nb), peak] >= _STATIONARY_MIN_VOTES
-        centre = (peak + 0.5) * _STATIONARY_BIN_MPS
-        near = inside & strong[frame] & (np.abs(speed - centre[frame])
-                                         <= 1.5 * _STATIONARY_BIN_MPS)
-        # The stationary speed: the mean of the peak's candidates.
-        total = np.bincount(frame[near], weights=speed[near], minlength=nb)
-        count = np.bincount(frame[near], minlength=nb)
-        v_stat = total / np.maximum(count, 1)
-        out = inside & strong[frame] & (np.abs(speed - v_stat[frame]) <= _STATIONARY_TOL_MPS)
-        return out
+        return fmcw_pairing.stationary_consistent(
+            frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
+            _STATIONARY_TOL_MPS)
 
-    def _unique_echoes(self, e, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,
         about the same beat and angle): a split group's echo found again by a
         neighbour, or one target whose peaks straddle two bins.
 
         Echoes are visited strongest first (ties by index); one is dropped when
-        a kept echo repeats it. Only echoes with a repeat candidate need the
-        visit, so the candidates are found in sorted beat order for the whole
-        batch and the (few) of them are visited in Python.
+        a kept echo repeats it (compiled: radar.fmcw_pairing.unique_echoes).
         """
         cfg = self.config
         tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        alive = np.ones(beat.size, bool)
-        o = np.lexsort((beat, e["interval"], e["frame"]))
-        key, bo = e["frame"][o] * 2 + e["interval"][o], beat[o]
-        first, second = [], []
-        for d in range(1, beat.size):
-            near = (key[d:] == key[:-d]) & (bo[d:] - bo[:-d] <= tol_hz)
-            if not np.any(near):
-                break
-            a, b = o[:-d][near], o[d:][near]
-            same = np.abs(ang[a] - ang[b]) <= tol_deg
-            first.append(a[same])
-            second.append(b[same])
-        if not first or not sum(x.size for x in first):
-            return alive
-        a, b = np.concatenate(first), np.concatenate(second)
-        repeats: dict[int, list[int]] = {}
-        for p, q in zip(a.tolist(), b.tolist(), strict=True):
-            repeats.setdefault(p, []).append(q)
-            repeats.setdefault(q, []).append(p)
-        nodes = np.array(sorted(repeats))
-        kept: set[int] = set()
-        for q in nodes[np.lexsort((nodes, -e["snr"][nodes]))].tolist():
-            if any(p in kept for p in repeats[q]):
-                alive[q] = False
-            else:
-                kept.add(q)
-        return alive
+        return fmcw_pairing.unique_echoes(e.frame * 2 + e.interval, beat, ang, e.snr, tol_hz,
+                                          tol_deg)
 
     # -------------------------------------------------------- intermediate
-    def _intermediate(self, f, power, pk, by_beam, g, e, pairs) -> FmcwIntermediate:
+    def _intermediate(self, f: int, power: np.ndarray, pk: PeakTable, label: np.ndarray,
+                      g: GroupTable, fit: GroupFit, e: EchoTable,
+                      pairs: list[tuple[int, int]]) -> FmcwIntermediate:
+        """Frame ``f``'s intermediate products from the batch's tables."""
         cfg = self.config
         # Maps as (beams, bins), the way the patent draws them.
         to_db = np.ascontiguousarray(
             10.0 * np.log10(np.maximum(power[f].transpose(0, 2, 1), 1e-30)))
-        pk = {key: val[by_beam] for key, val in pk.items()}
-        pk["label"] = g["label"][by_beam]
+        # Peaks in (frame, interval, beam, bin) order, as the maps are drawn.
+        by_beam = np.lexsort((pk.bin, pk.beam, pk.interval, pk.frame))
+        pk, label = pk.take(by_beam), label[by_beam]
         peaks = []
         for i in range(2):
-            sel = (pk["frame"] == f) & (pk["interval"] == i)
-            peaks.append(np.column_stack([pk["beam"][sel], pk["bin"][sel],
-                                          10.0 * np.log10(pk["level"][sel])]))
-        gids = np.nonzero(g["frame"] == f)[0]
+            sel = (pk.frame == f) & (pk.interval == i)
+            peaks.append(np.column_stack([pk.beam[sel], pk.bin[sel],
+                                          10.0 * np.log10(pk.level[sel])]))
+        gids = np.nonzero(g.frame == f)[0]
         gmap = {int(q): p for p, q in enumerate(gids)}
 
         def deg(u):
@@ -1460,30 +1015,30 @@ class FmcwDbfRadar(RadarFrontEnd):
 
         groups = []
         for q in gids:
-            sel = pk["label"] == q
+            sel = label == q
             groups.append(PeakGroup(
-                interval=INTERVALS[g["interval"][q]],
-                beams=pk["beam"][sel], bins=pk["bin"][sel],
-                levels_db=10.0 * np.log10(pk["level"][sel]),
-                typical_beam=int(g["beam"][q]),
-                typical_angle_deg=float(self.beam_angles_deg[g["beam"][q]]),
-                left_edge_deg=float(g["left_deg"][q]), right_edge_deg=float(g["right_deg"][q]),
-                width_deg=float(g["width_deg"][q]),
-                beat_hz=float(e["g_nu"][q] * cfg.sample_rate_hz),
-                angle_deg=deg(e["g_u"][q]),
-                level_db=db(e["g_snr"][q]),
-                sidelobe=bool(g["sidelobe"][q]),
-                split=bool(e["g_split"][q]),
-                subtraction_angle_deg=float(e["g_sub_deg"][q]),
+                interval=INTERVALS[g.interval[q]],
+                beams=pk.beam[sel], bins=pk.bin[sel],
+                levels_db=10.0 * np.log10(pk.level[sel]),
+                typical_beam=int(g.beam[q]),
+                typical_angle_deg=float(self.beam_angles_deg[g.beam[q]]),
+                left_edge_deg=float(g.left_deg[q]), right_edge_deg=float(g.right_deg[q]),
+                width_deg=float(g.width_deg[q]),
+                beat_hz=float(fit.nu[q] * cfg.sample_rate_hz),
+                angle_deg=deg(fit.u[q]),
+                level_db=db(fit.snr[q]),
+                sidelobe=bool(g.sidelobe[q]),
+                split=bool(fit.split[q]),
+                subtraction_angle_deg=float(fit.sub_deg[q]),
             ))
-        eids = np.nonzero(e["frame"] == f)[0]
+        eids = np.nonzero(e.frame == f)[0]
         emap = {int(q): p for p, q in enumerate(eids)}
         echoes = tuple(
             Echo(
-                interval=INTERVALS[e["interval"][q]], group=gmap[int(e["group"][q])],
-                beat_hz=float(e["nu"][q] * cfg.sample_rate_hz),
-                angle_deg=deg(e["u"][q]), snr_db=db(e["snr"][q]),
-                width_deg=float(e["width_deg"][q]),
+                interval=INTERVALS[e.interval[q]], group=gmap[int(e.group[q])],
+                beat_hz=float(e.nu[q] * cfg.sample_rate_hz),
+                angle_deg=deg(e.u[q]), snr_db=db(e.snr[q]),
+                width_deg=float(e.width_deg[q]),
             )
             for q in eids
         )

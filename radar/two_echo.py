@@ -12,25 +12,22 @@ s = |a^H y|^2 / |a|^2 (a = P a(u)); two echoes at (u1, u2) explain
 c_i = a_i^H y, g_ij = a_i^H a_j, b_i = a_i c_i / g_ii: the projection of y
 onto span(a1, a2). The two-echo fit is a grid search over all pairs of a
 per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
-best pair, each a fifth of the previous step. Every snapshot of a batch is
-fitted in the same array operations: grids are padded (and masked), and the
-pair search over U angles is the U x U matrix of J from three real matrix
-products (Re and Im of the normalised Gram matrix, and
-Re(b_i^H b_j)).
+best pair, each a fifth of the previous step. The search is one compiled
+kernel (numba, nopython) looping over snapshots and pairs: each column's
+a / |a| and c / |a| are formed once, and a pair costs one K-term product
+(b_i^H b_j = conj(c_i) c_j g_ij / (g_ii g_jj)).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 #: Zoom stages of the two-echo search after the grid, and their candidates per angle.
 ZOOMS = 3
 ZOOM_POINTS = 11
-#: Snapshots fitted together (their U x U pair matrices should stay in cache).
-CHUNK = 64
 
 
 class PairFit(NamedTuple):
@@ -43,29 +40,6 @@ class PairFit(NamedTuple):
     pair_u: np.ndarray  # (Q, 2) the pair, u1 < u2
 
 
-def steering(elem: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """exp(j 2 pi m_k u) as (..., K, U) for u of shape (..., U), complex128.
-
-    For element positions symmetric about the centre (m_(K-1-k) = -m_k) only
-    half the exponentials are computed; the other half are their conjugates.
-    """
-    half = _symmetric_half(tuple(elem.tolist()))
-    if half is None:
-        return np.exp(2j * np.pi * elem[:, None] * u[..., None, :])
-    right = np.exp(2j * np.pi * elem[half:, None] * u[..., None, :])
-    left = right[..., ::-1, :].conj() if 2 * half == elem.size else right[..., :0:-1, :].conj()
-    return np.concatenate([left, right], axis=-2)
-
-
-@lru_cache(maxsize=16)
-def _symmetric_half(elem: tuple[float, ...]) -> int | None:
-    """Index of the first non-negative position if positions are symmetric, else None."""
-    m = np.asarray(elem)
-    if m.size < 2 or not np.array_equal(m, -m[::-1]) or not np.all(np.diff(m) > 0):
-        return None
-    return m.size // 2
-
-
 def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndarray,
               n_grid: np.ndarray, min_sep_rad: float) -> PairFit:
     """Best single and two-echo fits of snapshots y (Q, K) on padded grids grid_u (Q, U).
@@ -74,114 +48,230 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     is padding); ``proj`` (Q, K, K) the nuisance projections. Pairs closer
     than ``min_sep_rad`` (in angle) are not considered. Ties go to the first
     grid pair in row-major (u1, u2) order, as a sequential search would.
-    Snapshots are fitted in chunks of similar grid length (less padding, and
-    the U x U matrices stay in cache).
+    Each snapshot is fitted on its own, so its result does not depend on the
+    rest of the batch.
     """
     nq = n_grid.size
     out = PairFit(np.empty(nq), np.empty(nq), np.empty(nq, bool), np.empty(nq),
                   np.empty((nq, 2)))
-    order = np.argsort(n_grid, kind="stable") if nq > CHUNK else np.arange(nq)
-    for start in range(0, nq, CHUNK):
-        sel = order[start:start + CHUNK]
-        width = max(int(n_grid[sel].max()), 2)
-        part = _fit_chunk(elem, proj[sel], y[sel], grid_u[sel, :width], n_grid[sel], min_sep_rad)
-        for dst, src in zip(out, part, strict=True):
-            dst[sel] = src
+    if nq:
+        proj = np.ascontiguousarray(proj, np.complex128)
+        plain = np.all(proj.reshape(nq, -1) == np.eye(elem.size).reshape(-1), axis=1)
+        fit_kernel(np.ascontiguousarray(elem, np.float64), proj, plain,
+                    np.ascontiguousarray(y, np.complex128),
+                    np.ascontiguousarray(grid_u, np.float64),
+                    np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out)
     return out
 
 
-def _fit_chunk(elem, proj, y, grid_u, n_grid, min_sep_rad) -> PairFit:
-    """fit_pairs for one chunk."""
+@njit(cache=True)
+def _columns(elem, proj, plain, y, u, s, an, cn) -> None:
+    """Columns a = P a(u) for the angles u (U,): single-echo powers s (U,), the
+    normalised columns a / |a| as real stacks (U, 2K) of real over imaginary
+    parts, and cn = c / |a| (c = a^H y). ``plain``: P is the identity.
+
+    Equally spaced positions get a(u) by the recurrence a_(k+1) = a_k
+    exp(j 2 pi (m_(k+1) - m_k) u): two trigonometric calls per column."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    step = elem[1] - elem[0] if k > 1 else 0.0
+    uniform = True
+    for m in range(1, k):
+        if abs(elem[m] - elem[m - 1] - step) > 1e-12 * max(abs(step), 1.0):
+            uniform = False
+    for i in range(u.size):
+        if uniform:
+            ph = 2.0 * np.pi * elem[0] * u[i]
+            cur = complex(np.cos(ph), np.sin(ph))
+            dph = 2.0 * np.pi * step * u[i]
+            rot = complex(np.cos(dph), np.sin(dph))
+            for m in range(k):
+                raw[m] = cur
+                cur *= rot
+        else:
+            for m in range(k):
+                ph = 2.0 * np.pi * elem[m] * u[i]
+                raw[m] = complex(np.cos(ph), np.sin(ph))
+        g = 0.0
+        c = 0j
+        for r in range(k):
+            if plain:
+                acc = raw[r]
+            else:
+                acc = 0j
+                for m in range(k):
+                    acc += proj[r, m] * raw[m]
+            col[r] = acc
+            g += acc.real * acc.real + acc.imag * acc.imag
+            c += acc.conjugate() * y[r]
+        g = max(g, 1e-12)
+        s[i] = (c.real * c.real + c.imag * c.imag) / g
+        inv = 1.0 / np.sqrt(g)
+        for r in range(k):
+            an[i, r] = col[r].real * inv
+            an[i, k + r] = col[r].imag * inv
+        cn[i] = c * inv
+
+
+@njit(cache=True)
+def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
+    """The best pair (J, i, j, found) of column i in [i0, i1) and j in [j0, j1) with
+    ang_j - ang_i >= min_sep_rad (and j > i if ``upper``); ties to the first in
+    row-major order. With the normalised Gram term G = a_i^H a_j / (|a_i| |a_j|),
+    2 Re(b_i^H b_j) = 2 Re(conj(cn_i) cn_j G): one K-term product per pair."""
+    k = an.shape[1] // 2
+    best = -np.inf
+    found = False
+    bi = i0
+    bj = j0
+    for i in range(i0, i1):
+        lo = max(j0, i + 1) if upper else j0
+        ci = cn[i].conjugate()
+        for j in range(lo, j1):
+            if ang[j] - ang[i] < min_sep_rad:
+                continue
+            g_re = 0.0
+            g_im = 0.0
+            for r in range(k):
+                g_re += an[i, r] * an[j, r] + an[i, k + r] * an[j, k + r]
+                g_im += an[i, r] * an[j, k + r] - an[i, k + r] * an[j, r]
+            cross = (ci * cn[j] * complex(g_re, g_im)).real
+            den = max(1.0 - (g_re * g_re + g_im * g_im), 1e-12)
+            jj = (s[i] + s[j] - 2.0 * cross) / den
+            if not found or jj > best:
+                best, bi, bj, found = jj, i, j, True
+    return best, bi, bj, found
+
+
+@njit(cache=True)
+def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
+                pair_power, pair_u) -> None:
+    """fit_pairs' search, snapshot by snapshot, into the result arrays (see fit_pairs;
+    ``plain`` marks the snapshots whose projection is the identity). For
+    compiled callers that have their arrays at hand."""
     nq, nu = grid_u.shape
-    rows = np.arange(nq)
-    s, an, b = _columns(elem, proj, y, grid_u)
-    valid = np.arange(nu) < n_grid[:, None]
-    single = np.where(valid, s, -np.inf)
-    q1 = np.argmax(single, axis=1)
-    single_power, single_u = single[rows, q1], grid_u[rows, q1]
-
-    ang = np.where(valid, np.arcsin(grid_u), np.nan)
-    ok = (ang[:, None, :] - ang[:, :, None]) >= min_sep_rad  # False wherever padding
-    if min_sep_rad <= 0.0:
-        ok &= np.triu(np.ones((nu, nu), bool), k=1)
-    j = _pair_power(s, an, b, s, an, b)
-    flat = np.argmax(np.where(ok, j, -np.inf).reshape(nq, -1), axis=1)
-    has_pair = ok.reshape(nq, -1)[rows, flat]
-    best = j.reshape(nq, -1)[rows, flat]
-    u1 = grid_u[rows, flat // nu]
-    u2 = grid_u[rows, flat % nu]
-
-    # Zoom: step from the median grid spacing, then a fifth of it per stage.
-    diffs = np.where(valid[:, 1:], np.diff(grid_u, axis=1), np.inf)
-    diffs.sort(axis=1)
-    m = np.maximum(n_grid - 1, 1)
-    step = 0.5 * (diffs[rows, (m - 1) // 2] + diffs[rows, m // 2])
-    active = has_pair.copy()
-    frac = np.arange(ZOOM_POINTS)
+    k = elem.size
     z = ZOOM_POINTS
-    for _ in range(ZOOMS):
-        # np.linspace(-step, step, ZOOM_POINTS), row by row.
-        d = frac * (2.0 * step[:, None] / (z - 1)) - step[:, None]
-        d[:, -1] = step
-        cand = np.concatenate([u1[:, None] + d, u2[:, None] + d], axis=1)  # (Q, 2Z)
-        ang = np.arcsin(np.clip(cand, -1, 1))
-        ok = (ang[:, None, z:] - ang[:, :z, None]) >= min_sep_rad
-        active &= ok.reshape(nq, -1).any(axis=1)
-        s, an, b = _columns(elem, proj, y, cand)
-        jj = _pair_power(s[:, :z], an[..., :z], b[..., :z], s[:, z:], an[..., z:], b[..., z:])
-        q = np.argmax(np.where(ok, jj, -np.inf).reshape(nq, -1), axis=1)
-        jq = jj.reshape(nq, -1)[rows, q]
-        better = active & (jq > best)
-        u1 = np.where(better, cand[rows, q // z], u1)
-        u2 = np.where(better, cand[rows, z + q % z], u2)
-        best = np.where(better, jq, best)
-        step = step / 5.0
-    return PairFit(single_power, single_u, has_pair, np.where(has_pair, best, -np.inf),
-                   np.stack([u1, u2], axis=1))
+    s = np.empty(max(nu, 2 * z))
+    width = max(nu, 2 * z)
+    an = np.empty((width, 2 * k))
+    cn = np.empty(width, np.complex128)
+    ang = np.empty(max(nu, 2 * z))
+    cand = np.empty(2 * z)
+    diffs = np.empty(max(nu - 1, 1))
+    for q in range(nq):
+        n = n_grid[q]
+        grid = grid_u[q, :max(n, 1)]
+        _columns(elem, proj[q], plain[q], y[q], grid, s, an, cn)
+        q1 = 0
+        for i in range(1, n):
+            if s[i] > s[q1]:
+                q1 = i
+        single_power[q] = s[q1] if n > 0 else -np.inf
+        single_u[q] = grid_u[q, q1]
+        for i in range(n):
+            ang[i] = np.arcsin(grid[i])
+        best, bi, bj, found = _best_pair(s, an, cn, ang, 0, n, 0, n, min_sep_rad,
+                                         min_sep_rad <= 0.0)
+        if not found:
+            bi = bj = 0
+        has_pair[q] = found
+        u1 = grid_u[q, bi]
+        u2 = grid_u[q, bj]
+        if found:
+            # Zoom: step from the median grid spacing, then a fifth of it per stage.
+            m = max(n - 1, 1)
+            for i in range(m):
+                diffs[i] = grid[i + 1] - grid[i] if i + 1 < n else np.inf
+            srt = np.sort(diffs[:m])
+            step = 0.5 * (srt[(m - 1) // 2] + srt[m // 2])
+            for _ in range(ZOOMS):
+                for t in range(z):
+                    d = step if t == z - 1 else t * (2.0 * step / (z - 1)) - step
+                    cand[t] = u1 + d
+                    cand[z + t] = u2 + d
+                for t in range(2 * z):
+                    ang[t] = np.arcsin(min(max(cand[t], -1.0), 1.0))
+                _columns(elem, proj[q], plain[q], y[q], cand, s, an, cn)
+                zbest, zi, zj, zfound = _best_pair(s, an, cn, ang, 0, z, z, 2 * z,
+                                                   min_sep_rad, False)
+                if not zfound:
+                    break  # no admissible candidate: this and later stages change nothing
+                if zbest > best:
+                    best, u1, u2 = zbest, cand[zi], cand[zj]
+                step = step / 5.0
+        pair_power[q] = best if found else -np.inf
+        pair_u[q, 0] = u1
+        pair_u[q, 1] = u2
 
 
-def _columns(elem, proj, y, u):
-    """For steering columns a = P a(u) (Q, K, U): single-echo powers s (Q, U), the
-    normalised columns a / |a| and b = sqrt(2) a c / |a|^2, both as real stacks
-    (Q, 2K, U) of real over imaginary parts."""
-    a = proj @ steering(elem, u)
-    c = np.einsum("qku,qk->qu", a.conj(), y)
-    g = np.einsum("qku,qku->qu", a.real, a.real) + np.einsum("qku,qku->qu", a.imag, a.imag)
-    g = np.maximum(g, 1e-12)
-    s = (c.real**2 + c.imag**2) / g
-    an = a / np.sqrt(g)[:, None, :]
-    b = a * (np.sqrt(2.0) * c / g)[:, None, :]
-    return (s, np.concatenate([an.real, an.imag], axis=1),
-            np.concatenate([b.real, b.imag], axis=1))
+@njit(cache=True)
+def steer(elem, u, out) -> None:
+    """a(u)_k = exp(j 2 pi m_k u) into ``out``."""
+    for m in range(elem.size):
+        ph = 2.0 * np.pi * elem[m] * u
+        out[m] = complex(np.cos(ph), np.sin(ph))
 
 
-def _pair_power(s1, an1, b1, s2, an2, b2):
-    """J for every pair of column i of set 1 and column j of set 2: (Q, I, J)."""
-    k = an1.shape[1] // 2
-    t1 = an1.transpose(0, 2, 1)
-    g_re = np.matmul(t1, an2)  # Re(a_i^H a_j) / (|a_i| |a_j|)
-    g_im = np.matmul(t1, np.concatenate([an2[:, k:], -an2[:, :k]], axis=1))  # Im(...)
-    cross = np.matmul(b1.transpose(0, 2, 1), b2)  # 2 Re(b_i^H b_j)
-    j = s1[:, :, None] + s2[:, None, :]
-    j -= cross
-    np.square(g_re, out=g_re)
-    np.square(g_im, out=g_im)
-    g_re += g_im
-    np.subtract(1.0, g_re, out=g_re)
-    np.maximum(g_re, 1e-12, out=g_re)
-    j /= g_re
-    return j
+@njit(cache=True)
+def amplitudes(elem, proj, y, u1, u2, two):
+    """Least-squares complex amplitudes of echoes at u1 (and u2 if ``two``; else the
+    second is 0) in snapshot y (K,) after the projection ``proj`` (K, K): the
+    normal equations in closed form."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    a1 = np.empty(k, np.complex128)
+    a2 = np.empty(k, np.complex128)
+    steer(elem, u1, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a1[r] = acc
+    g11 = 0.0
+    r1 = 0j
+    for r in range(k):
+        g11 += (a1[r].conjugate() * a1[r]).real
+        r1 += a1[r].conjugate() * y[r]
+    if not two:
+        return r1 / max(g11, 1e-300), 0j
+    steer(elem, u2, raw)
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        a2[r] = acc
+    g22 = 0.0
+    g12 = 0j
+    r2 = 0j
+    for r in range(k):
+        g22 += (a2[r].conjugate() * a2[r]).real
+        g12 += a1[r].conjugate() * a2[r]
+        r2 += a2[r].conjugate() * y[r]
+    det = max(g11 * g22 - (g12.real * g12.real + g12.imag * g12.imag), 1e-300)
+    return (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12.conjugate() * r1) / det
 
 
 def ls_amplitudes(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, us: np.ndarray) -> np.ndarray:
     """Least-squares complex amplitudes (Q, E) of E = 1 or 2 echoes at us (Q, E) in
-    snapshots y (Q, K): the normal equations, solved in closed form."""
-    a = proj @ steering(elem, us)
-    ah = a.conj().transpose(0, 2, 1)
-    gram = ah @ a
-    rhs = (ah @ y[..., None])[..., 0]
-    if us.shape[1] == 1:
-        return rhs / np.maximum(gram[:, :, 0].real, 1e-300)
-    det = np.maximum(gram[:, 0, 0].real * gram[:, 1, 1].real - np.abs(gram[:, 0, 1]) ** 2, 1e-300)
-    return np.stack([gram[:, 1, 1] * rhs[:, 0] - gram[:, 0, 1] * rhs[:, 1],
-                     gram[:, 0, 0] * rhs[:, 1] - gram[:, 1, 0] * rhs[:, 0]], axis=1) / det[:, None]
+    snapshots y (Q, K) after the projections proj (Q, K, K)."""
+    if us.shape[1] not in (1, 2):
+        raise ValueError(f"us must hold 1 or 2 echoes per snapshot, got {us.shape[1]}")
+    return _ls_batch(np.ascontiguousarray(elem, np.float64),
+                     np.ascontiguousarray(proj, np.complex128),
+                     np.ascontiguousarray(y, np.complex128),
+                     np.ascontiguousarray(us, np.float64))
+
+
+@njit(cache=True)
+def _ls_batch(elem, proj, y, us):
+    """ls_amplitudes row by row."""
+    nq, ne = us.shape
+    out = np.empty((nq, ne), np.complex128)
+    for q in range(nq):
+        c1, c2 = amplitudes(elem, proj[q], y[q], us[q, 0], us[q, ne - 1], ne == 2)
+        out[q, 0] = c1
+        if ne == 2:
+            out[q, 1] = c2
+    return out
