@@ -630,13 +630,20 @@ class FmcwDbfRadar(RadarFrontEnd):
         the beams toward it. A floor raised by more than
         ``FLOOR_RISE_LIMIT`` (interference, a noise burst) then raises the
         detection threshold with it, as a CFAR receiver's does, instead of
-        flooding the chain with false peaks. On a healthy map the estimate is
-        far below the limit and nothing changes.
+        flooding the chain with false peaks. A very strong near echo's range
+        sidelobes can raise its own beam's floor as well, and that beam is
+        re-referenced the same way (the masking a CFAR receiver shows);
+        elsewhere a healthy map is left as it is.
         """
-        floor = np.median(power, axis=2, keepdims=True) / math.log(2.0)  # per beam
-        raised = floor > FLOOR_RISE_LIMIT
-        if np.any(raised):
-            power /= np.where(raised, floor, 1.0).astype(np.float32)
+        # The median exceeds the limit exactly when more than half the cells do: a
+        # count is far cheaper than a median, and the median is only taken then.
+        level = np.float32(FLOOR_RISE_LIMIT * math.log(2.0))
+        raised = np.count_nonzero(power > level, axis=2) * 2 > power.shape[2]  # (B, 2, beams)
+        b, iv, beam = np.nonzero(raised)
+        if b.size:
+            cols = power[b, iv, :, beam]  # (raised beams, bins)
+            floor = np.median(cols, axis=1) / np.float32(math.log(2.0))
+            power[b, iv, :, beam] = cols / floor[:, None].astype(np.float32)
         return power
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
