@@ -67,6 +67,10 @@ class RadarPool:
         ``faults`` None: the pool's own (the env's ``radar_faults``).
         """
         if self._fixed is not None:
+            if faults is not None and faults != self._fixed.faults:
+                raise ValueError(
+                    f"the scenario's radar_faults need a radar built by name; the env was given "
+                    f"the instance {self.name} (build it with faults=... instead)")
             return self._fixed
         offset = float(noise_figure_offset_db)
         faults = self.faults if faults is None else faults

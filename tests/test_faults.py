@@ -337,3 +337,15 @@ def test_env_takes_radar_faults_and_shares_no_stateful_radar():
 
     assert RadarPool("fmcw_dbf", faults=RadarFaults(frozen_frame_prob=0.2)).stateful
     assert not RadarPool("fmcw_dbf", faults=RadarFaults(dropout_prob=0.2)).stateful
+
+
+def test_scenario_faults_reach_a_named_radar_and_refuse_an_instance():
+    from env.radar_pool import RadarPool
+
+    pool = RadarPool("fmcw_dbf")
+    faulty = RadarFaults(blockage_db=6.0)
+    assert pool.get(0.0, faulty).faults == faulty
+    assert pool.get(0.0).faults.healthy
+    fixed = RadarPool(FmcwDbfRadar())
+    with pytest.raises(ValueError, match="radar built by name"):
+        fixed.get(0.0, faulty)
