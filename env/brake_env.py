@@ -13,26 +13,34 @@ The observation (env/observation.py layout) holds only the ego's own speed and
 deceleration and the K most threatening tracks; ground truth is in ``info``
 (INTERFACES.md) and never in the observation.
 
-Reward, per step (``RewardConfig``; every term listed in ``info["reward_terms"]``):
+Reward, per step (``RewardConfig``; every term listed in ``info["reward_terms"]``).
+The design closes the loopholes of a speed-per-step reward: a run can end only
+in a priced outcome, and the truth used to price it never reaches the observation.
 
 - ``speed``: + speed_weight * (v / v_start) * dt: a small reward for keeping speed
-  (at most speed_weight per simulated second);
-- ``decel``: - decel_weight * (decel / g)^2 * dt: comfort;
-- ``jerk``: - jerk_weight * (jerk / jerk_scale)^2 * dt: comfort;
-- ``false_brake``: - false_brake_weight * (decel / g) * dt while there is no threat
-  (truth): no in-path object closing on the ego with a gap under
-  closing speed * ``threat_ttc_s`` + ``threat_gap_m`` (the margin keeps the last
-  metres of a stop behind an obstacle a threat): braking for nothing;
+  (at most speed_weight per simulated second), which prices speed lost for nothing;
+- ``decel``: - decel_weight * (decel / g)^2 * dt and ``jerk``: - jerk_weight *
+  (jerk / jerk_scale)^2 * dt: comfort;
+- ``early_brake``: - early_brake_weight * (decel / g) * dt on each cycle the ego
+  brakes (decel >= early_brake_min_mps2) although coasting ``early_grace_s`` more
+  and then braking fully would still keep ``early_margin_m`` to every object:
+  braking before the last safe onset (computed from truth for the reward only,
+  by the rollout of ``controller.oracle``) minus the grace. Once a brake
+  application has been needed, its remaining cycles are not judged (the lag of
+  a released brake would make the slowing ego look early). A scene with no
+  threat is always "early", so this prices false activations too;
 - ``collision``: - (collision_base + collision_per_kph * impact speed in km/h),
-  once, at contact (-60 at 50 km/h);
-- ``short_stop``: at standstill, - short_stop_per_m per metre of gap beyond
-  ``short_stop_gap_m`` to a stopped in-path object, capped at short_stop_cap (the
-  cap also when there is nothing to stop for).
-
-With the defaults a run returns about +0.5..+5 when it drives through or stops
-well (e.g. CCRs 50 km/h, full braking from TTC 2 s: +1.2; a false-activation
-scene driven through: +3) and -15..-110 when it collides (-58 for CCRs at
-50 km/h without braking).
+  once, at contact; with the defaults it outweighs every other term's worst case
+  over an episode, so no collision ever pays;
+- ``stop``: the outcome of a stop (at standstill, or at truncation still moving
+  with a stopped object in the path ahead, so that never stopping is no way out):
+  + stop_bonus for a gap in [stop_gap_min_m, stop_gap_max_m] to a stopped in-path
+  object; - too_close_per_m per metre under the minimum; - short_stop_per_m per
+  metre beyond the maximum, capped at short_stop_cap (the cap also for a
+  standstill with nothing to stop for);
+- ``creep``: - creep_weight * dt per cycle moving slower than creep_speed_mps
+  without a stopped object within stop_gap_max_m ahead: creeping is priced by
+  the second.
 
 Episodes terminate on contact, on standstill, or (``end_when_slower_than_lead``
 scenarios, Euro NCAP CCRm) when the ego drops below the lead's speed; they are
@@ -88,9 +96,9 @@ __all__ = [
 
 #: Below this speed the ego counts as stopped, m/s.
 STOPPED_MPS = 1e-6
-#: A lead slower than this counts as a stopped obstacle (short-stop penalty), m/s.
+#: A lead slower than this counts as a stopped obstacle (the stop outcome), m/s.
 STOPPED_LEAD_MPS = 0.5
-_REWARD_TERMS = ("speed", "decel", "jerk", "false_brake", "collision", "short_stop")
+_REWARD_TERMS = ("speed", "decel", "jerk", "early_brake", "collision", "stop", "creep")
 
 
 # --------------------------------------------------------------------------- reward
@@ -98,20 +106,26 @@ _REWARD_TERMS = ("speed", "decel", "jerk", "false_brake", "collision", "short_st
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Weights of the reward terms (module docstring); per-episode returns are O(1-100)."""
+    """Weights and thresholds of the reward terms (module docstring)."""
 
     speed_weight: float = 0.5
     decel_weight: float = 0.5
     jerk_weight: float = 0.05
     jerk_scale_mps3: float = 10.0
-    false_brake_weight: float = 5.0
-    threat_ttc_s: float = 6.0
-    threat_gap_m: float = 10.0
-    collision_base: float = 10.0
-    collision_per_kph: float = 1.0
-    short_stop_gap_m: float = 5.0
-    short_stop_per_m: float = 0.2
-    short_stop_cap: float = 10.0
+    early_brake_weight: float = 5.0
+    early_brake_min_mps2: float = 0.3
+    early_grace_s: float = 1.0
+    early_margin_m: float = 0.5
+    collision_base: float = 100.0
+    collision_per_kph: float = 2.0
+    stop_bonus: float = 10.0
+    stop_gap_min_m: float = 0.5
+    stop_gap_max_m: float = 3.0
+    too_close_per_m: float = 10.0
+    short_stop_per_m: float = 1.0
+    short_stop_cap: float = 30.0
+    creep_weight: float = 2.0
+    creep_speed_mps: float = 2.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -119,6 +133,11 @@ class RewardConfig:
             object.__setattr__(self, f.name, value)
         require_range("RewardConfig", "jerk_scale_mps3", self.jerk_scale_mps3, 0.0, 1e6,
                       lo_open=True)
+        if self.stop_gap_max_m <= self.stop_gap_min_m:
+            raise ValueError(
+                f"RewardConfig.stop_gap_max_m ({self.stop_gap_max_m}) must exceed "
+                f"stop_gap_min_m ({self.stop_gap_min_m})"
+            )
 
 
 # --------------------------------------------------------------------------- info values
@@ -351,6 +370,7 @@ class RadarBrakeEnv(gym.Env):
         self._collision = False
         self._impact_kph = 0.0
         self._jerk = 0.0
+        self._brake_justified = False
         self._lead = self._traffic.lead(0.0, self._v_start, sc.ego_length_m, sc.ego_width_m)
         self._episode_ready = True
         self._done = False
@@ -438,24 +458,48 @@ class RadarBrakeEnv(gym.Env):
         ego, lead, cfg = self._ego, self._lead, self.reward_config
         v = ego.speed_mps
         dt, decel_g = self.dt, ego.decel_mps2 / G_MPS2
-        closing = lead.closing_speed_mps
-        threat = lead.present and closing > 0.0 and (
-            lead.gap_m < closing * cfg.threat_ttc_s + cfg.threat_gap_m)
-        terms = {
-            "speed": cfg.speed_weight * v / max(self._v_start, 0.1) * dt,
-            "decel": -cfg.decel_weight * decel_g * decel_g * dt,
-            "jerk": -cfg.jerk_weight * (self._jerk / cfg.jerk_scale_mps3) ** 2 * dt,
-            "false_brake": 0.0 if threat else -cfg.false_brake_weight * decel_g * dt,
-            "collision": -(cfg.collision_base + cfg.collision_per_kph * self._impact_kph)
-            if self._collision else 0.0,
-            "short_stop": 0.0,
-        }
-        if v <= STOPPED_MPS and not self._collision:
-            gap = lead.gap_m if lead.present and abs(lead.lead_speed_mps) < STOPPED_LEAD_MPS \
-                else math.inf
-            excess = max(gap - cfg.short_stop_gap_m, 0.0)
-            terms["short_stop"] = -min(cfg.short_stop_cap, cfg.short_stop_per_m * excess)
+        stopped_gap = lead.gap_m if lead.present and abs(lead.lead_speed_mps) < STOPPED_LEAD_MPS \
+            else math.inf
+        terms = dict.fromkeys(_REWARD_TERMS, 0.0)
+        terms["speed"] = cfg.speed_weight * v / max(self._v_start, 0.1) * dt
+        terms["decel"] = -cfg.decel_weight * decel_g * decel_g * dt
+        terms["jerk"] = -cfg.jerk_weight * (self._jerk / cfg.jerk_scale_mps3) ** 2 * dt
+        if self._collision:
+            terms["collision"] = -(cfg.collision_base + cfg.collision_per_kph * self._impact_kph)
+            return terms
+        if ego.decel_mps2 < cfg.early_brake_min_mps2:
+            self._brake_justified = False  # released: the next application is judged afresh
+        elif v > STOPPED_MPS and not self._brake_justified:
+            if self._brakes_early():
+                terms["early_brake"] = -cfg.early_brake_weight * decel_g * dt
+            else:
+                self._brake_justified = True  # needed: the rest of this application too
+        if v <= STOPPED_MPS or (self._done and math.isfinite(stopped_gap)):
+            terms["stop"] = self._stop_outcome(stopped_gap)
+        elif v < cfg.creep_speed_mps and not stopped_gap <= cfg.stop_gap_max_m:
+            terms["creep"] = -cfg.creep_weight * dt
         return terms
+
+    def _stop_outcome(self, gap_m: float) -> float:
+        """The ``stop`` term for ending at ``gap_m`` from a stopped in-path object (inf: none)."""
+        cfg = self.reward_config
+        if gap_m < cfg.stop_gap_min_m:
+            return -cfg.too_close_per_m * (cfg.stop_gap_min_m - gap_m)
+        if gap_m <= cfg.stop_gap_max_m:
+            return cfg.stop_bonus
+        return -min(cfg.short_stop_cap, cfg.short_stop_per_m * (gap_m - cfg.stop_gap_max_m))
+
+    def _brakes_early(self) -> bool:
+        """Truth, for the reward only: would coasting ``early_grace_s`` more, then braking
+        fully, still keep ``early_margin_m`` to every object? (The oracle's rollout.)"""
+        from controller.oracle import GroundTruth, clearly_safe, rollout_min_gap
+
+        cfg, sc = self.reward_config, self._sc
+        truth = GroundTruth(self._ego, self._traffic, sc.ego_length_m, sc.ego_width_m)
+        wait = max(1, round(cfg.early_grace_s / self.dt))
+        if clearly_safe(truth, wait, cfg.early_margin_m):
+            return True
+        return rollout_min_gap(truth, wait) >= cfg.early_margin_m
 
     # ----------------------------------------------------------------- pieces
 

@@ -226,7 +226,9 @@ def test_no_brake_collision_time_and_impact_speed_match_kinematics(name, impact_
     assert terminated and not truncated and info["collision"]
     assert info["time_s"] == pytest.approx(4.0, abs=e.dt + 1e-9)  # started at TTC 4 s
     assert info["impact_speed_kph"] == pytest.approx(impact_kph, abs=1e-6)
-    assert info["reward_terms"]["collision"] == pytest.approx(-(10.0 + impact_kph))
+    cfg = RewardConfig()
+    assert info["reward_terms"]["collision"] == pytest.approx(
+        -(cfg.collision_base + cfg.collision_per_kph * impact_kph))
     assert not any(h[-1]["collision"] for h in hist[:-1])
 
 
@@ -253,9 +255,12 @@ def test_full_brake_from_ttc_4s_at_50kph_stops_short_of_the_car():
     peak = max(-h[-1]["truth"]["ego_accel_mps2"] for h in hist)
     assert 0.95 * G < peak <= G  # the lagged actuator nears the friction limit (mu = 1)
     assert info["brake_demand_mps2"] == pytest.approx(G)
-    # Stopped ~40 m short: the short-stop penalty applies and is capped.
+    # Stopped ~40 m short: the short-stop price applies and is capped.
+    cfg = RewardConfig()
     gap = info["truth"]["gap_m"]
-    assert info["reward_terms"]["short_stop"] == pytest.approx(-min(10.0, 0.2 * (gap - 5.0)))
+    assert gap > cfg.stop_gap_max_m
+    assert info["reward_terms"]["stop"] == pytest.approx(
+        -min(cfg.short_stop_cap, cfg.short_stop_per_m * (gap - cfg.stop_gap_max_m)))
 
 
 def test_ccrm_ends_when_the_ego_drops_below_the_target_speed():
@@ -276,17 +281,19 @@ def test_false_activation_scene_truncates_and_penalises_braking_for_nothing():
     assert ret == pytest.approx(0.5 * info["time_s"], rel=1e-6)  # speed term only
     braked = run_episode(e, lambda k, o: np.array([0.3 if k < 20 else 0.0], np.float32))
     terms = [h[-1]["reward_terms"] for h in braked[1:]]
-    assert sum(t["false_brake"] for t in terms) < 0.0 and sum(t["decel"] for t in terms) < 0.0
+    assert sum(t["early_brake"] for t in terms) < 0.0 and sum(t["decel"] for t in terms) < 0.0
     assert sum(h[1] for h in braked) < ret
 
 
-def test_episode_returns_are_of_order_one_to_a_hundred():
+def test_episode_returns_are_bounded_by_the_collision_price():
     e = RadarBrakeEnv(scenario="random", radar=BlindRadar())
     rets = []
     for seed in range(12):
         hist = run_episode(e, NO_BRAKE if seed % 2 else FULL_BRAKE, seed=seed)
         rets.append(sum(h[1] for h in hist))
-    assert max(abs(r) for r in rets) < 200.0 and max(abs(r) for r in rets) > 1.0
+    cfg = RewardConfig()
+    worst = cfg.collision_base + cfg.collision_per_kph * 130.0 + cfg.short_stop_cap
+    assert max(abs(r) for r in rets) < worst and max(abs(r) for r in rets) > 1.0
 
 
 def test_reward_config_validates():
