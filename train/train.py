@@ -435,7 +435,8 @@ def load_checkpoint_into(ckpt: Checkpoint, model: Any, venv: Any) -> None:
 # --------------------------------------------------------------------------- the run
 
 
-def _git_revision() -> str:
+def git_revision() -> str:
+    """The repository's HEAD commit, with "-dirty" for uncommitted changes."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -455,7 +456,8 @@ def _git_revision() -> str:
         return "unknown"
 
 
-def _versions() -> dict[str, str]:
+def versions() -> dict[str, str]:
+    """The versions of python and the learning libraries, for the metadata."""
     import gymnasium
     import stable_baselines3
     import torch
@@ -636,9 +638,9 @@ def run_training(
     run_info.update(
         status="running",
         command=run_info.get("command", this_command),
-        git_revision=_git_revision(),
+        git_revision=git_revision(),
         config=dataclasses.asdict(config),
-        versions=_versions(),
+        versions=versions(),
         machine=f"{platform.machine()}, {os.cpu_count()} cores",
         resumed_from_steps=ckpt.steps if ckpt else None,
         wall_time_s=previous_wall,
@@ -746,7 +748,11 @@ def add_arguments(parser) -> None:
     """``radarbrake train`` flags; unset flags keep the YAML config's values."""
     from train.cli import non_negative_int, positive_int
 
-    parser.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (default ppo)")
+    parser.add_argument(
+        "--algo", choices=(*ALGOS, "dagger"), default=None,
+        help="algorithm (default ppo); dagger distils the true oracle into a radar-only "
+        "student (train/distill.py, config train/configs/dagger.yaml)",
+    )
     parser.add_argument(
         "--config", default=None, help="YAML config (default train/configs/<algo>.yaml)"
     )
@@ -799,6 +805,10 @@ def _config_from_args(args) -> TrainConfig:
 def run(args) -> int:
     from train.cli import prepare_out_dir
 
+    if args.algo == "dagger":
+        from train import distill
+
+        return distill.run(args)
     out = Path(args.resume or args.out or "runs/policy")
     config = _config_from_args(args)
     if not args.resume:
