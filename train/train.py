@@ -805,7 +805,10 @@ def _config_from_args(args) -> TrainConfig:
 def run(args) -> int:
     from train.cli import prepare_out_dir
 
-    if args.algo == "dagger":
+    file_algo = None
+    if args.algo is None and args.config is not None and Path(args.config).is_file():
+        file_algo = _read_yaml_mapping(Path(args.config), "training config").get("algo")
+    if "dagger" in (args.algo, file_algo):
         from train import distill
 
         return distill.run(args)
