@@ -6,7 +6,7 @@ iterations: 4
 episodes_per_iteration: 220
 beta0: 1.0                # iteration 0: the teacher drives (behaviour cloning)
 beta_decay: 0.5           # then 0.5, 0.25, 0.125: mostly the student's own states
-teacher_lead_s: 0.3       # the teacher brakes 0.3 s before the oracle's last safe onset
+teacher_lead_s: 0.5       # the teacher brakes 0.5 s before the oracle's last safe onset
 teacher_margin_m: 1.5     # ... and keeps 1.5 m: stops in the 0.5-3 m success window
 radar: fmcw_dbf
 # Sampled by env.scenarios.random_scenario: both overlap sides, mu 0.3-1.0.
@@ -31,9 +31,9 @@ held_out_families:
   - MotorcycleBesideCar
   - LeadPullingAway
   - OvertakeCutIn
-net_arch: [64, 64]
+net_arch: [128, 128]
 epochs: 8
 batch_size: 256
 learning_rate: 0.001
-brake_weight: 3.0
+brake_weight: 8.0         # a missed brake costs more than a early one: the student never knows mu
 clip_obs: 10.0

@@ -1,0 +1,43 @@
+"""The shipped policy (train/models) on a handful of benchmark scenarios: the README's
+figures at small scale. Each case asserts only what the shipped policy achieves."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from train.benchmark import DEFAULT_MODEL_DIR, run_benchmark
+
+#: Threat runs it avoids; each should need braking, not stop far short.
+AVOIDS = ("CCRs_50kph_100pct", "CCRm_60kph", "CCRb_50kph_12m_6mps2")
+#: No-threat scenes it drives through without a false activation.
+DRIVES_THROUGH = ("FA_adjacent_stopped_80kph", "FA_abreast_60kph", "FA_roadside_posts_80kph")
+
+
+@pytest.fixture(scope="module")
+def records():
+    return run_benchmark(list(AVOIDS + DRIVES_THROUGH), ["learned", "oracle"], seeds=1,
+                         n_workers=1, progress=False)
+
+
+def test_the_shipped_policy_is_the_plain_weights_format():
+    meta = json.loads((DEFAULT_MODEL_DIR / "metadata.json").read_text())
+    assert meta["format"] == "radarbrake-policy/1" and "command" in meta
+
+
+def by_scenario(records):
+    return {r["scenario"]: r for r in records if r["controller"] == "learned"}
+
+
+@pytest.mark.parametrize("name", AVOIDS)
+def test_avoids_the_collision(records, name):
+    rec = by_scenario(records)[name]
+    assert not rec["collided"], rec
+    assert rec["brake_onset_ttc_s"] is not None
+
+
+@pytest.mark.parametrize("name", DRIVES_THROUGH)
+def test_no_false_activation(records, name):
+    rec = by_scenario(records)[name]
+    assert not rec["collided"] and not rec["false_activation"], rec
