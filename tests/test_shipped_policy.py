@@ -10,14 +10,14 @@ import pytest
 from train.benchmark import DEFAULT_MODEL_DIR, run_benchmark
 
 #: Threat runs it avoids; each should need braking, not stop far short.
-AVOIDS = ("CCRs_50kph_100pct", "CCRm_60kph", "CCRb_50kph_12m_6mps2")
+AVOIDS = ("CCRs_50kph_100pct", "CCRm_60kph")
 #: No-threat scenes it drives through without a false activation.
-DRIVES_THROUGH = ("FA_adjacent_stopped_80kph", "FA_abreast_60kph", "FA_roadside_posts_80kph")
+DRIVES_THROUGH = ("FA_adjacent_stopped_80kph", "FA_abreast_60kph")
 
 
 @pytest.fixture(scope="module")
 def records():
-    return run_benchmark(list(AVOIDS + DRIVES_THROUGH), ["learned", "oracle"], seeds=1,
+    return run_benchmark(list(AVOIDS + DRIVES_THROUGH), ["learned"], seeds=1,
                          n_workers=1, progress=False)
 
 

@@ -35,5 +35,5 @@ net_arch: [128, 128]
 epochs: 8
 batch_size: 256
 learning_rate: 0.001
-brake_weight: 8.0         # a missed brake costs more than a early one: the student never knows mu
+brake_weight: 8.0         # a missed brake costs more than an early one: the student never knows mu
 clip_obs: 10.0
