@@ -29,6 +29,7 @@ go to ``<out>/tb``; a tqdm bar counts episodes.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import math
 import platform
@@ -294,6 +295,7 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
+    from env.brake_env import RadarBrakeEnv
     from env.observation import observation_bounds
     from env.scenarios import random_scenario
     from train.policy_export import save_policy_dir
@@ -308,7 +310,7 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     obs_space = gym.spaces.Box(low, high, dtype=np.float32)
     act_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
     student = make_student(config, obs_space, act_space)
-    dt = 0.05
+    dt = inspect.signature(RadarBrakeEnv).parameters["dt"].default  # collect_episode's step
     teacher = LeadTeacher(round(config.teacher_lead_s / dt), config.teacher_margin_m)
     writer = SummaryWriter(str(out / "tb"))
     xs: list[np.ndarray] = []
