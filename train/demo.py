@@ -53,5 +53,6 @@ def run(args: argparse.Namespace) -> int:
         no_progress=args.no_progress,
         backend="process",
         ray_address=None,
+        faults=None,
     )
     return benchmark_cmd.run_from_args(bench_args)
