@@ -215,6 +215,18 @@ def steer(elem, u, out) -> None:
 
 
 @njit(cache=True)
+def projected_steer(elem, u, proj, raw, out) -> None:
+    """out = proj @ a(u) (``raw`` is scratch for a(u))."""
+    steer(elem, u, raw)
+    k = elem.size
+    for r in range(k):
+        acc = 0j
+        for m in range(k):
+            acc += proj[r, m] * raw[m]
+        out[r] = acc
+
+
+@njit(cache=True)
 def amplitudes(elem, proj, y, u1, u2, two):
     """Least-squares complex amplitudes of echoes at u1 (and u2 if ``two``; else the
     second is 0) in snapshot y (K,) after the projection ``proj`` (K, K): the
@@ -223,12 +235,7 @@ def amplitudes(elem, proj, y, u1, u2, two):
     raw = np.empty(k, np.complex128)
     a1 = np.empty(k, np.complex128)
     a2 = np.empty(k, np.complex128)
-    steer(elem, u1, raw)
-    for r in range(k):
-        acc = 0j
-        for m in range(k):
-            acc += proj[r, m] * raw[m]
-        a1[r] = acc
+    projected_steer(elem, u1, proj, raw, a1)
     g11 = 0.0
     r1 = 0j
     for r in range(k):
@@ -236,12 +243,7 @@ def amplitudes(elem, proj, y, u1, u2, two):
         r1 += a1[r].conjugate() * y[r]
     if not two:
         return r1 / max(g11, 1e-300), 0j
-    steer(elem, u2, raw)
-    for r in range(k):
-        acc = 0j
-        for m in range(k):
-            acc += proj[r, m] * raw[m]
-        a2[r] = acc
+    projected_steer(elem, u2, proj, raw, a2)
     g22 = 0.0
     g12 = 0j
     r2 = 0j
