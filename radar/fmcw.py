@@ -43,7 +43,9 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    explain (the lobes of a split pair).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
    one assignment per frame, preferring pairs that fit the frame's stationary
-   world), or by beat-frequency rank for comparison; leftovers are dropped as
+   world; an echo of that world whose partner the other map holds below the
+   detection threshold pairs with nothing else), or by beat-frequency rank
+   for comparison; leftovers are dropped as
    noise, and pairs nearer than ``min_range_m`` are not reported. Range and
    speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
    R = c fr / (4 df fm), v = c fd / (2 f0).
@@ -118,6 +120,14 @@ _STATIONARY_MAX_MPS = 70.0
 _STATIONARY_MIN_VOTES = 3
 _STATIONARY_TOL_MPS = 0.3
 _STATIONARY_BONUS = 1.0
+# A stationary echo's partner is confirmed in the other map at this per-cell false-alarm
+# probability, unless an echo within this many bins (and a beam width) explains it.
+_CONFIRM_PFA = 1e-2
+_CONFIRM_TOL_BINS = 1.5
+# ... for echoes within 10 dB of the detection threshold, the confirmed level within
+# 10 dB of the echo's own.
+_CONFIRM_MAX_OVER_THRESHOLD = 10.0
+_CONFIRM_MAX_RATIO = 10.0
 # A single echo's refined SNR may exceed its map peak by straddle and taper losses
 # (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
 _MAX_REFINED_OVER_MAP = 4.0
@@ -662,7 +672,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         peaks = self._level_peaks(power)
         label, groups = self._group(power, peaks)
         echoes, fit = self._refine(signals, groups)
-        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
+        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, power, return_intermediate)
         if not return_intermediate:
             return dets
         inter = [self._intermediate(f, power, peaks, label, groups, fit, echoes,
@@ -871,7 +881,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
 
     # ------------------------------------------------------------- pairing
-    def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):
+    def _pair_and_measure(self, e, nb: int, power: np.ndarray, want_pairs: bool = False):
         """Pair up and down echoes per frame, then range and speed from the paired beats.
 
         Returns the detections per frame and, if ``want_pairs``, the (up, down)
@@ -906,8 +916,15 @@ class FmcwDbfRadar(RadarFrontEnd):
                     + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
                     + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
-            cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
+            stat, s_frame = self._stationary_consistent(
                 e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+            cost = cost - _STATIONARY_BONUS * stat
+            # A stationary object's echo whose partner the other map holds below the
+            # detection threshold is no mover's: it pairs with nothing else.
+            if np.isfinite(s_frame).any():
+                lone = self._lone_stationary_halves(e, up, dn, beat, ang, s_frame, power)
+                keep = stat | ~(lone[a] | lone[b])
+                ci, cj, a, b, cost = ci[keep], cj[keep], a[keep], b[keep], cost[keep]
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -972,13 +989,51 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
         ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
         assignment. The radar needs no ego speed for this; moving targets are
-        not affected, as their pairs do not fall into the peak.
+        not affected, as their pairs do not fall into the peak. Returns the
+        flags per candidate and each frame's stationary speed (NaN: none).
         """
         rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
         speed = -rate / np.cos(np.radians(ang_deg))
-        return fmcw_pairing.stationary_consistent(
+        stat = fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
             _STATIONARY_TOL_MPS)
+        s_frame = fmcw_pairing.stationary_speed(frame, speed, nb, _STATIONARY_BIN_MPS,
+                                                _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES)
+        return stat, s_frame
+
+    def _lone_stationary_halves(self, e: EchoTable, up: np.ndarray, dn: np.ndarray,
+                                beat: np.ndarray, ang: np.ndarray, s_frame: np.ndarray,
+                                power: np.ndarray) -> np.ndarray:
+        """Echoes (bool per echo) that are one half of a stationary object whose other
+        half lies below the detection threshold (radar.fmcw_pairing.lone_stationary_halves).
+
+        In a frame with a stationary world (speed s), an echo at azimuth theta,
+        were it stationary, has its partner 2 fd(s cos theta) up (an up echo)
+        or down (a down echo) in the other interval. When the map holds a
+        significant level there (``_CONFIRM_PFA``: the beat and angle are
+        predicted, so a lower threshold than detection's) that no echo of that
+        interval explains, the echo is that object's: a near-threshold post
+        whose other half fell below the threshold, which would otherwise pair
+        with another post's lone half into a ghost between them.
+        """
+        cfg = self.config
+        idx = np.concatenate([up, dn])
+        idx = idx[np.argsort(e.frame[idx], kind="stable")]
+        out = np.zeros(len(e), bool)
+        if idx.size == 0:
+            return out
+        s = s_frame[e.frame[idx]]
+        fd = cfg.speed_to_doppler_hz(s * np.cos(np.radians(ang[idx])))
+        partner = beat[idx] + np.where(e.interval[idx] == 0, 2.0, -2.0) * fd
+        beam = np.clip(np.rint((ang[idx] - cfg.beam_min_deg) / cfg.beam_step_deg), 0,
+                       self.beam_angles_deg.size - 1).astype(np.int64)
+        out[idx] = fmcw_pairing.lone_stationary_halves(
+            power, e.frame[idx], e.interval[idx], (beat[idx] - self.beat_hz[0]) / cfg.bin_hz,
+            (partner - self.beat_hz[0]) / cfg.bin_hz, beam, e.u[idx], e.snr[idx],
+            _CONFIRM_TOL_BINS, math.sin(math.radians(self.beamwidth_deg)),
+            -math.log(_CONFIRM_PFA), self.threshold * _CONFIRM_MAX_OVER_THRESHOLD,
+            _CONFIRM_MAX_RATIO)
+        return out
 
     def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,

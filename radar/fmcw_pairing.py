@@ -1,12 +1,15 @@
 """Compiled echo-level guards and pairing aids of the FMCW-DBF radar (radar.fmcw, stage 8).
 
-Three kernels (numba, nopython, cached) over the batch's EchoTable columns,
-each visiting the echoes of one (frame, interval) or one frame together:
+Kernels (numba, nopython, cached) over the batch's EchoTable columns, each
+visiting the echoes of one (frame, interval) or one frame together:
 
 - ``echo_sidelobes``: echoes that stronger echoes' beam patterns explain;
 - ``unique_echoes``: repeats of a stronger echo (same beat and angle) dropped;
 - ``stationary_consistent``: up/down candidate pairs that fit the frame's
-  stationary world (one ego speed shared by all stationary objects).
+  stationary world (one ego speed shared by all stationary objects), and
+  ``stationary_speed`` that speed per frame;
+- ``lone_stationary_halves``: echoes of that world whose partner lies below
+  the detection threshold in the other interval's map (confirmed there).
 """
 
 from __future__ import annotations
@@ -146,4 +149,95 @@ def stationary_consistent(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps
         f = frame[c]
         if 0 <= sb[c] < nbin and strong[f]:
             out[c] = abs(speed[c] - total[f] / max(count[f], 1)) <= tol_mps
+    return out
+
+
+@njit(cache=True)
+def stationary_speed(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps: float,
+                     max_mps: float, min_votes: int) -> np.ndarray:
+    """Each frame's stationary speed (the mean s near the peak of its histogram of s,
+    as in ``stationary_consistent``), NaN where the peak has fewer than ``min_votes``."""
+    nc = frame.size
+    out = np.full(nb, np.nan)
+    nbin = int(max_mps / bin_mps) + 2
+    votes = np.zeros((nb, nbin))
+    sb = np.empty(nc, np.int64)
+    for c in range(nc):
+        sb[c] = np.int64(np.floor(speed[c] / bin_mps))
+        if 0 <= sb[c] < nbin:
+            votes[frame[c], sb[c]] += 1.0
+    centre = np.zeros(nb)
+    strong = np.zeros(nb, np.bool_)
+    for f in range(nb):
+        best = -1.0
+        peak = 0
+        for i in range(nbin):
+            sm = votes[f, i]
+            if i + 1 < nbin:
+                sm += votes[f, i + 1]
+            if i > 0:
+                sm += votes[f, i - 1]
+            if sm > best:
+                best, peak = sm, i
+        strong[f] = best >= min_votes
+        centre[f] = (peak + 0.5) * bin_mps
+    total = np.zeros(nb)
+    count = np.zeros(nb, np.int64)
+    for c in range(nc):
+        f = frame[c]
+        if 0 <= sb[c] < nbin and strong[f] and abs(speed[c] - centre[f]) <= 1.5 * bin_mps:
+            total[f] += speed[c]
+            count[f] += 1
+    for f in range(nb):
+        if strong[f] and count[f] > 0:
+            out[f] = total[f] / count[f]
+    return out
+
+
+@njit(cache=True)
+def lone_stationary_halves(power: np.ndarray, frame: np.ndarray, interval: np.ndarray,
+                           beat_bin: np.ndarray, partner_bin: np.ndarray, beam: np.ndarray,
+                           u: np.ndarray, snr: np.ndarray, tol_bins: float, tol_u: float,
+                           threshold: float, max_snr: float, max_ratio: float) -> np.ndarray:
+    """Echoes whose stationary partner is in the other interval's map but not among its echoes.
+
+    ``partner_bin`` is the fractional map bin where echo e's partner would lie
+    were e a stationary object (NaN: no stationary world in its frame). It is
+    confirmed when the larger of the two bracketing cells on the echo's beam
+    exceeds ``threshold`` (a lower one than detection's: the beat and angle
+    are predicted, not searched) and no echo of the other interval lies
+    within ``tol_bins`` and ``tol_u`` of it (that echo would explain the
+    power, and pairs with e on its own merits). Only an echo weak enough
+    (``snr`` at most ``max_snr``) that its partner may have fallen below the
+    detection threshold qualifies, and the confirmed level must be within
+    ``max_ratio`` of its own (one object's two halves carry about the same
+    power). Echoes are in frame order.
+    """
+    n = frame.size
+    nbin = power.shape[2]
+    out = np.zeros(n, np.bool_)
+    lo_f = 0
+    while lo_f < n:
+        hi_f = lo_f
+        while hi_f < n and frame[hi_f] == frame[lo_f]:
+            hi_f += 1
+        for e in range(lo_f, hi_f):
+            b = partner_bin[e]
+            if not np.isfinite(b) or snr[e] > max_snr:
+                continue
+            lo = int(np.floor(b))
+            if lo < 0 or lo + 1 >= nbin:
+                continue
+            other = 1 - interval[e]
+            p = max(power[frame[e], other, lo, beam[e]], power[frame[e], other, lo + 1, beam[e]])
+            if not (p > threshold and p * max_ratio >= snr[e]):
+                continue
+            explained = False
+            for o in range(lo_f, hi_f):
+                if (interval[o] == other and abs(beat_bin[o] - b) <= tol_bins
+                        and abs(u[o] - u[e]) <= tol_u):
+                    explained = True
+                    break
+            out[e] = not explained
+        lo_f = hi_f
     return out

@@ -242,3 +242,50 @@ def test_split_window_crowded_by_other_groups_is_fitted_unprojected():
     assert n_src[0] == 2
     np.testing.assert_allclose(np.degrees(np.arcsin(u[0])), [-0.8, 0.9], atol=0.05)
     np.testing.assert_allclose(10.0 * np.log10(snr[0]), [30.0, 29.1], atol=0.3)
+
+
+def _post_scenes(rng, frames: int, ego: float) -> list[Scene]:
+    return [Scene([Target(float(x), y, -ego, 0.0, -5.0)
+                   for x in np.arange(5.0, 110.0, 10.0) + off for y in (-3.8, 3.8)
+                   if abs(math.degrees(math.atan2(y, x))) <= 9.5])
+            for off in rng.uniform(0.0, 10.0, frames)]
+
+
+def test_lone_halves_of_near_threshold_posts_do_not_pair_into_ghosts_between_posts():
+    # A far post near the threshold loses one interval's echo; its other echo then paired
+    # with the lone half of its neighbour 10 m away: a ghost half way between them, its
+    # rate off the stationary world's by about 6 m/s. Main: 0.18-0.20 such ghosts per
+    # frame at 80 km/h; the stationary partner confirmed in the other map stops it.
+    ego = 80.0 / 3.6
+    mispaired = 0
+    frames = 0
+    for seed in (10, 12):
+        rng = np.random.default_rng(seed)
+        scenes = _post_scenes(rng, 60, ego)
+        for scene, dets in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+            r = np.array([t.range_m for t in scene])
+            between = np.min(np.abs(dets.range_m[:, None] - r[None, :]), axis=1) > 1.5
+            moving = np.abs(dets.range_rate_mps + ego * np.cos(dets.azimuth_rad)) > 2.0
+            mispaired += int(np.sum(between & moving))
+            frames += 1
+    assert mispaired / frames <= 0.12
+
+
+def test_lone_stationary_half_needs_an_unexplained_confirmed_partner_of_its_level():
+    from radar import fmcw_pairing
+
+    power = np.zeros((1, 2, 40, 5), np.float32)
+    power[0, 1, 20, 2] = 8.0  # the down map holds 8 x noise at bin 20, beam 2
+    frame, interval = np.zeros(2, np.int64), np.array([0, 1])
+    beam, u = np.array([2, 2]), np.zeros(2)
+
+    def lone(snr_up, down_bin):
+        return fmcw_pairing.lone_stationary_halves(
+            power, frame, interval, np.array([10.0, down_bin]), np.array([20.3, np.nan]),
+            beam, u, np.array([snr_up, 20.0]), 1.5, 0.06, 4.6, 115.0, 10.0)[0]
+
+    assert lone(20.0, 30.0)  # confirmed, and no down echo near bin 20
+    assert not lone(20.0, 20.5)  # a down echo explains the level: it pairs on its own
+    assert not lone(200.0, 30.0)  # too strong for its partner to hide below the threshold
+    power[0, 1, 20, 2] = 3.0
+    assert not lone(20.0, 30.0)  # not confirmed
