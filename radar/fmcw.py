@@ -109,6 +109,9 @@ _SPLIT_MARGIN_BEAMWIDTHS = 0.5
 _SPLIT_GRID_DEG = 0.3
 # ... from the group's edges at this drop below its peak (dB).
 _SPLIT_WINDOW_DROP_DB = 12.0
+# A split is fitted jointly to its group's snapshot and at most this many minus one of
+# the other interval's groups (fmcw_split.split_groups).
+_SPLIT_MAX_SNAPSHOTS = 2
 # Misfit groups narrower than this (in -3 dB beam widths) are fragments, not split.
 _MIN_SPLIT_WIDTH_BEAMS = 0.5
 _INFEASIBLE = 1e9
@@ -486,7 +489,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         d_bins = np.arange(n // 2)
         self._range_env = run_max[np.clip((d_bins - 0.5) * pad, 0, wspec.size - 1).astype(int)]
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
-        self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
+        # The split's GLRT thresholds for a joint fit of 1 .. _SPLIT_MAX_SNAPSHOTS snapshots.
+        # [0]: one more complex amplitude; [m]: a second angle and m amplitudes.
+        self._glrt_thresholds = np.array([float(gammainccinv(m + 1, cfg.split_pfa))
+                                          for m in range(_SPLIT_MAX_SNAPSHOTS + 1)])
         self._init_faults(faults)  # last: it reads the noise power
 
     # ------------------------------------------------------------------ info
@@ -845,6 +851,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
+            y_all = np.zeros((ng, k), np.complex128)
+            y_all[live] = yh
             n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
                 gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
                 g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
@@ -852,9 +860,10 @@ class FmcwDbfRadar(RadarFrontEnd):
                 _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
                 _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
                 cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
-                self._glrt_threshold,
+                self._glrt_thresholds,
                 self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
-                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION)
+                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
+                _SPLIT_MAX_SNAPSHOTS)
             two = n_src == 2
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields

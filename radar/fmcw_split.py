@@ -20,8 +20,8 @@ from radar.two_echo import amplitudes, fit_kernel, steer
 @njit(cache=True)
 def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_right, width,
                  profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
-                 bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_threshold, gain,
-                 max_level_ratio, max_cancellation):
+                 bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_thresholds, gain,
+                 max_level_ratio, max_cancellation, level, y_all, max_snap):
     """One or two echoes for each suspect group ``gg`` (Q,) from its snapshot ``y`` (Q, K).
 
     The group columns (frame .. profile) are the GroupTable's, ``u_all`` each
@@ -31,6 +31,19 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     them) or far (projected out, unless that would leave fewer than three
     dimensions, where every pair or every single echo would explain the same
     power). Returns (n_src (Q,), u (Q, 2), snr (Q, 2), sub_deg (Q,)).
+
+    Joint fit: the two echoes of a group are at the same angles in both
+    intervals of a frame, so the pair is fitted jointly to the group's own
+    snapshot and those of the other interval's groups (``y_all`` (G, K), the
+    Hann-weighted snapshot of every group, ``level`` their map peaks) whose
+    refined angle lies in its window and whose level is within
+    ``max_level_ratio`` of its own (at most ``max_snap`` - 1, nearest in
+    level first), each with its own amplitudes: the noise of the two
+    intervals is independent, so the angles come from twice the signal, and
+    the up and down halves of a symmetric face split alike. The split test
+    is the joint GLRT (``glrt_thresholds[M]`` for M snapshots; [0] is one
+    complex amplitude's), and the group's own at the pair's angles; the
+    level tests use the group's own amplitudes.
     """
     nq = gg.size
     ng = frame.size
@@ -42,7 +55,11 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     proj = np.zeros((nq, k, k), np.complex128)
     plain = np.ones(nq, np.bool_)
     yp = np.empty((nq, k), np.complex128)
+    ys = np.zeros((nq, max_snap, k), np.complex128)
+    n_snap = np.ones(nq, np.int64)
     far_u = np.empty(ng)
+    cand = np.empty(ng, np.int64)
+    cand_score = np.empty(ng)
     key = frame * 2 + interval  # groups are in (frame, interval) order
     for q in range(nq):
         g = gg[q]
@@ -98,6 +115,30 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
             for m in range(k):
                 acc += proj[q, r, m] * y[q, m]
             yp[q, r] = acc
+            ys[q, 0, r] = acc
+        # The other interval's groups that may be this group's echoes seen there.
+        other = key[g] + 1 - 2 * interval[g]
+        nc = 0
+        for o in range(np.searchsorted(key, other), np.searchsorted(key, other, "right")):
+            if not np.isfinite(u_all[o]):
+                continue
+            ang_o = np.degrees(np.arcsin(min(max(u_all[o], -1.0), 1.0)))
+            ratio = max(level[o], level[g]) / max(min(level[o], level[g]), 1e-30)
+            ang_g = np.degrees(np.arcsin(min(max(u_all[g], -1.0), 1.0)))
+            if abs(ang_o - ang_g) <= half_bw and ratio <= max_level_ratio:
+                cand[nc] = o
+                cand_score[nc] = ratio
+                nc += 1
+        if nc > 0:
+            order = np.argsort(cand_score[:nc], kind="mergesort")
+            for c in range(min(nc, max_snap - 1)):
+                o = cand[order[c]]
+                for r in range(k):
+                    acc = 0j
+                    for m in range(k):
+                        acc += proj[q, r, m] * y_all[o, m]
+                    ys[q, n_snap[q], r] = acc
+                n_snap[q] += 1
     # The angle grid of each window, as np.arange(lo, hi + 1e-9, step) gives it.
     n_grid = np.empty(nq, np.int64)
     for q in range(nq):
@@ -119,8 +160,10 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     has_pair = np.empty(nq, np.bool_)
     pair_power = np.empty(nq)
     pair_u = np.empty((nq, 2))
-    fit_kernel(elem, proj, plain, yp, grid_u, n_grid, np.radians(0.5 * min_sep_deg),
-               single_power, single_u, has_pair, pair_power, pair_u)
+    own_pair = np.empty(nq)
+    joint_single = np.empty(nq)
+    fit_kernel(elem, proj, plain, ys, n_snap, grid_u, n_grid, np.radians(0.5 * min_sep_deg),
+               single_power, single_u, has_pair, pair_power, pair_u, own_pair, joint_single)
     n_src = np.zeros(nq, np.int64)
     src_u = np.empty((nq, 2))
     src_snr = np.empty((nq, 2))
@@ -136,7 +179,12 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
         p1 = c1.real * c1.real + c1.imag * c1.imag
         p2 = c2.real * c2.real + c2.imag * c2.imag
         snr_a, snr_b = p1 * gain, p2 * gain
-        significant = (pair_power[q] - single_power[q]) / s2 > glrt_threshold
+        # Jointly significant, and in the group's own snapshot at the pair's angles (one
+        # complex amplitude more than a single echo: the first threshold of the table
+        # is for a free second angle and amplitude, the one before it for an amplitude).
+        significant = ((pair_power[q] - joint_single[q]) / s2 > glrt_thresholds[n_snap[q]]
+                       and (own_pair[q] - single_power[q]) / s2 > glrt_thresholds[
+                           0 if n_snap[q] > 1 else 1])
         total = 0.0
         for r in range(k):
             total += yp[q, r].real * yp[q, r].real + yp[q, r].imag * yp[q, r].imag

@@ -15,7 +15,10 @@ per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
 best pair, each a fifth of the previous step. The search is one compiled
 kernel (numba, nopython) looping over snapshots and pairs: each column's
 a / |a| and c / |a| are formed once, and a pair costs one K-term product
-(b_i^H b_j = conj(c_i) c_j g_ij / (g_ii g_jj)).
+(b_i^H b_j = conj(c_i) c_j g_ij / (g_ii g_jj)). A fit may hold several
+snapshots that share the two angles, each with its own amplitudes (one echo
+pair seen in both intervals of a frame): J is summed over them, and a pair's
+Gram term is formed once for all.
 """
 
 from __future__ import annotations
@@ -49,26 +52,32 @@ def fit_pairs(elem: np.ndarray, proj: np.ndarray, y: np.ndarray, grid_u: np.ndar
     than ``min_sep_rad`` (in angle) are not considered. Ties go to the first
     grid pair in row-major (u1, u2) order, as a sequential search would.
     Each snapshot is fitted on its own, so its result does not depend on the
-    rest of the batch.
+    rest of the batch. ``y`` may also be (Q, M, K): M snapshots per fit that
+    share the two angles (each with its own amplitudes), e.g. one echo pair
+    seen in both intervals of a frame (``n_snap`` of them valid, default all).
     """
     nq = n_grid.size
     out = PairFit(np.empty(nq), np.empty(nq), np.empty(nq, bool), np.empty(nq),
                   np.empty((nq, 2)))
     if nq:
+        y = np.asarray(y)
+        ys = y[:, None, :] if y.ndim == 2 else y
         proj = np.ascontiguousarray(proj, np.complex128)
         plain = np.all(proj.reshape(nq, -1) == np.eye(elem.size).reshape(-1), axis=1)
         fit_kernel(np.ascontiguousarray(elem, np.float64), proj, plain,
-                    np.ascontiguousarray(y, np.complex128),
-                    np.ascontiguousarray(grid_u, np.float64),
-                    np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out)
+                   np.ascontiguousarray(ys, np.complex128), np.full(nq, ys.shape[1], np.int64),
+                   np.ascontiguousarray(grid_u, np.float64),
+                   np.ascontiguousarray(n_grid, np.int64), float(min_sep_rad), *out,
+                   np.empty(nq), np.empty(nq))
     return out
 
 
 @njit(cache=True)
-def _columns(elem, proj, plain, y, u, s, an, cn) -> None:
-    """Columns a = P a(u) for the angles u (U,): single-echo powers s (U,), the
-    normalised columns a / |a| as real stacks (U, 2K) of real over imaginary
-    parts, and cn = c / |a| (c = a^H y). ``plain``: P is the identity.
+def _columns(elem, proj, plain, y, n_snap, u, s, an, cn) -> None:
+    """Columns a = P a(u) for the angles u (U,): single-echo powers s (U, M) in each
+    of the first ``n_snap`` snapshots y (M, K), the normalised columns a / |a| as
+    real stacks (U, 2K) of real over imaginary parts, and cn = c / |a|
+    (c = a^H y_m, (U, M)). ``plain``: P is the identity.
 
     Equally spaced positions get a(u) by the recurrence a_(k+1) = a_k
     exp(j 2 pi (m_(k+1) - m_k) u): two trigonometric calls per column."""
@@ -94,7 +103,6 @@ def _columns(elem, proj, plain, y, u, s, an, cn) -> None:
                 ph = 2.0 * np.pi * elem[m] * u[i]
                 raw[m] = complex(np.cos(ph), np.sin(ph))
         g = 0.0
-        c = 0j
         for r in range(k):
             if plain:
                 acc = raw[r]
@@ -104,22 +112,26 @@ def _columns(elem, proj, plain, y, u, s, an, cn) -> None:
                     acc += proj[r, m] * raw[m]
             col[r] = acc
             g += acc.real * acc.real + acc.imag * acc.imag
-            c += acc.conjugate() * y[r]
         g = max(g, 1e-12)
-        s[i] = (c.real * c.real + c.imag * c.imag) / g
         inv = 1.0 / np.sqrt(g)
+        for t in range(n_snap):
+            c = 0j
+            for r in range(k):
+                c += col[r].conjugate() * y[t, r]
+            s[i, t] = (c.real * c.real + c.imag * c.imag) / g
+            cn[i, t] = c * inv
         for r in range(k):
             an[i, r] = col[r].real * inv
             an[i, k + r] = col[r].imag * inv
-        cn[i] = c * inv
 
 
 @njit(cache=True)
-def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
+def _best_pair(s, an, cn, n_snap, ang, i0, i1, j0, j1, min_sep_rad, upper):
     """The best pair (J, i, j, found) of column i in [i0, i1) and j in [j0, j1) with
-    ang_j - ang_i >= min_sep_rad (and j > i if ``upper``); ties to the first in
-    row-major order. With the normalised Gram term G = a_i^H a_j / (|a_i| |a_j|),
-    2 Re(b_i^H b_j) = 2 Re(conj(cn_i) cn_j G): one K-term product per pair."""
+    ang_j - ang_i >= min_sep_rad (and j > i if ``upper``), J summed over the first
+    ``n_snap`` snapshots; ties to the first in row-major order. With the normalised
+    Gram term G = a_i^H a_j / (|a_i| |a_j|), 2 Re(b_i^H b_j) = 2 Re(conj(cn_i) cn_j G):
+    one K-term product per pair, shared by the snapshots."""
     k = an.shape[1] // 2
     best = -np.inf
     found = False
@@ -127,7 +139,9 @@ def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
     bj = j0
     for i in range(i0, i1):
         lo = max(j0, i + 1) if upper else j0
-        ci = cn[i].conjugate()
+        si = 0.0
+        for t in range(n_snap):
+            si += s[i, t]
         for j in range(lo, j1):
             if ang[j] - ang[i] < min_sep_rad:
                 continue
@@ -136,43 +150,61 @@ def _best_pair(s, an, cn, ang, i0, i1, j0, j1, min_sep_rad, upper):
             for r in range(k):
                 g_re += an[i, r] * an[j, r] + an[i, k + r] * an[j, k + r]
                 g_im += an[i, r] * an[j, k + r] - an[i, k + r] * an[j, r]
-            cross = (ci * cn[j] * complex(g_re, g_im)).real
+            gram = complex(g_re, g_im)
+            sj = 0.0
+            cross = 0.0
+            for t in range(n_snap):
+                sj += s[j, t]
+                cross += (cn[i, t].conjugate() * cn[j, t] * gram).real
             den = max(1.0 - (g_re * g_re + g_im * g_im), 1e-12)
-            jj = (s[i] + s[j] - 2.0 * cross) / den
+            jj = (si + sj - 2.0 * cross) / den
             if not found or jj > best:
                 best, bi, bj, found = jj, i, j, True
     return best, bi, bj, found
 
 
 @njit(cache=True)
-def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, single_u, has_pair,
-                pair_power, pair_u) -> None:
-    """fit_pairs' search, snapshot by snapshot, into the result arrays (see fit_pairs;
-    ``plain`` marks the snapshots whose projection is the identity). For
-    compiled callers that have their arrays at hand."""
+def fit_kernel(elem, proj, plain, y, n_snap, grid_u, n_grid, min_sep_rad, single_power, single_u,
+               has_pair, pair_power, pair_u, own_pair_power, joint_single_power) -> None:
+    """fit_pairs' search, fit by fit, into the result arrays (see fit_pairs; ``plain``
+    marks the fits whose projection is the identity). ``y`` (Q, M, K) holds each
+    fit's snapshots, the first ``n_snap[q]`` valid; the pair maximises the power
+    explained summed over them. ``single_power`` / ``single_u`` are the first
+    snapshot's own best single grid echo, ``own_pair_power`` the first snapshot's
+    power explained by the chosen pair, ``joint_single_power`` the best single
+    grid echo shared by all snapshots. For compiled callers."""
     nq, nu = grid_u.shape
     k = elem.size
+    ms = y.shape[1]
     z = ZOOM_POINTS
-    s = np.empty(max(nu, 2 * z))
     width = max(nu, 2 * z)
+    s = np.empty((width, ms))
     an = np.empty((width, 2 * k))
-    cn = np.empty(width, np.complex128)
-    ang = np.empty(max(nu, 2 * z))
+    cn = np.empty((width, ms), np.complex128)
+    ang = np.empty(width)
     cand = np.empty(2 * z)
     diffs = np.empty(max(nu - 1, 1))
+    two_u = np.empty(2)
     for q in range(nq):
         n = n_grid[q]
+        nm = n_snap[q]
         grid = grid_u[q, :max(n, 1)]
-        _columns(elem, proj[q], plain[q], y[q], grid, s, an, cn)
+        _columns(elem, proj[q], plain[q], y[q], nm, grid, s, an, cn)
         q1 = 0
-        for i in range(1, n):
-            if s[i] > s[q1]:
+        sj_best = -np.inf
+        for i in range(n):
+            if s[i, 0] > s[q1, 0]:
                 q1 = i
-        single_power[q] = s[q1] if n > 0 else -np.inf
+            tot = 0.0
+            for t in range(nm):
+                tot += s[i, t]
+            sj_best = max(sj_best, tot)
+        single_power[q] = s[q1, 0] if n > 0 else -np.inf
         single_u[q] = grid_u[q, q1]
+        joint_single_power[q] = sj_best if n > 0 else -np.inf
         for i in range(n):
             ang[i] = np.arcsin(grid[i])
-        best, bi, bj, found = _best_pair(s, an, cn, ang, 0, n, 0, n, min_sep_rad,
+        best, bi, bj, found = _best_pair(s, an, cn, nm, ang, 0, n, 0, n, min_sep_rad,
                                          min_sep_rad <= 0.0)
         if not found:
             bi = bj = 0
@@ -193,8 +225,8 @@ def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, 
                     cand[z + t] = u2 + d
                 for t in range(2 * z):
                     ang[t] = np.arcsin(min(max(cand[t], -1.0), 1.0))
-                _columns(elem, proj[q], plain[q], y[q], cand, s, an, cn)
-                zbest, zi, zj, zfound = _best_pair(s, an, cn, ang, 0, z, z, 2 * z,
+                _columns(elem, proj[q], plain[q], y[q], nm, cand, s, an, cn)
+                zbest, zi, zj, zfound = _best_pair(s, an, cn, nm, ang, 0, z, z, 2 * z,
                                                    min_sep_rad, False)
                 if not zfound:
                     break  # no admissible candidate: this and later stages change nothing
@@ -204,6 +236,13 @@ def fit_kernel(elem, proj, plain, y, grid_u, n_grid, min_sep_rad, single_power, 
         pair_power[q] = best if found else -np.inf
         pair_u[q, 0] = u1
         pair_u[q, 1] = u2
+        if found and nm > 1:
+            two_u[0], two_u[1] = u1, u2
+            _columns(elem, proj[q], plain[q], y[q], 1, two_u, s, an, cn)
+            own, _, _, _ = _best_pair(s, an, cn, 1, ang, 0, 1, 1, 2, -np.inf, False)
+            own_pair_power[q] = own
+        else:
+            own_pair_power[q] = pair_power[q]
 
 
 @njit(cache=True)
