@@ -36,8 +36,13 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    standard distribution, then a coherent two-source least-squares fit on the
    channel snapshot at the peak bin over the group's beams and the lobes a
    valley cut off, because echoes add as fields (radar.fmcw_split,
-   radar.two_echo). Each echo of a split then gets its own
-   beat (beamed with the other echo nulled), so two targets of one group keep
+   radar.two_echo), fitted jointly to the group's snapshot and its
+   counterpart's in the other interval (the same two angles, independent
+   noise). A weaker second echo beyond the main lobe may be as weak as the
+   stronger one's beam pattern there allows. Each echo of a split then gets
+   its own beat (beamed with the other echo nulled), and where the two beats
+   differ, both beats and angles are refined jointly (RELAX: each echo on the
+   samples less the other's estimate), so two targets of one group keep
    their own ranges and rates; an echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
    explain (the lobes of a split pair).
@@ -140,6 +145,10 @@ _MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
 _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
+# Joint (RELAX) refinement passes over the two echoes of a split.
+_SPLIT_RELAX_ITERATIONS = 2
+# ... for the echoes of a split whose beats (nulled beams) differ by more than this (bins).
+_SPLIT_RELAX_MIN_BINS = 0.25
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
@@ -863,7 +872,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                 self._glrt_thresholds,
                 self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
                 _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
-                _SPLIT_MAX_SNAPSHOTS)
+                _SPLIT_MAX_SNAPSHOTS, self._std_du, self._std_resp, self._env_du,
+                self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0))
             two = n_src == 2
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
@@ -874,6 +884,16 @@ class FmcwDbfRadar(RadarFrontEnd):
                 src_nu[two] = fmcw_kernels.split_beats(
                     x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
                     _SPLIT_BEAT_GRID_BINS, t_step)
+                # Echoes of different beats: both beats and angles jointly (RELAX), so
+                # that neither keeps a share of the other's (at one beat, the nulled beams
+                # already give each its own).
+                apart = np.nonzero(two)[0][np.abs(src_nu[two, 1] - src_nu[two, 0])
+                                           * cfg.n_samples > _SPLIT_RELAX_MIN_BINS]
+                if apart.size:
+                    src_nu[apart], src_u[apart], amp2_two = fmcw_kernels.relax_pairs(
+                        x, fi[sus][apart], src_nu[apart], src_u[apart], self._elem,
+                        self._time, t_step, u_step, _SPLIT_RELAX_ITERATIONS)
+                    src_snr[apart] = amp2_two * self.processing_gain / self.noise_power
                 # An echo whose own beat lies more than a bin from its group's is the
                 # leak of another bin's echo (which that bin's group reports): not this
                 # group's.

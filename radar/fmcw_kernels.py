@@ -201,3 +201,109 @@ def split_beats(x: np.ndarray, fi: np.ndarray, u: np.ndarray, nu: np.ndarray,
                     start = nu[q] + grid_bins[d] / n
             out[q, i] = newton_tone(z, time, start, t_step, 3, ph)
     return out
+
+
+@njit(cache=True)
+def _pair_amplitudes(b0: complex, b1: complex, cross: complex, kn: float):
+    """Least-squares amplitudes of two space-time echoes s_0, s_1 (|s_i|^2 = kn,
+    s_0^H s_1 = ``cross``) from b_i = s_i^H x: the 2 x 2 normal equations."""
+    det = kn * kn - (cross.real * cross.real + cross.imag * cross.imag)
+    if det <= 1e-9 * kn * kn:
+        return b0 / kn, b1 / kn
+    return (kn * b0 - cross * b1) / det, (kn * b1 - cross.conjugate() * b0) / det
+
+
+@njit(cache=True)
+def relax_pairs(x: np.ndarray, fi: np.ndarray, nu: np.ndarray, u: np.ndarray,
+                elem: np.ndarray, time: np.ndarray, t_step: float, u_step: float,
+                iters: int):
+    """Joint maximum-likelihood beats and angles of the two echoes of split groups.
+
+    ``x`` (M, K, N) as in refine_groups, ``fi`` (Q,) each group's row, ``nu``
+    and ``u`` (Q, 2) the two echoes' starting beats (cycles per sample) and
+    sin(angles). RELAX, ``iters`` times: each echo's beat in turn is refined
+    (2 Newton steps) on the samples beamed at its angle less the other echo's
+    current estimate there, twice over (the beams stay, so this costs O(N));
+    then each echo's angle (2 Newton steps) on the snapshot at its beat less
+    the other's share, and its beam is formed anew. After every update both
+    amplitudes are re-solved jointly (least squares, the echoes' coupling in
+    beat and angle included). Two echoes closer than a beam in angle and a
+    bin in beat then each keep their own beat and angle, not a share of the
+    other's. Returns nu, u (Q, 2) and |amplitude|^2 (Q, 2) per sample and
+    channel.
+    """
+    nq = fi.size
+    k, n = x.shape[1], x.shape[2]
+    kn = float(k * n)
+    nu_out = nu.copy()
+    u_out = u.copy()
+    amp2 = np.empty((nq, 2))
+    sa = np.empty((2, k), np.complex128)  # a_i
+    se = np.empty((2, n), np.complex128)  # e_i
+    zb = np.empty((2, n), np.complex128)  # the samples beamed at u_i
+    ca64 = np.empty(k, np.complex64)
+    ce64 = np.empty(n, np.complex64)
+    z = np.empty(n, np.complex128)
+    y = np.empty(k, np.complex128)
+    scratch = np.empty(max(n, k), np.complex128)
+    b = np.empty(2, np.complex128)
+    c = np.empty(2, np.complex128)
+    for q in range(nq):
+        xs = x[fi[q]]
+        for i in range(2):
+            _tone(-nu_out[q, i], time, se[i])
+            _beam(xs, elem, u_out[q, i], ca64, sa[i], zb[i])
+        g01 = _inner(sa[0], sa[1])  # a_0^H a_1
+        for i in range(2):
+            b[i] = _inner(se[i], zb[i])
+        c[0], c[1] = _pair_amplitudes(b[0], b[1], g01 * _inner(se[0], se[1]), kn)
+        for _ in range(iters):
+            for _ in range(1):
+                for i in range(2):
+                    j = 1 - i
+                    # Beat: the beamed samples less echo j's share of the beam.
+                    gij = g01 if i == 0 else g01.conjugate()
+                    for t in range(n):
+                        z[t] = zb[i, t] - c[j] * gij * se[j, t]
+                    nu_out[q, i] = newton_tone(z, time, nu_out[q, i], t_step, 2, scratch)
+                    _tone(-nu_out[q, i], time, se[i])
+                    b[i] = _inner(se[i], zb[i])
+                    c[0], c[1] = _pair_amplitudes(b[0], b[1], g01 * _inner(se[0], se[1]), kn)
+            for i in range(2):
+                j = 1 - i
+                # Angle: the snapshot at the echo's beat less echo j's share.
+                _tone(nu_out[q, i], time, ce64)
+                yb = np.dot(xs, ce64)
+                dj = _inner(se[i], se[j])
+                for r in range(k):
+                    y[r] = complex(yb[r]) - c[j] * dj * sa[j, r]
+                u_out[q, i] = newton_tone(y, elem, u_out[q, i], u_step, 2, scratch)
+                _beam(xs, elem, u_out[q, i], ca64, sa[i], zb[i])
+                g01 = _inner(sa[0], sa[1])
+                b[i] = _inner(se[i], zb[i])
+                c[0], c[1] = _pair_amplitudes(b[0], b[1], g01 * _inner(se[0], se[1]), kn)
+        for i in range(2):
+            amp2[q, i] = c[i].real * c[i].real + c[i].imag * c[i].imag
+    return nu_out, u_out, amp2
+
+
+@njit(cache=True)
+def _inner(a: np.ndarray, b: np.ndarray) -> complex:
+    """a^H b."""
+    acc = 0j
+    for i in range(a.size):
+        acc += a[i].conjugate() * b[i]
+    return acc
+
+
+@njit(cache=True)
+def _beam(xs: np.ndarray, elem: np.ndarray, u: float, ca64: np.ndarray, sa: np.ndarray,
+          out: np.ndarray) -> None:
+    """The samples xs (K, N) beamed at sin(angle) u: out = a(u)^H xs; sa = a(u)
+    (``ca64`` is complex64 scratch for conj(a))."""
+    _tone(u, elem, ca64)
+    for r in range(elem.size):
+        sa[r] = complex(ca64[r]).conjugate()
+    zi = np.dot(ca64, xs)
+    for t in range(out.size):
+        out[t] = zi[t]

@@ -21,7 +21,8 @@ from radar.two_echo import amplitudes, fit_kernel, steer
 def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_right, width,
                  profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
                  bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_thresholds, gain,
-                 max_level_ratio, max_cancellation, level, y_all, max_snap):
+                 max_level_ratio, max_cancellation, level, y_all, max_snap, std_du, std_resp,
+                 env_du, env_resp, sidelobe_margin):
     """One or two echoes for each suspect group ``gg`` (Q,) from its snapshot ``y`` (Q, K).
 
     The group columns (frame .. profile) are the GroupTable's, ``u_all`` each
@@ -43,7 +44,12 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
     the up and down halves of a symmetric face split alike. The split test
     is the joint GLRT (``glrt_thresholds[M]`` for M snapshots; [0] is one
     complex amplitude's), and the group's own at the pair's angles; the
-    level tests use the group's own amplitudes.
+    level tests use the group's own amplitudes: both above the threshold,
+    within ``max_level_ratio`` of each other, or farther apart than that where
+    the stronger one's beam pattern (``std_du`` / ``std_resp``, nulls filled
+    by the sidelobe envelope ``env_du`` / ``env_resp``) times
+    ``sidelobe_margin`` could not explain the weaker (a motorcycle 8 deg from
+    a car, 13 dB weaker).
     """
     nq = gg.size
     ng = frame.size
@@ -194,7 +200,13 @@ def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_ri
         # first (what an extended, glinting face leaves after a point fit).
         cancel = k * (p1 + p2) / max(total, 1e-30)
         apart = abs(np.degrees(np.arcsin(pair_u[q, 1]) - np.arcsin(pair_u[q, 0])))
-        balanced = min(snr_a, snr_b) * max_level_ratio >= max(snr_a, snr_b)
+        # Two echoes farther apart than the main lobe may differ by more: up to what the
+        # stronger one's beam pattern there (main lobe or sidelobe envelope) could not
+        # explain, with the margin.
+        du = pair_u[q, 1] - pair_u[q, 0]
+        resp = max(np.interp(du, std_du, std_resp), np.interp(abs(du), env_du, env_resp))
+        ratio_limit = max(max_level_ratio, 1.0 / max(resp * sidelobe_margin, 1e-30))
+        balanced = min(snr_a, snr_b) * ratio_limit >= max(snr_a, snr_b)
         two = (has_pair[q] and (significant or width[g] > max_width_deg)
                and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
                and apart >= min_sep_deg and balanced)

@@ -239,7 +239,7 @@ def test_split_window_crowded_by_other_groups_is_fitted_unprojected():
         cfg.group_tolerance_bins + 2, r.threshold, cfg.min_split_separation_deg,
         cfg.max_group_width_deg, r.noise_power * np.sum(r._window**2), r._glrt_thresholds, gain,
         f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION, np.ones(ng, np.float32),
-        np.zeros((ng, 8), complex), 1)
+        np.zeros((ng, 8), complex), 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0)
     assert n_src[0] == 2
     np.testing.assert_allclose(np.degrees(np.arcsin(u[0])), [-0.8, 0.9], atol=0.05)
     np.testing.assert_allclose(10.0 * np.log10(snr[0]), [30.0, 29.1], atol=0.3)
