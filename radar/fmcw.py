@@ -108,6 +108,13 @@ INTERVALS = ("up", "down")
 # (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
 _PAIR_LEVEL_SCALE_DB = 6.0
 _PAIR_WIDTH_SCALE_DEG = 10.0
+# Pairing gates: the angle tolerance is at least this many standard deviations of the
+# two echoes' angle difference, an echo's angle noise taken as this (deg) over the square
+# root of its SNR (twice the Cramer-Rao bound of fmcw_accuracy, 0.77 deg at 0 dB, for the
+# neighbours' leakage); the two echoes' levels may differ by at most this (dB).
+_PAIR_ANGLE_SIGMAS = 4.0
+_ANGLE_NOISE_DEG = 1.55
+_PAIR_MAX_LEVEL_DB = 12.0
 # A split's two-source search looks this far (in beam widths) beyond the group's edges,
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
@@ -940,9 +947,16 @@ class FmcwDbfRadar(RadarFrontEnd):
         ok = (rr >= cfg.min_range_m) & (rr <= r_max)
         if cfg.pairing == "angle":
             dang = np.abs(ang[a] - ang[b])
-            ok &= dang <= cfg.pair_angle_tolerance_deg
-            cost = (dang / cfg.pair_angle_tolerance_deg
-                    + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
+            # The angle tolerance widens for weak echoes (their angle noise), and the two
+            # halves of one object carry about the same power (its fluctuation is common
+            # to both intervals).
+            tol = np.maximum(cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS * np.sqrt(
+                _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[a], 1.0)
+                + _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[b], 1.0)))
+            dlevel = np.abs(level_db[a] - level_db[b])
+            ok &= (dang <= tol) & (dlevel <= _PAIR_MAX_LEVEL_DB)
+            cost = (dang / tol
+                    + dlevel / _PAIR_LEVEL_SCALE_DB
                     + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
             stat, s_frame = self._stationary_consistent(

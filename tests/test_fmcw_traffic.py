@@ -290,3 +290,32 @@ def test_lone_stationary_half_needs_an_unexplained_confirmed_partner_of_its_leve
     assert not lone(200.0, 30.0)  # too strong for its partner to hide below the threshold
     power[0, 1, 20, 2] = 3.0
     assert not lone(20.0, 30.0)  # not confirmed
+
+
+def _pairs_of_two_echoes(snr_up_db: float, snr_down_db: float, angle_gap_deg: float) -> int:
+    """Detections the pairing makes of one up and one down echo (a target at 40 m closing
+    at 20 m/s) with the given SNRs and angles ``angle_gap_deg`` apart."""
+    from radar.fmcw_tables import EchoTable
+
+    cfg = RADAR.config
+    fr, fd = cfg.range_to_beat_hz(40.0), cfg.speed_to_doppler_hz(20.0)
+    u = np.sin(np.radians([2.0, 2.0 + angle_gap_deg]))
+    echoes = EchoTable(
+        group=np.array([0, 1]), frame=np.zeros(2, np.int64), interval=np.array([0, 1]),
+        nu=np.array([fr - fd, fr + fd]) / cfg.sample_rate_hz, u=u,
+        snr=10.0 ** (np.array([snr_up_db, snr_down_db]) / 10.0), width_deg=np.full(2, 3.8),
+        split=np.zeros(2, bool))
+    power = np.zeros((1, 2, RADAR.beat_hz.size, RADAR.beam_angles_deg.size), np.float32)
+    dets, _ = RADAR._pair_and_measure(echoes, 1, power)
+    return len(dets[0])
+
+
+def test_pairing_gates_scale_with_the_echoes_angle_noise_and_need_equal_levels():
+    # Two weak halves (13 dB) of a post whose angles came out 1.3 deg apart: main's fixed
+    # 1 deg gate refused them and each paired with a neighbouring post's lone half into a
+    # ghost. Strong echoes are held to the 1 deg gate; a 38 dB echo never pairs with a
+    # 10 dB one (one object's halves carry the same power: main paired them into a ghost).
+    assert _pairs_of_two_echoes(13.0, 13.0, 1.3) == 1
+    assert _pairs_of_two_echoes(30.0, 30.0, 1.3) == 0
+    assert _pairs_of_two_echoes(38.0, 36.0, 0.3) == 1
+    assert _pairs_of_two_echoes(38.0, 10.0, 0.3) == 0
