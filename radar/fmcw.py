@@ -118,7 +118,7 @@ _PAIR_MAX_LEVEL_DB = 12.0
 # A split's two-source search looks this far (in beam widths) beyond the group's edges,
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
-_SPLIT_GRID_DEG = 0.3
+_SPLIT_GRID_DEG = 0.45
 # ... from the group's edges at this drop below its peak (dB).
 _SPLIT_WINDOW_DROP_DB = 12.0
 # A split is fitted jointly to its group's snapshot and at most this many minus one of

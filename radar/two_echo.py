@@ -11,8 +11,8 @@ s = |a^H y|^2 / |a|^2 (a = P a(u)); two echoes at (u1, u2) explain
 
 c_i = a_i^H y, g_ij = a_i^H a_j, b_i = a_i c_i / g_ii: the projection of y
 onto span(a1, a2). The two-echo fit is a grid search over all pairs of a
-per-snapshot angle grid, then three zooms of 11 x 11 candidates around the
-best pair, each a fifth of the previous step. The search is one compiled
+per-snapshot angle grid, then four zooms of 7 x 7 candidates around the
+best pair, each a third of the previous step. The search is one compiled
 kernel (numba, nopython) looping over snapshots and pairs: each column's
 a / |a| and c / |a| are formed once, and a pair costs one K-term product
 (b_i^H b_j = conj(c_i) c_j g_ij / (g_ii g_jj)). A fit may hold several
@@ -29,8 +29,10 @@ import numpy as np
 from numba import njit
 
 #: Zoom stages of the two-echo search after the grid, and their candidates per angle.
-ZOOMS = 3
-ZOOM_POINTS = 11
+ZOOMS = 4
+ZOOM_POINTS = 7
+#: Each zoom stage spans +-step with ZOOM_POINTS candidates, then shrinks step by this.
+ZOOM_SHRINK = 3.0
 
 
 class PairFit(NamedTuple):
@@ -212,7 +214,7 @@ def fit_kernel(elem, proj, plain, y, n_snap, grid_u, n_grid, min_sep_rad, single
         u1 = grid_u[q, bi]
         u2 = grid_u[q, bj]
         if found:
-            # Zoom: step from the median grid spacing, then a fifth of it per stage.
+            # Zoom: step from the median grid spacing, then a third of it per stage.
             m = max(n - 1, 1)
             for i in range(m):
                 diffs[i] = grid[i + 1] - grid[i] if i + 1 < n else np.inf
@@ -232,7 +234,7 @@ def fit_kernel(elem, proj, plain, y, n_snap, grid_u, n_grid, min_sep_rad, single
                     break  # no admissible candidate: this and later stages change nothing
                 if zbest > best:
                     best, u1, u2 = zbest, cand[zi], cand[zj]
-                step = step / 5.0
+                step = step / ZOOM_SHRINK
         pair_power[q] = best if found else -np.inf
         pair_u[q, 0] = u1
         pair_u[q, 1] = u2

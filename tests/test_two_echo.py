@@ -11,7 +11,7 @@ MIN_SEP = math.radians(0.5)
 
 
 def plain_fit(proj, y, grid):
-    """The search written out for one snapshot: every grid pair, then three 11 x 11 zooms."""
+    """The search written out for one snapshot: every grid pair, then the zooms."""
 
     def power(u1, u2):
         a = proj @ np.exp(2j * np.pi * np.outer(ELEM, [u1, u2]))
@@ -31,14 +31,14 @@ def plain_fit(proj, y, grid):
                 best, pair = p, (grid[i], grid[j])
     step = float(np.median(np.diff(grid)))
     u1, u2 = pair
-    for _ in range(3):
-        d = np.linspace(-step, step, 11)
+    for _ in range(two_echo.ZOOMS):
+        d = np.linspace(-step, step, two_echo.ZOOM_POINTS)
         cands = [(power(a, b), a, b) for a in u1 + d for b in u2 + d
                  if np.arcsin(np.clip(b, -1, 1)) - np.arcsin(np.clip(a, -1, 1)) >= MIN_SEP]
         p, a, b = max(cands, key=lambda c: c[0])
         if p > best:
             best, u1, u2 = p, a, b
-        step /= 5.0
+        step /= two_echo.ZOOM_SHRINK
     return max(s), grid[int(np.argmax(s))], best, (u1, u2)
 
 
