@@ -36,14 +36,21 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    standard distribution, then a coherent two-source least-squares fit on the
    channel snapshot at the peak bin over the group's beams and the lobes a
    valley cut off, because echoes add as fields (radar.fmcw_split,
-   radar.two_echo). Each echo of a split then gets its own
-   beat (beamed with the other echo nulled), so two targets of one group keep
+   radar.two_echo), fitted jointly to the group's snapshot and its
+   counterpart's in the other interval (the same two angles, independent
+   noise). A weaker second echo beyond the main lobe may be as weak as the
+   stronger one's beam pattern there allows. Each echo of a split then gets
+   its own beat (beamed with the other echo nulled), and where the two beats
+   differ, both beats and angles are refined jointly (RELAX: each echo on the
+   samples less the other's estimate), so two targets of one group keep
    their own ranges and rates; an echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
    explain (the lobes of a split pair).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
    one assignment per frame, preferring pairs that fit the frame's stationary
-   world), or by beat-frequency rank for comparison; leftovers are dropped as
+   world; an echo of that world whose partner the other map holds below the
+   detection threshold pairs with nothing else), or by beat-frequency rank
+   for comparison; leftovers are dropped as
    noise, and pairs nearer than ``min_range_m`` are not reported. Range and
    speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
    R = c fr / (4 df fm), v = c fd / (2 f0).
@@ -101,12 +108,22 @@ INTERVALS = ("up", "down")
 # (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
 _PAIR_LEVEL_SCALE_DB = 6.0
 _PAIR_WIDTH_SCALE_DEG = 10.0
+# Pairing gates: the angle tolerance is at least this many standard deviations of the
+# two echoes' angle difference, an echo's angle noise taken as this (deg) over the square
+# root of its SNR (twice the Cramer-Rao bound of fmcw_accuracy, 0.77 deg at 0 dB, for the
+# neighbours' leakage); the two echoes' levels may differ by at most this (dB).
+_PAIR_ANGLE_SIGMAS = 4.0
+_ANGLE_NOISE_DEG = 1.55
+_PAIR_MAX_LEVEL_DB = 12.0
 # A split's two-source search looks this far (in beam widths) beyond the group's edges,
 # on a grid of this step before zooming in.
 _SPLIT_MARGIN_BEAMWIDTHS = 0.5
-_SPLIT_GRID_DEG = 0.3
+_SPLIT_GRID_DEG = 0.45
 # ... from the group's edges at this drop below its peak (dB).
 _SPLIT_WINDOW_DROP_DB = 12.0
+# A split is fitted jointly to its group's snapshot and at most this many minus one of
+# the other interval's groups (fmcw_split.split_groups).
+_SPLIT_MAX_SNAPSHOTS = 2
 # Misfit groups narrower than this (in -3 dB beam widths) are fragments, not split.
 _MIN_SPLIT_WIDTH_BEAMS = 0.5
 _INFEASIBLE = 1e9
@@ -118,6 +135,14 @@ _STATIONARY_MAX_MPS = 70.0
 _STATIONARY_MIN_VOTES = 3
 _STATIONARY_TOL_MPS = 0.3
 _STATIONARY_BONUS = 1.0
+# A stationary echo's partner is confirmed in the other map at this per-cell false-alarm
+# probability, unless an echo within this many bins (and a beam width) explains it.
+_CONFIRM_PFA = 1e-2
+_CONFIRM_TOL_BINS = 1.5
+# ... for echoes within 10 dB of the detection threshold, the confirmed level within
+# 10 dB of the echo's own.
+_CONFIRM_MAX_OVER_THRESHOLD = 10.0
+_CONFIRM_MAX_RATIO = 10.0
 # A single echo's refined SNR may exceed its map peak by straddle and taper losses
 # (about 3 dB) and noise; beyond 6 dB (a power ratio of 4) it is leakage.
 _MAX_REFINED_OVER_MAP = 4.0
@@ -127,6 +152,10 @@ _MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
 _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
+# Joint (RELAX) refinement passes over the two echoes of a split.
+_SPLIT_RELAX_ITERATIONS = 2
+# ... for the echoes of a split whose beats (nulled beams) differ by more than this (bins).
+_SPLIT_RELAX_MIN_BINS = 0.25
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
@@ -476,7 +505,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         d_bins = np.arange(n // 2)
         self._range_env = run_max[np.clip((d_bins - 0.5) * pad, 0, wspec.size - 1).astype(int)]
         self._res_threshold = float(gammainccinv(k - 1, cfg.split_pfa))
-        self._glrt_threshold = float(gammainccinv(2, cfg.split_pfa))
+        # The split's GLRT thresholds for a joint fit of 1 .. _SPLIT_MAX_SNAPSHOTS snapshots.
+        # [0]: one more complex amplitude; [m]: a second angle and m amplitudes.
+        self._glrt_thresholds = np.array([float(gammainccinv(m + 1, cfg.split_pfa))
+                                          for m in range(_SPLIT_MAX_SNAPSHOTS + 1)])
         self._init_faults(faults)  # last: it reads the noise power
 
     # ------------------------------------------------------------------ info
@@ -662,7 +694,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         peaks = self._level_peaks(power)
         label, groups = self._group(power, peaks)
         echoes, fit = self._refine(signals, groups)
-        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, return_intermediate)
+        dets, pairs_per_frame = self._pair_and_measure(echoes, nb, power, return_intermediate)
         if not return_intermediate:
             return dets
         inter = [self._intermediate(f, power, peaks, label, groups, fit, echoes,
@@ -835,6 +867,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         sus = np.nonzero(suspect)[0]
         if sus.size:
             gg = live[sus]
+            y_all = np.zeros((ng, k), np.complex128)
+            y_all[live] = yh
             n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
                 gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
                 g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
@@ -842,9 +876,11 @@ class FmcwDbfRadar(RadarFrontEnd):
                 _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
                 _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
                 cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
-                self._glrt_threshold,
+                self._glrt_thresholds,
                 self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
-                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION)
+                _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
+                _SPLIT_MAX_SNAPSHOTS, self._std_du, self._std_resp, self._env_du,
+                self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0))
             two = n_src == 2
             g_split[gg] = two
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
@@ -855,6 +891,16 @@ class FmcwDbfRadar(RadarFrontEnd):
                 src_nu[two] = fmcw_kernels.split_beats(
                     x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
                     _SPLIT_BEAT_GRID_BINS, t_step)
+                # Echoes of different beats: both beats and angles jointly (RELAX), so
+                # that neither keeps a share of the other's (at one beat, the nulled beams
+                # already give each its own).
+                apart = np.nonzero(two)[0][np.abs(src_nu[two, 1] - src_nu[two, 0])
+                                           * cfg.n_samples > _SPLIT_RELAX_MIN_BINS]
+                if apart.size:
+                    src_nu[apart], src_u[apart], amp2_two = fmcw_kernels.relax_pairs(
+                        x, fi[sus][apart], src_nu[apart], src_u[apart], self._elem,
+                        self._time, t_step, u_step, _SPLIT_RELAX_ITERATIONS)
+                    src_snr[apart] = amp2_two * self.processing_gain / self.noise_power
                 # An echo whose own beat lies more than a bin from its group's is the
                 # leak of another bin's echo (which that bin's group reports): not this
                 # group's.
@@ -871,7 +917,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
 
     # ------------------------------------------------------------- pairing
-    def _pair_and_measure(self, e, nb: int, want_pairs: bool = False):
+    def _pair_and_measure(self, e, nb: int, power: np.ndarray, want_pairs: bool = False):
         """Pair up and down echoes per frame, then range and speed from the paired beats.
 
         Returns the detections per frame and, if ``want_pairs``, the (up, down)
@@ -901,13 +947,27 @@ class FmcwDbfRadar(RadarFrontEnd):
         ok = (rr >= cfg.min_range_m) & (rr <= r_max)
         if cfg.pairing == "angle":
             dang = np.abs(ang[a] - ang[b])
-            ok &= dang <= cfg.pair_angle_tolerance_deg
-            cost = (dang / cfg.pair_angle_tolerance_deg
-                    + np.abs(level_db[a] - level_db[b]) / _PAIR_LEVEL_SCALE_DB
+            # The angle tolerance widens for weak echoes (their angle noise), and the two
+            # halves of one object carry about the same power (its fluctuation is common
+            # to both intervals).
+            tol = np.maximum(cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS * np.sqrt(
+                _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[a], 1.0)
+                + _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[b], 1.0)))
+            dlevel = np.abs(level_db[a] - level_db[b])
+            ok &= (dang <= tol) & (dlevel <= _PAIR_MAX_LEVEL_DB)
+            cost = (dang / tol
+                    + dlevel / _PAIR_LEVEL_SCALE_DB
                     + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
             ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
-            cost = cost - _STATIONARY_BONUS * self._stationary_consistent(
+            stat, s_frame = self._stationary_consistent(
                 e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+            cost = cost - _STATIONARY_BONUS * stat
+            # A stationary object's echo whose partner the other map holds below the
+            # detection threshold is no mover's: it pairs with nothing else.
+            if np.isfinite(s_frame).any():
+                lone = self._lone_stationary_halves(e, up, dn, beat, ang, s_frame, power)
+                keep = stat | ~(lone[a] | lone[b])
+                ci, cj, a, b, cost = ci[keep], cj[keep], a[keep], b[keep], cost[keep]
             # Unambiguous candidates (their up and their down echo have no other) pair at once.
             nu_c = np.bincount(ci, minlength=up.size)
             nd_c = np.bincount(cj, minlength=dn.size)
@@ -972,13 +1032,51 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
         ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
         assignment. The radar needs no ego speed for this; moving targets are
-        not affected, as their pairs do not fall into the peak.
+        not affected, as their pairs do not fall into the peak. Returns the
+        flags per candidate and each frame's stationary speed (NaN: none).
         """
         rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
         speed = -rate / np.cos(np.radians(ang_deg))
-        return fmcw_pairing.stationary_consistent(
+        stat = fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
             _STATIONARY_TOL_MPS)
+        s_frame = fmcw_pairing.stationary_speed(frame, speed, nb, _STATIONARY_BIN_MPS,
+                                                _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES)
+        return stat, s_frame
+
+    def _lone_stationary_halves(self, e: EchoTable, up: np.ndarray, dn: np.ndarray,
+                                beat: np.ndarray, ang: np.ndarray, s_frame: np.ndarray,
+                                power: np.ndarray) -> np.ndarray:
+        """Echoes (bool per echo) that are one half of a stationary object whose other
+        half lies below the detection threshold (radar.fmcw_pairing.lone_stationary_halves).
+
+        In a frame with a stationary world (speed s), an echo at azimuth theta,
+        were it stationary, has its partner 2 fd(s cos theta) up (an up echo)
+        or down (a down echo) in the other interval. When the map holds a
+        significant level there (``_CONFIRM_PFA``: the beat and angle are
+        predicted, so a lower threshold than detection's) that no echo of that
+        interval explains, the echo is that object's: a near-threshold post
+        whose other half fell below the threshold, which would otherwise pair
+        with another post's lone half into a ghost between them.
+        """
+        cfg = self.config
+        idx = np.concatenate([up, dn])
+        idx = idx[np.argsort(e.frame[idx], kind="stable")]
+        out = np.zeros(len(e), bool)
+        if idx.size == 0:
+            return out
+        s = s_frame[e.frame[idx]]
+        fd = cfg.speed_to_doppler_hz(s * np.cos(np.radians(ang[idx])))
+        partner = beat[idx] + np.where(e.interval[idx] == 0, 2.0, -2.0) * fd
+        beam = np.clip(np.rint((ang[idx] - cfg.beam_min_deg) / cfg.beam_step_deg), 0,
+                       self.beam_angles_deg.size - 1).astype(np.int64)
+        out[idx] = fmcw_pairing.lone_stationary_halves(
+            power, e.frame[idx], e.interval[idx], (beat[idx] - self.beat_hz[0]) / cfg.bin_hz,
+            (partner - self.beat_hz[0]) / cfg.bin_hz, beam, e.u[idx], e.snr[idx],
+            _CONFIRM_TOL_BINS, math.sin(math.radians(self.beamwidth_deg)),
+            -math.log(_CONFIRM_PFA), self.threshold * _CONFIRM_MAX_OVER_THRESHOLD,
+            _CONFIRM_MAX_RATIO)
+        return out
 
     def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """Which echoes survive dropping repeats of a stronger one (same frame, interval,

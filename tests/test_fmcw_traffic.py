@@ -237,8 +237,85 @@ def test_split_window_crowded_by_other_groups_is_fitted_unprojected():
         np.sin(np.radians(angs)), y[None], r._elem, r.beam_angles_deg, r._std_rows,
         f._SPLIT_MARGIN_BEAMWIDTHS * r.beamwidth_deg, cfg.fov_half_angle_deg, f._SPLIT_GRID_DEG,
         cfg.group_tolerance_bins + 2, r.threshold, cfg.min_split_separation_deg,
-        cfg.max_group_width_deg, r.noise_power * np.sum(r._window**2), r._glrt_threshold, gain,
-        f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION)
+        cfg.max_group_width_deg, r.noise_power * np.sum(r._window**2), r._glrt_thresholds, gain,
+        f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION, np.ones(ng, np.float32),
+        np.zeros((ng, 8), complex), 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0)
     assert n_src[0] == 2
     np.testing.assert_allclose(np.degrees(np.arcsin(u[0])), [-0.8, 0.9], atol=0.05)
     np.testing.assert_allclose(10.0 * np.log10(snr[0]), [30.0, 29.1], atol=0.3)
+
+
+def _post_scenes(rng, frames: int, ego: float) -> list[Scene]:
+    return [Scene([Target(float(x), y, -ego, 0.0, -5.0)
+                   for x in np.arange(5.0, 110.0, 10.0) + off for y in (-3.8, 3.8)
+                   if abs(math.degrees(math.atan2(y, x))) <= 9.5])
+            for off in rng.uniform(0.0, 10.0, frames)]
+
+
+def test_lone_halves_of_near_threshold_posts_do_not_pair_into_ghosts_between_posts():
+    # A far post near the threshold loses one interval's echo; its other echo then paired
+    # with the lone half of its neighbour 10 m away: a ghost half way between them, its
+    # rate off the stationary world's by about 6 m/s. Main: 0.18-0.20 such ghosts per
+    # frame at 80 km/h; the stationary partner confirmed in the other map stops it.
+    ego = 80.0 / 3.6
+    mispaired = 0
+    frames = 0
+    for seed in (10, 12):
+        rng = np.random.default_rng(seed)
+        scenes = _post_scenes(rng, 60, ego)
+        for scene, dets in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+            r = np.array([t.range_m for t in scene])
+            between = np.min(np.abs(dets.range_m[:, None] - r[None, :]), axis=1) > 1.5
+            moving = np.abs(dets.range_rate_mps + ego * np.cos(dets.azimuth_rad)) > 2.0
+            mispaired += int(np.sum(between & moving))
+            frames += 1
+    assert mispaired / frames <= 0.12
+
+
+def test_lone_stationary_half_needs_an_unexplained_confirmed_partner_of_its_level():
+    from radar import fmcw_pairing
+
+    power = np.zeros((1, 2, 40, 5), np.float32)
+    power[0, 1, 20, 2] = 8.0  # the down map holds 8 x noise at bin 20, beam 2
+    frame, interval = np.zeros(2, np.int64), np.array([0, 1])
+    beam, u = np.array([2, 2]), np.zeros(2)
+
+    def lone(snr_up, down_bin):
+        return fmcw_pairing.lone_stationary_halves(
+            power, frame, interval, np.array([10.0, down_bin]), np.array([20.3, np.nan]),
+            beam, u, np.array([snr_up, 20.0]), 1.5, 0.06, 4.6, 115.0, 10.0)[0]
+
+    assert lone(20.0, 30.0)  # confirmed, and no down echo near bin 20
+    assert not lone(20.0, 20.5)  # a down echo explains the level: it pairs on its own
+    assert not lone(200.0, 30.0)  # too strong for its partner to hide below the threshold
+    power[0, 1, 20, 2] = 3.0
+    assert not lone(20.0, 30.0)  # not confirmed
+
+
+def _pairs_of_two_echoes(snr_up_db: float, snr_down_db: float, angle_gap_deg: float) -> int:
+    """Detections the pairing makes of one up and one down echo (a target at 40 m closing
+    at 20 m/s) with the given SNRs and angles ``angle_gap_deg`` apart."""
+    from radar.fmcw_tables import EchoTable
+
+    cfg = RADAR.config
+    fr, fd = cfg.range_to_beat_hz(40.0), cfg.speed_to_doppler_hz(20.0)
+    u = np.sin(np.radians([2.0, 2.0 + angle_gap_deg]))
+    echoes = EchoTable(
+        group=np.array([0, 1]), frame=np.zeros(2, np.int64), interval=np.array([0, 1]),
+        nu=np.array([fr - fd, fr + fd]) / cfg.sample_rate_hz, u=u,
+        snr=10.0 ** (np.array([snr_up_db, snr_down_db]) / 10.0), width_deg=np.full(2, 3.8),
+        split=np.zeros(2, bool))
+    power = np.zeros((1, 2, RADAR.beat_hz.size, RADAR.beam_angles_deg.size), np.float32)
+    dets, _ = RADAR._pair_and_measure(echoes, 1, power)
+    return len(dets[0])
+
+
+def test_pairing_gates_scale_with_the_echoes_angle_noise_and_need_equal_levels():
+    # Two weak halves (13 dB) of a post whose angles came out 1.3 deg apart: main's fixed
+    # 1 deg gate refused them and each paired with a neighbouring post's lone half into a
+    # ghost. Strong echoes are held to the 1 deg gate; a 38 dB echo never pairs with a
+    # 10 dB one (one object's halves carry the same power: main paired them into a ghost).
+    assert _pairs_of_two_echoes(13.0, 13.0, 1.3) == 1
+    assert _pairs_of_two_echoes(30.0, 30.0, 1.3) == 0
+    assert _pairs_of_two_echoes(38.0, 36.0, 0.3) == 1
+    assert _pairs_of_two_echoes(38.0, 10.0, 0.3) == 0
