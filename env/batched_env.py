@@ -11,11 +11,11 @@ step (``RadarBrakeEnv.advance_world`` / ``finish_step``, and
 ``begin_reset`` / ``finish_reset``). For stable-baselines3 wrap it with
 ``env.sb3_vec.SB3BatchedVecEnv``.
 
-Randomness: sub-environment i draws its scenarios from its own generator
-(seeded ``seed + i``); the radar noise of the whole batch comes from the vector
-environment's generator (seeded ``seed``). The same seed gives the same
-batch of episodes, bit for bit (not the same as single environments seeded
-alike, whose radar noise comes from their own generators).
+Randomness: sub-environment i draws its scenarios and its radar noise from
+its own generator (seeded ``seed + i``; the radar takes one generator per
+scene, ``RadarFrontEnd.observe_batch``). A batch therefore gives each
+sub-environment exactly the episode a ``RadarBrakeEnv`` seeded alike gives,
+bit for bit, whatever the other sub-environments do.
 
 A radar that keeps state across cycles (one that overrides ``reset``, such as
 an adaptive multi-frequency CW) gets one instance per sub-environment and one
@@ -70,7 +70,8 @@ class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
         out: list[Detections | None] = [None] * len(idx)
         for slots in groups.values():
             radar = self.envs[idx[slots[0]]].radar
-            dets = radar.observe_batch([scenes[s] for s in slots], self.np_random)
+            dets = radar.observe_batch([scenes[s] for s in slots],
+                                       [self.envs[idx[s]].np_random for s in slots])
             for s, d in zip(slots, dets, strict=True):
                 out[s] = d
         return out  # type: ignore[return-value]

@@ -75,6 +75,8 @@ class RadarFrontEnd(ABC):
     #: The faults this radar suffers (``radar.faults``); a radar sets them with ``_init_faults``.
     faults: RadarFaults = RadarFaults()
     _injector: FaultInjector | None = None
+    #: True when ``_synthesize_batch`` also takes a sequence of generators, one per scene.
+    per_scene_generators: bool = False
 
     @property
     @abstractmethod
@@ -181,6 +183,21 @@ class RadarFrontEnd(ABC):
                 extra[burst]).reshape((-1,) + (1,) * (signals.ndim - 1)) * live)
         return inj.freeze(signals, cycle), cycle.dropped
 
+    def _synthesize_per_scene(
+        self, scenes: list[Scene], gens: list[np.random.Generator]
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """``_synthesize_with_faults`` with one generator per scene: a healthy radar whose
+        ``_synthesize_batch`` takes a generator per scene does it in one call, any other
+        frame by frame."""
+        if self._injector is None and self.per_scene_generators:
+            return self._synthesize_batch(scenes, gens), None
+        parts = [self._synthesize_with_faults([s], g) for s, g in zip(scenes, gens, strict=True)]
+        signals = np.concatenate([p[0] for p in parts])
+        if all(p[1] is None for p in parts):
+            return signals, None
+        return signals, np.concatenate([np.zeros(1, bool) if p[1] is None else p[1]
+                                        for p in parts])
+
     def _blockage_gain(self, ndim: int) -> np.ndarray:
         """Amplitude factor of the blockage, broadcastable over a batch of frames."""
         b = self.faults.blockage_db
@@ -218,20 +235,35 @@ class RadarFrontEnd(ABC):
             return (dets[0], inter[0]) if single else (dets, inter)
         return out[0] if single else out
 
-    def observe_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> list[Detections]:
+    def observe_batch(self, scenes: Sequence[Scene],
+                      rng: np.random.Generator | Sequence[np.random.Generator]
+                      ) -> list[Detections]:
         """Synthesize and process many scenes in one vectorised call.
 
         The same as ``process(synthesize(scenes, rng))`` (the radar's own
         complex64 signal is not re-validated on the way), except that a cycle
         lost to ``faults.dropout_prob`` gives no detections (the one
         fault that is not at signal level); its frame is still synthesised, so
-        the random stream does not depend on which cycles drop.
+        the random stream does not depend on which cycles drop. ``rng`` may
+        be one Generator per scene: each frame's randomness then comes from
+        its own generator, as in ``observe(scene, generator)`` (one processing
+        call for all).
         """
-        require_generator(rng)
         scenes = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scenes)]
+        gens = None
+        if not isinstance(rng, np.random.Generator):
+            if not isinstance(rng, Sequence):
+                require_generator(rng)  # raises, naming what a generator is
+            gens = [require_generator(g, f"rng[{i}]") for i, g in enumerate(rng)]
+            if len(gens) != len(scenes):
+                raise ValueError(f"observe_batch needs one generator per scene ({len(scenes)}), "
+                                 f"got {len(gens)}")
         if not scenes:
             return []
-        signals, dropped = self._synthesize_with_faults(scenes, rng)
+        if gens is None:
+            signals, dropped = self._synthesize_with_faults(scenes, rng)
+        else:
+            signals, dropped = self._synthesize_per_scene(scenes, gens)
         dets = self._process_batch(signals, False)
         if dropped is not None:
             for i in np.flatnonzero(dropped):

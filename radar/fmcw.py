@@ -78,6 +78,7 @@ from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
 from radar.faults import RadarFaults
+from radar.fmcw_synthesis import elevation_gain, synthesize_frames
 from radar.fmcw_tables import EchoTable, GroupFit, GroupTable, PeakTable
 from radar.interference import (
     MITIGATIONS,
@@ -88,7 +89,7 @@ from radar.interference import (
 )
 from radar.phasors import cis
 from radar.registry import register_radar
-from radar.scene import Scene, batch_scatterers
+from radar.scene import Scene, batch_scatterers  # noqa: F401  (re-exported for callers)
 from radar.validation import (
     require_choice,
     require_int,
@@ -392,6 +393,7 @@ class FmcwDbfRadar(RadarFrontEnd):
 
     signal_ndim = 3
     channel_axis = 1  # a frame is (interval, channel, sample)
+    per_scene_generators = True
 
     def __init__(self, config: FmcwDbfConfig | None = None,
                  faults: RadarFaults | None = None) -> None:
@@ -424,11 +426,6 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
-        # Synthesis: sample index of the coarse (every 16th) and fine (first 16)
-        # factors of a tone (all samples as the coarse factor if N is no multiple of 16).
-        fine = 16 if n % 16 == 0 else 1
-        self._synth_coarse = np.arange(0, n, fine).astype(float)
-        self._synth_fine = np.arange(fine).astype(float)
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -500,62 +497,14 @@ class FmcwDbfRadar(RadarFrontEnd):
         """One-way power gain of the elevation beam: Gaussian (-3 dB at half the
         beamwidth) down to a sidelobe floor ``elevation_sidelobe_db`` below the peak."""
         cfg = self.config
-        half = math.radians(cfg.elevation_beamwidth_deg) / 2.0
-        main = np.exp(-math.log(2.0) * (np.asarray(elevation_rad) / half) ** 2)
-        return np.maximum(main, 10.0 ** (-cfg.elevation_sidelobe_db / 10.0))
+        return elevation_gain(elevation_rad, cfg.elevation_beamwidth_deg, cfg.elevation_sidelobe_db)
 
     # ------------------------------------------------------------ synthesis
-    def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
-        cfg = self.config
-        b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
-        sc = batch_scatterers(scenes, cfg.mount_height_m)
-        seen = ((np.abs(sc.azimuth_rad) <= math.radians(cfg.fov_half_angle_deg))
-                & (sc.range_m <= cfg.max_range_m) & (sc.rcs_m2 > 0.0))
-        frame, rng_m, rate, az, rcs, elev, fluct = (v[seen] for v in sc)
-
-        noise = rng.standard_normal((b, 2, k, n, 2), dtype=np.float32)
-        noise *= np.float32(math.sqrt(self.noise_power / 2.0))
-        signal = noise.view(np.complex64)[..., 0]
-        if frame.size == 0:
-            return signal
-
-        # Two-way elevation pattern (amplitude = one-way power gain), then the radar equation.
-        amp = np.sqrt(self._budget * rcs) / rng_m**2 * self.elevation_gain(elev)
-        # Extended targets: an independent phase per scatterer and cycle (Swerling 1).
-        phase = np.zeros(frame.size)
-        phase[fluct] = rng.random(int(np.count_nonzero(fluct)))
-        fr = cfg.range_to_beat_hz(rng_m)
-        fd = cfg.speed_to_doppler_hz(-rate)
-        beats = np.stack([fr - fd, fr + fd], axis=1)  # (S, 2): up, down
-        amp_iv = amp[:, None] * (np.abs(beats) <= cfg.anti_alias_cutoff_hz)  # anti-alias filter
-        # Echo phase 4 pi f R / c at each interval's start (start frequencies
-        # f0 -+ df/2; the frame instant is the junction of the two intervals), in cycles.
-        t_iv = np.array([-cfg.interval_s, 0.0])
-        f_start = cfg.f0_hz + np.array([-0.5, 0.5]) * cfg.sweep_width_hz
-        r_iv = rng_m[:, None] + rate[:, None] * t_iv
-        cycles0 = np.mod(2.0 * f_start * r_iv / C_MPS + phase[:, None], 1.0)
-        # Each echo is separable: amplitude x channel phasor (K) x time tone (N)
-        # per interval, the tone itself a coarse (every 16th sample, carrying the
-        # amplitude and start phase) times a fine (first 16 samples) factor.
-        # Factors are laid out in per-frame slots, so that one matrix product per
-        # frame and interval sums the frame's echoes.
-        counts = np.bincount(frame, minlength=b)
-        slot = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]  # frames are sorted
-        smax = int(counts.max())
-        nu = beats / cfg.sample_rate_hz
-        coarse = cis(nu[..., None] * self._synth_coarse + cycles0[..., None])
-        coarse *= amp_iv[..., None].astype(np.float32)
-        factors = np.zeros((b, smax, 2, self._synth_coarse.size + self._synth_fine.size),
-                           np.complex64)  # empty slots: zero amplitude
-        factors[frame, slot] = np.concatenate(
-            [coarse, cis(nu[..., None] * self._synth_fine)], axis=-1)
-        nc = self._synth_coarse.size
-        tones = factors[..., :nc, None] * factors[..., None, nc:]
-        space = np.zeros((b, 1, k, smax), np.complex64)
-        space[frame, 0, :, slot] = cis(np.outer(np.sin(az), self._elem))
-        tones = tones.reshape(b, smax, 2, n).transpose(0, 2, 1, 3)  # (B, 2, S, N)
-        signal += np.matmul(space, tones)
-        return signal
+    def _synthesize_batch(self, scenes: Sequence[Scene],
+                          rng: np.random.Generator | Sequence[np.random.Generator]) -> np.ndarray:
+        """Noise plus echoes, compiled (``radar.fmcw_synthesis``); ``rng`` one Generator
+        or one per scene."""
+        return synthesize_frames(self, scenes, rng)
 
     @property
     def sample_noise_power(self) -> float:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from radar.validation import require_range, require_real
 
@@ -182,21 +183,18 @@ class BatchScatterers(NamedTuple):
 
 def batch_scatterers(scenes: Sequence[Scene],
                      mount_height_m: float = DEFAULT_MOUNT_HEIGHT_M) -> BatchScatterers:
-    """The scatterers of every scene of a batch in a few array operations (no per-target loop).
+    """The scatterers of every scene of a batch in one compiled pass (no per-target Python).
 
-    The same points as each ``Scene.scatterers()`` (one layout, ``_scatterers``),
+    The same points as each ``Scene.scatterers()`` (one layout, ``_scatterer_kernel``),
     in scene order, with slant range, range rate, azimuth and elevation from a
     radar ``mount_height_m`` above the road, and each scatterer's RCS times its
-    occlusion transmission (``shadow_transmission``).
+    occlusion transmission squared (``shadow_transmission``).
     """
     table = _target_table(scenes)
-    row, x, y, vx, vy, rcs, fluct = _scatterers(table)
-    dz = table[row, 7] - mount_height_m
-    ground = np.hypot(x, y)
-    r = np.hypot(ground, dz)
+    row, x, y, vx, vy, rcs, fluct, _ = _scatterer_kernel(table)
+    r, rate, az, elev = _radar_geometry(table, row, x, y, vx, vy, float(mount_height_m))
     rcs = rcs * shadow_transmission(table, row, x, y, mount_height_m) ** 2
-    return BatchScatterers(table[row, 0].astype(np.int64), r, (x * vx + y * vy) / r,
-                           np.arctan2(y, x), rcs, np.arctan2(dz, ground), fluct)
+    return BatchScatterers(table[row, 0].astype(np.int64), r, rate, az, rcs, elev, fluct)
 
 
 def shadow_transmission(table: np.ndarray, row: np.ndarray, x: np.ndarray, y: np.ndarray,
@@ -210,42 +208,15 @@ def shadow_transmission(table: np.ndarray, row: np.ndarray, x: np.ndarray, y: np
     its line of sight passes through that face; the shadow's edges ramp over
     ``SHADOW_EDGE_M`` (at the occluder) in azimuth and in elevation, so a
     partly covered target keeps its uncovered scatterers and a scatterer on the
-    edge half its amplitude. Shadows of several occluders multiply. Point
-    targets (no width) shadow nothing; diffraction and multipath under a car
-    are not modelled.
+    edge half its amplitude. Shadows of several occluders multiply (in
+    occluder order). Point targets (no width) shadow nothing; diffraction and
+    multipath under a car are not modelled. ``table`` is ``_target_table``'s
+    (rows of one scene contiguous), ``row`` each scatterer's row in it.
     """
-    out = np.ones(row.size)
-    frame = table[:, 0].astype(np.int64)
-    occ = np.nonzero(table[:, 6] > 0.0)[0]
-    if occ.size == 0 or row.size == 0:
-        return out
-    # Candidate (scatterer, occluder) pairs of the same frame.
-    s_idx, o_idx = np.nonzero(frame[row][:, None] == frame[occ][None, :])
-    o = occ[o_idx]
-    keep = o != row[s_idx]
-    s_idx, o = s_idx[keep], o[keep]
-    r_o = np.hypot(table[o, 1], table[o, 2])
-    r_s = np.hypot(x[s_idx], y[s_idx])
-    behind = r_s > r_o + 0.5
-    s_idx, o, r_o = s_idx[behind], o[behind], r_o[behind]
-    if s_idx.size == 0:
-        return out
-    edge = SHADOW_EDGE_M / r_o
-    # Azimuth: half width of the face, seen from the radar, against the scatterer's offset.
-    az_off = np.abs(np.angle(np.exp(1j * (np.arctan2(y[s_idx], x[s_idx])
-                                          - np.arctan2(table[o, 2], table[o, 1])))))
-    half_az = 0.5 * table[o, 6] / r_o
-    in_az = np.clip((half_az - az_off) / edge + 0.5, 0.0, 1.0)
-    # Elevation: the scatterer's line of sight at the occluder's range, against its body.
-    z_s = table[row[s_idx], 7]
-    z_los = mount_height_m + (z_s - mount_height_m) * r_o / np.hypot(x[s_idx], y[s_idx])
-    lo = np.maximum(table[o, 7] - 0.5 * table[o, 8], 0.0)
-    hi = table[o, 7] + 0.5 * table[o, 8]
-    edge_z = SHADOW_EDGE_M
-    in_el = (np.clip((z_los - lo) / edge_z + 0.5, 0.0, 1.0)
-             * np.clip((hi - z_los) / edge_z + 0.5, 0.0, 1.0))
-    np.multiply.at(out, s_idx, 1.0 - in_az * in_el)
-    return out
+    return _shadow_kernel(np.ascontiguousarray(table, dtype=np.float64),
+                          np.ascontiguousarray(row, dtype=np.int64),
+                          np.ascontiguousarray(x, dtype=np.float64),
+                          np.ascontiguousarray(y, dtype=np.float64), float(mount_height_m))
 
 
 def _target_table(scenes: Iterable[Scene]) -> np.ndarray:
@@ -256,49 +227,142 @@ def _target_table(scenes: Iterable[Scene]) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 10)
 
 
-def _layout(table: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Which table row each scatterer comes from, its lateral offset (m) on the rear face,
-    its depth (m) behind the face, and whether it is the target's dominant scatterer.
-
-    A target ``width_m`` wide is ceil(width / 0.5 m) + 1 points evenly spread
-    from -width / 2 to +width / 2 (a point target is one point at offset 0),
-    repeated in ceil(depth / 0.5 m) + 1 rows evenly from 0 to ``depth_m``; an
-    extended target adds its dominant scatterer at the face centre.
-    """
-    width, depth = table[:, 6], table[:, 9]
-    extended = (width > 0.0) | (depth > 0.0)
-    n_lat = np.where(width > 0.0, np.ceil(width / SCATTERER_SPACING_M) + 1, 1).astype(np.int64)
-    n_dep = np.where(depth > 0.0, np.ceil(depth / DEPTH_SPACING_M) + 1, 1).astype(np.int64)
-    grid = n_lat * n_dep
-    count = grid + extended  # an extended target's dominant scatterer comes last
-    row = np.repeat(np.arange(table.shape[0]), count)
-    q = np.arange(row.size) - np.repeat(np.cumsum(count) - count, count)
-    dominant = q == grid[row]
-    q_dep, q_lat = np.divmod(np.where(dominant, 0, q), n_lat[row])
-    span = np.where(n_lat > 1, width / np.maximum(n_lat - 1, 1), 0.0)
-    step = np.where(n_dep > 1, depth / np.maximum(n_dep - 1, 1), 0.0)
-    offset = np.where(dominant, 0.0, -width[row] / 2.0 + q_lat * span[row])
-    return row, offset, q_dep * step[row], dominant
-
-
-def _rcs_share(table: np.ndarray, row: np.ndarray, dominant: np.ndarray) -> np.ndarray:
-    """Each scatterer's share of its target's RCS: the dominant one's, or an equal part
-    of the rest (a point target's one scatterer holds it all)."""
-    extended = (table[:, 6] > 0.0) | (table[:, 9] > 0.0)
-    n_grid = np.bincount(row[~dominant], minlength=table.shape[0])
-    rest = np.where(extended, 1.0 - DOMINANT_RCS_FRACTION, 1.0)
-    return np.where(dominant, DOMINANT_RCS_FRACTION, rest[row] / n_grid[row])
+def _layout(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which table row each scatterer comes from and its lateral offset (m) on the rear face
+    (``_scatterer_kernel``)."""
+    out = _scatterer_kernel(table)
+    return out[0], out[7]
 
 
 def _scatterers(table: np.ndarray):
-    """Row, x, y, vx, vy, RCS (m^2, ``_rcs_share``) and fluctuation flag of every
-    scatterer of a target table."""
-    row, offset, depth, dominant = _layout(table)
-    x0, y0 = table[row, 1], table[row, 2]
-    # Offsets run across the line of sight, i.e. perpendicular to the bearing; depth along it.
-    az0 = np.arctan2(y0, x0)
-    rcs = 10.0 ** (table[row, 5] / 10.0) * _rcs_share(table, row, dominant)
-    c, s = np.cos(az0), np.sin(az0)
-    x, y = x0 - offset * s + depth * c, y0 + offset * c + depth * s
-    extended = (table[:, 6] > 0.0) | (table[:, 9] > 0.0)
-    return row, x, y, table[row, 3], table[row, 4], rcs, extended[row] & ~dominant
+    """Row, x, y, vx, vy, RCS (m^2) and fluctuation flag of every scatterer of a target
+    table (``_scatterer_kernel``)."""
+    return _scatterer_kernel(table)[:7]
+
+
+@njit(cache=True)
+def _scatterer_kernel(table: np.ndarray):
+    """Every scatterer of a target table: row, x, y, vx, vy, RCS (m^2), fluctuating, offset.
+
+    Layout: a target ``width_m`` wide is ceil(width / 0.5 m) + 1 points evenly
+    spread from -width / 2 to +width / 2 across the line of sight (a point
+    target is one point at offset 0), repeated in ceil(depth / 0.5 m) + 1 rows
+    evenly from 0 to ``depth_m`` along it; an extended target adds its
+    dominant scatterer at the face centre, last. RCS: the dominant one holds
+    ``DOMINANT_RCS_FRACTION`` of the target's, the grid shares the rest
+    equally (a point target's one scatterer holds it all). The grid of an
+    extended target fluctuates (a random phase per cycle); the dominant
+    scatterer and a point target do not.
+    """
+    n_t = table.shape[0]
+    n_lat = np.ones(n_t, np.int64)
+    n_dep = np.ones(n_t, np.int64)
+    total = 0
+    for i in range(n_t):
+        width, depth = table[i, 6], table[i, 9]
+        if width > 0.0:
+            n_lat[i] = np.int64(math.ceil(width / SCATTERER_SPACING_M)) + 1
+        if depth > 0.0:
+            n_dep[i] = np.int64(math.ceil(depth / DEPTH_SPACING_M)) + 1
+        total += n_lat[i] * n_dep[i] + (1 if (width > 0.0 or depth > 0.0) else 0)
+    row = np.empty(total, np.int64)
+    x = np.empty(total)
+    y = np.empty(total)
+    vx = np.empty(total)
+    vy = np.empty(total)
+    rcs = np.empty(total)
+    fluct = np.empty(total, np.bool_)
+    offset = np.empty(total)
+    j = 0
+    for i in range(n_t):
+        x0, y0, width, depth = table[i, 1], table[i, 2], table[i, 6], table[i, 9]
+        extended = width > 0.0 or depth > 0.0
+        grid = n_lat[i] * n_dep[i]
+        span = width / (n_lat[i] - 1) if n_lat[i] > 1 else 0.0
+        step = depth / (n_dep[i] - 1) if n_dep[i] > 1 else 0.0
+        sigma = 10.0 ** (table[i, 5] / 10.0)
+        rest = (1.0 - DOMINANT_RCS_FRACTION) if extended else 1.0
+        az0 = math.atan2(y0, x0)
+        c, s = math.cos(az0), math.sin(az0)
+        for q in range(grid + (1 if extended else 0)):
+            dominant = q == grid
+            if dominant:
+                off, dep = 0.0, 0.0
+                share = DOMINANT_RCS_FRACTION
+            else:
+                off = -width / 2.0 + (q % n_lat[i]) * span
+                dep = (q // n_lat[i]) * step
+                share = rest / grid
+            row[j] = i
+            # Offsets run across the line of sight (perpendicular to the bearing), depth along it.
+            x[j] = x0 - off * s + dep * c
+            y[j] = y0 + off * c + dep * s
+            vx[j] = table[i, 3]
+            vy[j] = table[i, 4]
+            rcs[j] = sigma * share
+            fluct[j] = extended and not dominant
+            offset[j] = off
+            j += 1
+    return row, x, y, vx, vy, rcs, fluct, offset
+
+
+@njit(cache=True)
+def _radar_geometry(table, row, x, y, vx, vy, mount_height_m):
+    """Slant range, range rate, azimuth and elevation of each scatterer from the mount."""
+    n = row.size
+    r = np.empty(n)
+    rate = np.empty(n)
+    az = np.empty(n)
+    elev = np.empty(n)
+    for j in range(n):
+        dz = table[row[j], 7] - mount_height_m
+        ground = math.hypot(x[j], y[j])
+        r[j] = math.hypot(ground, dz)
+        rate[j] = (x[j] * vx[j] + y[j] * vy[j]) / r[j]
+        az[j] = math.atan2(y[j], x[j])
+        elev[j] = math.atan2(dz, ground)
+    return r, rate, az, elev
+
+
+@njit(cache=True)
+def _shadow_kernel(table, row, x, y, mount_height_m):
+    """``shadow_transmission``'s loop: each scatterer against each occluder of its scene."""
+    n_t = table.shape[0]
+    out = np.ones(row.size)
+    # Rows of one scene are contiguous: [first[f], last[f]) for the scene of each row.
+    start = np.empty(n_t, np.int64)
+    stop = np.empty(n_t, np.int64)
+    i = 0
+    while i < n_t:
+        k = i
+        while k < n_t and table[k, 0] == table[i, 0]:
+            k += 1
+        for m in range(i, k):
+            start[m] = i
+            stop[m] = k
+        i = k
+    for j in range(row.size):
+        rj = row[j]
+        r_s = math.hypot(x[j], y[j])
+        az_s = math.atan2(y[j], x[j])
+        z_s = table[rj, 7]
+        for o in range(start[rj], stop[rj]):
+            if o == rj or not table[o, 6] > 0.0:
+                continue
+            r_o = math.hypot(table[o, 1], table[o, 2])
+            if not r_s > r_o + 0.5:
+                continue
+            edge = SHADOW_EDGE_M / r_o
+            # Azimuth: half width of the face, seen from the radar, against the offset.
+            d = az_s - math.atan2(table[o, 2], table[o, 1])
+            az_off = abs(math.atan2(math.sin(d), math.cos(d)))
+            half_az = 0.5 * table[o, 6] / r_o
+            in_az = min(max((half_az - az_off) / edge + 0.5, 0.0), 1.0)
+            # Elevation: the line of sight at the occluder's range, against its body.
+            z_los = mount_height_m + (z_s - mount_height_m) * r_o / r_s
+            lo = max(table[o, 7] - 0.5 * table[o, 8], 0.0)
+            hi = table[o, 7] + 0.5 * table[o, 8]
+            in_el = (min(max((z_los - lo) / SHADOW_EDGE_M + 0.5, 0.0), 1.0)
+                     * min(max((hi - z_los) / SHADOW_EDGE_M + 0.5, 0.0), 1.0))
+            out[j] *= 1.0 - in_az * in_el
+    return out

@@ -131,11 +131,15 @@ def test_angle_pairing_gets_the_swap_right_and_frequency_order_does_not():
     tol = dict(range_tol=0.5, rate_tol=0.5, azimuth_tol=math.radians(0.5))
     by_angle = FmcwDbfRadar(FmcwDbfConfig(pairing="angle"))
     by_order = FmcwDbfRadar(FmcwDbfConfig(pairing="frequency_order"))
-    for seed in range(5):
+    swapped = 0
+    for seed in range(10):
         testing.assert_detects(by_angle, scene, np.random.default_rng(seed), **tol)
         table = testing.match_detections(
             scene, by_order.observe(scene, np.random.default_rng(seed)), **tol)
-        assert len(table.missed) == 2 and len(table.ghosts) == 2, str(table)
+        swapped += len(table.missed) == 2 and len(table.ghosts) == 2
+    # Frequency order pairs the swap wrongly (2 ghosts for 2 targets) in ~97 % of noise
+    # draws (58 of 60 seeds); an unlucky draw can lose one echo instead.
+    assert swapped >= 9
 
 
 def test_two_cars_abreast_are_one_group_split_into_two_detections():
