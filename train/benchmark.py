@@ -62,6 +62,9 @@ DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "models"
 #: Grid colour bands: impact speed as a fraction of the ego's test speed.
 GRID_BANDS: tuple[tuple[float, float], ...] = ((0.1, 0.75), (0.3, 0.5), (0.6, 0.25))
 GRID_COLOURS = {1.0: "#3a9e3a", 0.75: "#f2d431", 0.5: "#f28c28", 0.25: "#8b5a2b", 0.0: "#d62728"}
+#: Episodes a worker steps in lockstep (one radar call per cycle for all): the FMCW
+#: chain processes a frame about twice as fast in a batch of 16 as alone.
+EPISODES_PER_BATCH = 16
 
 
 # --------------------------------------------------------------------------- jobs
@@ -218,7 +221,7 @@ def pick_showcase(pairs: Sequence[tuple[str, Any]]) -> str:
 
 # --------------------------------------------------------------------------- one episode
 
-_WORKER_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Any] = {}
+_WORKER_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], list[Any]] = {}
 
 
 #: Set in the environment the workers are spawned with: BLAS reads these when
@@ -235,13 +238,21 @@ def _worker_init(uses_torch: bool) -> None:
         torch.set_num_threads(1)
 
 
-def _controller_for(job: Job) -> Any:
+def _controllers_for(jobs: Sequence[Job]) -> list[Any]:
+    """One controller instance per job of a batch (they run at the same time), each built
+    once per worker and reused by later batches (``reset`` starts every episode afresh)."""
     from controller import make_controller
 
-    key = (job.controller, job.controller_kwargs)
-    if key not in _WORKER_CONTROLLERS:
-        _WORKER_CONTROLLERS[key] = make_controller(job.controller, **dict(job.controller_kwargs))
-    return _WORKER_CONTROLLERS[key]
+    out, taken = [], {}
+    for job in jobs:
+        key = (job.controller, job.controller_kwargs)
+        slot = taken.get(key, 0)
+        taken[key] = slot + 1
+        built = _WORKER_CONTROLLERS.setdefault(key, [])
+        if slot == len(built):
+            built.append(make_controller(job.controller, **dict(job.controller_kwargs)))
+        out.append(built[slot])
+    return out
 
 
 def scenario_facts(scenario: Any) -> dict[str, Any]:
@@ -275,59 +286,131 @@ def run_episode(job: Job) -> dict[str, Any]:
     the observation every cycle; only the oracle gets the ground truth
     (``controller.oracle.WorldMirror``). Every record says whether the run was
     physically unavoidable (full braking from the first cycle still touches).
+    The same as ``run_batch([job])[0]``.
     """
-    from controller import action_to_decel
-    from controller.oracle import WorldMirror, physically_unavoidable
-    from env.brake_env import RadarBrakeEnv
+    return run_batch([job])[0]
 
-    controller = _controller_for(job)
-    env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults,
-                        radar_overrides=dict(job.radar_overrides) or None)
+
+def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Run many episodes in lockstep, their radar cycles batched: one ``observe_batch``
+    call per radar and cycle for all the episodes still running.
+
+    Each episode's randomness comes from its own env's generator (the radar
+    takes one generator per scene), so every result is ``run_episode``'s for
+    that job alone, bit for bit, whatever else shares the batch.
+    """
+    from env.radar_pool import RadarPool
+
+    runs: list[_EpisodeRun] = []
+    pools: dict[tuple[Any, ...], RadarPool] = {}
+    for job, controller in zip(jobs, _controllers_for(jobs), strict=True):
+        run = _EpisodeRun(job, controller)
+        key = (job.radar, job.radar_overrides, job.faults)
+        pool = pools.setdefault(key, run.env.radar_pool)
+        if not pool.stateful:  # share radar instances so that scenes batch together
+            run.env.radar_pool = pool
+        runs.append(run)
     try:
-        obs, info = env.reset(seed=job.seed)
-        controller.reset(job.scenario.capability)
-        mirror = WorldMirror(job.scenario, env.dt)
-        truth = mirror.reset(info)
-        unavoidable = physically_unavoidable(truth)
-        oracle = bool(controller.reads_ground_truth)
-        rows: list[dict[str, Any]] = []
-        done = False
-        while not done:
-            action = controller.act_with_truth(obs, truth) if oracle else controller.act(obs)
-            state = _state_row(info)
-            obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-            if oracle and not done:
-                truth = mirror.step(info)
-            demand = info.get("brake_demand_mps2")
-            if demand is None:
-                demand = action_to_decel(action, info["ego_vehicle"].params.brake_limit_mps2)
-            state.update(brake_demand_mps2=float(demand), warning=bool(controller.warning))
-            rows.append(state)
+        _observe_all(runs, [r.begin() for r in runs], first=True)
+        active = [r for r in runs if not r.done]
+        while active:
+            _observe_all(active, [r.advance() for r in active], first=False)
+            active = [r for r in active if not r.done]
+        return [r.result() for r in runs]
+    finally:
+        for r in runs:
+            r.env.close()
+
+
+def _observe_all(runs: Sequence[_EpisodeRun], scenes: Sequence[Any], first: bool) -> None:
+    """One radar call per radar instance for these runs' scenes, then each run's finish."""
+    groups: dict[int, list[int]] = {}
+    for i, r in enumerate(runs):
+        groups.setdefault(id(r.env.radar), []).append(i)
+    for members in groups.values():
+        radar = runs[members[0]].env.radar
+        dets = radar.observe_batch([scenes[i] for i in members],
+                                   [runs[i].env.np_random for i in members])
+        for i, d in zip(members, dets, strict=True):
+            runs[i].finish_reset(d) if first else runs[i].finish_step(d)
+
+
+class _EpisodeRun:
+    """One benchmark episode stepped from outside (the env's two-phase step)."""
+
+    def __init__(self, job: Job, controller: Any) -> None:
+        from env.brake_env import RadarBrakeEnv
+
+        self.job, self.controller = job, controller
+        self.env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults,
+                                 radar_overrides=dict(job.radar_overrides) or None)
+        self.oracle = bool(controller.reads_ground_truth)
+        self.rows: list[dict[str, Any]] = []
+        self.done = False
+
+    def begin(self) -> Any:
+        """Seed and reset the env up to its first scene."""
+        import gymnasium as gym
+
+        gym.Env.reset(self.env, seed=self.job.seed)
+        return self.env.begin_reset(None)
+
+    def finish_reset(self, dets: Any) -> None:
+        from controller.oracle import WorldMirror, physically_unavoidable
+
+        self.obs, self.info = self.env.finish_reset(dets)
+        self.controller.reset(self.job.scenario.capability)
+        self.mirror = WorldMirror(self.job.scenario, self.env.dt)
+        self.truth = self.mirror.reset(self.info)
+        self.unavoidable = physically_unavoidable(self.truth)
+
+    def advance(self) -> Any:
+        """The controller's action on this cycle's observation, the world one step on."""
+        c = self.controller
+        self.action = c.act_with_truth(self.obs, self.truth) if self.oracle else c.act(self.obs)
+        self.warning = bool(c.warning)
+        self.state = _state_row(self.info)
+        return self.env.advance_world(self.action)
+
+    def finish_step(self, dets: Any) -> None:
+        from controller import action_to_decel
+
+        self.obs, _, terminated, truncated, info = self.env.finish_step(dets)
+        self.info = info
+        self.done = terminated or truncated
+        if self.oracle and not self.done:
+            self.truth = self.mirror.step(info)
+        demand = info.get("brake_demand_mps2")
+        if demand is None:
+            demand = action_to_decel(self.action, info["ego_vehicle"].params.brake_limit_mps2)
+        self.state.update(brake_demand_mps2=float(demand), warning=self.warning)
+        self.rows.append(self.state)
+
+    def result(self) -> dict[str, Any]:
+        job, info, rows = self.job, self.info, self.rows
         final = _state_row(info)
         final.update(brake_demand_mps2=rows[-1]["brake_demand_mps2"], warning=rows[-1]["warning"])
-        rows.append(final)
-    finally:
-        env.close()
-    trace = EpisodeTrace.from_steps(rows)
-    facts = scenario_facts(job.scenario)
-    collided = bool(info.get("collision", False))
-    impact = float(info.get("impact_speed_kph", 0.0)) if collided else 0.0
-    record = episode_record(
-        trace,
-        job.scenario.name,
-        job.controller,
-        threat_expected=facts["threat_expected"],
-        collided=collided,
-        impact_speed_kph=impact,
-        unavoidable=unavoidable,
-        extra={"suite": job.suite, "seed": job.seed, "radar": job.radar, "mu": job.scenario.mu,
-               "faults": job.faults_name, **facts},
-    )
-    record.update(_points(record))
-    record["steps"] = len(rows) - 1
-    keep = {name: getattr(trace, name).tolist() for name in _TRACE_KEEP} if job.keep_trace else None
-    return {"index": job.index, "record": record, "trace": keep}
+        rows = [*rows, final]
+        trace = EpisodeTrace.from_steps(rows)
+        facts = scenario_facts(job.scenario)
+        collided = bool(info.get("collision", False))
+        impact = float(info.get("impact_speed_kph", 0.0)) if collided else 0.0
+        record = episode_record(
+            trace,
+            job.scenario.name,
+            job.controller,
+            threat_expected=facts["threat_expected"],
+            collided=collided,
+            impact_speed_kph=impact,
+            unavoidable=self.unavoidable,
+            extra={"suite": job.suite, "seed": job.seed, "radar": job.radar,
+                   "mu": job.scenario.mu, "faults": job.faults_name, **facts},
+        )
+        record.update(_points(record))
+        record["steps"] = len(rows) - 1
+        keep = ({name: getattr(trace, name).tolist() for name in _TRACE_KEEP}
+                if job.keep_trace else None)
+        return {"index": job.index, "record": record, "trace": keep}
 
 
 _TRACE_KEEP = ("time_s", "gap_m", "ego_speed_mps", "decel_mps2", "brake_demand_mps2")
@@ -390,6 +473,7 @@ def run_benchmark(
     ray_address: str | None = None,
     faults: Any = None,
     radar_overrides: Mapping[str, Any] | None = None,
+    episodes_per_batch: int = EPISODES_PER_BATCH,
 ) -> list[dict[str, Any]]:
     """Every scenario x controller x seed; records in (scenario, controller, seed) order.
 
@@ -405,13 +489,19 @@ def run_benchmark(
     ``{"interference_mitigation": "zero"}``), the same for every run. With
     ``out_dir`` the JSON, the Markdown table and the plots are written there
     (``write_outputs``); a path that exists and is not a directory fails
-    before any episode runs.
+    before any episode runs. ``episodes_per_batch``: episodes a worker steps in
+    lockstep with one radar call per cycle (``run_batch``); it changes the
+    speed only, never a record.
     """
     if backend not in BACKENDS:
         raise ValueError(f"run_benchmark.backend must be one of {', '.join(BACKENDS)}, "
                          f"got {backend!r}")
     if ray_address is not None and backend != "ray":
         raise ValueError("run_benchmark.ray_address needs backend='ray'")
+    if isinstance(episodes_per_batch, bool) or not isinstance(episodes_per_batch, int) \
+            or episodes_per_batch < 1:
+        raise ValueError(f"run_benchmark.episodes_per_batch must be an int >= 1, "
+                         f"got {episodes_per_batch!r}")
     if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise ValueError(f"run_benchmark.out_dir {str(out_dir)!r} exists and is not a directory")
     pairs = resolve_suite(suite)
@@ -446,9 +536,9 @@ def run_benchmark(
         raise ValueError(f"run_benchmark.n_workers must be >= 1, got {n_workers!r}")
     workers = min(workers, len(jobs))
     if backend == "ray":
-        results = _run_jobs_ray(jobs, workers, progress, ray_address)
+        results = _run_jobs_ray(jobs, workers, progress, ray_address, episodes_per_batch)
     else:
-        results = _run_jobs(jobs, workers, progress)
+        results = _run_jobs(jobs, workers, progress, episodes_per_batch)
     results.sort(key=lambda r: r["index"])
     records = compare_with_oracle([r["record"] for r in results])
     traces = {r["record"]["controller"]: r["trace"] for r in results if r["trace"] is not None}
@@ -481,7 +571,18 @@ def spawn_safe_main() -> bool:
     return os.path.exists(path)
 
 
-def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, Any]]:
+def batches(jobs: Sequence[Job], workers: int,
+            size: int = EPISODES_PER_BATCH) -> list[list[Job]]:
+    """Consecutive jobs in batches of at most ``size``, small enough that every worker
+    gets several (each batch runs where a worker is free)."""
+    if size < 1:
+        raise ValueError(f"run_benchmark.episodes_per_batch must be >= 1, got {size!r}")
+    per = max(1, min(size, math.ceil(len(jobs) / (4 * max(workers, 1)))))
+    return [list(jobs[i:i + per]) for i in range(0, len(jobs), per)]
+
+
+def _run_jobs(jobs: list[Job], workers: int, progress: bool,
+              size: int = EPISODES_PER_BATCH) -> list[dict[str, Any]]:
     from tqdm.auto import tqdm
 
     if workers > 1 and not spawn_safe_main():
@@ -497,9 +598,9 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, A
     try:
         if workers == 1:
             out = []
-            for job in jobs:
-                out.append(run_episode(job))
-                bar.update()
+            for batch in batches(jobs, 1, size):
+                out += run_batch(batch)
+                bar.update(len(batch))
             return out
         ctx = mp.get_context("spawn")
         uses_torch = any(job.controller == "learned" for job in jobs)
@@ -508,9 +609,10 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, A
         try:
             with ctx.Pool(workers, initializer=_worker_init, initargs=(uses_torch,)) as pool:
                 out = []
-                for result in pool.imap_unordered(run_episode, jobs, chunksize=1):
-                    out.append(result)
-                    bar.update()
+                for result in pool.imap_unordered(run_batch, batches(jobs, workers, size),
+                                                  chunksize=1):
+                    out += result
+                    bar.update(len(result))
                 return out
         finally:
             for k, v in saved.items():
@@ -522,16 +624,18 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> list[dict[str, A
         bar.close()
 
 
-def _ray_episode(job: Job) -> dict[str, Any]:
-    """One Ray task: the episode, with one torch thread in the worker (as the pool's)."""
-    _worker_init(job.controller == "learned")
-    return run_episode(job)
+def _ray_batch(jobs: list[Job]) -> list[dict[str, Any]]:
+    """One Ray task: a batch of episodes, with one torch thread in the worker (as the pool's)."""
+    _worker_init(any(job.controller == "learned" for job in jobs))
+    return run_batch(jobs)
 
 
 def _run_jobs_ray(
-    jobs: list[Job], workers: int, progress: bool, address: str | None
+    jobs: list[Job], workers: int, progress: bool, address: str | None,
+    size: int = EPISODES_PER_BATCH,
 ) -> list[dict[str, Any]]:
-    """Each job a Ray task (one CPU each); Ray is started here unless it already runs."""
+    """Each batch of jobs (``batches``) a Ray task (one CPU each); Ray is started here
+    unless it already runs."""
     try:
         import ray
     except ImportError:
@@ -548,13 +652,14 @@ def _run_jobs_ray(
         ray.init(address=address, runtime_env={"env_vars": dict(_ONE_THREAD)}, **kwargs)
     bar = tqdm(total=len(jobs), desc="benchmark (ray)", unit="ep", disable=not progress)
     try:
-        task = ray.remote(num_cpus=1)(_ray_episode)
-        pending = [task.remote(job) for job in jobs]
+        task = ray.remote(num_cpus=1)(_ray_batch)
+        pending = [task.remote(batch) for batch in batches(jobs, workers, size)]
         out = []
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            out.extend(ray.get(done))
-            bar.update(len(done))
+            for result in ray.get(done):
+                out.extend(result)
+                bar.update(len(result))
         return out
     finally:
         bar.close()
