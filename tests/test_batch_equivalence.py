@@ -54,3 +54,29 @@ def test_batched_env_steps_each_env_as_a_lone_env_bit_for_bit():
                 o, _ = e.reset()
             assert np.array_equal(ob[i], o) and rew[i] == r
     assert ended > 0  # autoresets were exercised
+
+
+def test_an_env_without_reward_runs_the_same_episode():
+    runs = []
+    for compute in (True, False):
+        e = RadarBrakeEnv(scenario="CCRs", ego_speed_kph=50.0, compute_reward=compute)
+        obs, _ = e.reset(seed=3)
+        steps = [(obs, None, None)]
+        for k in range(200):
+            obs, rew, term, trunc, info = e.step(np.array([0.8 if k > 30 else -1.0], np.float32))
+            steps.append((obs, term or trunc, info["impact_speed_kph"], rew, info["reward_terms"]))
+            if term or trunc:
+                break
+        runs.append(steps)
+    with_reward, without = runs
+    assert len(with_reward) == len(without) > 30
+    for a, b in zip(with_reward[1:], without[1:], strict=True):
+        assert np.array_equal(a[0], b[0]) and a[1:3] == b[1:3]
+        assert b[3] == 0.0 and b[4] == {}
+    assert any(a[3] != 0.0 for a in with_reward[1:])
+    try:
+        RadarBrakeEnv(compute_reward="no")
+    except ValueError as exc:
+        assert "compute_reward" in str(exc)
+    else:
+        raise AssertionError("a non-bool compute_reward was accepted")

@@ -342,8 +342,11 @@ class _EpisodeRun:
         from env.brake_env import RadarBrakeEnv
 
         self.job, self.controller = job, controller
+        # No reward: the records score the run themselves (the reward's truth rollout is
+        # a tenth of a benchmark step otherwise).
         self.env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults,
-                                 radar_overrides=dict(job.radar_overrides) or None)
+                                 radar_overrides=dict(job.radar_overrides) or None,
+                                 compute_reward=False)
         self.oracle = bool(controller.reads_ground_truth)
         self.rows: list[dict[str, Any]] = []
         self.done = False
