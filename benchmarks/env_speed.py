@@ -10,7 +10,9 @@ Figures (targets from issue 8):
   scene, observation, reward, info, resets): the ceiling the radar and tracker
   leave room under;
 - many environments stepped together with one batched radar call per step
-  (``BatchedRadarBrakeEnv``): steps/s over all environments (target 5,000);
+  and radar instance (``BatchedRadarBrakeEnv``; the training distribution's
+  four noise levels are four radar instances): steps/s over all environments
+  (target 5,000), split into synthesis, processing, tracker and the rest;
 - one environment with the CW radars (``mfcw``, ``dual2f``) and the tracker.
 
 For comparison: highway-env's ``highway-fast-v0`` ran at 43 simulated s per
@@ -21,19 +23,30 @@ Episodes come from the training distribution (scenario="random", seed 0), the
 action is "no brake" except for a brief brake every 25 steps, finished
 episodes are reset (their cost counts).
 
+Times are CPU time of this process (``time.process_time``; BLAS is held to one
+thread), so that the other processes of a shared machine disturb them less.
+
     python -m benchmarks env_speed [--quick]
 """
 
 from __future__ import annotations
 
-import time
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from env.batched_env import BatchedRadarBrakeEnv
-from env.brake_env import RadarBrakeEnv
-from radar.base import RadarFrontEnd
-from radar.detections import Detections
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from env.batched_env import BatchedRadarBrakeEnv  # noqa: E402
+from env.brake_env import RadarBrakeEnv  # noqa: E402
+from radar.base import RadarFrontEnd  # noqa: E402
+from radar.detections import Detections  # noqa: E402
+
+#: CPU time of this process, s.
+_clock = time.process_time
 
 SINGLE_TARGET = 2500.0
 #: highway-fast-v0 under PPO, simulated s per wall s (issue 8; not re-measured here).
@@ -54,11 +67,11 @@ class _Timer:
         inner = getattr(obj, name)
 
         def timed(*args, **kwargs):
-            start = time.perf_counter()
+            start = _clock()
             try:
                 return inner(*args, **kwargs)
             finally:
-                self.total += time.perf_counter() - start
+                self.total += _clock() - start
                 self.calls += 1
 
         setattr(obj, name, timed)
@@ -96,12 +109,12 @@ def env_only(steps: int) -> dict[str, float]:
     e = RadarBrakeEnv(scenario="random", radar=_NullRadar())
     _warm(e)
     e.reset(seed=0)
-    start = time.perf_counter()
+    start = _clock()
     for k in range(steps):
         _, _, term, trunc, _ = e.step(_action(k))
         if term or trunc:
             e.reset()
-    wall = time.perf_counter() - start
+    wall = _clock() - start
     return {"steps": steps, "steps_per_s": steps / wall, "us_per_step": 1e6 * wall / steps,
             "sim_s_per_wall_s": steps * e.dt / wall}
 
@@ -114,14 +127,14 @@ def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
     extra = [_Timer(r, "observe") for r in radars]
     tracker_t = _Timer(e.tracker, "update")
     episodes = 0
-    start = time.perf_counter()
+    start = _clock()
     e.reset(seed=0)
     for k in range(steps):
         _, _, term, trunc, _ = e.step(_action(k))
         if term or trunc:
             e.reset()
             episodes += 1
-    wall = time.perf_counter() - start
+    wall = _clock() - start
     radar_s = radar_t.total + sum(t.total for t in extra)
     radar_n = radar_t.calls + sum(t.calls for t in extra)
     rest = wall - radar_s - tracker_t.total
@@ -138,25 +151,40 @@ def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
 
 
 def batched(num_envs: int, steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
+    """``num_envs`` envs stepped together (one radar call per radar instance and step),
+    with the wall time split into synthesis, processing, tracker and the rest."""
     venv = BatchedRadarBrakeEnv(num_envs, scenario="random", radar=radar)
     for e in venv.envs[:1]:
         _warm(e)
     venv.reset(seed=0)
     acts = np.full((num_envs, 1), -1.0, np.float32)
-    start = time.perf_counter()
+    for _ in range(5):
+        venv.step_lists(acts)
+    pool = venv.envs[0].radar_pool
+    radars = [pool.get(off) for off in (-3.0, 0.0, 3.0, 6.0)]
+    synth = [_Timer(r, "_synthesize_batch") for r in radars]
+    proc = [_Timer(r, "_process_batch") for r in radars]
+    trackers = [_Timer(e.tracker, "update") for e in venv.envs]
+    start = _clock()
     for k in range(steps):
         acts[:, 0] = _action(k)[0]
         venv.step_lists(acts)
-    wall = time.perf_counter() - start
-    return {"num_envs": num_envs, "steps": steps * num_envs,
-            "steps_per_s": steps * num_envs / wall,
-            "sim_s_per_wall_s": steps * num_envs * venv.envs[0].dt / wall}
+    wall = _clock() - start
+    n = steps * num_envs
+    split = {"synthesis": sum(t.total for t in synth), "processing": sum(t.total for t in proc),
+             "tracker": sum(t.total for t in trackers)}
+    split["rest"] = wall - sum(split.values())
+    return {"num_envs": num_envs, "steps": n, "steps_per_s": n / wall,
+            "sim_s_per_wall_s": n * venv.envs[0].dt / wall,
+            "radar_calls_per_step": sum(t.calls for t in proc) / steps,
+            "us_per_env_step": {k: 1e6 * v / n for k, v in split.items()},
+            "share": {k: v / wall for k, v in split.items()}}
 
 
 def run(quick: bool = False) -> dict:
     single_steps = 100 if quick else 600
     batch_sizes = (8,) if quick else (8, 32)
-    batch_steps = 10 if quick else 40
+    batch_steps = 10 if quick else 60
     one = single_env(single_steps)
     cw = {name: single_env(single_steps, name) for name in ("mfcw", "dual2f")}
     bare = env_only(2000 if quick else 10000)
@@ -180,7 +208,11 @@ def run(quick: bool = False) -> dict:
     for m in many:
         print(f"  batched x{m['num_envs']:<3d}: {m['steps_per_s']:8.1f} steps/s "
               f"({m['steps_per_s'] / BATCHED_TARGET:.3f} x the 5,000 target), "
-              f"{m['sim_s_per_wall_s']:.2f} simulated s per wall s")
+              f"{m['sim_s_per_wall_s']:.2f} simulated s per wall s, "
+              f"{m['radar_calls_per_step']:.1f} radar calls a step")
+        print("    per env step: " + ", ".join(
+            f"{k} {m['us_per_env_step'][k]:.0f} us ({100 * m['share'][k]:.0f} %)"
+            for k in ("synthesis", "processing", "tracker", "rest")))
     return {
         "single": one,
         "single_vs_target": one["steps_per_s"] / SINGLE_TARGET,

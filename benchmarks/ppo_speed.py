@@ -8,12 +8,20 @@ callbacks (they run every 100,000 steps in a real run). The share of the wall
 time spent stepping the environments (``step_wait``) is printed beside it:
 the rest is PPO's own forward passes and gradient updates.
 
+Times are CPU time of this process (``time.process_time``; torch and BLAS on
+one thread), so that other processes on a shared machine disturb them less.
+
     python -m benchmarks ppo_speed [--quick]
 """
 
 from __future__ import annotations
 
-import time
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import time  # noqa: E402
 
 TARGET = 3000.0
 
@@ -37,18 +45,18 @@ def run(quick: bool = False) -> dict[str, float]:
     step_wait = inner.step_wait
 
     def timed_step_wait():
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             return step_wait()
         finally:
-            env_time[0] += time.perf_counter() - start
+            env_time[0] += time.process_time() - start
 
     inner.step_wait = timed_step_wait
     model.learn(2048)  # warm-up: first rollout and update, compiled kernels loaded
     env_time[0] = 0.0
-    start = time.perf_counter()
+    start = time.process_time()
     model.learn(steps, reset_num_timesteps=False)
-    wall = time.perf_counter() - start
+    wall = time.process_time() - start
     venv.close()
     rate = steps / wall
     print(f"PPO, shipped config ({config.n_envs} batched envs, n_steps "
