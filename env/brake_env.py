@@ -217,7 +217,7 @@ class RadarBrakeEnv(gym.Env):
     - ``k_tracks``: track slots in the observation; ``tracker_config`` (default:
       ``TrackerConfig.for_radar`` with the radar's ``measurement_noise()``),
       ``reward_config``; ``random_families``: restrict "random" to these families.
-    - ``compute_reward``: False skips the reward (0, no terms), for runs that are
+    - ``with_reward``: False skips the reward (0, no terms), for runs that are
       scored otherwise, such as the benchmark's; nothing else changes.
 
     The step has a public two-phase form, so a batched environment can run
@@ -254,15 +254,15 @@ class RadarBrakeEnv(gym.Env):
         reward_config: RewardConfig | None = None,
         random_families: Sequence[str] | None = None,
         radar_faults: RadarFaults | None = None,
-        compute_reward: bool = True,
+        with_reward: bool = True,
     ) -> None:
         super().__init__()
-        if not isinstance(compute_reward, bool):
-            raise ValueError(f"RadarBrakeEnv.compute_reward must be True or False, "
-                             f"got {compute_reward!r}")
+        if not isinstance(with_reward, bool):
+            raise ValueError(f"RadarBrakeEnv.with_reward must be True or False, "
+                             f"got {with_reward!r}")
         #: False: the reward is 0 and ``info["reward_terms"]`` empty, its terms (one of
         #: them a truth rollout) not computed: for runs scored otherwise (the benchmark).
-        self.compute_reward = compute_reward
+        self.with_reward = with_reward
         self.dt = require_range("RadarBrakeEnv", "dt", dt, 1e-3, 0.5)
         self.k_tracks = require_int("RadarBrakeEnv", "k_tracks", k_tracks, 1, 64)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -391,7 +391,7 @@ class RadarBrakeEnv(gym.Env):
         (obs, info) out."""
         tracks = self.tracker.update(dets)
         self._last = (dets, tracks)
-        terms = dict.fromkeys(_REWARD_TERMS, 0.0) if self.compute_reward else {}
+        terms = dict.fromkeys(_REWARD_TERMS, 0.0) if self.with_reward else {}
         return self._observe(tracks), self._info(dets, tracks, terms)
 
     def advance_world(self, action) -> Scene:
@@ -413,7 +413,7 @@ class RadarBrakeEnv(gym.Env):
         terminated = self._is_terminated()
         truncated = not terminated and self._is_truncated()
         self._done = terminated or truncated
-        terms = self._reward_terms() if self.compute_reward else {}
+        terms = self._reward_terms() if self.with_reward else {}
         reward = float(sum(terms.values()))
         return obs, reward, terminated, truncated, self._info(dets, tracks, terms)
 

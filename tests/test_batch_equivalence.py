@@ -58,8 +58,8 @@ def test_batched_env_steps_each_env_as_a_lone_env_bit_for_bit():
 
 def test_an_env_without_reward_runs_the_same_episode():
     runs = []
-    for compute in (True, False):
-        e = RadarBrakeEnv(scenario="CCRs", ego_speed_kph=50.0, compute_reward=compute)
+    for reward in (True, False):
+        e = RadarBrakeEnv(scenario="CCRs", ego_speed_kph=50.0, with_reward=reward)
         obs, _ = e.reset(seed=3)
         steps = [(obs, None, None)]
         for k in range(200):
@@ -68,15 +68,15 @@ def test_an_env_without_reward_runs_the_same_episode():
             if term or trunc:
                 break
         runs.append(steps)
-    with_reward, without = runs
-    assert len(with_reward) == len(without) > 30
-    for a, b in zip(with_reward[1:], without[1:], strict=True):
+    rewarded, unrewarded = runs
+    assert len(rewarded) == len(unrewarded) > 30
+    for a, b in zip(rewarded[1:], unrewarded[1:], strict=True):
         assert np.array_equal(a[0], b[0]) and a[1:3] == b[1:3]
         assert b[3] == 0.0 and b[4] == {}
-    assert any(a[3] != 0.0 for a in with_reward[1:])
+    assert any(a[3] != 0.0 for a in rewarded[1:])
     try:
-        RadarBrakeEnv(compute_reward="no")
+        RadarBrakeEnv(with_reward="no")
     except ValueError as exc:
-        assert "compute_reward" in str(exc)
+        assert "with_reward" in str(exc)
     else:
-        raise AssertionError("a non-bool compute_reward was accepted")
+        raise AssertionError("a non-bool with_reward was accepted")

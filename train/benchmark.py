@@ -346,7 +346,7 @@ class _EpisodeRun:
         # a tenth of a benchmark step otherwise).
         self.env = RadarBrakeEnv(scenario=job.scenario, radar=job.radar, radar_faults=job.faults,
                                  radar_overrides=dict(job.radar_overrides) or None,
-                                 compute_reward=False)
+                                 with_reward=False)
         self.oracle = bool(controller.reads_ground_truth)
         self.rows: list[dict[str, Any]] = []
         self.done = False
