@@ -163,5 +163,8 @@ def _add_echoes(signal, frame, rng_m, rate, az, rcs, elev, phase, elem, budget, 
                     for m in range(fine):
                         tones[iv, j, q * fine + m] = cq * fine_f[m]
         for iv in range(2):
-            signal[f, iv] += np.dot(steer, tones[iv])
+            prod = np.dot(steer, tones[iv])
+            for kk in range(k_ch):  # a loop: an array expression here compiles 4 s longer
+                for m in range(n):
+                    signal[f, iv, kk, m] += prod[kk, m]
         lo = hi
