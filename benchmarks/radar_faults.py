@@ -11,7 +11,7 @@ too, so it can fall below 0 dB). Sweeps:
   radar equation: 12 dB of blockage is the SNR of a car twice as far);
 - dropout probability 0-0.7 (the share of cycles with no detections);
 - interferer count 0-3 and interferer range 5-150 m (its power, one-way Friis),
-  each with mitigation off, "zero" and "taper".
+  each with mitigation off, "zero", "taper" and "interpolate" (the default).
 
 Writes ``radar_faults.png`` (Pd and ghosts per sweep) into the output
 directory (``bench_out`` by default).
@@ -31,7 +31,7 @@ EGO_MPS = 20.0
 RANGE_TOL_M = 1.5
 RATE_TOL_MPS = 0.5
 OUT_DIR = Path("bench_out")
-MITIGATION = ("off", "zero", "taper")
+MITIGATION = ("off", "zero", "taper", "interpolate")
 #: Interferers in the count sweep: a typical sensor ahead, then two more.
 INTERFERERS = (
     Interferer(range_m=40.0),
@@ -60,7 +60,10 @@ def measure(faults: RadarFaults, mitigation: str, range_m: float, frames: int,
         if faults.interferers:
             sig = radar.synthesize(Scene([]), rng)  # the floor without the car's own power
             if mitigation != "off":
-                sig = mitigate(sig, MitigationConfig(method=mitigation))[0]
+                cfg = radar.config
+                sig = mitigate(sig[None], MitigationConfig(
+                    method=mitigation,
+                    pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz))[0][0]
             power.append(float(np.mean(np.abs(sig) ** 2)) / radar.sample_noise_power)
     floor = 10.0 * np.log10(np.mean(power)) if power else 0.0
     return {"pd": hits / frames, "ghosts_per_frame": ghosts / frames,

@@ -8,9 +8,10 @@ cars), once per fault condition of three ladders (``radar.FAULT_PRESETS``):
 
 - dropouts: none, 10 %, 30 %, 50 % of cycles lost;
 - blockage: 0, 6, 12, 20 dB two-way;
-- interference: none, one interferer at 30 m, one at 10 m, three; once with
-  the radar's mitigation off and once with ``interference_mitigation="zero"``
-  (the conditions named ``...+zero``).
+- interference: none, one interferer at 30 m, one at 10 m, three; with the
+  radar's default mitigation (``interference_mitigation="interpolate"``: the
+  bursts cancelled and the gaps AR-interpolated), with zeroing (the conditions
+  named ``...+zero``) and without mitigation (``...+off``).
 
 Reported per controller and condition: collision rate over threat runs and
 false-activation rate over the no-threat scenes, each with its Wilson
@@ -44,11 +45,14 @@ LADDERS: dict[str, tuple[tuple[str, float], ...]] = {
                     ("blockage20", 20.0)),
     "interference": (("none", 0.0), ("interferer1", 1.0), ("interferer1_near", 2.0),
                      ("interferer3", 3.0)),
-    "interference, mitigated": (("none+zero", 0.0), ("interferer1+zero", 1.0),
-                                ("interferer1_near+zero", 2.0), ("interferer3+zero", 3.0)),
+    "interference, zeroed": (("none+zero", 0.0), ("interferer1+zero", 1.0),
+                             ("interferer1_near+zero", 2.0), ("interferer3+zero", 3.0)),
+    "interference, unmitigated": (("none+off", 0.0), ("interferer1+off", 1.0),
+                                  ("interferer1_near+off", 2.0), ("interferer3+off", 3.0)),
 }
-#: The radar setting of the conditions named "...+zero".
-MITIGATED = {"interference_mitigation": "zero"}
+#: The radar setting of the conditions named "...+<suffix>".
+MITIGATIONS = {"zero": {"interference_mitigation": "zero"},
+               "off": {"interference_mitigation": "off"}}
 
 
 def _rates(records: list[dict], controller: str, condition: str) -> dict:
@@ -109,16 +113,17 @@ def run(quick: bool = False, out_dir: Path = OUT_DIR, n_workers: int | None = No
 
     scenarios = list(QUICK_THREATS + QUICK_BENIGN) if quick else list(THREATS + BENIGN)
     conditions = list(dict.fromkeys(name for steps in LADDERS.values() for name, _ in steps))
-    plain = [c for c in conditions if not c.endswith("+zero")]
+    plain = [c for c in conditions if "+" not in c]
     records = run_benchmark(scenarios, list(CONTROLLERS), seeds=1, n_workers=n_workers,
                             faults=",".join(plain))
-    mitigated = run_benchmark(scenarios, list(CONTROLLERS), seeds=1, n_workers=n_workers,
-                              faults=",".join(c.removesuffix("+zero") for c in conditions
-                                              if c.endswith("+zero")),
-                              radar_overrides=MITIGATED)
-    for r in mitigated:
-        r["faults"] += "+zero"
-    records += mitigated
+    for suffix, overrides in MITIGATIONS.items():
+        other = run_benchmark(scenarios, list(CONTROLLERS), seeds=1, n_workers=n_workers,
+                              faults=",".join(c.removesuffix("+" + suffix) for c in conditions
+                                              if c.endswith("+" + suffix)),
+                              radar_overrides=overrides)
+        for r in other:
+            r["faults"] += "+" + suffix
+        records += other
     table = {(c, name): _rates(records, c, name) for c in CONTROLLERS for name in conditions}
     n_threat = sum(s in THREATS for s in scenarios)
     lines = ["# Robustness against radar faults", "",

@@ -8,7 +8,8 @@ stopped, or for ``release_cycles`` consecutive cycles no held track is a threat
 (``threat_persists``).
 
 A held track is a confirmed track inside the hold corridor |y| <=
-``hold_half_width_m`` (or without a measured angle). The hold corridor is wider
+``hold_half_width_m`` (for a track without a measured angle, the bound of |y|
+its radar's beam sets, ``env.observation``). The hold corridor is wider
 than the trigger corridors (hysteresis): close in, a wide car's track wanders
 laterally by a metre or more as the radar resolves different parts of its rear
 face, and a brake that released on every wander would chatter; a car in the
@@ -60,7 +61,7 @@ def threat_persists(obs: DecodedObservation, config: LatchConfig) -> bool:
     held = (
         (t["present"] > 0.5)
         & (t["confirmed"] > 0.5)
-        & ((np.abs(t["lateral_offset"]) <= config.hold_half_width_m) | (t["angle_valid"] <= 0.5))
+        & (np.abs(t["lateral_offset"]) <= config.hold_half_width_m)
     )
     rr = t["range_rate"]
     closing = -rr

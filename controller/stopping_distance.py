@@ -54,9 +54,12 @@ Settings, and why (defaults):
   delay, and the rule collided at 72 and 95 km/h.
 
 Tracks whose angle the radar did not measure (``angle_valid`` = 0, e.g. a
-range-only multi-frequency CW radar) count as in path: the radar cannot tell
-where they are laterally, and a warning system must not ignore an object it
-cannot place. Such a radar therefore also reacts to objects in adjacent lanes.
+range-only multi-frequency CW radar) go through the same in-path tests, on
+what the observation states for them: the bound of their azimuth that the
+radar's beam sets (``env.observation``). The rule cannot claim such a track
+in path unless the whole beam is inside the path at its range, so it does
+not brake for the adjacent-lane or oncoming objects that a range-only radar
+cannot tell from its own lane's.
 
 Objects closing faster than own speed (oncoming, Vr > Va) use the stationary
 form Va^2 / (2 alpha), the own braking distance; the patent does not cover
@@ -234,11 +237,10 @@ class StoppingDistanceController(Controller):
         confirmed = (t["present"] > 0.5) & (t["confirmed"] > 0.5)
         r = t["range"]
         vr = -t["range_rate"]
-        angle_valid = t["angle_valid"] > 0.5
         tol = cfg.path_sigmas * contact_offset_sigma(
             r, vr, cfg.lateral_sigma_m, cfg.lateral_speed_sigma_mps
         )
-        path = in_path(t["azimuth"], t["dtheta_dr"], r, cfg.l_path_m, tol) | ~angle_valid
+        path = in_path(t["azimuth"], t["dtheta_dr"], r, cfg.l_path_m, tol)
         candidate = confirmed & path
         ra = stopping_distance(o.ego_speed, vr, self.alpha_mps2, cfg.stationary_tolerance_mps)
         if cfg.include_brake_delay:

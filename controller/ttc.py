@@ -48,8 +48,9 @@ stages engaged at TTC 3.2 s with the closing speed still growing, PB1's
 3.8 m/s^2 could not match the lead, and full braking came too late (contact
 at 2-4 km/h at 50 and 80 km/h).
 
-A track without a measured angle (``angle_valid`` = 0) counts as in path, the
-radar cannot place it. ``half_width_m`` = 1.2 m: Euro NCAP's least overlap,
+A track without a measured angle (``angle_valid`` = 0) is tested on the bound of
+its lateral offset that the radar's beam sets (``env.observation``): it is in
+path only where the whole beam is. ``half_width_m`` = 1.2 m: Euro NCAP's least overlap,
 50 %, puts the target's centre line half the ego's width (0.9 m) off the
 ego's, plus 0.3 m for the track's lateral error (0.1-0.3 m RMS, fmcw_dbf); a
 car in the next lane (3.5 m) keeps its track beyond 1.8 m.
@@ -249,11 +250,10 @@ class TtcAebController(Controller):
         self.min_ttc_s = np.inf
 
     def candidates(self, o: DecodedObservation) -> np.ndarray:
-        """Confirmed tracks in path (|y| <= half-width, or angle unknown)."""
+        """Confirmed tracks in path (|y| <= half-width; for a track without angle, its bound)."""
         t = o.tracks
         confirmed = (t["present"] > 0.5) & (t["confirmed"] > 0.5)
-        lateral_ok = np.abs(t["lateral_offset"]) <= self.config.half_width_m
-        return confirmed & (lateral_ok | (t["angle_valid"] <= 0.5))
+        return confirmed & (np.abs(t["lateral_offset"]) <= self.config.half_width_m)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         cfg = self.config

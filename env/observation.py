@@ -7,8 +7,13 @@ Layout (float32, length ``obs_size(k)``)::
 Each of the K track slots holds ``TRACK_FIELDS`` in order; slots are sorted by
 threat (most threatening first). An empty slot has ``present`` = 0, range
 ``EMPTY_RANGE_M``, ttc ``TTC_CAP_S`` and zeros elsewhere. A track from a radar that measures no
-angle has ``angle_valid`` = 0 and azimuth, lateral offset, lateral speed and
-d(theta)/dR set to 0.
+angle has ``angle_valid`` = 0, and its angle fields then state only what such a
+radar knows, that the object lies somewhere in its beam: ``azimuth`` is the
+bound b of |theta| (the beam's half-angle, 90 deg unless the caller knows the
+beam), ``lateral_offset`` the bound R sin(b) of |y|, lateral speed and
+d(theta)/dR 0. An in-path test on these fields holds only where the whole beam
+lies inside the path (R sin(b) within the path's half-width), never by
+default: a range-only radar cannot tell its lane from the next one.
 
 The encoding lives here beside the layout: ``threat_order`` ranks tracks,
 ``tracks_to_observation`` fills the slots, ``observation_bounds`` gives the
@@ -134,14 +139,20 @@ def threat_order(tracks: Tracks) -> list[int]:
 
 
 def tracks_to_observation(
-    tracks: Tracks, ego_speed_mps: float, ego_decel_mps2: float, k: int = DEFAULT_K
+    tracks: Tracks, ego_speed_mps: float, ego_decel_mps2: float, k: int = DEFAULT_K,
+    no_angle_bound_rad: float = math.pi / 2,
 ) -> np.ndarray:
     """The observation vector from tracks and the ego's own sensors.
 
     Slots hold the K most threatening tracks (``threat_order``); a track
-    without azimuth has its angle fields 0 and ``angle_valid`` 0. Values are
-    clipped to the observation space's bounds (``observation_bounds``).
+    without azimuth has ``angle_valid`` 0 and, in its angle fields, the bounds
+    its radar's beam sets (module docstring): ``no_angle_bound_rad`` is that
+    beam's half-angle (default 90 deg: nothing known). Values are clipped to
+    the observation space's bounds (``observation_bounds``).
     """
+    if not 0.0 < no_angle_bound_rad <= math.pi / 2:
+        raise ValueError(f"no_angle_bound_rad must be in (0, pi/2], got {no_angle_bound_rad!r}")
+    sin_bound = math.sin(no_angle_bound_rad)
     values = [_clamp(ego_speed_mps, *EGO_BOUNDS[0]), _clamp(ego_decel_mps2, *EGO_BOUNDS[1])]
     order = threat_order(tracks)[:k] if len(tracks) else []
     if order:
@@ -158,7 +169,9 @@ def tracks_to_observation(
                            _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
                            _clamp(dtdr[i], d_lo, d_hi), 1.0)
             else:
-                values += (1.0, 1.0 if conf[i] else 0.0, r, rr, 0.0, 0.0, 0.0, 0.0, 0.0)
+                values += (1.0, 1.0 if conf[i] else 0.0, r, rr,
+                           _clamp(r * sin_bound, y_lo, y_hi), 0.0,
+                           _clamp(no_angle_bound_rad, a_lo, a_hi), 0.0, 0.0)
             values += closing_features(r, rr)
     values += _EMPTY_SLOT * (k - len(order))
     return np.array(values, dtype=np.float32)

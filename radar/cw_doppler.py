@@ -34,6 +34,7 @@ common time origin: the input of the multi-frequency range solvers.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,8 @@ from scipy.signal import windows
 from scipy.stats import gamma
 
 from radar.constants import C_MPS
+from radar.faults import Interferer
+from radar.interference import MitigationConfig, mitigate
 from radar.noise import complex_noise
 
 #: Thermal noise density kT0 at 290 K.
@@ -604,3 +607,87 @@ def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) 
         weaker = i if pw[i] < pw[i + 1] else i + 1
         keep[order[weaker]] = False
     return keep
+
+
+def cw_interference(
+    plan: ChannelPlan,
+    interferers: Sequence[Interferer],
+    link: LinkBudget,
+    fov_rad: float,
+    n_frames: int,
+    rng: np.random.Generator,
+    n_rows: int | None = None,
+) -> np.ndarray:
+    """Other cars' FMCW chirps in a time-multiplexed CW receiver: (frames, rows, N) complex128.
+
+    An interferer's chirp (``radar.Interferer``) that sweeps through a carrier
+    crosses it once per ramp, at ``t_c = ramp start + (f_j - f_start) / S``;
+    the receiver listens on carrier j only in channel j's dwells, so a crossing
+    lands in a sample only if it falls in one of that channel's dwells. The
+    dwell's integrate-and-dump sample of the IF chirp ``A exp(j pi S t^2)``
+    (the crossing, some 1 / sqrt(S) = 0.26 us long at 1.5e13 Hz/s, well inside
+    a 1-2 us dwell) is ``A / (dt sqrt(S))`` with the Fresnel phase pi / 4:
+    against the sample noise, of power kT0 F / dt, an impulse of power
+    ``P / (kT0 F S dt)``, 47 dB for a typical sensor 30 m ahead. So the model
+    is the FMCW one (``radar.interference``, after Brooker 2007) for a victim
+    of slope 0 and an integrate-and-dump filter. ``P`` is one-way Friis
+    (``Interferer.received_power_w``) through the antenna gain and half the
+    system loss; antenna y offsets add the one-way phase ``2 pi f y sin(az) / c``.
+    An interferer outside ``fov_rad`` (the beam) is not received; carriers
+    outside its sweep are never crossed. Each crossing has its own uniform
+    phase; each interferer's timing is drawn afresh per frame, and the number of
+    random draws depends only on the settings.
+    """
+    rows = plan.n_channels if n_rows is None else n_rows
+    n = plan.n_samples
+    out = np.zeros((n_frames, rows, n), np.complex128)
+    ts, dt = plan.sample_period_s, plan.dwell_s
+    t_lo = float(plan.sample_times_s[0]) - ts
+    t_hi = float(plan.sample_times_s[-1]) + ts
+    tau = plan.slot_offsets_s
+    noise_w = 10.0 ** ((KT0_DBM_PER_HZ + link.noise_figure_db - 30.0) / 10.0)  # W/Hz
+    for itf in interferers:
+        k_lo = math.floor((t_lo - itf.chirp_s) / itf.period_s) - 1
+        k_hi = math.ceil(t_hi / itf.period_s) + 1
+        ramps = np.arange(k_lo, k_hi + 1) * itf.period_s  # (K,) before the random offset
+        t0 = rng.random(n_frames) * itf.period_s
+        phases = np.exp(2j * np.pi * rng.random((n_frames, plan.n_channels, ramps.size)))
+        if abs(itf.azimuth_deg) > math.degrees(fov_rad):
+            continue
+        az = math.radians(itf.azimuth_deg)
+        for j in range(plan.n_channels):
+            f = float(plan.carrier_hz[j])
+            delay = (f - itf.f_start_hz) / itf.slope_hz_per_s
+            if not 0.0 <= delay < itf.chirp_s:
+                continue  # the sweep does not cover this carrier
+            p = itf.received_power_w(C_MPS / f, link.antenna_gain_dbi, link.system_loss_db / 2.0)
+            amp = math.sqrt(p / (noise_w * itf.slope_hz_per_s * dt))
+            steer = np.exp(1j * (math.pi / 4.0 + 2.0 * math.pi * f * float(plan.antenna_y_m[j])
+                                 * math.sin(az) / C_MPS))
+            tc = t0[:, None] + ramps[None, :] + delay  # (frames, K)
+            # The sample whose dwell holds the crossing: t_n + tau_j - dt/2 <= t_c < ... + dt/2.
+            pos = (tc - tau[j]) / ts + (n - 1) / 2.0
+            idx = np.round(pos).astype(int)
+            inside = (np.abs(pos - idx) * ts <= dt / 2.0) & (idx >= 0) & (idx < n)
+            fr, kk = np.nonzero(inside)
+            np.add.at(out, (fr, j, idx[fr, kk]), amp * steer * phases[fr, j, kk])
+    return out
+
+
+def cw_mitigation(method: str) -> MitigationConfig:
+    """The interference suppression of a CW receiver (``radar.interference.mitigate``).
+
+    A crossing is one impulse in one channel's sample (``cw_interference``),
+    so there is no pulse to cancel and no guard; each channel (carrier and
+    antenna) is a row of its own, with its own flags, filled by AR
+    interpolation (order 4) from the long clean stretches around it.
+    """
+    return MitigationConfig(method=method, guard_samples=0, ar_order=4)
+
+
+def suppress_interference(signals: np.ndarray, config: MitigationConfig) -> np.ndarray:
+    """``signals`` (batch, channels, N) with each channel's interference bursts repaired."""
+    if config.method == "off":
+        return signals
+    cleaned, _ = mitigate(signals[:, :, None, :], config)
+    return cleaned[:, :, 0, :]

@@ -73,10 +73,14 @@ from radar.cw_doppler import (
     DopplerProcessor,
     LinkBudget,
     ScattererBatch,
+    cw_interference,
+    cw_mitigation,
+    suppress_interference,
     synthesize_frames,
 )
 from radar.detections import Detections
 from radar.faults import RadarFaults
+from radar.interference import MITIGATIONS
 from radar.registry import register_radar
 from radar.same_speed import amplitudes_given_poles, max_targets, separate
 from radar.scene import Scene
@@ -108,6 +112,7 @@ class DualAntennaConfig:
     false_alarm_probability: float = 1e-6
     model_order_false_alarm: float = 1e-3
     min_component_snr_db: float = 12.0
+    interference_mitigation: str = "interpolate"
     phase_detector: str = "fft"
     counter_clock_hz: float = 1e6
 
@@ -136,6 +141,8 @@ class DualAntennaConfig:
         require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
                       lo_open=True)
         require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
+        require_choice(o, "interference_mitigation", self.interference_mitigation,
+                       MITIGATIONS)
         require_choice(o, "phase_detector", self.phase_detector, ("fft", "counter"))
         require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
         group_span = (self.n_range_frequencies - 1) * self.range_step_hz
@@ -243,6 +250,7 @@ class DualAntennaRadar(RadarFrontEnd):
         if not isinstance(cfg, DualAntennaConfig):
             raise ValueError(f"config must be a DualAntennaConfig, got {type(cfg).__name__}")
         self.config = cfg
+        self._mitigation = cw_mitigation(cfg.interference_mitigation)
         self._init_faults(faults)
         n_per, m = cfg.n_per_antenna, cfg.n_range_frequencies
         l_half = cfg.antenna_half_spacing_m
@@ -325,6 +333,16 @@ class DualAntennaRadar(RadarFrontEnd):
         ok = mutual & (d12 <= np.minimum(gate, 0.5 * span))
         return np.nonzero(ok)[0], n12[ok]
 
+    def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
+        """Other cars' FMCW chirps crossing the carriers (``radar.cw_doppler.cw_interference``).
+
+        With the defaults (carriers at 76.1 and 76.9 GHz) a typical interferer
+        sweeping 76.2-76.8 GHz crosses none of them.
+        """
+        cfg = self.config
+        return cw_interference(self.plan, self.faults.interferers, cfg.link,
+                               math.radians(cfg.fov_deg), n_frames, rng)
+
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config
         if signals.shape[1:] != (cfg.n_channels, cfg.n_samples):
@@ -332,6 +350,7 @@ class DualAntennaRadar(RadarFrontEnd):
                 f"signal frames must have shape ({cfg.n_channels}, {cfg.n_samples}) "
                 f"(channels, samples), got {signals.shape[1:]}"
             )
+        signals = suppress_interference(signals, self._mitigation)
         n_batch = signals.shape[0]
         m = cfg.n_range_frequencies
         (p1, stat1), (p2, stat2) = (

@@ -181,9 +181,12 @@ class FmcwDbfConfig:
       (D = 7 x 2 lambda); nearer, plane-wave beams do not hold and the beat is
       within a bin of DC, so nearer pairs are not reported (a very close
       object's range sidelobes are removed by the range sidelobe guard).
-    - ``interference_mitigation``: "off", or "zero" / "taper" to suppress other
-      radars' chirp bursts in the samples before the range FFT
-      (``radar.interference.mitigate``).
+    - ``interference_mitigation`` = "interpolate": other radars' chirp bursts
+      are found in the samples before the range FFT, cancelled with their
+      modelled pulse and the flagged samples filled by AR interpolation
+      (``radar.interference.mitigate``); a frame with no burst found is left
+      bit for bit as it is. "zero" / "taper" zero the flagged samples, "off"
+      does nothing.
     - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
     """
 
@@ -210,7 +213,7 @@ class FmcwDbfConfig:
     noise_figure_db: float = 14.0
     taper_sidelobe_db: float = 25.0
     pfa: float = 1e-5
-    interference_mitigation: str = "off"
+    interference_mitigation: str = "interpolate"
     group_tolerance_bins: int = 0
     edge_drop_db: float = 3.0
     group_valley_db: float = 6.0
@@ -385,8 +388,8 @@ class FmcwIntermediate:
 class FmcwDbfRadar(RadarFrontEnd):
     """Toyota's FMCW-DBF radar: grouping in beam x beat maps and pairing by angle.
 
-    ``faults`` (``radar.RadarFaults``) degrade it at signal level; with
-    ``config.interference_mitigation`` "zero" or "taper" the receiver suppresses
+    ``faults`` (``radar.RadarFaults``) degrade it at signal level; unless
+    ``config.interference_mitigation`` is "off" the receiver suppresses
     interference bursts in the samples before the range FFT.
     """
 
@@ -399,7 +402,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         if not isinstance(cfg, FmcwDbfConfig):
             raise ValueError(f"config must be an FmcwDbfConfig, got {type(cfg).__name__}")
         self.config = cfg
-        self._mitigation = MitigationConfig(method=cfg.interference_mitigation)
+        self._mitigation = MitigationConfig(
+            method=cfg.interference_mitigation,
+            pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz)
         n, k = cfg.n_samples, cfg.n_channels
         # Element positions across the aperture (wavelengths, centred, positive left).
         self._elem = (np.arange(k) - (k - 1) / 2.0) * cfg.element_spacing_wavelengths

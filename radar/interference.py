@@ -24,17 +24,50 @@ with C, S the Fresnel integrals. A slow crossing (``B^2 >> |alpha|``) passes
 unchanged with amplitude A while it is in band; a fast one is a sinc pulse
 of width about 1 / (2 B) and energy A^2 2 B / |alpha|.
 
-Mitigation (``mitigate``) is the usual receiver step: flag samples whose
-magnitude stands far above a robust (median) level of their row, on any
-channel, widen the flags by a guard, then zero the flagged samples on every
-channel (or taper into them with a short raised-cosine), which trades a little
-SNR for a clean noise floor.
+Mitigation (``mitigate``) is the usual receiver step: flag the corrupted
+samples, on any channel, widen the flags by a guard, then repair them on every
+channel. Three repairs:
+
+- ``"zero"`` (or ``"taper"``, a short raised-cosine into each gap): the flagged
+  samples are set to 0 (Fischer et al. 2015). Cheap, and the floor comes back,
+  but a zeroed gap is a multiplicative window: an interferer with a 50 us
+  period leaves a gap every 10 samples, and every strong echo is spread into
+  replicas 1/10 of the band away (ghosts at +-33 m on the default radar) and
+  sidelobes.
+- ``"interpolate"``: the flagged samples are filled from their clean
+  neighbours by least-squares autoregressive (AR) interpolation (Janssen,
+  Veldhuis and Vries, "Adaptive interpolation of discrete-time signals that
+  can be modeled as autoregressive processes", IEEE Trans. ASSP 34(2), 1986):
+  an AR model of order p is fitted to the clean stretches of the row, all
+  channels pooled (they hold the same beat frequencies) and forward and
+  backward predictions both used (the modified covariance method); the
+  missing samples are then the ones that minimise the model's prediction
+  error over the whole row, a linear least-squares problem per row, which
+  predicts each gap from both sides. This is the signal reconstruction that
+  automotive studies rank above zeroing (Bechter, Rameez and Waldschmidt,
+  "Analytical and experimental investigations on mitigation of interference in
+  a DBF MIMO radar", IEEE Trans. MTT 65(5), 2017; Toth et al., "Performance
+  comparison of mutual automotive radar interference mitigation algorithms",
+  IEEE RadarConf 2019, who use Burg's AR estimate; the covariance estimate
+  here needs no contiguous stretch longer than p + 1). Echoes are sums of a
+  few tones, which an AR model predicts well, so a strong echo passes through
+  a gap without replicas; receiver noise is not predictable, and a gap of
+  noise alone is filled with about 0, as zeroing would. When the clean
+  stretches are too short for a model, the row falls back to zeroing.
+
+Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
+median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
+the median; ``"interpolate"`` adds the same test on the third difference of
+the samples, which suppresses the strongest echoes, the near ones (low beat
+frequencies), and not the bursts, which are broadband. A row with nothing
+flagged is returned unchanged, bit for bit, so a receiver without
+interference pays for the test only.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.special import fresnel
@@ -143,7 +176,7 @@ def interference_row(
 
 # ------------------------------------------------------------------ mitigation
 
-MITIGATIONS = ("off", "zero", "taper")
+MITIGATIONS = ("off", "zero", "taper", "interpolate")
 
 
 @dataclass(frozen=True)
@@ -154,13 +187,20 @@ class MitigationConfig:
     noise alone a sample exceeds it with probability 2^-threshold, 1e-6 at 20);
     ``guard_samples`` widens each flagged run on both sides, since the filter's
     ring-down spreads a burst; ``taper_samples`` is the raised-cosine ramp into
-    and out of a zeroed run (``method="taper"``).
+    and out of a zeroed run (``method="taper"``); ``ar_order`` is the largest
+    AR model order of ``method="interpolate"`` (a row's order is lowered until
+    its clean stretches give at least ``ar_order`` clean windows of
+    ``ar_order + 1`` samples); ``pulse_bandwidth`` is the receiver's anti-alias
+    cut-off over half the sample rate (2 B / fs; None: no burst cancellation),
+    which sets the shape of a fast crossing's burst, ``sinc(2 B t)``.
     """
 
     method: str = "off"
     threshold: float = 20.0
     guard_samples: int = 1
     taper_samples: int = 3
+    ar_order: int = 2
+    pulse_bandwidth: float | None = None
 
     def __post_init__(self) -> None:
         o = "MitigationConfig"
@@ -168,15 +208,52 @@ class MitigationConfig:
         require_range(o, "threshold", self.threshold, 2.0, 1e4)
         require_int(o, "guard_samples", self.guard_samples, 0, 32)
         require_int(o, "taper_samples", self.taper_samples, 1, 32)
+        require_int(o, "ar_order", self.ar_order, 1, 32)
+        if self.pulse_bandwidth is not None:
+            require_range(o, "pulse_bandwidth", self.pulse_bandwidth, 0.0, 1.0, lo_open=True)
+
+
+def _above_median(power: np.ndarray, threshold: float) -> np.ndarray:
+    """(..., channels, M) power -> flags where it exceeds ``threshold`` x its row's median."""
+    level = np.median(power, axis=-1, keepdims=True)
+    return power > threshold * np.maximum(level, np.finfo(np.float32).tiny)
+
+
+#: Order of the difference in the burst detector.
+DETECTOR_DIFFERENCE_ORDER = 3
+
+
+def _differences_hit(signal: np.ndarray, threshold: float, order: int) -> np.ndarray:
+    """Flags (..., N): where the row's ``order``-th difference stands above its median.
+
+    A k-th difference passes a tone of normalised frequency nu with the power gain
+    (2 sin(pi nu))^(2 k): a near echo, the strongest (at 12 m its beat is 7 kHz,
+    nu = 0.035), is suppressed by 39 dB at k = 3, while a burst, spread over the
+    whole band up to the cut-off, is not. A flagged difference flags the two middle
+    samples of its stencil.
+    """
+    d = np.diff(signal, n=order, axis=-1)
+    dhit = np.any(_above_median(d.real**2 + d.imag**2, threshold), axis=-2)
+    hit = np.zeros(signal.shape[:-2] + signal.shape[-1:], bool)
+    lo = (order - 1) // 2
+    m = dhit.shape[-1]
+    hit[..., lo:lo + m] |= dhit
+    hit[..., lo + 1:lo + 1 + m] |= dhit
+    return hit
 
 
 def corrupted_samples(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
-    """Flags (..., N) of samples hit on any channel: ``signal`` is (..., channels, N)."""
+    """Flags (..., N) of samples hit on any channel: ``signal`` is (..., channels, N).
+
+    The amplitude test, and for ``method="interpolate"`` also the same test on a
+    difference of the samples (``_differences_hit``); then the guard.
+    """
     power = signal.real**2 + signal.imag**2
-    level = np.median(power, axis=-1, keepdims=True)
-    hit = np.any(power > config.threshold * np.maximum(level, np.finfo(np.float32).tiny), axis=-2)
+    hit = np.any(_above_median(power, config.threshold), axis=-2)
+    if config.method == "interpolate":
+        hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
     g = config.guard_samples
-    if g:
+    if g and hit.any():
         padded = np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(g, g)])
         n = hit.shape[-1]
         hit = np.logical_or.reduce([padded[..., i:i + n] for i in range(2 * g + 1)])
@@ -186,13 +263,29 @@ def corrupted_samples(signal: np.ndarray, config: MitigationConfig) -> np.ndarra
 def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, np.ndarray]:
     """Suppress interference bursts in ``signal`` (..., channels, N), in its own dtype.
 
-    Returns the cleaned signal (a new array; the input is untouched) and the
-    fraction of samples suppressed per row (...,), which a caller may use to
-    correct its noise floor.
+    Returns the cleaned signal and the fraction of samples repaired per row
+    (...,), which a caller may use to correct its noise floor. The input is
+    never modified; when nothing is flagged (and for ``method="off"``) the
+    input itself is returned.
     """
     if config.method == "off":
         return signal, np.zeros(signal.shape[:-2])
     hit = corrupted_samples(signal, config)
+    if not hit.any():
+        return signal, np.zeros(signal.shape[:-2])
+    if config.method == "interpolate":
+        if config.pulse_bandwidth is None:
+            return ar_interpolate(signal, hit, config.ar_order), hit.mean(axis=-1)
+        # Two passes: the echoes under the bursts bias the first fit of the bursts'
+        # amplitudes (they project onto the pulse), so the second fit is made on the
+        # samples less the echoes the first pass interpolated there.
+        core = corrupted_samples(signal, replace(config, guard_samples=0))
+        first = signal.copy()
+        cancel_bursts(first, core, config.pulse_bandwidth, fit=hit)
+        echoes = ar_interpolate(first, hit, config.ar_order)
+        out = signal.copy()
+        cancel_bursts(out, core, config.pulse_bandwidth, echoes, fit=hit)
+        return ar_interpolate(out, hit, config.ar_order), hit.mean(axis=-1)
     keep = (~hit).astype(np.float32)
     if config.method == "taper":
         # Raised-cosine ramps: the weight is the minimum over a window of the
@@ -209,3 +302,153 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
         keep = weight
     cleaned = signal * keep[..., None, :].astype(signal.real.dtype)
     return cleaned, hit.mean(axis=-1)
+
+
+def cancel_bursts(signal: np.ndarray, core: np.ndarray, pulse_bandwidth: float,
+                  echoes: np.ndarray | None = None, fit: np.ndarray | None = None) -> None:
+    """Subtract each detected burst's modelled pulse, tails included, from ``signal`` in place.
+
+    A fast crossing through the receiver's ideal low-pass is a band-limited
+    impulse, ``g sinc(2 B (t - t_c))`` (the chirp's quadratic phase across the
+    band, pi B^2 / |alpha|, is negligible), whose sinc tails reach far beyond
+    the samples the detector flags (-19 dB at 3 samples, -25 dB at 5 on the
+    default radar) and would stay in the clean stretches. Per row, each run of
+    ``core`` flags is one burst: its crossing time t_c is the best match of the
+    pulse within a sample of the run's strongest sample (summed over channels),
+    and the complex amplitudes g of all the row's bursts are one joint
+    least-squares fit, per channel; times and amplitudes are refined in turn
+    three times, each time against the row less the other bursts' model.
+    This is the reconstruct-and-cancel approach of Bechter and Waldschmidt,
+    "Automotive radar interference mitigation by reconstruction and
+    cancellation of interference component", IEEE ICMIM 2015, with the pulse
+    model of ``crossing_burst``. A fit that does not remove most of the flagged
+    samples' energy (a slow, tone-like crossing the sinc does not describe) is
+    not applied. ``signal`` is (..., channels, N), ``core`` (..., N);
+    ``echoes`` (like ``signal``), if given, is an estimate of the echoes on the
+    flagged samples, removed before the fit so that they do not bias it;
+    ``fit`` (like ``core``, default ``core``) the samples the amplitudes are fitted on.
+    """
+    n = signal.shape[-1]
+    flat = signal.reshape(-1, *signal.shape[-2:])
+    flags = core.reshape(-1, n)
+    fit_flags = flags if fit is None else fit.reshape(-1, n)
+    known = None if echoes is None else echoes.reshape(flat.shape)
+    idx = np.arange(n, dtype=float)
+    for r in np.flatnonzero(flags.any(axis=-1)):
+        x = flat[r].astype(np.complex128)
+        if known is not None:
+            x = x - known[r]
+        f, ff = flags[r], fit_flags[r]
+        power = np.sum(x.real**2 + x.imag**2, axis=0)
+        edges = np.diff(np.concatenate([[0], f.astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        peaks = np.array([a + int(np.argmax(power[a:b])) for a, b in zip(starts, stops,
+                                                                          strict=True)])
+        # Each burst's window of +-3 samples (clipped to the row: repeated edge samples
+        # are masked out of the match).
+        offs = np.arange(-3, 4)
+        wins = peaks[:, None] + offs[None, :]
+        inside = (wins >= 0) & (wins < n)
+        wins = np.clip(wins, 0, n - 1)
+        tau = peaks[:, None] + _SHIFTS[None, :]  # (bursts, shifts)
+        pulses = np.sinc(pulse_bandwidth * (wins[:, None, :] - tau[:, :, None])) * inside[:, None]
+        energy = np.sum(pulses**2, axis=2)  # (bursts, shifts)
+        own = np.arange(peaks.size)
+        g = np.zeros((peaks.size, x.shape[0]), np.complex128)
+        basis = np.zeros((n, peaks.size))
+        for _ in range(3):
+            # Each burst's time against the row less the other bursts' current model
+            # (their tails overlap), then all amplitudes jointly.
+            model = basis @ g  # (n, channels)
+            mine = basis[wins, own[:, None]][..., None] * g[:, None, :]  # (bursts, win, ch)
+            y = x.T[wins] - (model[wins] - mine)  # (bursts, win, channels)
+            proj = np.matmul(pulses.astype(np.complex128), y)  # (bursts, shifts, channels)
+            match = np.sum(proj.real**2 + proj.imag**2, axis=2) / energy
+            centres = _refined_peak(match, tau)
+            basis = np.sinc(pulse_bandwidth * (idx[:, None] - centres[None, :]))
+            bf = basis[ff]
+            gram = bf.T @ bf
+            gram += np.eye(gram.shape[0]) * (1e-9 * np.trace(gram) + 1e-30)
+            g = np.linalg.solve(gram, bf.T @ x[:, ff].T)  # (bursts, channels)
+        model = (basis @ g).T
+        before = np.sum(np.abs(x[:, ff]) ** 2)
+        after = np.sum(np.abs(x[:, ff] - model[:, ff]) ** 2)
+        if after < 0.5 * before:
+            flat[r] -= model.astype(signal.dtype)
+
+
+_SHIFTS = np.linspace(-1.0, 1.0, 41)
+
+
+def _refined_peak(match: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Per row of ``match`` (bursts, shifts): the best ``tau``, refined by a parabola."""
+    i = np.clip(np.argmax(match, axis=1), 1, match.shape[1] - 2)
+    rows = np.arange(match.shape[0])
+    a, b, c = match[rows, i - 1], match[rows, i], match[rows, i + 1]
+    den = a - 2.0 * b + c
+    step = np.where(den < 0.0, 0.5 * (a - c) / np.where(den < 0.0, den, -1.0), 0.0)
+    return tau[rows, i] + np.clip(step, -0.5, 0.5) * (_SHIFTS[1] - _SHIFTS[0])
+
+
+def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.ndarray:
+    """Fill the flagged samples of each row by least-squares AR interpolation (Janssen 1986).
+
+    ``signal`` is (..., channels, N), ``hit`` (..., N) the flags shared by the
+    channels. Only rows with a flag are touched; a copy is returned.
+    """
+    out = signal.copy()
+    flat = out.reshape(-1, *signal.shape[-2:])
+    flags = hit.reshape(-1, signal.shape[-1])
+    for r in np.flatnonzero(flags.any(axis=-1)):
+        flat[r] = _fill_row(flat[r].astype(np.complex128), flags[r], max_order).astype(
+            signal.dtype)
+    return out
+
+
+def _fill_row(x: np.ndarray, miss: np.ndarray, max_order: int) -> np.ndarray:
+    """One row (channels, N): the AR fit on its clean stretches, then the least-squares fill."""
+    k, n = x.shape
+    clean = ~miss
+    # Windows of p + 1 consecutive clean samples, for each order down from max_order.
+    run = np.zeros(n + 1, int)
+    for i in range(n):  # run[i + 1]: clean samples ending at i
+        run[i + 1] = run[i] + 1 if clean[i] else 0
+    order = 0
+    for p in range(min(max_order, n // 4), 0, -1):
+        ends = np.flatnonzero(run[1:] >= p + 1)  # window x[t - p .. t], t in ends
+        if ends.size >= p:  # 2 k p equations or more for p unknowns
+            order = p
+            break
+    if order == 0:
+        x[:, miss] = 0.0
+        return x
+    p = order
+    lag = ends[:, None] - np.arange(1, p + 1)[None, :]  # (W, p): t - 1 .. t - p
+    # Forward x[t] = sum_i c_i x[t - i]; backward conj(x[t - p]) = sum_i c_i conj(x[t - p + i]).
+    fwd_a = x[:, lag].reshape(-1, p)
+    fwd_b = x[:, ends].reshape(-1)
+    back_lag = (ends - p)[:, None] + np.arange(1, p + 1)[None, :]
+    back_a = np.conj(x[:, back_lag]).reshape(-1, p)
+    back_b = np.conj(x[:, ends - p]).reshape(-1)
+    a = np.concatenate([fwd_a, back_a])
+    b = np.concatenate([fwd_b, back_b])
+    gram = a.conj().T @ a
+    gram += np.eye(p) * (1e-9 * np.trace(gram).real / p + np.finfo(float).tiny)
+    coef = np.linalg.solve(gram, a.conj().T @ b)
+    # The prediction errors, forward e[t] = sum_i a_i x[t - i] (a_0 = 1, a_i = -c_i)
+    # and backward e'[t] = sum_i conj(a_i) x[t - p + i], t = p .. N - 1 (every
+    # sample, the row's ends included, then enters some error with weight 1), are
+    # E @ x; their energy is x^H R x with R = E^H E banded, built here band by band.
+    filt = np.concatenate([[1.0], -coef])
+    t = np.arange(p, n)
+    normal = np.zeros((n, n), np.complex128)
+    for i in range(p + 1):
+        for m in range(p + 1):
+            w = np.conj(filt[i]) * filt[m]
+            normal[t - i, t - m] += w  # forward: E[t, t - i] = a_i
+            normal[t - p + i, t - p + m] += np.conj(w)  # backward: E'[t, t - p + i] = conj(a_i)
+    lhs = normal[np.ix_(miss, miss)]
+    lhs += np.eye(lhs.shape[0]) * (1e-6 * np.trace(lhs).real / lhs.shape[0])
+    rhs = -(normal[np.ix_(miss, clean)] @ x[:, clean].T)  # (missing, channels)
+    x[:, miss] = np.linalg.solve(lhs, rhs).T
+    return x

@@ -64,10 +64,14 @@ from radar.cw_doppler import (
     DopplerProcessor,
     LinkBudget,
     ScattererBatch,
+    cw_interference,
+    cw_mitigation,
+    suppress_interference,
     synthesize_frames,
 )
 from radar.detections import Detections
 from radar.faults import RadarFaults
+from radar.interference import MITIGATIONS
 from radar.registry import register_radar
 from radar.same_speed import max_targets, separate
 from radar.scene import Scene
@@ -102,6 +106,7 @@ class MfcwConfig:
     false_alarm_probability: float = 1e-6
     model_order_false_alarm: float = 1e-3
     min_component_snr_db: float = 12.0
+    interference_mitigation: str = "interpolate"
     max_targets_per_peak: int | None = None
     mode: str = "fixed"
     variation_fraction: float = 0.3
@@ -131,6 +136,8 @@ class MfcwConfig:
         require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
                       lo_open=True)
         require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
+        require_choice(o, "interference_mitigation", self.interference_mitigation,
+                       MITIGATIONS)
         require_choice(o, "mode", self.mode, ("fixed", "adaptive"))
         require_range(o, "variation_fraction", self.variation_fraction, 0.0, 1.0, lo_open=True)
         require_choice(o, "variation_rule", self.variation_rule, ("and", "or"))
@@ -230,6 +237,7 @@ class MfcwRadar(RadarFrontEnd):
         if not isinstance(cfg, MfcwConfig):
             raise ValueError(f"config must be an MfcwConfig, got {type(cfg).__name__}")
         self.config = cfg
+        self._mitigation = cw_mitigation(cfg.interference_mitigation)
         self._init_faults(faults)
         self._processors: dict[int, DopplerProcessor] = {}
         self._slots: list[_Slot] = []
@@ -328,6 +336,18 @@ class MfcwRadar(RadarFrontEnd):
                                          n_rows=cfg.n_frequencies)
         return out
 
+    def _interference(self, n_frames: int, rng: np.random.Generator) -> np.ndarray:
+        """Other cars' FMCW chirps crossing the carriers (``radar.cw_doppler.cw_interference``)."""
+        cfg = self.config
+        modes = self.slot_n_frequencies(n_frames)
+        out = np.zeros((n_frames, cfg.n_frequencies, cfg.n_samples), np.complex128)
+        for m in np.unique(modes):
+            idx = np.nonzero(modes == m)[0]
+            out[idx] = cw_interference(self.plan(int(m)), self.faults.interferers, cfg.link,
+                                       math.radians(cfg.fov_deg), idx.size, rng,
+                                       n_rows=cfg.n_frequencies)
+        return out
+
     # -- processing ------------------------------------------------------
     def _active_rows(self, signals: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -351,6 +371,7 @@ class MfcwRadar(RadarFrontEnd):
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         n_batch = signals.shape[0]
         n_active = self._active_rows(signals)
+        signals = suppress_interference(signals, self._mitigation)
         per_frame: list[dict[str, Any]] = [dict() for _ in range(n_batch)]
         dets: list[Detections] = [Detections.empty()] * n_batch
         for m in np.unique(n_active):

@@ -61,14 +61,15 @@ def make_obs(ego_speed: float, tracks: list[dict], k: int = 4, ego_decel: float 
         dtheta_dt = (x * vy - y * vx) / (r * r)
         dtheta_dr = dtheta_dt / rr if rr != 0 else 0.0
         angle = t.get("angle_valid", True)
+        bound = t.get("beam_half_angle", math.pi / 2)  # without angle: the beam's bound
         values = {
             "present": 1.0,
             "confirmed": float(t.get("confirmed", True)),
             "range": r,
             "range_rate": rr,
-            "lateral_offset": y if angle else 0.0,
+            "lateral_offset": y if angle else r * math.sin(bound),
             "lateral_speed": vy if angle else 0.0,
-            "azimuth": math.atan2(y, x) if angle else 0.0,
+            "azimuth": math.atan2(y, x) if angle else bound,
             "dtheta_dr": dtheta_dr if angle else 0.0,
             "angle_valid": float(angle),
         }
@@ -260,11 +261,20 @@ def test_patent_rule_brakes_for_the_car_ahead_not_the_one_in_the_next_lane():
     assert c.act(obs)[0] == NO_BRAKE
 
 
-def test_patent_rule_treats_a_track_without_angle_as_in_path():
-    cfg = StoppingDistanceConfig(persistence=NOW)
-    c = StoppingDistanceController(cfg)
-    obs = make_obs(20.0, [{"x": 40.0, "y": 3.5, "vx": -20.0, "angle_valid": False}])
-    assert c.act(obs)[0] > 0
+def test_rules_do_not_claim_a_track_without_angle_in_path_beyond_its_beam():
+    # A range-only track 40 m ahead closing at 20 m/s: in danger range, but the radar
+    # cannot tell which lane it is in, so neither rule brakes for it.
+    far = {"x": 40.0, "y": 3.5, "vx": -20.0, "angle_valid": False}
+    assert StoppingDistanceController(StoppingDistanceConfig(persistence=NOW)).act(
+        make_obs(20.0, [far]))[0] == NO_BRAKE
+    assert TtcAebController(TtcAebConfig(persistence=NOW)).act(
+        make_obs(20.0, [{**far, "x": 20.0}]))[0] == NO_BRAKE
+    # With a 10 deg beam, at 6 m the whole beam (+-1.04 m) is inside the path: both brake.
+    near = {"x": 6.0, "y": 0.0, "vx": -10.0, "angle_valid": False,
+            "beam_half_angle": math.radians(10.0)}
+    assert StoppingDistanceController(StoppingDistanceConfig(persistence=NOW)).act(
+        make_obs(10.0, [near]))[0] > 0
+    assert TtcAebController(TtcAebConfig(persistence=NOW)).act(make_obs(10.0, [near]))[0] > 0
 
 
 def test_patent_rule_uses_the_moving_form_for_a_slower_lead():

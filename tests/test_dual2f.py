@@ -243,3 +243,30 @@ def test_near_field_doppler_split_between_the_antennas_still_gives_one_detection
         assert len(dets) == 1
         assert dets.range_m[0] == pytest.approx(3.0, abs=0.05)
         assert dets.azimuth_rad[0] == pytest.approx(az, abs=math.radians(0.2))
+
+
+def test_fmcw_interference_reaches_only_carriers_inside_its_sweep_and_is_repaired():
+    from radar.faults import Interferer, RadarFaults
+
+    car = Scene([Target(x=30.0, y=0.0, vx=-15.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8)])
+    # A typical sensor sweeping 76.2-76.8 GHz never crosses the 76.1 / 76.9 GHz carriers.
+    typical = DualAntennaRadar(faults=RadarFaults(interferers=(Interferer(),)))
+    assert not np.any(typical._interference(4, np.random.default_rng(3)))
+    lower = DualAntennaRadar(faults=RadarFaults(interferers=(Interferer(f_start_hz=76.0e9),)))
+    hit = np.any(lower._interference(4, np.random.default_rng(3)) != 0, axis=(0, 2))
+    assert hit.tolist() == [f < 76.6e9 for f in lower.plan.carrier_hz]
+    # One sweeping 76.0-76.6 GHz crosses the lower group; repaired, the car is still found.
+    wide = RadarFaults(interferers=(Interferer(f_start_hz=76.0e9),))
+    for mitigation in ("off", "interpolate"):
+        r = DualAntennaRadar(DualAntennaConfig(interference_mitigation=mitigation), faults=wide)
+        rng = np.random.default_rng(4)
+        found = ghosts = 0
+        for _ in range(6):
+            d = r.observe(car, rng)
+            ok = (np.abs(d.range_m - 30.0) < 1.5) & (np.abs(d.range_rate_mps + 15.0) < 0.5)
+            found += bool(ok.any())
+            ghosts += int(np.count_nonzero(~ok))
+        if mitigation == "off":
+            assert ghosts / 6 > 5.0
+        else:
+            assert found == 6 and ghosts / 6 <= 0.2, (found, ghosts)

@@ -176,7 +176,7 @@ def test_interference_raises_floor_and_mitigation_restores_it():
     n, k, rows = 128, 8, 200
     noise_power = 1.0
     window = np.hanning(n)
-    floors = {"clean": [], "hit": [], "zero": [], "taper": []}
+    floors = {"clean": [], "hit": [], "zero": [], "taper": [], "interpolate": []}
     for _ in range(rows):
         noise = (rng.standard_normal((k, n)) + 1j * rng.standard_normal((k, n))) * math.sqrt(0.5)
         burst = _victim_row(rng, amplitude=300.0, n=n)
@@ -184,19 +184,40 @@ def test_interference_raises_floor_and_mitigation_restores_it():
         hit = noise + steer[:, None] * burst[None, :]
         for key, sig in (("clean", noise), ("hit", hit)):
             floors[key].append(np.median(np.abs(np.fft.fft(sig * window, axis=-1)) ** 2))
-        for method in ("zero", "taper"):
-            cleaned, frac = mitigate(hit.astype(np.complex64), MitigationConfig(method=method))
+        for method, cfg in _MITIGATIONS.items():
+            cleaned, frac = mitigate(hit.astype(np.complex64), cfg)
             assert cleaned.dtype == np.complex64 and 0.0 < frac < 0.5
             floors[method].append(np.median(np.abs(np.fft.fft(cleaned * window, axis=-1)) ** 2))
     clean = np.mean(floors["clean"])
     raised_db = 10 * np.log10(np.mean(floors["hit"]) / clean)
     assert raised_db > 10.0  # the bursts raise the whole range floor
     # Mitigation brings the floor back to within +2 dB of the clean one (zeroing
-    # also removes the noise of the suppressed samples, so the floor can fall below).
+    # also removes the noise of the suppressed samples, so the floor can fall below);
+    # cancelling the bursts' tails and interpolating brings it within 1 dB.
     for method in ("zero", "taper"):
         back_db = 10 * np.log10(np.mean(floors[method]) / clean)
         assert -6.0 < back_db < 2.0, (method, back_db)
+    back_db = 10 * np.log10(np.mean(floors["interpolate"]) / clean)
+    assert -3.0 < back_db < 1.0, back_db  # the filled samples carry no noise: a little below
     assert noise_power == 1.0
+
+
+_MITIGATIONS = {
+    "zero": MitigationConfig(method="zero"),
+    "taper": MitigationConfig(method="taper"),
+    # the 77 kHz cut-off at 200 kHz sampling: the burst is sinc(0.77 n)
+    "interpolate": MitigationConfig(method="interpolate", pulse_bandwidth=0.77),
+}
+
+
+def test_interpolation_without_a_burst_returns_the_samples_unchanged():
+    rng = np.random.default_rng(12)
+    n, k = 128, 8
+    tone = 30.0 * np.exp(2j * np.pi * (3 / n * np.arange(n)[None, :] + 0.1 * np.arange(k)[:, None]))
+    x = (tone + (rng.standard_normal((20, k, n)) + 1j * rng.standard_normal((20, k, n)))
+         * math.sqrt(0.5)).astype(np.complex64)
+    out, frac = mitigate(x, _MITIGATIONS["interpolate"])
+    assert out is x and np.all(frac == 0)  # a strong near echo flags nothing
 
 
 def test_mitigation_leaves_clean_noise_alone():
@@ -240,13 +261,52 @@ def test_blockage_of_x_db_lowers_snr_by_x_db():
 
 def test_interferer_blinds_its_beam_and_mitigation_restores_detection():
     itf = RadarFaults(interferers=(Interferer(range_m=30.0),))
-    _, pd_off, _ = _snr_and_count(FmcwDbfRadar(faults=itf))
-    _, pd_on, n_on = _snr_and_count(
+    _, pd_off, _ = _snr_and_count(
+        FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"), faults=itf))
+    _, pd_zero, n_zero = _snr_and_count(
         FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="zero"), faults=itf))
-    _, pd_healthy, _ = _snr_and_count(FmcwDbfRadar())
+    _, pd_on, n_on = _snr_and_count(FmcwDbfRadar(faults=itf))  # the default: interpolate
+    _, pd_healthy, n_healthy = _snr_and_count(FmcwDbfRadar())
     assert pd_healthy == 1.0
     assert pd_off < 0.3  # the raised floor masks the car in the interferer's beam
-    assert pd_on > 0.8 and n_on < 3.0
+    assert pd_zero > 0.7 and n_zero < 3.0
+    assert pd_on >= 0.95 and n_on <= n_healthy + 0.2
+
+
+def test_strong_echoes_through_bursts_make_no_ghosts_once_cancelled_and_interpolated():
+    # A car in lane at 40 m and a stronger one in the next lane at 12 m, with an
+    # interferer 15 m ahead. Zeroing the bursts windows every echo periodically (a gap
+    # every 10 samples): replicas and sidelobes that pair into ghosts. Cancelling the
+    # bursts and interpolating the gaps leaves none, and the car is seen every cycle.
+    faults = RadarFaults(interferers=(Interferer(range_m=15.0),))
+    synth = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"), faults=faults)
+    rng = np.random.default_rng(14)
+    ranges = 40.0 + rng.uniform(-1.0, 1.0, 20)
+    sig = synth.synthesize([Scene([Target(r, 0.0, -20.0, 0.0, rcs_dbsm=10.0, width_m=1.8),
+                                   Target(12.0, 3.5, -20.0, 0.0, rcs_dbsm=15.0, width_m=1.8)])
+                            for r in ranges], rng)
+    out = {}
+    for method in ("zero", "interpolate"):
+        dets = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation=method)).process(sig)
+        hits = ghosts = 0
+        for d, r in zip(dets, ranges, strict=True):
+            rate_ok = np.abs(d.range_rate_mps + 20.0) < 0.5
+            car = (np.abs(d.range_m - r) < 1.5) & rate_ok
+            hits += bool(car.any())
+            ghosts += int(np.count_nonzero(~car & ~((np.abs(d.range_m - 12.5) < 1.5) & rate_ok)))
+        out[method] = (hits / len(dets), ghosts / len(dets))
+    assert out["zero"][1] >= 0.5  # the gaps' ghosts: the test can fail
+    assert out["interpolate"][0] >= 0.95 and out["interpolate"][1] <= 0.1, out
+
+
+def test_default_mitigation_costs_nothing_without_interference():
+    scenes = [Scene([Target(x=4.0 + i, y=0.3, vx=-8.0, vy=0.0, rcs_dbsm=20.0, width_m=2.0),
+                     Target(x=40.0, y=3.5, vx=-20.0, vy=0.0, rcs_dbsm=10.0)]) for i in range(6)]
+    off = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"))
+    sig = off.synthesize(scenes, np.random.default_rng(13))
+    for a, b in zip(off.process(sig), FmcwDbfRadar().process(sig), strict=True):
+        for name in ("range_m", "range_rate_mps", "azimuth_rad", "snr_db"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
 
 
 def test_interference_raises_the_map_floor_where_the_model_says():
@@ -305,8 +365,6 @@ def test_every_radar_takes_faults_and_says_what_it_cannot_model():
         d = r.observe_batch([_CAR] * 4, np.random.default_rng(0))
         assert len(d) == 4
     for cls in (MfcwRadar, DualAntennaRadar):
-        with pytest.raises(ValueError, match="does not model mutual interference"):
-            cls(faults=RadarFaults(interferers=(Interferer(),)))
         with pytest.raises(ValueError, match="per channel"):
             cls(faults=RadarFaults(blockage_db=(1.0, 2.0)))
     with pytest.raises(ValueError, match="faults must be a radar.RadarFaults"):

@@ -340,3 +340,73 @@ def test_range_is_ambiguous_beyond_c_over_2df_as_documented():
     dets = radar.observe(Scene([Target(r_unamb + 30.0, 0.0, -5.0, 0.0, 40.0)]),
                          np.random.default_rng(0))
     assert len(dets) == 1 and dets.range_m[0] == pytest.approx(30.0, abs=1.0)
+
+
+def test_range_only_tracks_reach_the_observation_with_their_beams_bound_only():
+    from env.observation import decode, tracks_to_observation
+    from radar.tracking import Tracks
+
+    n = 2
+    z = np.zeros(n)
+    tracks = Tracks(
+        id=np.arange(n), x=np.array([40.0, 5.0]), y=z, vx=np.array([-20.0, -10.0]), vy=z,
+        range_m=np.array([40.0, 5.0]), range_rate_mps=np.array([-20.0, -10.0]),
+        azimuth_rad=z, dtheta_dr=z, age=np.ones(n, int), hits=np.ones(n, int),
+        misses=np.zeros(n, int), confirmed=np.ones(n, bool), has_azimuth=np.zeros(n, bool),
+        covariance=np.zeros((n, 4, 4)))
+    beam = math.radians(MfcwConfig().fov_deg)
+    t = decode(tracks_to_observation(tracks, 20.0, 0.0, k=2, no_angle_bound_rad=beam)).tracks
+    order = np.argsort(t["range"])
+    assert np.all(t["angle_valid"] == 0.0)
+    # Not "dead ahead": |y| is only known to be within R sin(beam) (0.87 m at 5 m, 6.9 m at 40 m).
+    assert t["lateral_offset"][order] == pytest.approx([5.0 * math.sin(beam),
+                                                        40.0 * math.sin(beam)], rel=1e-5)
+    assert np.all(t["azimuth"] == pytest.approx(beam))
+    nothing_known = decode(tracks_to_observation(tracks, 20.0, 0.0, k=2)).tracks
+    assert np.all(nothing_known["lateral_offset"] == nothing_known["range"])
+    with pytest.raises(ValueError, match="no_angle_bound_rad"):
+        tracks_to_observation(tracks, 20.0, 0.0, no_angle_bound_rad=0.0)
+
+
+def test_an_fmcw_interferer_leaves_impulses_the_model_says_and_mitigation_removes_them():
+    from radar.cw_doppler import KT0_DBM_PER_HZ, cw_interference
+    from radar.faults import Interferer, RadarFaults
+
+    itf = Interferer(range_m=30.0)
+    radar = MfcwRadar(faults=RadarFaults(interferers=(itf,)))
+    cfg = radar.config
+    x = cw_interference(radar.plan(3), (itf,), cfg.link, math.radians(cfg.fov_deg), 4,
+                        np.random.default_rng(0))
+    hits = np.abs(x) > 0
+    # One crossing per ramp over the whole record, each in the one channel then listening.
+    assert hits.sum(axis=(1, 2)) == pytest.approx(radar.plan(3).record_s / itf.period_s, abs=1)
+    p = itf.received_power_w(C_MPS / cfg.carrier_hz, cfg.antenna_gain_dbi,
+                             cfg.system_loss_db / 2)
+    kt0f = 10 ** ((KT0_DBM_PER_HZ + cfg.noise_figure_db - 30) / 10)
+    expected = p / (kt0f * itf.slope_hz_per_s * cfg.dwell_s)
+    assert np.abs(x[hits]) ** 2 == pytest.approx(expected, rel=0.05)
+    # In the loop: unmitigated, the impulses flood the Doppler spectrum with false
+    # peaks; repaired (the default), the car is found every cycle and nothing else.
+    car = Scene([Target(x=30.0, y=0.0, vx=-15.0, vy=0.0, rcs_dbsm=10.0, width_m=1.8)])
+    for mitigation, min_pd, max_ghosts in (("off", 0.0, math.inf), ("interpolate", 1.0, 0.1)):
+        r = MfcwRadar(MfcwConfig(interference_mitigation=mitigation),
+                      faults=RadarFaults(interferers=(itf,)))
+        rng = np.random.default_rng(1)
+        found = ghosts = 0
+        for _ in range(8):
+            d = r.observe(car, rng)
+            ok = (np.abs(d.range_m - 30.0) < 1.5) & (np.abs(d.range_rate_mps + 15.0) < 0.5)
+            found += bool(ok.any())
+            ghosts += int(np.count_nonzero(~ok))
+        if mitigation == "off":
+            assert ghosts / 8 > 10.0
+        else:
+            assert found / 8 >= min_pd and ghosts / 8 <= max_ghosts
+
+
+def test_mitigation_leaves_a_cw_frame_without_interference_unchanged():
+    scene = Scene([Target(x=8.0, y=0.0, vx=-10.0, vy=0.0, rcs_dbsm=20.0, width_m=1.8)])
+    off = MfcwRadar(MfcwConfig(interference_mitigation="off"))
+    sig = off.synthesize([scene] * 3, np.random.default_rng(2))
+    for a, b in zip(off.process(sig), MfcwRadar().process(sig), strict=True):
+        assert np.array_equal(a.range_m, b.range_m) and np.array_equal(a.snr_db, b.snr_db)
