@@ -293,10 +293,13 @@ class MfcwRadar(RadarFrontEnd):
         at 30 m and +-17.6 m at 100 m, so the next lanes' cars are in it beyond
         about 10-20 m and nothing in a detection says which lane.
         Its tracks are range-only (``Tracks.has_azimuth`` False), and
-        ``env.observation`` marks their angle fields invalid. A brake decision on
-        them is honest as a warning or as a brake close in (where the beam
-        itself is narrower than a lane) but not as a full brake from afar: an
-        in-path test needs an angle this radar does not measure.
+        ``env.observation`` marks their angle invalid and states in the angle
+        fields only the bound the beam sets (|y| <= R sin(beam)), so the rules'
+        in-path tests hold only where the whole beam is inside the path. A brake
+        decision on them is honest as a warning or as a brake close in (within
+        6.9 m for a 1.2 m path half-width and this 10 deg beam) but not as a
+        full brake from afar: an in-path test needs an angle this radar does not
+        measure.
         """
         return MeasurementNoise(range_sigma_m=0.05, range_sigma_at_100m_m=1.7,
                                 range_rate_sigma_mps=0.05, azimuth_sigma_deg=None,
