@@ -113,7 +113,6 @@ class DualAntennaConfig:
     model_order_false_alarm: float = 1e-3
     min_component_snr_db: float = 12.0
     interference_mitigation: str = "interpolate"
-    glint_ratio_db: float | None = 6.0
     phase_detector: str = "fft"
     counter_clock_hz: float = 1e6
 
@@ -144,8 +143,6 @@ class DualAntennaConfig:
         require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
         require_choice(o, "interference_mitigation", self.interference_mitigation,
                        MITIGATIONS)
-        if self.glint_ratio_db is not None:
-            require_range(o, "glint_ratio_db", self.glint_ratio_db, 0.0, 60.0, lo_open=True)
         require_choice(o, "phase_detector", self.phase_detector, ("fft", "counter"))
         require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
         group_span = (self.n_range_frequencies - 1) * self.range_step_hz
@@ -346,25 +343,6 @@ class DualAntennaRadar(RadarFrontEnd):
         return cw_interference(self.plan, self.faults.interferers, cfg.link,
                                math.radians(cfg.fov_deg), n_frames, rng)
 
-    @staticmethod
-    def _glinting(vals: np.ndarray, limit_db: float) -> np.ndarray:
-        """Peaks (P,) whose two antennas' amplitudes differ by more than ``limit_db``.
-
-        ``vals`` (P, 2 antennas, channels): each peak's complex amplitude per
-        antenna and carrier. One scatterer returns the same amplitude to both
-        antennas (0.3 m apart); a car is many, whose sum fades differently at
-        each antenna, and in a fade the phase comparison's angle wanders far
-        outside the car (glint). Measured on a 1.8 m, 10 dBsm car parked 3.2 m
-        to the side at 10-60 m (300 cycles): 8 % of detections lay more than
-        1.5 m from its centre line and 2.3 % inside the ego's path (|y| < 1.2 m);
-        an antenna ratio above 6 dB marked 79 % of the former and 86 % of the
-        latter, and 24 % of the rest. Such a peak's angle is not measured: its
-        azimuth is NaN, and the tracker updates the track in range and range rate only.
-        """
-        power = np.mean(np.abs(vals) ** 2, axis=2)  # (P, 2)
-        ratio = 10.0 * np.log10(np.maximum(power[:, 0], 1e-30) / np.maximum(power[:, 1], 1e-30))
-        return np.abs(ratio) > limit_db
-
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config
         if signals.shape[1:] != (cfg.n_channels, cfg.n_samples):
@@ -412,8 +390,6 @@ class DualAntennaRadar(RadarFrontEnd):
         diff = np.angle(np.exp(1j * (dphi[:, 0] - dphi[:, 1])))  # wrap into (-pi, pi]
         sin_az = C_MPS * diff / (8.0 * np.pi * cfg.antenna_half_spacing_m * step[:, None])
         azimuth = np.arcsin(np.clip(sin_az, -1.0, 1.0))
-        if cfg.glint_ratio_db is not None:
-            azimuth[self._glinting(vals, cfg.glint_ratio_db)] = np.nan
         rng_m = C_MPS * psi / (4.0 * np.pi * cfg.range_step_hz)
         mean_doppler = doppler.mean(axis=1)
         rate = -mean_doppler * C_MPS / (2.0 * self.processors[0].reference_hz)

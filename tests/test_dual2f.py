@@ -270,27 +270,3 @@ def test_fmcw_interference_reaches_only_carriers_inside_its_sweep_and_is_repaire
             assert ghosts / 6 > 5.0
         else:
             assert found == 6 and ghosts / 6 <= 0.2, (found, ghosts)
-
-
-def test_glinting_returns_have_no_angle_and_a_point_target_keeps_its_own():
-    off = DualAntennaRadar(DualAntennaConfig(glint_ratio_db=None))
-    on = DualAntennaRadar()
-    rng = np.random.default_rng(5)
-    # One scatterer: both antennas see the same amplitude, the angle is always measured.
-    point = Scene([Target(x=30.0, y=2.0, vx=-15.0, vy=0.0, rcs_dbsm=10.0, width_m=0.0)])
-    for _ in range(10):
-        d = on.observe(point, rng)
-        assert len(d.range_m) and not np.any(np.isnan(d.azimuth_rad))
-    # A parked car's many scatterers fade differently at the two antennas; the
-    # returns whose angle is then marked unmeasured are the ones that glint far out.
-    ys, unmeasured = [], []
-    for _ in range(120):
-        x = rng.uniform(10.0, 60.0)
-        sig = off.synthesize(Scene([Target(x=x, y=3.2, vx=-16.7, vy=0.0, rcs_dbsm=10.0,
-                                           width_m=1.8)]), rng)
-        a, b = off.process(sig), on.process(sig)
-        ys += list(a.range_m * np.sin(a.azimuth_rad))
-        unmeasured += list(np.isnan(b.azimuth_rad))
-    err, nan = np.abs(np.array(ys) - 3.2), np.array(unmeasured)
-    assert 0.05 < nan.mean() < 0.5
-    assert np.sqrt(np.mean(err[nan] ** 2)) > 1.5 * np.sqrt(np.mean(err[~nan] ** 2))
