@@ -3,10 +3,12 @@
 ``run_benchmark(suite, controllers, radar, seeds, out_dir, n_workers, backend,
 ray_address)`` spreads the episodes over worker processes (``backend="process"``:
 multiprocessing, "spawn", one torch thread each) or Ray tasks
-(``backend="ray"``) with a tqdm progress bar and returns one record per
-episode (the fields of ``train.scoring`` plus suite, seed, radar, friction,
-scenario family and variant, speeds, the threat label, Euro NCAP-style points
-and the NeuroNCAP score). Deployable controllers get the observation only; the
+(``backend="ray"``), in batches of up to ``EPISODES_PER_BATCH`` episodes
+stepped in lockstep with one radar call per cycle (``run_batch``), with a tqdm
+progress bar, and returns one record per episode (the fields of
+``train.scoring`` plus suite, seed, radar, friction, scenario family and
+variant, speeds, the threat label, Euro NCAP-style points and the NeuroNCAP
+score). Deployable controllers get the observation only; the
 oracle alone gets the ground truth. Results are ordered by (scenario,
 controller, seed) whatever the scheduling or the backend, and every episode is
 seeded, so the output is the same for the same arguments. Three seeds by
