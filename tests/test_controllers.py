@@ -521,7 +521,8 @@ def test_learned_controller_saves_reloads_and_acts_like_the_policy(tmp_path, alg
 
     model, venv = _train_tiny(tmp_path, algo)
     assert detect_algo(tmp_path / "model.zip") == algo
-    ctrl = LearnedController.load(tmp_path, trust_pickle=True)  # an SB3 pickle: ours
+    with pytest.warns(UserWarning, match="unpickling"):  # an SB3 pickle: ours, and it says so
+        ctrl = LearnedController.load(tmp_path, trust_pickle=True)
     assert ctrl.algo == algo
     rng = np.random.default_rng(1)
     for _ in range(5):
@@ -542,14 +543,17 @@ def test_learned_controller_loads_from_the_zip_and_by_name_and_needs_statistics(
     from controller.learned import LearnedController
 
     _train_tiny(tmp_path, "ppo")
-    by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo", trust_pickle=True)
-    by_name = make_controller("learned", path=tmp_path, trust_pickle=True)
+    with pytest.warns(UserWarning, match="unpickling"):
+        by_zip = LearnedController.load(tmp_path / "model.zip", algo="ppo", trust_pickle=True)
+    with pytest.warns(UserWarning, match="unpickling"):
+        by_name = make_controller("learned", path=tmp_path, trust_pickle=True)
     obs = make_obs(20.0, [{"x": 30.0, "vx": -20.0}])
     np.testing.assert_array_equal(by_zip.act(obs), by_name.act(obs))
     (tmp_path / "vecnormalize.pkl").unlink()
-    with pytest.raises(ValueError, match="vecnormalize"):
+    with pytest.raises(ValueError, match="vecnormalize"), pytest.warns(UserWarning):
         LearnedController.load(tmp_path, trust_pickle=True)
-    raw = LearnedController.load(tmp_path, normalize=False, trust_pickle=True)
+    with pytest.warns(UserWarning, match="unpickling"):
+        raw = LearnedController.load(tmp_path, normalize=False, trust_pickle=True)
     np.testing.assert_array_equal(raw.normalize(obs), obs)
 
 
