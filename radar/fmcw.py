@@ -1037,12 +1037,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         """
         rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
         speed = -rate / np.cos(np.radians(ang_deg))
-        stat = fmcw_pairing.stationary_consistent(
+        return fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
             _STATIONARY_TOL_MPS)
-        s_frame = fmcw_pairing.stationary_speed(frame, speed, nb, _STATIONARY_BIN_MPS,
-                                                _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES)
-        return stat, s_frame
 
     def _lone_stationary_halves(self, e: EchoTable, up: np.ndarray, dn: np.ndarray,
                                 beat: np.ndarray, ang: np.ndarray, s_frame: np.ndarray,

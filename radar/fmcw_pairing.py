@@ -7,7 +7,7 @@ visiting the echoes of one (frame, interval) or one frame together:
 - ``unique_echoes``: repeats of a stronger echo (same beat and angle) dropped;
 - ``stationary_consistent``: up/down candidate pairs that fit the frame's
   stationary world (one ego speed shared by all stationary objects), and
-  ``stationary_speed`` that speed per frame;
+  that speed per frame;
 - ``lone_stationary_halves``: echoes of that world whose partner lies below
   the detection threshold in the other interval's map (confirmed there).
 """
@@ -111,11 +111,13 @@ def stationary_consistent(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps
     """Candidates whose s = -rate / cos(azimuth) (``speed``) lies within ``tol_mps`` of
     their frame's stationary speed: the mean s of the candidates near the peak of
     the frame's histogram of s (``bin_mps`` bins, summed over three), if that
-    peak has at least ``min_votes``."""
+    peak has at least ``min_votes``. Returns the flags and each frame's
+    stationary speed (NaN where the peak has fewer votes)."""
     nc = frame.size
     out = np.zeros(nc, np.bool_)
+    s_frame = np.full(nb, np.nan)
     if nc < min_votes:
-        return out
+        return out, s_frame
     nbin = int(max_mps / bin_mps) + 2
     votes = np.zeros((nb, nbin))
     sb = np.empty(nc, np.int64)
@@ -125,49 +127,6 @@ def stationary_consistent(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps
             votes[frame[c], sb[c]] += 1.0
     strong = np.zeros(nb, np.bool_)
     centre = np.zeros(nb)
-    for f in range(nb):
-        best = -1.0
-        peak = 0
-        for i in range(nbin):
-            sm = votes[f, i]
-            if i + 1 < nbin:
-                sm += votes[f, i + 1]
-            if i > 0:
-                sm += votes[f, i - 1]
-            if sm > best:
-                best, peak = sm, i
-        strong[f] = best >= min_votes
-        centre[f] = (peak + 0.5) * bin_mps
-    total = np.zeros(nb)
-    count = np.zeros(nb, np.int64)
-    for c in range(nc):
-        f = frame[c]
-        if 0 <= sb[c] < nbin and strong[f] and abs(speed[c] - centre[f]) <= 1.5 * bin_mps:
-            total[f] += speed[c]
-            count[f] += 1
-    for c in range(nc):
-        f = frame[c]
-        if 0 <= sb[c] < nbin and strong[f]:
-            out[c] = abs(speed[c] - total[f] / max(count[f], 1)) <= tol_mps
-    return out
-
-
-@njit(cache=True)
-def stationary_speed(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps: float,
-                     max_mps: float, min_votes: int) -> np.ndarray:
-    """Each frame's stationary speed (the mean s near the peak of its histogram of s,
-    as in ``stationary_consistent``), NaN where the peak has fewer than ``min_votes``."""
-    nc = frame.size
-    out = np.full(nb, np.nan)
-    nbin = int(max_mps / bin_mps) + 2
-    votes = np.zeros((nb, nbin))
-    sb = np.empty(nc, np.int64)
-    for c in range(nc):
-        sb[c] = np.int64(np.floor(speed[c] / bin_mps))
-        if 0 <= sb[c] < nbin:
-            votes[frame[c], sb[c]] += 1.0
-    centre = np.zeros(nb)
-    strong = np.zeros(nb, np.bool_)
     for f in range(nb):
         best = -1.0
         peak = 0
@@ -190,8 +149,12 @@ def stationary_speed(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps: flo
             count[f] += 1
     for f in range(nb):
         if strong[f] and count[f] > 0:
-            out[f] = total[f] / count[f]
-    return out
+            s_frame[f] = total[f] / count[f]
+    for c in range(nc):
+        f = frame[c]
+        if 0 <= sb[c] < nbin and strong[f]:
+            out[c] = abs(speed[c] - total[f] / max(count[f], 1)) <= tol_mps
+    return out, s_frame
 
 
 @njit(cache=True)
