@@ -23,7 +23,9 @@ frames where both cars are reported. Then the pairing error rate of random 3-6
 target scenes (benchmarks.fmcw_pairing) and Pd against range of the dead-ahead
 car beside the single-cell predictions of the radar equation for its RCS (a
 PNG): Swerling 0, Swerling 1 and the scene's extended-target model (half the
-RCS steady, half fluctuating: Rician, K = 0 dB).
+RCS steady, half fluctuating: Rician, K = 0 dB), and that model's Pd of a
+detection in both intervals (what pairing needs; the fluctuation is common to
+the two intervals of a cycle, the noise is not).
 """
 
 from __future__ import annotations
@@ -155,13 +157,25 @@ def pairing_error_rate(radar: FmcwDbfRadar, n_scenes: int) -> float:
 def swerling_pd(radar: FmcwDbfRadar, ranges: np.ndarray, rcs_dbsm: float) -> dict[str, np.ndarray]:
     """Single-cell Pd at the radar equation's SNR: Swerling 0 (steady), Swerling 1
     (exponential power) and the scene's extended-target model (a steady dominant
-    part of ``DOMINANT_RCS_FRACTION`` plus a complex Gaussian rest: Rician)."""
+    part of ``DOMINANT_RCS_FRACTION`` plus a complex Gaussian rest: Rician); and
+    for that model the Pd of a detection in both intervals of a cycle, which
+    pairing needs (``rician_both``: one fluctuation draw per cycle, independent
+    noise per interval)."""
     snr = 10.0 ** (np.asarray(radar.point_target_snr_db(ranges, rcs_dbsm)) / 10.0)
     thr = radar.threshold  # -ln(pfa), in units of the cell noise power
     dom, diffuse = snr * DOMINANT_RCS_FRACTION, snr * (1.0 - DOMINANT_RCS_FRACTION)
+    # Both intervals: the target's fluctuation is drawn once per cycle (common to the up
+    # and down interval), the noise independently; a detection needs both cells over the
+    # threshold: E[Pd(s)^2] over the Rician signal power s (Monte Carlo, fixed seed).
+    draw = np.random.default_rng(0)
+    z = draw.standard_normal((2, 20000))
+    amp = (np.sqrt(dom)[:, None]
+           + np.sqrt(diffuse / 2.0)[:, None] * (z[0] + 1j * z[1])[None, :])
+    per_cell = stats.ncx2.sf(2.0 * thr, 2, 2.0 * np.abs(amp) ** 2)
     return {"swerling0": stats.ncx2.sf(2.0 * thr, 2, 2.0 * snr),
             "swerling1": np.exp(-thr / (1.0 + snr)),
-            "rician": stats.ncx2.sf(2.0 * thr / (1.0 + diffuse), 2, 2.0 * dom / (1.0 + diffuse))}
+            "rician": stats.ncx2.sf(2.0 * thr / (1.0 + diffuse), 2, 2.0 * dom / (1.0 + diffuse)),
+            "rician_both": np.mean(per_cell**2, axis=1)}
 
 
 def _plot(ranges, pd, pred, path: Path) -> None:
@@ -173,6 +187,7 @@ def _plot(ranges, pd, pred, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ranges, pd, "o-", label="measured (car dead ahead, 10 dBsm, 1.8 m)")
     ax.plot(ranges, pred["rician"], "-", label="model: dominant + diffuse (Rician K=0 dB)")
+    ax.plot(ranges, pred["rician_both"], "-.", label="model, detected in both intervals")
     ax.plot(ranges, pred["swerling1"], "--", label="Swerling 1, radar equation")
     ax.plot(ranges, pred["swerling0"], ":", label="Swerling 0 (steady), radar equation")
     ax.set_xlabel("range (m)")
@@ -228,8 +243,10 @@ def run(quick: bool = False) -> dict:
     pd = np.array([results["dead ahead"][r]["pd"] for r in near])
     pred = swerling_pd(radar, ranges, 10.0)
     _plot(ranges, pd, pred, OUT_DIR / "radar_traffic_pd.png")
+    # Measured Pd, the single-cell model's and the both-intervals model's, from 60 m.
     summary["dead_ahead_pd_vs_model"] = {
-        int(r): [float(p), float(q)] for r, p, q in zip(near, pd, pred["rician"], strict=True)
+        int(r): [float(p), float(q), float(b)]
+        for r, p, q, b in zip(near, pd, pred["rician"], pred["rician_both"], strict=True)
         if r >= 60.0}
     for key, val in summary.items():
         print(f"{key}: {val}")
