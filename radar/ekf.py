@@ -259,6 +259,25 @@ def predict_all(
 
 
 @njit(cache=True)
+def _add_manoeuvre_noise(
+    i: int, dq: np.ndarray, lat: np.ndarray, jac: np.ndarray, dman: np.ndarray,
+    p: np.ndarray, k: np.ndarray, si: np.ndarray, dqm: np.ndarray, k_sinv: np.ndarray,
+) -> None:
+    """Track ``i``'s manoeuvre process noise dQ added in place to P, to the gain
+    numerator K = P H^T (+ dQ H^T) and to the innovation covariance S (+ D)."""
+    _q_matrix(dq, lat[i], dqm)
+    _matmul_bt(dqm, jac[i], k_sinv)
+    for a in range(4):
+        for b in range(4):
+            p[i, a, b] += dqm[a, b]
+        for b in range(3):
+            k[a, b] += k_sinv[a, b]
+    for a in range(3):
+        for b in range(3):
+            si[a, b] += dman[i, a, b]
+
+
+@njit(cache=True)
 def update_one(
     i: int, z: np.ndarray, use3: bool, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
     nis: np.ndarray, dq: np.ndarray, nis_smoothing: float, nis_threshold: float,
@@ -290,16 +309,7 @@ def update_one(
         for b in range(3):
             k[a, b] = pht[i, a, b]
     if level > nis_threshold:
-        _q_matrix(dq, lat[i], dqm)
-        _matmul_bt(dqm, jac[i], k_sinv)
-        for a in range(4):
-            for b in range(4):
-                p[i, a, b] += dqm[a, b]
-            for b in range(3):
-                k[a, b] += k_sinv[a, b]
-        for a in range(3):
-            for b in range(3):
-                si[a, b] += dman[i, a, b]
+        _add_manoeuvre_noise(i, dq, lat, jac, dman, p, k, si, dqm, k_sinv)
         inverse_sym(si, m, sinv)
         _matvec(sinv, e, w)
     if not use3:

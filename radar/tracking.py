@@ -692,20 +692,12 @@ def _birth(
 
 
 @njit(cache=True)
-def _merge(
+def _merge_candidates(
     n: int, lateral_m: float, range_m: float, range_rate_mps: float,
-    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
-    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
-) -> int:
-    """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
-
-    Candidates: tracks with azimuth within ``range_m``, ``range_rate_mps`` and
-    ``lateral_m`` of each other; pairs are merged oldest first, each track at
-    most once per cycle. The merged estimate matches the two tracks' mean and
-    spread (equal weights): x = (x1 + x2) / 2, P = (P1 + P2) / 2 + d d^T / 4,
-    d = x1 - x2. Compacts the table; returns the new n.
-    """
+    x: np.ndarray, ids: np.ndarray, born: np.ndarray, has_az: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Pairs (older, younger) of tracks with azimuth within ``range_m``,
+    ``range_rate_mps`` and ``lateral_m`` of each other; returns (pa, pb, count)."""
     rr = np.empty(n)
     rad = np.full(n, math.inf)
     for i in range(n):
@@ -731,6 +723,40 @@ def _merge(
                 older = born[i] < born[j] or (born[i] == born[j] and ids[i] < ids[j])
                 pa[k], pb[k] = (i, j) if older else (j, i)
                 k += 1
+    return pa, pb, k
+
+
+@njit(cache=True)
+def _merge_pair(a: int, b: int, x: np.ndarray, p: np.ndarray, hits: np.ndarray,
+                misses: np.ndarray, confirmed: np.ndarray) -> None:
+    """Track ``b`` merged into track ``a`` in place: x = (x1 + x2) / 2,
+    P = (P1 + P2) / 2 + d d^T / 4 with d = x1 - x2 (the pair's mean and spread)."""
+    d = np.empty(4)
+    for r in range(4):
+        d[r] = x[a, r] - x[b, r]
+        x[a, r] = 0.5 * (x[a, r] + x[b, r])
+    for r in range(4):
+        for c in range(4):
+            p[a, r, c] = 0.5 * (p[a, r, c] + p[b, r, c]) + 0.25 * d[r] * d[c]
+    hits[a] = max(hits[a], hits[b])
+    misses[a] = min(misses[a], misses[b])
+    confirmed[a] = confirmed[a] or confirmed[b]
+
+
+@njit(cache=True)
+def _merge(
+    n: int, lateral_m: float, range_m: float, range_rate_mps: float,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+) -> int:
+    """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
+
+    Candidates come from ``_merge_candidates``; pairs are merged oldest first,
+    each track at most once per cycle, with equal weights (``_merge_pair``).
+    Compacts the table; returns the new n.
+    """
+    pa, pb, k = _merge_candidates(n, lateral_m, range_m, range_rate_mps, x, ids, born, has_az)
     if k == 0:
         return n
     key = np.empty(k, np.int64)
@@ -741,16 +767,7 @@ def _merge(
         a, b = pa[u], pb[u]
         if gone[a] or gone[b]:
             continue
-        d = np.empty(4)
-        for r in range(4):
-            d[r] = x[a, r] - x[b, r]
-            x[a, r] = 0.5 * (x[a, r] + x[b, r])
-        for r in range(4):
-            for c in range(4):
-                p[a, r, c] = 0.5 * (p[a, r, c] + p[b, r, c]) + 0.25 * d[r] * d[c]
-        hits[a] = max(hits[a], hits[b])
-        misses[a] = min(misses[a], misses[b])
-        confirmed[a] = confirmed[a] or confirmed[b]
+        _merge_pair(a, b, x, p, hits, misses, confirmed)
         gone[b] = True
     return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
 
