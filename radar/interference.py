@@ -59,7 +59,8 @@ Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
 median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
 the median; ``"interpolate"`` adds the same test on the third difference of
 the samples, which suppresses the strongest echoes, the near ones (low beat
-frequencies), and not the bursts, which are broadband. A row with nothing
+frequencies), and not the bursts, which are broadband, per channel and summed
+over the channels (``_differences_hit``). A row with nothing
 flagged is returned unchanged, bit for bit, so a receiver without
 interference pays for the test only.
 """
@@ -71,6 +72,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.special import fresnel
+from scipy.stats import chi2
 
 from radar.validation import require_choice, require_int, require_range
 
@@ -219,6 +221,8 @@ def _above_median(power: np.ndarray, threshold: float) -> np.ndarray:
     return power > threshold * np.maximum(level, np.finfo(np.float32).tiny)
 
 
+#: False-alarm probability per sample of the detector's channel-summed test.
+SUMMED_PFA = 1e-6
 #: Order of the difference in the burst detector.
 DETECTOR_DIFFERENCE_ORDER = 3
 
@@ -229,11 +233,23 @@ def _differences_hit(signal: np.ndarray, threshold: float, order: int) -> np.nda
     A k-th difference passes a tone of normalised frequency nu with the power gain
     (2 sin(pi nu))^(2 k): a near echo, the strongest (at 12 m its beat is 7 kHz,
     nu = 0.035), is suppressed by 39 dB at k = 3, while a burst, spread over the
-    whole band up to the cut-off, is not. A flagged difference flags the two middle
-    samples of its stencil.
+    whole band up to the cut-off, is not. Besides the per-channel test, the power
+    summed over the channels is tested against its own median at the threshold
+    that gives ``SUMMED_PFA`` for noise (chi-square with 2 K degrees of freedom:
+    3.8 x the median for 8 channels, against 20 x for one): a burst reaches every
+    channel, so this finds the bursts under a strong near echo whose tails set
+    the per-channel median (a 15 dBsm car at 8-20 m with an interferer 30 m
+    ahead: found in 77 % of cycles, 13 % without it). A flagged difference flags
+    the two middle samples of its stencil.
     """
     d = np.diff(signal, n=order, axis=-1)
-    dhit = np.any(_above_median(d.real**2 + d.imag**2, threshold), axis=-2)
+    power = d.real**2 + d.imag**2
+    dhit = np.any(_above_median(power, threshold), axis=-2)
+    if signal.shape[-2] > 1:
+        k = signal.shape[-2]
+        summed = np.sum(power, axis=-2, keepdims=True)
+        limit = float(chi2.isf(SUMMED_PFA, 2 * k) / chi2.median(2 * k))
+        dhit |= _above_median(summed, limit)[..., 0, :]
     hit = np.zeros(signal.shape[:-2] + signal.shape[-1:], bool)
     lo = (order - 1) // 2
     m = dhit.shape[-1]
