@@ -86,6 +86,8 @@ class _NullRadar(RadarFrontEnd):
     def cycle_time_s(self) -> float:
         return 1e-3
 
+    half_field_of_view_rad = 0.17
+
     def _synthesize_batch(self, scenes, rng):
         return np.zeros((len(scenes), 1), np.complex64)
 

@@ -451,7 +451,8 @@ class RadarBrakeEnv(gym.Env):
         """The observation: the ego's own speed and deceleration and the K most
         threatening tracks (env/observation.py)."""
         return tracks_to_observation(tracks, self._ego.speed_mps, self._ego.decel_mps2,
-                                     self.k_tracks)
+                                     self.k_tracks,
+                                     no_angle_bound_rad=self.radar.half_field_of_view_rad)
 
     def _is_terminated(self) -> bool:
         """Contact, standstill, or (CCRm) the ego slower than its lead."""

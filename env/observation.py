@@ -147,8 +147,10 @@ def tracks_to_observation(
     Slots hold the K most threatening tracks (``threat_order``); a track
     without azimuth has ``angle_valid`` 0 and, in its angle fields, the bounds
     its radar's beam sets (module docstring): ``no_angle_bound_rad`` is that
-    beam's half-angle (default 90 deg: nothing known). Values are clipped to
-    the observation space's bounds (``observation_bounds``).
+    beam's half-angle (default 90 deg: nothing known). The beam bounds only a
+    track detected this cycle: one that coasts (missed this cycle) may have
+    left the beam sideways, so it gets 90 deg. Values are clipped to the
+    observation space's bounds (``observation_bounds``).
     """
     if not 0.0 < no_angle_bound_rad <= math.pi / 2:
         raise ValueError(f"no_angle_bound_rad must be in (0, pi/2], got {no_angle_bound_rad!r}")
@@ -159,6 +161,7 @@ def tracks_to_observation(
         cols = (tracks.confirmed, tracks.range_m, tracks.range_rate_mps, tracks.y, tracks.vy,
                 tracks.azimuth_rad, tracks.dtheta_dr, tracks.has_azimuth)
         conf, rng, rate, y, vy, az, dtdr, has_az = (c.tolist() for c in cols)
+        coasting = (tracks.misses > 0).tolist()
         (r_lo, r_hi), (rr_lo, rr_hi), (y_lo, y_hi), (vy_lo, vy_hi), (a_lo, a_hi), (d_lo, d_hi) = (
             TRACK_BOUNDS[name] for name in ("range", "range_rate", "lateral_offset",
                                              "lateral_speed", "azimuth", "dtheta_dr"))
@@ -169,9 +172,11 @@ def tracks_to_observation(
                            _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
                            _clamp(dtdr[i], d_lo, d_hi), 1.0)
             else:
+                bound, sin_b = (math.pi / 2, 1.0) if coasting[i] else (no_angle_bound_rad,
+                                                                       sin_bound)
                 values += (1.0, 1.0 if conf[i] else 0.0, r, rr,
-                           _clamp(r * sin_bound, y_lo, y_hi), 0.0,
-                           _clamp(no_angle_bound_rad, a_lo, a_hi), 0.0, 0.0)
+                           _clamp(r * sin_b, y_lo, y_hi), 0.0,
+                           _clamp(bound, a_lo, a_hi), 0.0, 0.0)
             values += closing_features(r, rr)
     values += _EMPTY_SLOT * (k - len(order))
     return np.array(values, dtype=np.float32)

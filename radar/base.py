@@ -83,6 +83,12 @@ class RadarFrontEnd(ABC):
     def cycle_time_s(self) -> float:
         """Air time of one radar cycle (the measurement's duration)."""
 
+    @property
+    @abstractmethod
+    def half_field_of_view_rad(self) -> float:
+        """Half-angle of the beam: where a detection can come from. For a detection
+        without a measured azimuth it is all the radar says about the direction."""
+
     @abstractmethod
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         """Raw complex64 signals of shape (batch, *frame_shape)."""

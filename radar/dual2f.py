@@ -270,6 +270,10 @@ class DualAntennaRadar(RadarFrontEnd):
         return self.config.cycle_time_s
 
     @property
+    def half_field_of_view_rad(self) -> float:
+        return math.radians(self.config.fov_deg)
+
+    @property
     def sample_noise_power(self) -> float:
         """The samples are in units of the receiver noise rms (``radar.cw_doppler``)."""
         return 1.0

@@ -518,6 +518,10 @@ class FmcwDbfRadar(RadarFrontEnd):
     def cycle_time_s(self) -> float:
         return 2.0 * self.config.interval_s
 
+    @property
+    def half_field_of_view_rad(self) -> float:
+        return math.radians(self.config.fov_half_angle_deg)
+
     def standard_distribution(self, beam_u: np.ndarray, echo_u: float) -> np.ndarray:
         """Normalised beam-power response to a single echo at sin(angle) ``echo_u``."""
         return np.interp(np.asarray(beam_u) - echo_u, self._std_du, self._std_resp)

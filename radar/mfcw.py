@@ -268,6 +268,10 @@ class MfcwRadar(RadarFrontEnd):
         """Air time of the next cycle (slot 0): n_active x n_samples x dwell."""
         return self.config.cycle_time_s(self.current_n_frequencies)
 
+    @property
+    def half_field_of_view_rad(self) -> float:
+        return math.radians(self.config.fov_deg)
+
     def reset(self) -> None:
         super().reset()
         self._slots = []

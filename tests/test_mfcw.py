@@ -410,3 +410,46 @@ def test_mitigation_leaves_a_cw_frame_without_interference_unchanged():
     sig = off.synthesize([scene] * 3, np.random.default_rng(2))
     for a, b in zip(off.process(sig), MfcwRadar().process(sig), strict=True):
         assert np.array_equal(a.range_m, b.range_m) and np.array_equal(a.snr_db, b.snr_db)
+
+
+def test_the_env_encodes_a_range_only_track_with_its_radars_beam_bound():
+    """The MFCW radar's beam (fov_deg) reaches the observation: a range-only track's
+    azimuth field is the beam's half-angle, not the encoder's 90 deg default."""
+    import gymnasium as gym
+
+    from env.observation import decode
+
+    env = gym.make("env:RadarBrake-v0", scenario="CCRs_30kph_100pct", radar="mfcw").unwrapped
+    env.reset(seed=0)
+    beam = env.radar.half_field_of_view_rad
+    assert beam == pytest.approx(math.radians(env.radar.config.fov_deg))
+    azimuths = []
+    for _ in range(40):
+        obs, *_ = env.step(np.zeros(1, np.float32))
+        t = decode(obs).tracks
+        live = t["present"] > 0.5
+        assert np.all(t["angle_valid"][live] == 0.0)
+        azimuths += list(t["azimuth"][live])
+    assert azimuths, "no track in 2 s of CCRs 30 km/h"
+    assert azimuths == pytest.approx([beam] * len(azimuths), rel=1e-5)
+
+
+def test_a_coasting_range_only_track_is_not_bounded_by_the_beam():
+    """Only a detection this cycle lies inside the beam; a track that missed this cycle
+    may have left it sideways (a car passed in the next lane), so nothing is known."""
+    from env.observation import decode, tracks_to_observation
+    from radar.tracking import Tracks
+
+    n = 2
+    z = np.zeros(n)
+    tracks = Tracks(
+        id=np.arange(n), x=np.array([5.0, 6.0]), y=z, vx=np.array([-20.0, -20.0]), vy=z,
+        range_m=np.array([5.0, 6.0]), range_rate_mps=np.array([-20.0, -20.0]),
+        azimuth_rad=z, dtheta_dr=z, age=np.full(n, 5), hits=np.full(n, 5),
+        misses=np.array([0, 1]), confirmed=np.ones(n, bool), has_azimuth=np.zeros(n, bool),
+        covariance=np.zeros((n, 4, 4)))
+    beam = math.radians(MfcwConfig().fov_deg)
+    t = decode(tracks_to_observation(tracks, 20.0, 0.0, k=2, no_angle_bound_rad=beam)).tracks
+    by_range = dict(zip(t["range"].round(3), t["azimuth"], strict=True))
+    assert by_range[5.0] == pytest.approx(beam)  # detected now: within the beam
+    assert by_range[6.0] == pytest.approx(math.pi / 2)  # coasting: anywhere

@@ -23,6 +23,8 @@ class ScriptedRadar(RadarFrontEnd):
     def cycle_time_s(self) -> float:
         return 0.05
 
+    half_field_of_view_rad = 0.17
+
     def _synthesize_batch(self, scenes: Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         return np.zeros((len(scenes), 4), np.complex64)
 
