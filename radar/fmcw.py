@@ -460,6 +460,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
+        self._window_energy = float(np.sum(self._window**2))
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -773,59 +774,42 @@ class FmcwDbfRadar(RadarFrontEnd):
     def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
 
-        The maximum-likelihood fit of each group (and the beats of each split's
-        echoes) is compiled (radar.fmcw_kernels), group by group on the raw
-        K x N samples of its (frame, interval); the tests on its results are
-        array operations over the batch's groups.
+        The maximum-likelihood fit of each group with its split test (and the
+        beats of each split's echoes) is compiled (radar.fmcw_kernels.fit_groups),
+        group by group on the raw K x N samples of its (frame, interval).
         """
         cfg = self.config
         ng = g.n
-        g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
-        g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
-        live = np.nonzero(~g.sidelobe)[0]
         nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
-        gf, gi, gm = g.frame[live], g.interval[live], g.bin[live]
-        lp = np.log(np.maximum(g.lp_bins[live], 1e-30))
-        dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
-        nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
-        u = np.sin(np.radians(g.angle0_deg[live]))
         x = signals.reshape(nb * 2, k, n)
-        fi = gf * 2 + gi
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
-        nu, u, amp2, resid, total, yh = fmcw_kernels.refine_groups(
-            x, fi, nu, u, self._elem, self._time, self._window, t_step, u_step)
-        snr = amp2 * self.processing_gain / self.noise_power
-        s2 = self.noise_power * np.sum(self._window**2)
+        s2 = self.noise_power * self._window_energy
         # A single echo must leave a significant residual (noise test), and
         # optionally a set part of the snapshot: an extended target (a car's
-        # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
-        misfit = (resid / s2 > self._res_threshold) & (
-            resid > cfg.split_min_residual_fraction * total)
-        wide = g.width_deg[live] > cfg.max_group_width_deg
-        # A group narrower than half a beam that one echo does not explain is a noise
-        # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
-        # weak real echo is narrow too (its flanks under the threshold) but fits.
-        fragment = misfit & ~wide & (
-            g.width_deg[live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
-        suspect = (misfit | wide) & ~fragment
-        g_nu[live], g_u[live], g_snr[live] = nu, u, snr
-
-        # The refined (rectangular) estimate of a single echo cannot be much above
-        # the group's (Hann) map peak; when it is, the group is a noise peak and the
+        # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %. A group
+        # narrower than half a beam that one echo does not explain is a noise or
+        # sidelobe fragment (a valley cut it off): it has no echo of its own. A weak
+        # real echo is narrow too (its flanks under the threshold) but fits. The
+        # refined (rectangular) estimate of a single echo cannot be much above the
+        # group's (Hann) map peak; when it is, the group is a noise peak and the
         # estimate the slow sinc leakage of a far stronger echo in another bin.
-        leak = snr > g.level[live] * _MAX_REFINED_OVER_MAP
-        keep = ~suspect & ~leak & ~fragment
-        parts = [(live[keep], nu[keep], u[keep], snr[keep], g.width_deg[live][keep],
-                  np.zeros(keep.sum(), bool))]
-        sus = np.nonzero(suspect)[0]
-        if sus.size:
-            gg = live[sus]
-            y_all = np.zeros((ng, k), np.complex128)
-            y_all[live] = yh
+        g_nu, g_u, g_snr, status, y_all = fmcw_kernels.fit_groups(
+            x, g.frame, g.interval, g.bin, g.lp_bins, g.angle0_deg, g.width_deg, g.level,
+            g.sidelobe, self.beat_hz, cfg.bin_hz, cfg.sample_rate_hz, self._elem, self._time,
+            self._window, t_step, u_step, self.processing_gain, self.noise_power, s2,
+            self._res_threshold, cfg.split_min_residual_fraction, cfg.max_group_width_deg,
+            _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg, _MAX_REFINED_OVER_MAP)
+        g_split, g_sub = np.zeros(ng, bool), np.full(ng, np.nan)
+        single = np.nonzero(status == fmcw_kernels.GROUP_SINGLE)[0]
+        parts = [(single, g_nu[single], g_u[single], g_snr[single], g.width_deg[single],
+                  np.zeros(single.size, bool))]
+        gg = np.nonzero(status == fmcw_kernels.GROUP_SUSPECT)[0]
+        if gg.size:
+            nu_sus, fi_sus = g_nu[gg], g.frame[gg] * 2 + g.interval[gg]
             n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
                 gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
-                g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
+                g.wide_right_deg, g.width_deg, g.profile, g_u, y_all[gg], self._elem,
                 self.beam_angles_deg, self._std_rows,
                 _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
                 _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
@@ -840,10 +824,10 @@ class FmcwDbfRadar(RadarFrontEnd):
             take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
             q_of = np.nonzero(take)[0]
             # Each echo of a split gets its own beat (its own range and rate).
-            src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
+            src_nu = np.repeat(nu_sus[:, None], 2, axis=1)
             if np.any(two):
                 src_nu[two] = fmcw_kernels.split_beats(
-                    x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
+                    x, fi_sus[two], src_u[two], nu_sus[two], self._elem, self._time,
                     _SPLIT_BEAT_GRID_BINS, t_step)
                 # Echoes of different beats: both beats and angles jointly (RELAX), so
                 # that neither keeps a share of the other's (at one beat, the nulled beams
@@ -852,13 +836,13 @@ class FmcwDbfRadar(RadarFrontEnd):
                                            * cfg.n_samples > _SPLIT_RELAX_MIN_BINS]
                 if apart.size:
                     src_nu[apart], src_u[apart], amp2_two = fmcw_kernels.relax_pairs(
-                        x, fi[sus][apart], src_nu[apart], src_u[apart], self._elem,
+                        x, fi_sus[apart], src_nu[apart], src_u[apart], self._elem,
                         self._time, t_step, u_step, _SPLIT_RELAX_ITERATIONS)
                     src_snr[apart] = amp2_two * self.processing_gain / self.noise_power
                 # An echo whose own beat lies more than a bin from its group's is the
                 # leak of another bin's echo (which that bin's group reports): not this
                 # group's.
-                off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
+                off = np.abs(src_nu - nu_sus[:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
                 take &= ~(off & two[:, None])
                 q_of = np.nonzero(take)[0]
             parts.append((gg[q_of], src_nu[take], src_u[take], src_snr[take],

@@ -307,3 +307,78 @@ def _beam(xs: np.ndarray, elem: np.ndarray, u: float, ca64: np.ndarray, sa: np.n
     zi = np.dot(ca64, xs)
     for t in range(out.size):
         out[t] = zi[t]
+
+
+#: Status of a group after its single-echo fit (``fit_groups``).
+GROUP_SIDELOBE, GROUP_SINGLE, GROUP_SUSPECT, GROUP_DROPPED = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def fit_groups(x: np.ndarray, frame: np.ndarray, interval: np.ndarray, beat_bin: np.ndarray,
+               lp_bins: np.ndarray, angle0_deg: np.ndarray, width_deg: np.ndarray,
+               level: np.ndarray, sidelobe: np.ndarray, beat_hz: np.ndarray, bin_hz: float,
+               sample_rate_hz: float, elem: np.ndarray, time: np.ndarray,
+               window: np.ndarray, t_step: float, u_step: float, processing_gain: float,
+               noise_power: float, s2: float, res_threshold: float, min_residual_fraction: float,
+               max_width_deg: float, min_split_width_deg: float, max_refined_over_map: float):
+    """Single-echo fit of every group that is not a sidelobe, and the split test on it.
+
+    The start is the map peak: the beat interpolated by a parabola through the
+    log powers at bins -1, 0, +1 (``lp_bins``, float32 as in the map), the
+    angle ``angle0_deg``; then ``refine_groups``. A group fails the single
+    echo when its residual is significant (noise test, ``res_threshold`` in
+    units of ``s2``) and at least ``min_residual_fraction`` of its snapshot's
+    power, or it is wider than ``max_width_deg``; a misfit narrower than
+    ``min_split_width_deg`` is a fragment (dropped), and a single echo
+    refined above its map peak times ``max_refined_over_map`` is leakage
+    (dropped). Returns nu, u, snr (NaN for sidelobes), the status per group
+    (GROUP_*), and the Hann-weighted snapshot (G, K) (zero for sidelobes).
+    """
+    ng = frame.size
+    k = x.shape[1]
+    live = np.empty(ng, np.int64)
+    n_live = 0
+    for q in range(ng):
+        if not sidelobe[q]:
+            live[n_live] = q
+            n_live += 1
+    live = live[:n_live]
+    fi = np.empty(n_live, np.int64)
+    nu0 = np.empty(n_live)
+    u0 = np.empty(n_live)
+    tiny = np.float32(1e-30)
+    for p in range(n_live):
+        q = live[p]
+        fi[p] = frame[q] * 2 + interval[q]
+        a = np.log(max(lp_bins[q, 0], tiny))
+        b = np.log(max(lp_bins[q, 1], tiny))
+        c = np.log(max(lp_bins[q, 2], tiny))
+        den = a - np.float32(2.0) * b + c
+        off = np.float32(0.0)
+        if den < 0.0:
+            off = np.float32(0.5) * (a - c) / den
+            off = min(max(off, np.float32(-0.5)), np.float32(0.5))
+        nu0[p] = (beat_hz[beat_bin[q]] + off * np.float32(bin_hz)) / sample_rate_hz
+        u0[p] = np.sin(np.radians(angle0_deg[q]))
+    nu, u, amp2, resid, total, yh = refine_groups(x, fi, nu0, u0, elem, time, window,
+                                                  t_step, u_step)
+    g_nu = np.full(ng, np.nan)
+    g_u = np.full(ng, np.nan)
+    g_snr = np.full(ng, np.nan)
+    status = np.zeros(ng, np.int64)
+    y_all = np.zeros((ng, k), np.complex128)
+    for p in range(n_live):
+        q = live[p]
+        snr = amp2[p] * processing_gain / noise_power
+        misfit = resid[p] / s2 > res_threshold and resid[p] > min_residual_fraction * total[p]
+        wide = width_deg[q] > max_width_deg
+        fragment = misfit and not wide and width_deg[q] < min_split_width_deg
+        if (misfit or wide) and not fragment:
+            status[q] = GROUP_SUSPECT
+        elif fragment or snr > level[q] * np.float32(max_refined_over_map):
+            status[q] = GROUP_DROPPED
+        else:
+            status[q] = GROUP_SINGLE
+        g_nu[q], g_u[q], g_snr[q] = nu[p], u[p], snr
+        y_all[q] = yh[p]
+    return g_nu, g_u, g_snr, status, y_all

@@ -316,6 +316,33 @@ def test_compiled_refinement_finds_a_noise_free_tone_exactly():
     assert yh.shape == (1, k)
 
 
+def test_compiled_group_fit_sorts_groups_by_the_single_echo_test():
+    # Three groups on one noise-free tone: a sidelobe (skipped: NaN, zero snapshot), a
+    # narrow one that the single echo explains (kept, beat and angle exact), and the same
+    # one wider than max_group_width_deg (split suspect); a fourth whose map peak is far
+    # below its refined power is leakage (dropped).
+    cfg, n, k = RADAR.config, RADAR.config.n_samples, RADAR.config.n_channels
+    nu, u = 0.2037, math.sin(math.radians(2.3))
+    x = _tones([nu], [u], [3.0 - 4.0j])
+    bin0 = int(np.argmin(np.abs(RADAR.beat_hz - nu * cfg.sample_rate_hz)))
+    ones = np.ones(4, np.int64)
+    lp = np.tile(np.array([[1.0, 2.0, 1.0]], np.float32), (4, 1))
+    s2 = RADAR.noise_power * float(np.sum(RADAR._window**2))
+    g_nu, g_u, g_snr, status, y_all = fmcw_kernels.fit_groups(
+        x, 0 * ones, 0 * ones, bin0 * ones, lp, np.full(4, 2.0), np.array([3.0, 3.0, 9.0, 3.0]),
+        np.array([1e9, 1e9, 1e9, 1.0], np.float32), np.array([True, False, False, False]),
+        RADAR.beat_hz, cfg.bin_hz, cfg.sample_rate_hz, RADAR._elem, np.arange(n) - (n - 1) / 2,
+        RADAR._window, 0.25 / n, 0.25 / (k * 2.0), RADAR.processing_gain, RADAR.noise_power, s2,
+        RADAR._res_threshold, 0.0, cfg.max_group_width_deg, 0.5 * RADAR.beamwidth_deg, 4.0)
+    assert status.tolist() == [fmcw_kernels.GROUP_SIDELOBE, fmcw_kernels.GROUP_SINGLE,
+                               fmcw_kernels.GROUP_SUSPECT, fmcw_kernels.GROUP_DROPPED]
+    assert np.isnan(g_nu[0]) and np.isnan(g_snr[0]) and not np.any(y_all[0])
+    assert abs(g_nu[1] - nu) * n < 1e-5
+    assert abs(math.degrees(math.asin(g_u[1]) - math.asin(u))) < 1e-4
+    np.testing.assert_allclose(g_snr[1], 25.0 * RADAR.processing_gain / RADAR.noise_power,
+                               rtol=1e-5)
+    assert np.any(y_all[1])
+
 def test_compiled_split_beats_give_each_echo_its_own_beat():
     # Two echoes 2.5 deg apart, 0.4 bin apart in beat: with the other echo nulled,
     # each Newton search recovers its own beat from the group's common one.
