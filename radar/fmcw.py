@@ -461,6 +461,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
         self._window_energy = float(np.sum(self._window**2))
+        # fr -> R = c fr / (4 df fm) (FmcwDbfConfig.beat_to_range_m).
+        self._range_denom = 4.0 * cfg.sweep_width_hz * cfg.modulation_hz
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -874,29 +876,17 @@ class FmcwDbfRadar(RadarFrontEnd):
         cu = np.bincount(fu, minlength=nb)
         cd = np.bincount(fdn, minlength=nb)
         su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
-        # All up x down candidates within each frame.
-        per_up = cd[fu]
-        ci = np.repeat(np.arange(up.size), per_up)
-        offs = np.arange(ci.size) - np.repeat(np.cumsum(per_up) - per_up, per_up)
-        cj = sd[fu[ci]] + offs
-        a, b = up[ci], dn[cj]
-        rr = cfg.beat_to_range_m((beat[a] + beat[b]) / 2.0)
-        r_max = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
-        ok = (rr >= cfg.min_range_m) & (rr <= r_max)
-        if cfg.pairing == "angle":
-            dang = np.abs(ang[a] - ang[b])
-            # The angle tolerance widens for weak echoes (their angle noise), and the two
-            # halves of one object carry about the same power (its fluctuation is common
-            # to both intervals).
-            tol = np.maximum(cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS * np.sqrt(
-                _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[a], 1.0)
-                + _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[b], 1.0)))
-            dlevel = np.abs(level_db[a] - level_db[b])
-            ok &= (dang <= tol) & (dlevel <= _PAIR_MAX_LEVEL_DB)
-            cost = (dang / tol
-                    + dlevel / _PAIR_LEVEL_SCALE_DB
-                    + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
-            ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
+        by_angle = cfg.pairing == "angle"
+        # The up x down candidates within each frame that pass the gates. The angle
+        # tolerance widens for weak echoes (their angle noise), and the two halves of
+        # one object carry about the same power (its fluctuation is common to both
+        # intervals).
+        ci, cj, a, b, cost = fmcw_pairing.pair_candidates(
+            up, dn, e.frame, nb, beat, ang, e.snr, level_db, e.width_deg, C_MPS,
+            self._range_denom, cfg.min_range_m, cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz),
+            by_angle, cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS, _ANGLE_NOISE_DEG**2,
+            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG)
+        if by_angle:
             stat, s_frame = self._stationary_consistent(
                 e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
             cost = cost - _STATIONARY_BONUS * stat
@@ -931,21 +921,12 @@ class FmcwDbfRadar(RadarFrontEnd):
             rd = np.empty(dn.size, int)
             od = np.lexsort((beat[dn], fdn))
             rd[od] = np.arange(dn.size) - sd[fdn[od]]
-            pick = np.nonzero(ok & (ru[ci] == rd[cj]))[0]
-        pa, pb = a[pick], b[pick]
-        pf = e.frame[pa]
-        o = np.argsort(pf, kind="stable")
-        pa, pb, pf = pa[o], pb[o], pf[o]
-        fr = (beat[pa] + beat[pb]) / 2.0
-        fdop = (beat[pb] - beat[pa]) / 2.0
-        wu, wd = e.snr[pa], e.snr[pb]
-        az = np.arcsin(np.clip((e.u[pa] * wu + e.u[pb] * wd) / (wu + wd), -1.0, 1.0))
-        rng_m = cfg.beat_to_range_m(fr)
-        rate = -cfg.doppler_to_speed_mps(fdop)
-        snr_db = 10.0 * np.log10((wu + wd) / 2.0)
+            pick = np.nonzero(ru[ci] == rd[cj])[0]
+        pa, pb, rng_m, rate, az, snr_db, beat_up, beat_down, cuts = fmcw_pairing.measure_pairs(
+            a[pick], b[pick], e.frame, nb, beat, e.u, e.snr, C_MPS, self._range_denom,
+            2.0 * cfg.f0_hz)
         split = e.split[pa] | e.split[pb]
-        cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
-        beat_up, beat_down = beat[pa], beat[pb]
+        cuts = cuts.tolist()
         dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
                            {"beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s],
                             "split": split[s]})

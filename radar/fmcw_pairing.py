@@ -204,3 +204,99 @@ def lone_stationary_halves(power: np.ndarray, frame: np.ndarray, interval: np.nd
             out[e] = not explained
         lo_f = hi_f
     return out
+
+
+@njit(cache=True)
+def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
+                    beat: np.ndarray, ang_deg: np.ndarray, snr: np.ndarray,
+                    level_db: np.ndarray, width_deg: np.ndarray, c_mps: float,
+                    range_denom: float, min_range_m: float, max_range_m: float,
+                    by_angle: bool, tol_deg: float, sigmas: float, angle_noise2: float,
+                    max_level_db: float, level_scale_db: float, width_scale_deg: float):
+    """The up x down candidate pairs of each frame that pass the pairing gates, with costs.
+
+    ``up``, ``dn`` index the echoes of each interval, sorted by ``frame``.
+    Candidates run over the up echoes in order and, for each, over the down
+    echoes of its frame in order. A candidate's range c (fb_up + fb_down) / 2 /
+    ``range_denom`` must lie in [``min_range_m``, ``max_range_m``]; by angle
+    (``by_angle``) its angles must agree within max(``tol_deg``, ``sigmas`` x
+    the angle difference's standard deviation, ``angle_noise2`` / max(snr, 1)
+    per echo) and its levels within ``max_level_db``, and its cost is the
+    angle mismatch in tolerances plus the level mismatch per
+    ``level_scale_db`` plus the width mismatch per ``width_scale_deg``
+    (zero otherwise). Returns the up and down positions (in ``up``, ``dn``),
+    the echo indices and the cost of each candidate.
+    """
+    cd = np.zeros(nb, np.int64)
+    for q in range(dn.size):
+        cd[frame[dn[q]]] += 1
+    sd = np.zeros(nb, np.int64)
+    for f in range(1, nb):
+        sd[f] = sd[f - 1] + cd[f - 1]
+    total = 0
+    for p in range(up.size):
+        total += cd[frame[up[p]]]
+    ci = np.empty(total, np.int64)
+    cj = np.empty(total, np.int64)
+    cost = np.zeros(total)
+    m = 0
+    for p in range(up.size):
+        a = up[p]
+        f = frame[a]
+        for q in range(sd[f], sd[f] + cd[f]):
+            b = dn[q]
+            rr = c_mps * ((beat[a] + beat[b]) / 2.0) / range_denom
+            if rr < min_range_m or rr > max_range_m:
+                continue
+            if by_angle:
+                dang = abs(ang_deg[a] - ang_deg[b])
+                tol = max(tol_deg, sigmas * np.sqrt(angle_noise2 / max(snr[a], 1.0)
+                                                    + angle_noise2 / max(snr[b], 1.0)))
+                dlevel = abs(level_db[a] - level_db[b])
+                if not (dang <= tol and dlevel <= max_level_db):
+                    continue
+                cost[m] = (dang / tol + dlevel / level_scale_db
+                           + abs(width_deg[a] - width_deg[b]) / width_scale_deg)
+            ci[m] = p
+            cj[m] = q
+            m += 1
+    return ci[:m], cj[:m], up[ci[:m]], dn[cj[:m]], cost[:m]
+
+
+@njit(cache=True)
+def measure_pairs(pa: np.ndarray, pb: np.ndarray, frame: np.ndarray, nb: int,
+                  beat: np.ndarray, u: np.ndarray, snr: np.ndarray, c_mps: float,
+                  range_denom: float, speed_denom: float):
+    """Range, range rate, azimuth and SNR of the chosen (up ``pa``, down ``pb``) pairs.
+
+    Pairs are put in frame order (stable); fr = (fb_up + fb_down) / 2 gives the
+    range c fr / ``range_denom``, fd = (fb_down - fb_up) / 2 the rate -c fd /
+    ``speed_denom``; the azimuth is the SNR-weighted mean of the two echoes'
+    sin(angle), the SNR (dB) their mean. Returns the ordered pa, pb, the
+    measurements and ``cuts`` (nb + 1,): frame f's pairs are cuts[f]:cuts[f + 1].
+    """
+    o = np.argsort(frame[pa], kind="mergesort")
+    pa = pa[o]
+    pb = pb[o]
+    npair = pa.size
+    rng_m = np.empty(npair)
+    rate = np.empty(npair)
+    az = np.empty(npair)
+    snr_db = np.empty(npair)
+    beat_up = np.empty(npair)
+    beat_down = np.empty(npair)
+    cuts = np.zeros(nb + 1, np.int64)
+    for p in range(npair):
+        a, b = pa[p], pb[p]
+        fr = (beat[a] + beat[b]) / 2.0
+        fdop = (beat[b] - beat[a]) / 2.0
+        wu, wd = snr[a], snr[b]
+        az[p] = np.arcsin(min(max((u[a] * wu + u[b] * wd) / (wu + wd), -1.0), 1.0))
+        rng_m[p] = c_mps * fr / range_denom
+        rate[p] = -(c_mps * fdop / speed_denom)
+        snr_db[p] = 10.0 * np.log10((wu + wd) / 2.0)
+        beat_up[p], beat_down[p] = beat[a], beat[b]
+        cuts[frame[a] + 1] += 1
+    for f in range(nb):
+        cuts[f + 1] += cuts[f]
+    return pa, pb, rng_m, rate, az, snr_db, beat_up, beat_down, cuts
