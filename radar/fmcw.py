@@ -467,6 +467,8 @@ class FmcwDbfRadar(RadarFrontEnd):
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
         )
+        # A split echo's SNR per |sum of the Hann-weighted snapshot|^2 (fmcw_split).
+        self._split_snr_scale = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         self.threshold = -math.log(cfg.pfa)  # in units of the cell noise power
         # Radar equation: received power per channel = budget * sigma / R^4 (units of k T0 fs).
         lam = cfg.wavelength_m
@@ -817,38 +819,22 @@ class FmcwDbfRadar(RadarFrontEnd):
                 _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
                 cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
                 self._glrt_thresholds,
-                self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
+                self._split_snr_scale,
                 _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
                 _SPLIT_MAX_SNAPSHOTS, self._std_du, self._std_resp, self._env_du,
                 self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0))
-            two = n_src == 2
-            g_split[gg] = two
-            take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
-            q_of = np.nonzero(take)[0]
-            # Each echo of a split gets its own beat (its own range and rate).
-            src_nu = np.repeat(nu_sus[:, None], 2, axis=1)
-            if np.any(two):
-                src_nu[two] = fmcw_kernels.split_beats(
-                    x, fi_sus[two], src_u[two], nu_sus[two], self._elem, self._time,
-                    _SPLIT_BEAT_GRID_BINS, t_step)
-                # Echoes of different beats: both beats and angles jointly (RELAX), so
-                # that neither keeps a share of the other's (at one beat, the nulled beams
-                # already give each its own).
-                apart = np.nonzero(two)[0][np.abs(src_nu[two, 1] - src_nu[two, 0])
-                                           * cfg.n_samples > _SPLIT_RELAX_MIN_BINS]
-                if apart.size:
-                    src_nu[apart], src_u[apart], amp2_two = fmcw_kernels.relax_pairs(
-                        x, fi_sus[apart], src_nu[apart], src_u[apart], self._elem,
-                        self._time, t_step, u_step, _SPLIT_RELAX_ITERATIONS)
-                    src_snr[apart] = amp2_two * self.processing_gain / self.noise_power
-                # An echo whose own beat lies more than a bin from its group's is the
-                # leak of another bin's echo (which that bin's group reports): not this
-                # group's.
-                off = np.abs(src_nu - nu_sus[:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
-                take &= ~(off & two[:, None])
-                q_of = np.nonzero(take)[0]
-            parts.append((gg[q_of], src_nu[take], src_u[take], src_snr[take],
-                          np.where(two, self.beamwidth_deg, g.width_deg[gg])[q_of], two[q_of]))
+            g_split[gg] = n_src == 2
+            # Each echo of a split gets its own beat (its own range and rate); echoes of
+            # different beats get both beats and angles jointly (RELAX), so that neither
+            # keeps a share of the other's (at one beat, the nulled beams already give
+            # each its own). An echo whose own beat lies more than a bin from its group's
+            # is the leak of another bin's echo (which that bin's group reports): not
+            # this group's.
+            parts.append(fmcw_kernels.split_echoes(
+                x, gg, fi_sus, nu_sus, n_src, src_u, src_snr, g.width_deg[gg],
+                self.beamwidth_deg, self._elem, self._time, _SPLIT_BEAT_GRID_BINS, t_step,
+                u_step, _SPLIT_RELAX_ITERATIONS, _SPLIT_RELAX_MIN_BINS, _SPLIT_MAX_BEAT_OFFSET,
+                self.processing_gain, self.noise_power))
         grp, e_nu, e_u, e_snr, e_width, e_split = (
             np.concatenate(c) for c in zip(*parts, strict=True))
         echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,

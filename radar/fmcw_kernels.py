@@ -382,3 +382,87 @@ def fit_groups(x: np.ndarray, frame: np.ndarray, interval: np.ndarray, beat_bin:
         g_nu[q], g_u[q], g_snr[q] = nu[p], u[p], snr
         y_all[q] = yh[p]
     return g_nu, g_u, g_snr, status, y_all
+
+
+@njit(cache=True)
+def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarray,
+                 n_src: np.ndarray, src_u: np.ndarray, src_snr: np.ndarray,
+                 width_deg: np.ndarray, beamwidth_deg: float, elem: np.ndarray,
+                 time: np.ndarray, grid_bins: np.ndarray, t_step: float, u_step: float,
+                 relax_iterations: int, relax_min_bins: float, max_beat_offset_bins: float,
+                 snr_per_amp2_num: float, snr_per_amp2_den: float):
+    """The echoes (0, 1 or 2 each) of the groups the split examined, with their own beats.
+
+    Per group (``group``, its row ``fi`` of ``x``, beat ``nu``) the split found
+    ``n_src`` echoes at ``src_u`` with ``src_snr`` (Q, 2). An echo of a single
+    keeps the group's beat and width. The two echoes of a split get their own
+    beats (``split_beats``, the other echo nulled); where those differ by more
+    than ``relax_min_bins``, both beats and angles are refined jointly
+    (``relax_pairs``), their SNR |amplitude|^2 x num / den; an echo of a split
+    whose beat lies more than ``max_beat_offset_bins`` from its group's is the
+    leak of another bin's echo and dropped. A split's echoes are
+    ``beamwidth_deg`` wide. Returns the echoes' group, nu, u, snr, width and
+    split flag, group by group.
+    """
+    nq = group.size
+    n = x.shape[2]
+    src_nu = np.empty((nq, 2))
+    n_two = 0
+    for q in range(nq):
+        src_nu[q, 0] = nu[q]
+        src_nu[q, 1] = nu[q]
+        if n_src[q] == 2:
+            n_two += 1
+    two = np.empty(n_two, np.int64)
+    m = 0
+    for q in range(nq):
+        if n_src[q] == 2:
+            two[m] = q
+            m += 1
+    src_u = src_u.copy()
+    src_snr = src_snr.copy()
+    if n_two:
+        beats = split_beats(x, fi[two], src_u[two], nu[two], elem, time, grid_bins, t_step)
+        n_apart = 0
+        for p in range(n_two):
+            src_nu[two[p]] = beats[p]
+            if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
+                n_apart += 1
+        apart = np.empty(n_apart, np.int64)
+        m = 0
+        for p in range(n_two):
+            if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
+                apart[m] = two[p]
+                m += 1
+        if n_apart:
+            r_nu, r_u, amp2 = relax_pairs(x, fi[apart], src_nu[apart], src_u[apart], elem,
+                                          time, t_step, u_step, relax_iterations)
+            for p in range(n_apart):
+                q = apart[p]
+                for i in range(2):
+                    src_nu[q, i] = r_nu[p, i]
+                    src_u[q, i] = r_u[p, i]
+                    src_snr[q, i] = amp2[p, i] * snr_per_amp2_num / snr_per_amp2_den
+    ne = 0
+    for q in range(nq):
+        ne += min(n_src[q], 2)
+    e_group = np.empty(ne, np.int64)
+    e_nu = np.empty(ne)
+    e_u = np.empty(ne)
+    e_snr = np.empty(ne)
+    e_width = np.empty(ne)
+    e_split = np.zeros(ne, np.bool_)
+    m = 0
+    for q in range(nq):
+        is_two = n_src[q] == 2
+        for i in range(min(n_src[q], 2)):
+            if is_two and abs(src_nu[q, i] - nu[q]) * n > max_beat_offset_bins:
+                continue
+            e_group[m] = group[q]
+            e_nu[m] = src_nu[q, i]
+            e_u[m] = src_u[q, i]
+            e_snr[m] = src_snr[q, i]
+            e_width[m] = beamwidth_deg if is_two else width_deg[q]
+            e_split[m] = is_two
+            m += 1
+    return e_group[:m], e_nu[:m], e_u[:m], e_snr[:m], e_width[:m], e_split[:m]

@@ -356,6 +356,29 @@ def test_compiled_split_beats_give_each_echo_its_own_beat():
     np.testing.assert_allclose(got[0] * n, np.array(nus) * n, atol=1e-4)
 
 
+def test_compiled_split_echoes_give_each_echo_of_a_split_its_own_beat_and_drop_leaks():
+    # Two echoes 2.5 deg and 0.4 bin apart. Group 0 is split at them (each echo its own
+    # beat, the beam width); group 1 holds one echo (the group's beat and width); group 2
+    # none; group 3 is split but sits 2.5 bins off, so its echoes' beats are another
+    # bin's and are dropped.
+    n = RADAR.config.n_samples
+    nus = [0.1500, 0.1500 + 0.4 / n]
+    us = np.sin(np.radians([-1.0, 1.5]))
+    x = _tones(nus, us, [1.0, 0.8j])
+    centre = float(np.mean(nus))
+    grp, nu, u, snr, width, split = fmcw_kernels.split_echoes(
+        x, np.array([10, 11, 12, 13]), np.zeros(4, np.int64),
+        np.array([centre, centre, centre, centre + 2.5 / n]), np.array([2, 1, 0, 2]),
+        np.tile(us, (4, 1)), np.ones((4, 2)), np.array([5.0, 3.0, 3.0, 5.0]), 3.8,
+        RADAR._elem, np.arange(n) - (n - 1) / 2, np.arange(-3.0, 3.01, 0.5), 0.25 / n,
+        0.25 / (RADAR.config.n_channels * 2.0), 2, 0.25, 1.0, 2.0, 1.0)
+    assert grp.tolist() == [10, 10, 11]
+    np.testing.assert_allclose(nu[:2] * n, np.array(nus) * n, atol=1e-3)
+    assert nu[2] == centre
+    np.testing.assert_allclose(width, [3.8, 3.8, 3.0])
+    assert split.tolist() == [True, True, False]
+    np.testing.assert_allclose(snr[:2], [2.0, 2.0 * 0.64], rtol=1e-3)
+
 def test_mixed_frames_match_the_truth():
     # A handful of frames of four well separated point targets at 30 dB: every target
     # once, within the tolerances of the single-target test (the compiled chain on
