@@ -470,6 +470,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         # A split echo's SNR per |sum of the Hann-weighted snapshot|^2 (fmcw_split).
         self._split_snr_scale = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         self.threshold = -math.log(cfg.pfa)  # in units of the cell noise power
+        # Echoes that repeat a stronger one within these are dropped before pairing.
+        self._unique_tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
+        self._unique_tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
         # Radar equation: received power per channel = budget * sigma / R^4 (units of k T0 fs).
         lam = cfg.wavelength_m
         db = cfg.tx_power_dbm - 30.0 + cfg.tx_gain_dbi + cfg.rx_gain_dbi - cfg.system_loss_db
@@ -850,31 +853,25 @@ class FmcwDbfRadar(RadarFrontEnd):
         echo indices of each frame's detections (else None).
         """
         cfg = self.config
-        beat = e.nu * cfg.sample_rate_hz
-        ang = np.degrees(np.arcsin(np.clip(e.u, -1.0, 1.0)))
-        level_db = 10.0 * np.log10(np.maximum(e.snr, 1e-30))
-        alive = self._unique_echoes(e, beat, ang)
-        up = np.nonzero(alive & (e.interval == 0))[0]
-        dn = np.nonzero(alive & (e.interval == 1))[0]
-        up = up[np.argsort(e.frame[up], kind="stable")]
-        dn = dn[np.argsort(e.frame[dn], kind="stable")]
+        # Repeats of a stronger echo (same frame, interval, about the same beat and
+        # angle) are dropped: a split group's echo found again by a neighbour, or one
+        # target whose peaks straddle two bins (strongest first, ties by index).
+        beat, ang, level_db, up, dn, cu, cd, su, sd = fmcw_pairing.pairing_echoes(
+            e.frame, e.interval, e.nu, e.u, e.snr, cfg.sample_rate_hz, nb,
+            self._unique_tol_hz, self._unique_tol_deg)
         fu, fdn = e.frame[up], e.frame[dn]
-        cu = np.bincount(fu, minlength=nb)
-        cd = np.bincount(fdn, minlength=nb)
-        su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
         by_angle = cfg.pairing == "angle"
         # The up x down candidates within each frame that pass the gates. The angle
         # tolerance widens for weak echoes (their angle noise), and the two halves of
         # one object carry about the same power (its fluctuation is common to both
         # intervals).
-        ci, cj, a, b, cost = fmcw_pairing.pair_candidates(
+        ci, cj, a, b, cost, speed = fmcw_pairing.pair_candidates(
             up, dn, e.frame, nb, beat, ang, e.snr, level_db, e.width_deg, C_MPS,
             self._range_denom, cfg.min_range_m, cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz),
             by_angle, cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS, _ANGLE_NOISE_DEG**2,
-            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG)
+            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG, 2.0 * cfg.f0_hz)
         if by_angle:
-            stat, s_frame = self._stationary_consistent(
-                e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+            stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb)
             cost = cost - _STATIONARY_BONUS * stat
             # A stationary object's echo whose partner the other map holds below the
             # detection threshold is no mover's: it pairs with nothing else.
@@ -923,9 +920,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                  for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
 
-    def _stationary_consistent(self, frame: np.ndarray, beat_up: np.ndarray,
-                               beat_down: np.ndarray, ang_deg: np.ndarray,
-                               nb: int) -> np.ndarray:
+    def _stationary_consistent(self, frame: np.ndarray, speed: np.ndarray,
+                               nb: int) -> tuple[np.ndarray, np.ndarray]:
         """Candidate pairs consistent with the frame's stationary world (radar-internal).
 
         A stationary object seen at azimuth theta closes at v_ego cos(theta), so
@@ -937,11 +933,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
         ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
         assignment. The radar needs no ego speed for this; moving targets are
-        not affected, as their pairs do not fall into the peak. Returns the
-        flags per candidate and each frame's stationary speed (NaN: none).
+        not affected, as their pairs do not fall into the peak. ``speed`` is
+        each candidate's s (fmcw_pairing.pair_candidates). Returns the flags per
+        candidate and each frame's stationary speed (NaN: none).
         """
-        rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
-        speed = -rate / np.cos(np.radians(ang_deg))
         return fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
             _STATIONARY_TOL_MPS)
@@ -979,20 +974,6 @@ class FmcwDbfRadar(RadarFrontEnd):
             -math.log(_CONFIRM_PFA), self.threshold * _CONFIRM_MAX_OVER_THRESHOLD,
             _CONFIRM_MAX_RATIO)
         return out
-
-    def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
-        """Which echoes survive dropping repeats of a stronger one (same frame, interval,
-        about the same beat and angle): a split group's echo found again by a
-        neighbour, or one target whose peaks straddle two bins.
-
-        Echoes are visited strongest first (ties by index); one is dropped when
-        a kept echo repeats it (compiled: radar.fmcw_pairing.unique_echoes).
-        """
-        cfg = self.config
-        tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
-        tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        return fmcw_pairing.unique_echoes(e.frame * 2 + e.interval, beat, ang, e.snr, tol_hz,
-                                          tol_deg)
 
     # -------------------------------------------------------- intermediate
     def _intermediate(self, f: int, power: np.ndarray, pk: PeakTable, label: np.ndarray,

@@ -212,7 +212,8 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
                     level_db: np.ndarray, width_deg: np.ndarray, c_mps: float,
                     range_denom: float, min_range_m: float, max_range_m: float,
                     by_angle: bool, tol_deg: float, sigmas: float, angle_noise2: float,
-                    max_level_db: float, level_scale_db: float, width_scale_deg: float):
+                    max_level_db: float, level_scale_db: float, width_scale_deg: float,
+                    speed_denom: float):
     """The up x down candidate pairs of each frame that pass the pairing gates, with costs.
 
     ``up``, ``dn`` index the echoes of each interval, sorted by ``frame``.
@@ -225,7 +226,9 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
     angle mismatch in tolerances plus the level mismatch per
     ``level_scale_db`` plus the width mismatch per ``width_scale_deg``
     (zero otherwise). Returns the up and down positions (in ``up``, ``dn``),
-    the echo indices and the cost of each candidate.
+    the echo indices, the cost and the stationary speed s = -rate / cos(azimuth)
+    of each candidate (rate = -c fd / ``speed_denom``, fd = (fb_down - fb_up) / 2,
+    azimuth the mean of the two angles; FmcwDbfRadar._stationary_consistent).
     """
     cd = np.zeros(nb, np.int64)
     for q in range(dn.size):
@@ -239,6 +242,7 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
     ci = np.empty(total, np.int64)
     cj = np.empty(total, np.int64)
     cost = np.zeros(total)
+    speed = np.empty(total)
     m = 0
     for p in range(up.size):
         a = up[p]
@@ -257,10 +261,12 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
                     continue
                 cost[m] = (dang / tol + dlevel / level_scale_db
                            + abs(width_deg[a] - width_deg[b]) / width_scale_deg)
+            rate = -(c_mps * ((beat[b] - beat[a]) / 2.0) / speed_denom)
+            speed[m] = -rate / np.cos(np.radians(0.5 * (ang_deg[a] + ang_deg[b])))
             ci[m] = p
             cj[m] = q
             m += 1
-    return ci[:m], cj[:m], up[ci[:m]], dn[cj[:m]], cost[:m]
+    return ci[:m], cj[:m], up[ci[:m]], dn[cj[:m]], cost[:m], speed[:m]
 
 
 @njit(cache=True)
@@ -300,3 +306,49 @@ def measure_pairs(pa: np.ndarray, pb: np.ndarray, frame: np.ndarray, nb: int,
     for f in range(nb):
         cuts[f + 1] += cuts[f]
     return pa, pb, rng_m, rate, az, snr_db, beat_up, beat_down, cuts
+
+
+@njit(cache=True)
+def pairing_echoes(frame: np.ndarray, interval: np.ndarray, nu: np.ndarray, u: np.ndarray,
+                   snr: np.ndarray, sample_rate_hz: float, nb: int, tol_hz: float,
+                   tol_deg: float):
+    """The echoes that pairing works on: beat (Hz), angle (deg) and level (dB) of every
+    echo, and the up and down echoes (each sorted by frame, stable) that survive
+    ``unique_echoes`` with ``tol_hz`` / ``tol_deg``. Returns beat, ang, level_db,
+    up, dn, the per-frame counts cu, cd and the start of each frame's run su, sd."""
+    ne = frame.size
+    beat = np.empty(ne)
+    ang = np.empty(ne)
+    level_db = np.empty(ne)
+    for i in range(ne):
+        beat[i] = nu[i] * sample_rate_hz
+        ang[i] = np.degrees(np.arcsin(min(max(u[i], -1.0), 1.0)))
+        level_db[i] = 10.0 * np.log10(max(snr[i], 1e-30))
+    alive = unique_echoes(frame * 2 + interval, beat, ang, snr, tol_hz, tol_deg)
+    cu = np.zeros(nb, np.int64)
+    cd = np.zeros(nb, np.int64)
+    for i in range(ne):
+        if alive[i]:
+            if interval[i] == 0:
+                cu[frame[i]] += 1
+            else:
+                cd[frame[i]] += 1
+    su = np.zeros(nb, np.int64)
+    sd = np.zeros(nb, np.int64)
+    for f in range(1, nb):
+        su[f] = su[f - 1] + cu[f - 1]
+        sd[f] = sd[f - 1] + cd[f - 1]
+    up = np.empty(su[nb - 1] + cu[nb - 1] if nb else 0, np.int64)
+    dn = np.empty(sd[nb - 1] + cd[nb - 1] if nb else 0, np.int64)
+    fill_u = su.copy()
+    fill_d = sd.copy()
+    for i in range(ne):  # echo order within a frame: a stable sort by frame
+        if alive[i]:
+            f = frame[i]
+            if interval[i] == 0:
+                up[fill_u[f]] = i
+                fill_u[f] += 1
+            else:
+                dn[fill_d[f]] = i
+                fill_d[f] += 1
+    return beat, ang, level_db, up, dn, cu, cd, su, sd
