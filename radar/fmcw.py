@@ -58,9 +58,10 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
 Speed (the radar is the observation model inside every environment step):
 stages pass typed tables (radar.fmcw_tables: peaks, groups, group fits,
 echoes), every stage works on the whole batch's table, and the stages that
-dominated the cost are compiled (numba, nopython, cached): the refinement and
-the split echoes' beats (radar.fmcw_kernels) and the two-echo pair search
-(radar.two_echo), each looping over its table's rows. The FFT stays in
+dominated the cost are compiled (numba, nopython, cached): the refinement with
+its split test and the split echoes' beats (radar.fmcw_kernels), the two-echo
+pair search (radar.two_echo), and the pairing's echo selection, candidates and
+measurements (radar.fmcw_pairing), each looping over its table's rows. The FFT stays in
 scipy.fft (complex64), the beam former one numpy matrix product per frame;
 signals and maps are complex64/float32. Each compiled row depends only on its
 own frame's samples, so a frame gives the same numbers alone or in any batch.

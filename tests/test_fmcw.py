@@ -408,3 +408,25 @@ def test_grouping_with_a_beat_tolerance_still_measures_a_point_target():
     target = point_at(45.0, 3.0, 8.0, 30.0, radar=radar)
     testing.assert_detects(radar, Scene([target]), np.random.default_rng(4),
                            range_tol=0.25, rate_tol=0.3, azimuth_tol=math.radians(0.3))
+
+
+def test_compiled_pairing_echoes_drop_repeats_and_sort_each_interval_by_frame():
+    # Echoes of two frames, out of frame order; echo 3 repeats the stronger echo 0 (same
+    # frame, interval, beat within tolerance and angle): it is dropped. Up and down runs
+    # keep echo order within a frame.
+    from radar import fmcw_pairing
+
+    frame = np.array([1, 0, 1, 1, 0, 1])
+    interval = np.array([0, 0, 1, 0, 1, 0])
+    nu = np.array([0.10, 0.20, 0.11, 0.1001, 0.21, 0.30])
+    u = np.sin(np.radians([1.0, -2.0, 1.0, 1.1, -2.0, 5.0]))
+    snr = np.array([100.0, 50.0, 90.0, 10.0, 40.0, 1e-40])
+    beat, ang, level_db, up, dn, cu, cd, su, sd = fmcw_pairing.pairing_echoes(
+        frame, interval, nu, u, snr, 200e3, 2, 1500.0, 1.0)
+    np.testing.assert_allclose(beat, nu * 200e3)
+    np.testing.assert_allclose(ang, [1.0, -2.0, 1.0, 1.1, -2.0, 5.0])
+    np.testing.assert_allclose(level_db[:5], 10.0 * np.log10(snr[:5]))
+    assert level_db[5] == -300.0
+    assert up.tolist() == [1, 0, 5] and dn.tolist() == [4, 2]
+    assert cu.tolist() == [1, 2] and cd.tolist() == [1, 1]
+    assert su.tolist() == [0, 1] and sd.tolist() == [0, 1]
