@@ -676,12 +676,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``sidelobe_margin_db`` of that one's times the window's envelope at
         ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
         """
-        nbin, nbeam = power.shape[2], power.shape[3]
         margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        c, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env, margin)
-        rest, j = np.divmod(c, nbeam)
-        rest, m = np.divmod(rest, nbin)
-        f, i = np.divmod(rest, 2)
+        c, f, i, j, m, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env,
+                                                     margin)
         return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
 
     def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:

@@ -26,7 +26,8 @@ from numba import njit
 
 @njit(cache=True)
 def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, margin: float):
-    """Level peaks of the maps: (flat index into ``power``, level), in flat order.
+    """Level peaks of the maps in flat order: flat index into ``power``, frame, interval,
+    beam, bin and level.
 
     A cell is a peak when it exceeds the threshold, is above its lower-bin and
     at least its upper-bin neighbour (bins 0 and the last are never peaks).
@@ -84,8 +85,26 @@ def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, marg
                     if va <= vb * env * margin:
                         drop[a] = True
         lo = hi
-    keep = ~drop
-    return idx[keep], level[keep]
+    n_keep = n - np.count_nonzero(drop)
+    out_idx = np.empty(n_keep, np.int64)
+    out_level = np.empty(n_keep, np.float32)
+    frame = np.empty(n_keep, np.int64)
+    interval = np.empty(n_keep, np.int64)
+    beam = np.empty(n_keep, np.int64)
+    beat_bin = np.empty(n_keep, np.int64)
+    p = 0
+    for a in range(n):
+        if drop[a]:
+            continue
+        c = idx[a]
+        out_idx[p] = c
+        out_level[p] = level[a]
+        beam[p] = c % nbeam
+        beat_bin[p] = (c // nbeam) % nbin
+        frame[p] = c // (nbeam * nbin * ni)
+        interval[p] = (c // (nbeam * nbin)) % ni
+        p += 1
+    return out_idx, frame, interval, beam, beat_bin, out_level
 
 
 @njit(cache=True)
