@@ -25,6 +25,41 @@ from numba import njit
 
 
 @njit(cache=True)
+def _range_sidelobes(idx: np.ndarray, level: np.ndarray, nbin: int, nbeam: int,
+                     threshold: float, range_env: np.ndarray, margin: float) -> np.ndarray:
+    """Which peaks are range sidelobes of a stronger peak of the same (frame,
+    interval, beam): ``level_peaks``'s rule, over the peaks sorted by that key."""
+    n = idx.size
+    key = np.empty(n, np.int64)
+    for p in range(n):
+        c = idx[p]
+        key[p] = (c // (nbin * nbeam)) * nbeam + c % nbeam
+    order = np.argsort(key, kind="mergesort")
+    drop = np.zeros(n, np.bool_)
+    lo = 0
+    while lo < n:
+        hi = lo
+        while hi < n and key[order[hi]] == key[order[lo]]:
+            hi += 1
+        for sb in range(lo, hi):
+            b = order[sb]
+            vb = np.float64(level[b])
+            if not vb * range_env[2] * margin > threshold:
+                continue
+            mb = (idx[b] // nbeam) % nbin
+            for sa in range(lo, hi):
+                a = order[sa]
+                va = np.float64(level[a])
+                d = abs((idx[a] // nbeam) % nbin - mb)
+                if d >= 2 and vb > va:
+                    env = range_env[min(d, range_env.size - 1)]
+                    if va <= vb * env * margin:
+                        drop[a] = True
+        lo = hi
+    return drop
+
+
+@njit(cache=True)
 def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, margin: float):
     """Level peaks of the maps in flat order: flat index into ``power``, frame, interval,
     beam, bin and level.
@@ -58,33 +93,7 @@ def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, marg
     level = np.empty(n, np.float32)
     for p in range(n):
         level[p] = flat[idx[p]]
-    # Range sidelobes: peaks of one (frame, interval, beam), sorted by that key.
-    key = np.empty(n, np.int64)
-    for p in range(n):
-        c = idx[p]
-        key[p] = (c // (nbin * nbeam)) * nbeam + c % nbeam
-    order = np.argsort(key, kind="mergesort")
-    drop = np.zeros(n, np.bool_)
-    lo = 0
-    while lo < n:
-        hi = lo
-        while hi < n and key[order[hi]] == key[order[lo]]:
-            hi += 1
-        for sb in range(lo, hi):
-            b = order[sb]
-            vb = np.float64(level[b])
-            if not vb * range_env[2] * margin > threshold:
-                continue
-            mb = (idx[b] // nbeam) % nbin
-            for sa in range(lo, hi):
-                a = order[sa]
-                va = np.float64(level[a])
-                d = abs((idx[a] // nbeam) % nbin - mb)
-                if d >= 2 and vb > va:
-                    env = range_env[min(d, range_env.size - 1)]
-                    if va <= vb * env * margin:
-                        drop[a] = True
-        lo = hi
+    drop = _range_sidelobes(idx, level, nbin, nbeam, threshold, range_env, margin)
     n_keep = n - np.count_nonzero(drop)
     out_idx = np.empty(n_keep, np.int64)
     out_level = np.empty(n_keep, np.float32)
@@ -108,6 +117,31 @@ def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, marg
 
 
 @njit(cache=True)
+def _valleys(start: np.ndarray, lv: np.ndarray, valley_db: float) -> np.ndarray:
+    """Which peaks are valleys (``peak_runs``): lower than the left and no higher than
+    the right neighbour, more than ``valley_db`` below the run's maxima on both sides
+    (``lv``: log10 levels; ``start``: the first peak of each run of adjacent beams)."""
+    npk = lv.size
+    # Valleys, from the runs before the valley test (running maxima inside each run).
+    left_max = np.empty(npk)
+    right_max = np.empty(npk)
+    for p in range(npk):
+        left_max[p] = lv[p] if start[p] else max(left_max[p - 1], lv[p])
+    for p in range(npk - 1, -1, -1):
+        last = p == npk - 1 or start[p + 1]
+        right_max[p] = lv[p] if last else max(right_max[p + 1], lv[p])
+    valley = np.zeros(npk, np.bool_)
+    if npk >= 3:
+        for p in range(1, npk - 1):
+            if start[p] or start[p + 1]:
+                continue
+            if lv[p] < lv[p - 1] and lv[p] <= lv[p + 1]:
+                depth = min(left_max[p - 1], right_max[p + 1]) - lv[p]
+                valley[p] = depth > valley_db / 10.0
+    return valley
+
+
+@njit(cache=True)
 def peak_runs(flat: np.ndarray, beam: np.ndarray, level: np.ndarray, nbin: int, nbeam: int,
               valley_db: float):
     """Groups of peaks (in flat order) for grouping tolerance 0.
@@ -126,22 +160,7 @@ def peak_runs(flat: np.ndarray, beam: np.ndarray, level: np.ndarray, nbin: int, 
     lv = np.empty(npk, np.float32)
     for p in range(npk):
         lv[p] = np.log10(max(level[p], np.float32(1e-30)))
-    # Valleys, from the runs before the valley test (running maxima inside each run).
-    left_max = np.empty(npk)
-    right_max = np.empty(npk)
-    for p in range(npk):
-        left_max[p] = lv[p] if start[p] else max(left_max[p - 1], lv[p])
-    for p in range(npk - 1, -1, -1):
-        last = p == npk - 1 or start[p + 1]
-        right_max[p] = lv[p] if last else max(right_max[p + 1], lv[p])
-    valley = np.zeros(npk, np.bool_)
-    if npk >= 3:
-        for p in range(1, npk - 1):
-            if start[p] or start[p + 1]:
-                continue
-            if lv[p] < lv[p - 1] and lv[p] <= lv[p + 1]:
-                depth = min(left_max[p - 1], right_max[p + 1]) - lv[p]
-                valley[p] = depth > valley_db / 10.0
+    valley = _valleys(start, lv, valley_db)
     run = np.empty(npk, np.int64)
     r = -1
     for p in range(npk):

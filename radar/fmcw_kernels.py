@@ -385,6 +385,40 @@ def fit_groups(x: np.ndarray, frame: np.ndarray, interval: np.ndarray, beat_bin:
 
 
 @njit(cache=True)
+def _beats_of_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
+                     src_nu: np.ndarray, src_u: np.ndarray, src_snr: np.ndarray,
+                     elem: np.ndarray, time: np.ndarray, grid_bins: np.ndarray, t_step: float,
+                     u_step: float, relax_iterations: int, relax_min_bins: float,
+                     snr_per_amp2_num: float, snr_per_amp2_den: float) -> None:
+    """``split_echoes``'s own beats of the split groups ``two``, in place in ``src_nu``,
+    then the joint RELAX refinement of those whose beats lie apart (``src_u``,
+    ``src_snr`` too)."""
+    n = x.shape[2]
+    n_two = two.size
+    beats = split_beats(x, fi[two], src_u[two], nu[two], elem, time, grid_bins, t_step)
+    n_apart = 0
+    for p in range(n_two):
+        src_nu[two[p]] = beats[p]
+        if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
+            n_apart += 1
+    apart = np.empty(n_apart, np.int64)
+    m = 0
+    for p in range(n_two):
+        if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
+            apart[m] = two[p]
+            m += 1
+    if n_apart:
+        r_nu, r_u, amp2 = relax_pairs(x, fi[apart], src_nu[apart], src_u[apart], elem,
+                                      time, t_step, u_step, relax_iterations)
+        for p in range(n_apart):
+            q = apart[p]
+            for i in range(2):
+                src_nu[q, i] = r_nu[p, i]
+                src_u[q, i] = r_u[p, i]
+                src_snr[q, i] = amp2[p, i] * snr_per_amp2_num / snr_per_amp2_den
+
+
+@njit(cache=True)
 def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarray,
                  n_src: np.ndarray, src_u: np.ndarray, src_snr: np.ndarray,
                  width_deg: np.ndarray, beamwidth_deg: float, elem: np.ndarray,
@@ -422,27 +456,9 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
     src_u = src_u.copy()
     src_snr = src_snr.copy()
     if n_two:
-        beats = split_beats(x, fi[two], src_u[two], nu[two], elem, time, grid_bins, t_step)
-        n_apart = 0
-        for p in range(n_two):
-            src_nu[two[p]] = beats[p]
-            if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
-                n_apart += 1
-        apart = np.empty(n_apart, np.int64)
-        m = 0
-        for p in range(n_two):
-            if abs(beats[p, 1] - beats[p, 0]) * n > relax_min_bins:
-                apart[m] = two[p]
-                m += 1
-        if n_apart:
-            r_nu, r_u, amp2 = relax_pairs(x, fi[apart], src_nu[apart], src_u[apart], elem,
-                                          time, t_step, u_step, relax_iterations)
-            for p in range(n_apart):
-                q = apart[p]
-                for i in range(2):
-                    src_nu[q, i] = r_nu[p, i]
-                    src_u[q, i] = r_u[p, i]
-                    src_snr[q, i] = amp2[p, i] * snr_per_amp2_num / snr_per_amp2_den
+        _beats_of_splits(x, two, fi, nu, src_nu, src_u, src_snr, elem, time, grid_bins, t_step,
+                         u_step, relax_iterations, relax_min_bins, snr_per_amp2_num,
+                         snr_per_amp2_den)
     ne = 0
     for q in range(nq):
         ne += min(n_src[q], 2)

@@ -17,12 +17,16 @@ from numba import njit
 from radar.two_echo import amplitudes, fit_kernel, steer
 
 
+# The one kernel over the 15-branch gate: its stages share a dozen per-group arrays,
+# and splitting it is left to the two-echo search rework (README, Speed).
 @njit(cache=True)
-def split_groups(gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_right, width,
-                 profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
-                 bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_thresholds, gain,
-                 max_level_ratio, max_cancellation, level, y_all, max_snap, std_du, std_resp,
-                 env_du, env_resp, sidelobe_margin):
+def split_groups(  # noqa: C901
+    gg, frame, interval, bins, jmin, jmax, beam, wide_left, wide_right, width,
+    profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
+    bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_thresholds, gain,
+    max_level_ratio, max_cancellation, level, y_all, max_snap, std_du, std_resp,
+    env_du, env_resp, sidelobe_margin,
+):
     """One or two echoes for each suspect group ``gg`` (Q,) from its snapshot ``y`` (Q, K).
 
     The group columns (frame .. profile) are the GroupTable's, ``u_all`` each
