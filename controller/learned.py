@@ -29,6 +29,8 @@ import json
 import pickle
 import warnings
 import zipfile
+from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +38,7 @@ import numpy as np
 
 from controller import policy_io
 from controller.base import Controller
+from env.vehicle import VehicleCapability
 from radar.validation import require_choice, require_positive
 
 ALGOS = ("ppo", "sac")
@@ -111,6 +114,75 @@ def resolve_files(
     return model, stats, meta
 
 
+#: The metadata key naming the frame lags a policy observes (absent: the current frame only).
+FRAME_LAGS_KEY = "frame_lags"
+#: The metadata key saying whether each frame ends with the policy's previous brake share.
+ACTION_FEEDBACK_KEY = "action_feedback"
+
+
+def policy_frame(obs: np.ndarray, previous_action: float, action_feedback: bool) -> np.ndarray:
+    """One frame of a policy's input: the observation, and with ``action_feedback`` the
+    brake share clip(a, 0, 1) the policy itself commanded the cycle before. Its own
+    command is no ground truth, and against the measured deceleration it shows how
+    much the brake really gives (the road's grip), which the observation alone cannot."""
+    frame = np.asarray(obs, dtype=np.float32).reshape(-1)
+    if not action_feedback:
+        return frame
+    return np.append(frame, np.float32(min(max(previous_action, 0.0), 1.0)))
+
+
+class FrameStack:
+    """The policy's input: the current observation and the ones ``lags`` cycles before it.
+
+    ``lags`` starts with 0 (the current frame); a lag reaching before the
+    episode's first cycle repeats the first observation. The network sees the
+    frames side by side, so it can read how ranges and range rates change (a
+    braking lead, the car's own deceleration building up) from the radar alone.
+    ``push(obs)`` adds this cycle's observation and returns the input vector;
+    ``reset()`` starts a new episode.
+    """
+
+    def __init__(self, lags: Sequence[int] = (0,)) -> None:
+        lags = tuple(int(n) for n in lags)
+        if not lags or lags[0] != 0 or any(b <= a for a, b in zip(lags, lags[1:], strict=False)):
+            raise ValueError(f"FrameStack.lags must start at 0 and increase, got {lags!r}")
+        if lags[-1] > 1000:
+            raise ValueError(f"FrameStack.lags must be at most 1000 cycles, got {lags[-1]}")
+        self.lags = lags
+        self._history: deque[np.ndarray] = deque(maxlen=lags[-1] + 1)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.lags)
+
+    def reset(self) -> None:
+        self._history.clear()
+
+    def push(self, obs: np.ndarray) -> np.ndarray:
+        """This cycle's observation in; the stacked input (float32) out."""
+        frame = np.asarray(obs, dtype=np.float32).reshape(-1)
+        if self._history and self._history[-1].shape != frame.shape:
+            raise ValueError(f"FrameStack: observation of shape {frame.shape} after "
+                             f"{self._history[-1].shape}")
+        if not self._history:
+            self._history.extend([frame] * (self.lags[-1] + 1))
+        else:
+            self._history.append(frame)
+        newest = len(self._history) - 1
+        return np.concatenate([self._history[newest - lag] for lag in self.lags])
+
+    def space(self, observation_space: Any, action_feedback: bool = False) -> Any:
+        """The Box of the stacked input for an env ``observation_space`` (``policy_frame``)."""
+        from gymnasium import spaces
+
+        low = np.asarray(observation_space.low, np.float32).reshape(-1)
+        high = np.asarray(observation_space.high, np.float32).reshape(-1)
+        if action_feedback:
+            low, high = np.append(low, np.float32(0.0)), np.append(high, np.float32(1.0))
+        return spaces.Box(np.tile(low, self.n_frames), np.tile(high, self.n_frames),
+                          dtype=np.float32)
+
+
 class LearnedController(Controller):
     """Acts with a trained SB3 policy on manually normalised observations."""
 
@@ -124,9 +196,21 @@ class LearnedController(Controller):
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
         algo: str = "ppo",
+        frame_lags: Sequence[int] = (0,),
+        action_feedback: bool = False,
     ) -> None:
         super().__init__()
         self.model = model
+        self.frames = FrameStack(frame_lags)
+        if not isinstance(action_feedback, bool):
+            raise ValueError(f"LearnedController.action_feedback must be a bool, "
+                             f"got {action_feedback!r}")
+        self.action_feedback = action_feedback
+        self._previous_action = 0.0
+        size = int(np.prod(model.observation_space.shape))
+        if size % self.frames.n_frames:
+            raise ValueError(f"LearnedController: the policy's input of {size} values is not "
+                             f"{self.frames.n_frames} stacked frames")
         self.algo = str(require_choice("LearnedController", "algo", algo, ALGOS))
         self.clip_obs = require_positive("LearnedController", "clip_obs", clip_obs)
         self.epsilon = require_positive("LearnedController", "epsilon", epsilon)
@@ -208,8 +292,19 @@ class LearnedController(Controller):
         mean = var = None
         if normalize and stats["norm_obs"]:
             mean, var = stats["mean"], stats["var"]
+        lags = meta.get(FRAME_LAGS_KEY, [0])
+        if not isinstance(lags, list) or not all(isinstance(n, int) for n in lags):
+            raise policy_io.PolicyFormatError(
+                f"{path / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
+                f"counts, got {lags!r}")
+        feedback = meta.get(ACTION_FEEDBACK_KEY, False)
+        if not isinstance(feedback, bool):
+            raise policy_io.PolicyFormatError(
+                f"{path / policy_io.METADATA_FILE}: {ACTION_FEEDBACK_KEY} must be true or "
+                f"false, got {feedback!r}")
         out = cls(
-            policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used
+            policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used,
+            frame_lags=lags, action_feedback=feedback,
         )
         out.source = {
             "model": str(path / policy_io.WEIGHTS_FILE),
@@ -282,19 +377,28 @@ class LearnedController(Controller):
         return out
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        """The frozen VecNormalize transform of one observation."""
+        """The frozen VecNormalize transform of one policy input (the stacked frames)."""
         x = np.asarray(obs, dtype=np.float64).reshape(self.model.observation_space.shape)
         if self._mean is None or self._scale is None:
             return x.astype(np.float32)
         z = np.clip((x - self._mean) * self._scale, -self.clip_obs, self.clip_obs)
         return z.astype(np.float32)
 
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        """A new episode: the frame history starts afresh."""
+        super().reset(capability)
+        self.frames.reset()
+        self._previous_action = 0.0
+
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The policy's deterministic action on the (normalised) observation alone."""
-        action, _ = self.model.predict(self.normalize(obs), deterministic=True)
+        """The policy's deterministic action on the (normalised) observation and, for a
+        frame-stacked policy, the observations of the frame lags before it (``FrameStack``)."""
+        frame = policy_frame(obs, self._previous_action, self.action_feedback)
+        action, _ = self.model.predict(self.normalize(self.frames.push(frame)), deterministic=True)
         a = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
         # A learned policy has no separate warning channel; braking is its warning.
         self.warning = bool(a[0] > 0.0)
+        self._previous_action = float(a[0])
         return a

@@ -958,13 +958,20 @@ ACTUATOR_TAUS_S = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45)
 DEAD_TIMES_S = (0.05, 0.1, 0.15, 0.2, 0.25)
 NOISE_OFFSETS_DB = (-3.0, 0.0, 3.0, 6.0)
 
-#: Families the training distribution draws from, equally likely (the shipped policy's
-#: distribution; the families added for the benchmark since are not in it).
+#: Families the training distribution draws from by default, equally likely.
 RANDOM_FAMILIES: tuple[str, ...] = (
     "CCRs", "CCRm", "CCRb", "FMVSS127_stopped", "FMVSS127_slower", "FMVSS127_braking",
     "FA_adjacent_stopped", "FA_parked_cars", "FA_roadside_posts", "FA_oncoming", "FA_abreast",
     "CutIn", "CutOut",
 )
+#: Families not drawn by default (the traffic scenes and the FMVSS 127 plate and the
+#: gantry, added for the benchmark): a training config names them to draw them.
+EXTRA_RANDOM_FAMILIES: tuple[str, ...] = (
+    "CCRb_headway", "StoppedBesideMoving", "MotorcycleBesideCar", "LeadPullingAway",
+    "OvertakeCutIn", "FMVSS127_plate", "FA_gantry",
+)
+#: Every family ``random_scenario`` has a sampler for (all of ``FAMILIES``).
+SAMPLED_FAMILIES: tuple[str, ...] = RANDOM_FAMILIES + EXTRA_RANDOM_FAMILIES
 
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -1018,22 +1025,54 @@ def _sample_family_params(family: str, rng: np.random.Generator) -> dict[str, fl
     if family == "CutOut":
         return {"ego_speed_kph": _u(rng, 40.0, 100.0), "lead_gap_m": _u(rng, 15.0, 40.0),
                 "stopped_ttc_s": _u(rng, 2.5, 4.0), "lane_change_s": _u(rng, 1.5, 2.5)}
+    if family == "CCRb_headway":
+        return {"ego_speed_kph": _u(rng, 30.0, 130.0), "headway_s": _u(rng, 0.8, 2.0),
+                "decel_mps2": _u(rng, 2.0, 6.0), "brake_start_s": _u(rng, 0.5, 3.0),
+                "overlap_pct": overlap}
+    if family == "StoppedBesideMoving":
+        ego = _u(rng, 30.0, 110.0)
+        return {"ego_speed_kph": ego, "adjacent_speed_kph": _u(rng, 0.2 * ego, 0.8 * ego),
+                "start_ttc_s": ttc, "alongside_ttc_s": _u(rng, 1.0, 3.0),
+                "lane": float(rng.choice([-1.0, 1.0]))}
+    if family == "MotorcycleBesideCar":
+        ego = _u(rng, 40.0, 100.0)
+        return {"ego_speed_kph": ego, "target_speed_kph": _u(rng, 0.0, 0.7 * ego),
+                "start_ttc_s": ttc, "motorcycle_y_m": _u(rng, -0.8, 0.8),
+                "lane": float(rng.choice([-1.0, 1.0]))}
+    if family == "LeadPullingAway":
+        ego = _u(rng, 30.0, 100.0)
+        return {"ego_speed_kph": ego, "lead_speed_kph": ego + _u(rng, 5.0, 30.0),
+                "gap_m": _u(rng, 8.0, 40.0), "duration_s": _u(rng, 6.0, 12.0)}
+    if family == "OvertakeCutIn":
+        ego = _u(rng, 40.0, 100.0)
+        return {"ego_speed_kph": ego, "overtake_speed_kph": ego + _u(rng, 10.0, 30.0),
+                "headway_s": _u(rng, 0.6, 1.5), "lane_change_s": _u(rng, 1.5, 3.0),
+                "brake_decel_mps2": float(rng.choice([0.0, _u(rng, 2.0, 6.0)])),
+                "side": float(rng.choice([-1.0, 1.0]))}
+    if family in ("FMVSS127_plate", "FA_gantry"):
+        return {"ego_speed_kph": _u(rng, 30.0, 120.0), "start_ttc_s": _u(rng, 4.0, 7.0)}
     raise ValueError(f"no sampler for family {family!r}")
 
 
-def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = None) -> Scenario:
-    """One draw of the training distribution (all families, equally likely).
+def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = None,
+                    fault_presets: Iterable[str] = (), fault_prob: float = 0.0) -> Scenario:
+    """One draw of the training distribution (``families``, equally likely; default
+    ``RANDOM_FAMILIES``, any of ``SAMPLED_FAMILIES``).
 
     Besides each family's own parameters: friction mu ~ U(0.3, 1.0), actuator
     lag tau in 0.15-0.45 s and dead time in 0.05-0.25 s (production cars
     0.05-0.5 s), the main objects' RCS ~ U(0, 20) dBsm (posts keep their own
-    draw) and a radar noise figure offset of -3, 0, +3 or +6 dB.
+    draw) and a radar noise figure offset of -3, 0, +3 or +6 dB. With
+    ``fault_presets`` (names in ``radar.faults.FAULT_PRESETS``), the radar
+    suffers one of them, equally likely, with probability ``fault_prob``.
 
     The actuator and noise settings are drawn from short lists (``ACTUATOR_TAUS_S``,
     ``DEAD_TIMES_S``, ``NOISE_OFFSETS_DB``) rather than intervals so the
     discretised actuators are cached and the environments of a batch share a
     few radar instances (one per noise level) for batched synthesis.
     """
+    from radar.faults import fault_preset
+
     require_generator(rng)
     pool = tuple(RANDOM_FAMILIES if families is None else families)
     for f in pool:
@@ -1041,16 +1080,24 @@ def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = N
             raise ValueError(f"unknown scenario family {f!r}; valid: {', '.join(FAMILIES)}")
     if not pool:
         raise ValueError("random_scenario needs at least one family")
+    presets = tuple(fault_presets)
+    faults = [fault_preset(name) for name in presets]  # unknown names fail here
+    fault_prob = require_range("random_scenario", "fault_prob", fault_prob, 0.0, 1.0)
     family = pool[int(rng.integers(len(pool)))]
     params = _sample_family_params(family, rng)
-    params.setdefault("rcs_dbsm", _u(rng, 0.0, 20.0))
+    if family not in ("FMVSS127_plate", "FA_gantry"):  # they keep their own RCS
+        params.setdefault("rcs_dbsm", _u(rng, 0.0, 20.0))
     params.update(
         mu=_u(rng, 0.3, 1.0),
         actuator_tau_s=float(rng.choice(ACTUATOR_TAUS_S)),
         dead_time_s=float(rng.choice(DEAD_TIMES_S)),
         noise_figure_offset_db=float(rng.choice(NOISE_OFFSETS_DB)),
     )
-    return FAMILIES[family].make(name=f"random:{family}", **params)
+    sc = FAMILIES[family].make(name=f"random:{family}", **params)
+    if faults and rng.random() < fault_prob:
+        i = int(rng.integers(len(faults)))
+        sc = replace(sc, name=f"random:{family}:{presets[i]}", radar_faults=faults[i])
+    return sc
 
 
 __all__ = [
@@ -1060,6 +1107,8 @@ __all__ = [
     "COMMON_DEFAULTS",
     "SUITE_NAMES",
     "RANDOM_FAMILIES",
+    "EXTRA_RANDOM_FAMILIES",
+    "SAMPLED_FAMILIES",
     "suite",
     "suite_parts",
     "DEFAULT_PARTS",

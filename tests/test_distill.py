@@ -1,4 +1,5 @@
-"""DAgger distillation: the config, the leading teacher, the student fit, the CLI run."""
+"""DAgger distillation: the config, the comfort teacher, the training distribution,
+the frame stack, the student fit, the CLI run."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from env.scenarios import get_scenario
 from train import cli
 from train.distill import (
     CONFIG_FILE,
-    LeadTeacher,
+    ComfortTeacher,
     collect_episode,
     fit_student,
     load_distill_config,
@@ -32,7 +33,8 @@ def test_the_shipped_config_loads_and_keeps_held_out_families_out_of_training():
     ({"held_out_families": ["CCRs"]}, "both trained on and held out"),
     ({"train_families": ["Nope"]}, "train_families"),
     ({"held_out_families": ["Nope"]}, "unknown family"),
-    ({"teacher_lead_s": -0.1}, "teacher_lead_s"),
+    ({"teacher_onset_fraction": 0.0}, "teacher_onset_fraction"),
+    ({"fault_presets": ["nope"]}, "fault_presets"),
     ({"beta_decay": 1.5}, "beta_decay"),
     ({"train_families": "CCRs"}, "must be a list"),
 ])
@@ -54,13 +56,8 @@ def onset_step(labels: np.ndarray) -> int:
     return int(np.argmax(labels > 0.0))
 
 
-def test_the_teacher_brakes_its_lead_before_the_oracle_and_stops_in_the_window():
-    sc = get_scenario("CCRs", ego_speed_kph=50.0, start_ttc_s=5.0)
-    lead_steps = 6
-    teacher = LeadTeacher(lead_steps, margin_m=1.5)
-    ep = collect_episode(sc, 0, teacher, None, 1.0, np.random.default_rng(0))
-    assert not ep["collision"]
-    # The oracle on the same run (it reads the same truth through the mirror).
+def oracle_onset_step(sc) -> int:
+    """The cycle at which the oracle starts braking on ``sc`` (seed 0)."""
     e = RadarBrakeEnv(scenario=sc)
     obs, info = e.reset(seed=0)
     oracle = OracleController()
@@ -73,9 +70,50 @@ def test_the_teacher_brakes_its_lead_before_the_oracle_and_stops_in_the_window()
         assert not (term or trunc)
         truth = mirror.step(info)
         k += 1
-    lead = k - onset_step(ep["label"])
-    assert lead_steps <= lead <= lead_steps + 3  # plus the 1 m of extra margin at 14 m/s
-    assert np.all(ep["label"][onset_step(ep["label"]):] > 0.0)  # latched to the stop
+    return k
+
+
+def test_the_teacher_brakes_shortly_before_the_oracle_gently_and_stops_in_the_window():
+    sc = get_scenario("CCRs", ego_speed_kph=50.0, start_ttc_s=5.0)
+    teacher = ComfortTeacher(target_gap_m=1.5, onset_fraction=0.5)
+    ep = collect_episode(sc, 0, teacher, None, 1.0, np.random.default_rng(0))
+    assert not ep["collision"] and ep["final_speed_mps"] == 0.0
+    assert 1.0 <= ep["final_gap_m"] <= 2.5  # the 0.5-3 m success window
+    lead_s = (oracle_onset_step(sc) - onset_step(ep["label"])) * 0.05
+    # Half the limit instead of all of it: v / 2 (1 / (g / 2) - 1 / g) = 0.7 s earlier at 14 m/s
+    assert 0.4 <= lead_s <= 1.1
+    braking = ep["label"][onset_step(ep["label"]):]
+    assert np.all(braking > 0.0) and braking.max() < 0.6  # never the full brake on a dry road
+
+
+def test_the_teachers_onset_is_blind_to_the_road_but_its_braking_is_not():
+    dry = get_scenario("CCRs", ego_speed_kph=60.0, start_ttc_s=5.0)
+    wet = get_scenario("CCRs", ego_speed_kph=60.0, start_ttc_s=5.0, mu=0.55)
+    eps = [collect_episode(sc, 0, ComfortTeacher(onset_fraction=0.5), None, 1.0,
+                           np.random.default_rng(0)) for sc in (dry, wet)]
+    assert onset_step(eps[0]["label"]) == onset_step(eps[1]["label"])
+    assert eps[1]["label"].max() > eps[0]["label"].max() + 0.3  # a larger share of less grip
+    assert not eps[1]["collision"] and 0.5 <= eps[1]["final_gap_m"] <= 3.0
+
+
+def test_the_teacher_never_brakes_in_a_scene_without_a_threat():
+    sc = get_scenario("FA_adjacent_stopped_80kph")
+    ep = collect_episode(sc, 0, ComfortTeacher(), None, 1.0, np.random.default_rng(0))
+    assert np.all(ep["label"] <= 0.0)
+
+
+def test_the_training_distribution_draws_the_traffic_families_and_radar_faults():
+    from env.scenarios import EXTRA_RANDOM_FAMILIES, random_scenario
+
+    rng = np.random.default_rng(0)
+    draws = [random_scenario(rng, EXTRA_RANDOM_FAMILIES, ("dropout30", "blockage12"), 0.5)
+             for _ in range(120)]
+    assert {d.family for d in draws} == set(EXTRA_RANDOM_FAMILIES)
+    faulty = [d for d in draws if d.radar_faults is not None]
+    assert 0.3 < len(faulty) / len(draws) < 0.7
+    assert {d.name.rsplit(":", 1)[1] for d in faulty} == {"dropout30", "blockage12"}
+    with pytest.raises(ValueError, match="unknown radar fault preset"):
+        random_scenario(rng, ["CCRs"], ("nope",), 0.5)
 
 
 def test_the_student_learns_a_separable_brake_rule():
@@ -94,12 +132,29 @@ def test_the_student_learns_a_separable_brake_rule():
     assert agree > 0.95
 
 
+def test_the_frame_stack_repeats_the_first_frame_then_lags_by_cycles():
+    from controller.learned import FrameStack
+
+    stack = FrameStack((0, 2))
+    first = stack.push(np.array([1.0, 10.0]))
+    np.testing.assert_array_equal(first, [1.0, 10.0, 1.0, 10.0])
+    stack.push(np.array([2.0, 20.0]))
+    np.testing.assert_array_equal(stack.push(np.array([3.0, 30.0])), [3.0, 30.0, 1.0, 10.0])
+    np.testing.assert_array_equal(stack.push(np.array([4.0, 40.0])), [4.0, 40.0, 2.0, 20.0])
+    stack.reset()
+    np.testing.assert_array_equal(stack.push(np.array([5.0, 50.0])), [5.0, 50.0, 5.0, 50.0])
+    for bad in ((), (1,), (0, 3, 3)):
+        with pytest.raises(ValueError, match="lags"):
+            FrameStack(bad)
+
+
 def test_radarbrake_train_dagger_writes_a_policy_the_learned_controller_loads(tmp_path):
     from controller.learned import LearnedController
 
     data = yaml.safe_load(CONFIG_FILE.read_text())
     data.update(iterations=2, episodes_per_iteration=2, epochs=1, net_arch=[8, 8],
-                train_families=["CCRs", "FA_parked_cars"])
+                train_families=["CCRs", "FA_parked_cars"], frame_lags=[0, 3],
+                action_feedback=True)
     config = tmp_path / "tiny.yaml"
     config.write_text(yaml.safe_dump(data))
     out = tmp_path / "student"
@@ -110,10 +165,20 @@ def test_radarbrake_train_dagger_writes_a_policy_the_learned_controller_loads(tm
     assert [h["beta"] for h in meta["history"]] == [1.0, 0.5]
     assert meta["held_out_families"] == data["held_out_families"]
     assert list((out / "tb").iterdir())  # TensorBoard events
+    assert meta["frame_lags"] == [0, 3] and meta["action_feedback"] is True
     ctrl = LearnedController.load(out)
-    obs, _ = RadarBrakeEnv(scenario="CCRs_50kph_100pct").reset(seed=0)
+    assert ctrl.frames.lags == (0, 3) and ctrl.action_feedback
+    env = RadarBrakeEnv(scenario="CCRs_50kph_100pct")
+    obs, _ = env.reset(seed=0)
+    ctrl.reset(env.scenario.capability)
     a = ctrl.act(obs)
     assert a.shape == (1,) and -1.0 <= a[0] <= 1.0
+    # The controller acts on the input the student was trained on: two frames, each the
+    # observation and the previous brake share (none before the first cycle).
+    frame = np.append(obs, np.float32(0.0))
+    student_input = np.concatenate([frame, frame])
+    expected = ctrl.model.predict(ctrl.normalize(student_input), deterministic=True)[0]
+    np.testing.assert_allclose(a, np.clip(expected, -1.0, 1.0))
 
 
 @pytest.mark.parametrize("extra, word", [(["--resume", "somewhere"], "--resume"),

@@ -1,35 +1,47 @@
-"""Privileged-teacher distillation (DAgger): the true oracle teaches a radar-only student.
+"""Privileged-teacher distillation (DAgger): a planner on truth teaches a radar-only student.
 
-The teacher is the ground-truth limit of ``controller.oracle`` with a lead: it
-brakes fully once waiting ``1 + teacher_lead_s / dt`` more cycles would cost
-``teacher_margin_m`` of gap to any object (the oracle waits one cycle). The
-student sees noisy radar tracks and reacts a little late; a teacher at the
-exact limit would make it collide, so the lead is a setting. The teacher
-reads the truth that ``controller.oracle.WorldMirror`` rebuilds beside the
-env, as ``train.benchmark.run_episode`` gives it to the oracle; the student
-(an SB3 ``ActorCriticPolicy``, the network the "learned" controller loads)
-sees only the observation.
+Why not the oracle itself. The oracle brakes fully at the last safe cycle,
+and its timing depends on the road's friction, which no deployable controller
+is told and which cannot be seen before the car brakes. A student imitating
+it (the previous shipped policy) met, for the same radar picture, "brake now"
+on slippery training roads and "not yet" on dry ones; the regression averaged
+the two into braking 1.5 s early, and, since the car's own deceleration in the
+observation stood in for the teacher's latch, it then held full braking to
+standstill, 20-35 m short of a stopped car.
+
+``ComfortTeacher`` is a teacher the student can follow: its onset is blind to
+the road (decided on a dry-road twin of the ego braking at
+``teacher_onset_fraction`` of the nominal limit), and once engaged its demand
+is the smallest constant deceleration that keeps ``teacher_target_gap_m``,
+found by bisection over exact rollouts of the real ego and traffic, so the
+stop ends in the 0.5-3 m window and the braking grows only where the road
+gives less. The teacher reads the truth that ``controller.oracle.WorldMirror``
+rebuilds beside the env, as ``train.benchmark.run_episode`` gives it to the
+oracle; the student (an SB3 ``ActorCriticPolicy``, the network the "learned"
+controller loads) sees only observations, stacked over ``frame_lags`` cycles
+(``controller.learned.FrameStack``) so that a braking lead and the car's own
+response show.
 
 DAgger (Ross et al. 2011): in iteration i the env is driven, cycle by cycle,
 by the teacher with probability beta_i = beta0 * beta_decay^i and by the
 student otherwise (iteration 0 with beta 1 is behaviour cloning); every
-visited observation is labelled with the teacher's action; the student is
-fitted (mean action, weighted MSE) on everything collected so far. The
-observation statistics are those of the aggregated data, stored like
-VecNormalize's, so the result is a plain-weights policy directory
-(``controller.policy_io``) that ``LearnedController.load`` reads.
+visited input is labelled with the teacher's action; the student is fitted
+(mean action, weighted MSE) on everything collected so far. The input
+statistics are those of the aggregated data, stored like VecNormalize's, so
+the result is a plain-weights policy directory (``controller.policy_io``,
+with ``frame_lags`` in the metadata) that ``LearnedController.load`` reads.
 
 Training scenarios are draws of ``env.scenarios.random_scenario`` over the
 config's ``train_families`` (both overlap sides, friction 0.3-1.0, actuator
-and noise spread); ``held_out_families`` are checked to be disjoint from them
-and are recorded in the metadata for separate reporting. TensorBoard scalars
-go to ``<out>/tb``; a tqdm bar counts episodes.
+and noise spread, and with ``fault_prob`` one of the ``fault_presets`` radar
+faults); ``held_out_families`` are checked to be disjoint from them and are
+recorded in the metadata for separate reporting. TensorBoard scalars go to
+``<out>/tb``; a tqdm bar counts episodes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import math
 import platform
@@ -44,6 +56,7 @@ import numpy as np
 
 from controller.base import decel_to_action
 from controller.oracle import GroundTruth, OracleConfig, clearly_safe, rollout_min_gap
+from env.vehicle import EgoVehicle, VehicleCapability
 from radar.validation import require_int, require_range
 
 CONFIG_FILE = Path(__file__).parent / "configs" / "dagger.yaml"
@@ -59,11 +72,16 @@ class DistillConfig:
     episodes_per_iteration: int = 200
     beta0: float = 1.0
     beta_decay: float = 0.5
-    teacher_lead_s: float = 0.3
-    teacher_margin_m: float = 1.5
+    teacher_target_gap_m: float = 1.5
+    teacher_onset_fraction: float = 0.5
+    teacher_headroom_mps2: float = 0.2
     radar: str = "fmcw_dbf"
     train_families: tuple[str, ...] = ()
+    fault_presets: tuple[str, ...] = ()
+    fault_prob: float = 0.0
     held_out_families: tuple[str, ...] = ()
+    frame_lags: tuple[int, ...] = (0,)
+    action_feedback: bool = False
     net_arch: tuple[int, ...] = (64, 64)
     epochs: int = 8
     batch_size: int = 256
@@ -72,7 +90,8 @@ class DistillConfig:
     clip_obs: float = 10.0
 
     def __post_init__(self) -> None:
-        from env.scenarios import FAMILIES, RANDOM_FAMILIES
+        from env.scenarios import FAMILIES, SAMPLED_FAMILIES
+        from radar.faults import FAULT_PRESETS
 
         if self.algo != "dagger":
             raise ValueError(f"DistillConfig.algo must be 'dagger', got {self.algo!r}")
@@ -82,8 +101,13 @@ class DistillConfig:
                     100_000)
         require_range("DistillConfig", "beta0", self.beta0, 0.0, 1.0)
         require_range("DistillConfig", "beta_decay", self.beta_decay, 0.0, 1.0)
-        require_range("DistillConfig", "teacher_lead_s", self.teacher_lead_s, 0.0, 3.0)
-        require_range("DistillConfig", "teacher_margin_m", self.teacher_margin_m, 0.0, 20.0)
+        require_range("DistillConfig", "teacher_target_gap_m", self.teacher_target_gap_m,
+                      0.0, 20.0)
+        require_range("DistillConfig", "teacher_onset_fraction", self.teacher_onset_fraction,
+                      0.05, 1.0)
+        require_range("DistillConfig", "teacher_headroom_mps2", self.teacher_headroom_mps2,
+                      0.0, 5.0)
+        require_range("DistillConfig", "fault_prob", self.fault_prob, 0.0, 1.0)
         require_int("DistillConfig", "epochs", self.epochs, 1, 1000)
         require_int("DistillConfig", "batch_size", self.batch_size, 1, 1_000_000)
         require_range("DistillConfig", "learning_rate", self.learning_rate, 0.0, 1.0,
@@ -91,7 +115,8 @@ class DistillConfig:
         require_range("DistillConfig", "brake_weight", self.brake_weight, 0.0, 1000.0,
                       lo_open=True)
         require_range("DistillConfig", "clip_obs", self.clip_obs, 0.0, 1e6, lo_open=True)
-        for name in ("train_families", "held_out_families", "net_arch"):
+        for name in ("train_families", "held_out_families", "fault_presets", "frame_lags",
+                     "net_arch"):
             value = getattr(self, name)
             if isinstance(value, str) or not isinstance(value, Sequence):
                 raise ValueError(f"DistillConfig.{name} must be a list, got {value!r}")
@@ -99,9 +124,13 @@ class DistillConfig:
         if not self.train_families:
             raise ValueError("DistillConfig.train_families must name at least one family")
         for f in self.train_families:
-            if f not in RANDOM_FAMILIES:
+            if f not in SAMPLED_FAMILIES:
                 raise ValueError(f"DistillConfig.train_families: {f!r} is not one of "
-                                 f"{', '.join(RANDOM_FAMILIES)} (the sampled families)")
+                                 f"{', '.join(SAMPLED_FAMILIES)} (the sampled families)")
+        for f in self.fault_presets:
+            if f not in FAULT_PRESETS:
+                raise ValueError(f"DistillConfig.fault_presets: unknown preset {f!r}; known: "
+                                 f"{', '.join(FAULT_PRESETS)}")
         for f in self.held_out_families:
             if f not in FAMILIES:
                 raise ValueError(f"DistillConfig.held_out_families: unknown family {f!r}")
@@ -110,6 +139,15 @@ class DistillConfig:
             raise ValueError(f"DistillConfig: {both} are both trained on and held out")
         for n in self.net_arch:
             require_int("DistillConfig", "net_arch", n, 1, 4096)
+        from controller.learned import FrameStack
+
+        if not isinstance(self.action_feedback, bool):
+            raise ValueError(f"DistillConfig.action_feedback must be true or false, "
+                             f"got {self.action_feedback!r}")
+        try:
+            FrameStack(self.frame_lags)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"DistillConfig.frame_lags: {exc}") from None
 
     def beta(self, iteration: int) -> float:
         """The probability that the teacher drives in ``iteration`` (0-based)."""
@@ -137,43 +175,127 @@ def load_distill_config(path: str | Path | None = None, **overrides: Any) -> Dis
 # --------------------------------------------------------------------------- the teacher
 
 
-class LeadTeacher:
-    """The oracle's rule with a lead: brake fully (latched) once coasting ``lead_steps`` + 1
-    more cycles, then braking fully, would come closer than ``margin_m`` to any object.
+def rollout_gap(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
+                ego: EgoVehicle | None = None, horizon_s: float = 20.0) -> float:
+    """Closest in-path gap (m) if the ego coasts ``wait_steps`` cycles, then holds a brake
+    demand of ``demand_mps2`` (saturating at its limit) to standstill or the horizon.
 
-    The latch releases as the oracle's does: nothing in the path closes and
-    coasting for ``coast_horizon_s`` is safe. Reads ground truth: a teacher,
-    never a deployable controller.
+    ``ego`` replaces the truth's ego (a nominal twin); the traffic is cloned and
+    stepped exactly as the env steps it (cut-ins react to the ego).
+    """
+    car = (truth.ego if ego is None else ego).clone()
+    tr = truth.traffic.clone()
+    length, width = truth.ego_length_m, truth.ego_width_m
+    closest = math.inf
+    for k in range(int(math.ceil(horizon_s / car.dt))):
+        tr.step(car.dt, car.position_m, car.speed_mps)
+        car.step(demand_mps2 if k >= wait_steps else 0.0)
+        gap = float(tr.lead(car.position_m, car.speed_mps, length, width).gap_m)
+        if gap < closest:
+            closest = gap
+            if closest <= 0.0:
+                return closest
+        if car.speed_mps <= 0.0:
+            break
+    return closest
+
+
+def nominal_twin(ego: EgoVehicle, share: float = 1.0) -> EgoVehicle:
+    """The ego on a dry road, its brake capped at ``share`` of its nominal limit, at its
+    position and speed with the brake released: what the car's designer could predict
+    without knowing the road."""
+    nominal = VehicleCapability.nominal(ego.params).max_decel_mps2
+    params = dataclasses.replace(ego.params, mu=1.0, max_brake_mps2=share * nominal)
+    twin = EgoVehicle(params, ego.dt, ego.speed_mps)
+    twin.position_m = ego.position_m
+    return twin
+
+
+class ComfortTeacher:
+    """A planner on truth that a radar-only student can imitate (module docstring).
+
+    - **Onset, blind to the road:** it engages once holding ``onset_fraction`` of
+      the car's *nominal* (dry) limit, from the next cycle, would no longer keep
+      ``target_gap_m`` to every object, judged on a dry-road twin of the ego.
+      The road's friction is never used to decide *when* to brake, since the
+      student cannot see it before it brakes.
+    - **Braking, on the real road:** while engaged, its demand is the smallest
+      constant deceleration (bisection over rollouts of the real ego, lag, dead
+      time and friction included) that keeps ``target_gap_m``, plus
+      ``headroom_mps2``, as a fraction of the real limit (1 when even full
+      braking falls short). The demand follows the threat, so a stop ends
+      ``target_gap_m`` behind a stopped object, not wherever an early full
+      brake happens to end.
+    - **Release** as the oracle's latch: nothing in the path closes and
+      coasting ``coast_horizon_s`` is safe.
+
+    Reads ground truth: a teacher, never a deployable controller.
     """
 
-    def __init__(self, lead_steps: int, margin_m: float, oracle: OracleConfig | None = None):
-        self.lead_steps = require_int("LeadTeacher", "lead_steps", lead_steps, 0, 1000)
-        self.margin_m = require_range("LeadTeacher", "margin_m", margin_m, 0.0, 20.0)
+    def __init__(self, target_gap_m: float = 1.5, onset_fraction: float = 0.6,
+                 headroom_mps2: float = 0.2, bisection_steps: int = 6,
+                 oracle: OracleConfig | None = None) -> None:
+        self.target_gap_m = require_range("ComfortTeacher", "target_gap_m", target_gap_m,
+                                          0.0, 20.0)
+        self.onset_fraction = require_range("ComfortTeacher", "onset_fraction",
+                                            onset_fraction, 0.05, 1.0)
+        self.headroom_mps2 = require_range("ComfortTeacher", "headroom_mps2", headroom_mps2,
+                                           0.0, 5.0)
+        self.bisection_steps = require_int("ComfortTeacher", "bisection_steps",
+                                           bisection_steps, 1, 20)
         self.oracle = OracleConfig() if oracle is None else oracle
         self.engaged = False
 
     def reset(self) -> None:
         self.engaged = False
 
-    def _keeps(self, truth: GroundTruth, wait: int, brake: bool, horizon_s: float) -> bool:
+    def _needed(self, truth: GroundTruth) -> float:
+        """The smallest held demand (m/s^2) keeping the target gap; inf if full falls short."""
+        ego = truth.ego
+        limit = float(ego.params.brake_limit_mps2)
+        horizon = self.oracle.max_rollout_s
         now = truth.gap_m()
-        need = min(self.margin_m, now) if math.isfinite(now) else self.margin_m
-        return rollout_min_gap(truth, wait, horizon_s, brake) >= need
+        need = min(self.target_gap_m, now) if math.isfinite(now) else self.target_gap_m
+        if rollout_gap(truth, limit, 0, horizon_s=horizon) < need:
+            return math.inf
+        lo, hi = 0.0, limit
+        for _ in range(self.bisection_steps):
+            mid = 0.5 * (lo + hi)
+            if rollout_gap(truth, mid, 0, horizon_s=horizon) >= need:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    def _onset(self, truth: GroundTruth) -> bool:
+        """Whether the dry-road twin, braking at the onset fraction from the next cycle,
+        would come closer than the target gap."""
+        twin = nominal_twin(truth.ego, self.onset_fraction)
+        dry = GroundTruth(twin, truth.traffic, truth.ego_length_m, truth.ego_width_m)
+        if clearly_safe(dry, 1, self.target_gap_m):
+            return False
+        now = truth.gap_m()
+        need = min(self.target_gap_m, now) if math.isfinite(now) else self.target_gap_m
+        limit = float(twin.params.brake_limit_mps2)
+        return rollout_gap(truth, limit, 1, ego=twin, horizon_s=self.oracle.max_rollout_s) < need
 
     def act_with_truth(self, truth: GroundTruth) -> np.ndarray:
-        """The teacher's action (full brake or none) in this state of the world."""
+        """The teacher's action in this state of the world (a brake fraction in [0, 1])."""
         ego, cfg = truth.ego, self.oracle
-        full = float(ego.params.brake_limit_mps2)
-        wait = 1 + self.lead_steps
+        limit = float(ego.params.brake_limit_mps2)
         if ego.speed_mps <= 0.0:
             self.engaged = False
-        elif self.engaged and not truth.closing() and self._keeps(
-                truth, 0, False, cfg.coast_horizon_s):
+        elif self.engaged and not truth.closing() and rollout_min_gap(
+                truth, 0, cfg.coast_horizon_s, brake=False) >= min(self.target_gap_m,
+                                                                   truth.gap_m()):
             self.engaged = False
-        if not self.engaged and not clearly_safe(truth, wait, self.margin_m):
-            if not self._keeps(truth, wait, True, cfg.max_rollout_s):
-                self.engaged = ego.speed_mps > 0.0
-        return decel_to_action(full if self.engaged else 0.0, full)
+        if not self.engaged and ego.speed_mps > 0.0 and self._onset(truth):
+            self.engaged = True
+        if not self.engaged:
+            return decel_to_action(0.0, limit)
+        needed = self._needed(truth)
+        demand = limit if not math.isfinite(needed) else min(needed + self.headroom_mps2, limit)
+        return decel_to_action(demand, limit)
 
 
 # --------------------------------------------------------------------------- the student
@@ -185,8 +307,10 @@ class Student:
 
     policy: Any
     policy_kwargs: dict[str, Any]
-    observation_space: Any
+    observation_space: Any  # of the stacked input
     action_space: Any
+    frames: Any = None  # controller.learned.FrameStack
+    action_feedback: bool = False  # each frame ends with the previous brake share
     use_sde: bool = False
     obs_mean: np.ndarray = field(default_factory=lambda: np.zeros(0))
     obs_var: np.ndarray = field(default_factory=lambda: np.ones(0))
@@ -199,7 +323,8 @@ class Student:
                        -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The deterministic action (the policy's mean, clipped to [-1, 1])."""
+        """The deterministic action (the policy's mean, clipped to [-1, 1]) on a policy
+        input (the stacked frames)."""
         import torch
 
         with torch.no_grad():
@@ -209,15 +334,21 @@ class Student:
 
 
 def make_student(config: DistillConfig, observation_space: Any, action_space: Any) -> Student:
-    """A fresh student network, seeded by the config."""
+    """A fresh student network for an env ``observation_space`` (stacked by the config's
+    ``frame_lags``), seeded by the config."""
     import torch
     from stable_baselines3.common.policies import ActorCriticPolicy
 
+    from controller.learned import FrameStack
+
     torch.manual_seed(config.seed)
+    frames = FrameStack(config.frame_lags)
+    space = frames.space(observation_space, config.action_feedback)
     kwargs = {"net_arch": list(config.net_arch), "log_std_init": -0.5}
-    policy = ActorCriticPolicy(observation_space, action_space, lambda _: 0.0, **kwargs)
-    n = int(np.prod(observation_space.shape))
-    return Student(policy, kwargs, observation_space, action_space,
+    policy = ActorCriticPolicy(space, action_space, lambda _: 0.0, **kwargs)
+    n = int(np.prod(space.shape))
+    return Student(policy, kwargs, space, action_space, frames=frames,
+                   action_feedback=config.action_feedback,
                    obs_mean=np.zeros(n), obs_var=np.ones(n), clip_obs=config.clip_obs)
 
 
@@ -253,34 +384,47 @@ def fit_student(student: Student, obs: np.ndarray, target: np.ndarray, config: D
 # --------------------------------------------------------------------------- collection
 
 
-def collect_episode(scenario: Any, seed: int, teacher: LeadTeacher, student: Student | None,
-                    beta: float, rng: np.random.Generator, radar: str = "fmcw_dbf"
+def collect_episode(scenario: Any, seed: int, teacher: ComfortTeacher, student: Student | None,
+                    beta: float, rng: np.random.Generator, radar: str = "fmcw_dbf",
+                    frame_lags: Sequence[int] = (0,), action_feedback: bool = False
                     ) -> dict[str, Any]:
     """One episode driven per cycle by the teacher (probability ``beta``) or the student;
-    returns the observations, the teacher's labels and the outcome."""
+    returns the policy inputs (the observation stacked by ``frame_lags``, the
+    student's own when there is one; with ``action_feedback`` each frame ends with the
+    brake share applied the cycle before), the teacher's labels and the outcome."""
+    from controller.learned import FrameStack, policy_frame
     from controller.oracle import WorldMirror
     from env.brake_env import RadarBrakeEnv
 
+    lags = student.frames.lags if student is not None else tuple(frame_lags)
+    feedback = student.action_feedback if student is not None else action_feedback
     env = RadarBrakeEnv(scenario=scenario, radar=radar)
     obs, info = env.reset(seed=seed)
     mirror = WorldMirror(scenario, env.dt)
     truth = mirror.reset(info)
     teacher.reset()
+    frames = FrameStack(lags)
     xs, ys = [], []
     done = False
+    applied = 0.0
     while not done:
         label = teacher.act_with_truth(truth)
-        xs.append(obs)
+        x = frames.push(policy_frame(obs, applied, feedback))
+        xs.append(x)
         ys.append(float(label[0]))
         use_teacher = student is None or rng.random() < beta
-        action = label if use_teacher else student.act(obs)
+        action = label if use_teacher else student.act(x)
+        applied = float(action[0])
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
         if not done:
             truth = mirror.step(info)
     env.close()
     return {"obs": np.asarray(xs, np.float32), "label": np.asarray(ys, np.float32),
-            "collision": bool(info["collision"]), "steps": len(xs)}
+            "collision": bool(info["collision"]), "steps": len(xs),
+            "impact_speed_kph": float(info["impact_speed_kph"]),
+            "final_gap_m": float(info["truth"]["gap_m"]),
+            "final_speed_mps": float(info["truth"]["ego_speed_mps"])}
 
 
 # --------------------------------------------------------------------------- the run
@@ -295,7 +439,7 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
-    from env.brake_env import RadarBrakeEnv
+    from controller.learned import ACTION_FEEDBACK_KEY, FRAME_LAGS_KEY
     from env.observation import observation_bounds
     from env.scenarios import random_scenario
     from train.policy_export import save_policy_dir
@@ -310,8 +454,8 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     obs_space = gym.spaces.Box(low, high, dtype=np.float32)
     act_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
     student = make_student(config, obs_space, act_space)
-    dt = inspect.signature(RadarBrakeEnv).parameters["dt"].default  # collect_episode's step
-    teacher = LeadTeacher(round(config.teacher_lead_s / dt), config.teacher_margin_m)
+    teacher = ComfortTeacher(config.teacher_target_gap_m, config.teacher_onset_fraction,
+                             config.teacher_headroom_mps2)
     writer = SummaryWriter(str(out / "tb"))
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
@@ -324,9 +468,11 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
             beta = config.beta(it)
             collisions, steps = 0, 0
             for _ in range(config.episodes_per_iteration):
-                sc = random_scenario(rng, config.train_families)
+                sc = random_scenario(rng, config.train_families, config.fault_presets,
+                                     config.fault_prob)
                 ep = collect_episode(sc, int(rng.integers(2**31)), teacher,
-                                     None if it == 0 else student, beta, rng, config.radar)
+                                     None if it == 0 else student, beta, rng, config.radar,
+                                     config.frame_lags, config.action_feedback)
                 xs.append(ep["obs"])
                 ys.append(ep["label"])
                 collisions += ep["collision"]
@@ -362,8 +508,12 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
         "episodes": episode,
         "samples": int(sum(len(x) for x in xs)),
         "training_distribution": {"families": list(config.train_families),
-                                  "radar": config.radar, "mu": [0.3, 1.0]},
+                                  "radar": config.radar, "mu": [0.3, 1.0],
+                                  "fault_presets": list(config.fault_presets),
+                                  "fault_prob": config.fault_prob},
         "held_out_families": list(config.held_out_families),
+        FRAME_LAGS_KEY: list(config.frame_lags),
+        ACTION_FEEDBACK_KEY: config.action_feedback,
         "config": json.loads(json.dumps(dataclasses.asdict(config))),
         "history": history,
         "wall_time_s": round(time.perf_counter() - start, 1),

@@ -1,15 +1,19 @@
-# DAgger: the true oracle (with a lead) teaches a radar-only student (train/distill.py).
+# DAgger: a planner on truth (train/distill.py ComfortTeacher) teaches a radar-only student.
 # `radarbrake train --algo dagger --out DIR` reads this file; --seed overrides.
 algo: dagger
 seed: 0
 iterations: 4
-episodes_per_iteration: 220
-beta0: 1.0                # iteration 0: the teacher drives (behaviour cloning)
-beta_decay: 0.5           # then 0.5, 0.25, 0.125: mostly the student's own states
-teacher_lead_s: 0.5       # the teacher brakes 0.5 s before the oracle's last safe onset
-teacher_margin_m: 1.5     # ... and keeps 1.5 m: stops in the 0.5-3 m success window
+episodes_per_iteration: 250
+beta0: 1.0                   # iteration 0: the teacher drives (behaviour cloning)
+beta_decay: 0.5              # then 0.5, 0.25, 0.125: mostly the student's own states
+teacher_target_gap_m: 1.5    # stops 1.5 m behind a stopped object (success: 0.5-3 m)
+teacher_onset_fraction: 0.5  # onset, blind to the road: when half the dry-road limit is needed
+teacher_headroom_mps2: 0.2   # braking: the least deceleration keeping the gap, plus this
 radar: fmcw_dbf
-# Sampled by env.scenarios.random_scenario: both overlap sides, mu 0.3-1.0.
+# Sampled by env.scenarios.random_scenario: both overlap sides, mu 0.3-1.0, and a radar
+# fault preset in a quarter of the episodes. The FMVSS 127 trench plate and the gantry are
+# not trained on: the observation has no cue that tells them from a stopped car (training on
+# them taught the student to drive into stopped cars), so the radar must drop them.
 train_families:
   - CCRs
   - CCRm
@@ -24,16 +28,23 @@ train_families:
   - FA_oncoming
   - CutIn
   - CutOut
-# Never trained on (random_scenario has no sampler for them): reported separately.
-held_out_families:
-  - CCRb_headway
   - StoppedBesideMoving
-  - MotorcycleBesideCar
   - LeadPullingAway
   - OvertakeCutIn
+fault_presets: [dropout10, dropout30, dropout_burst, blockage6, blockage12, multipath,
+                noise_burst, frozen, interferer1]
+fault_prob: 0.25
+# Never trained on: reported separately.
+held_out_families:
+  - CCRb_headway
+  - MotorcycleBesideCar
+frame_lags: [0, 4, 10]       # the student sees now, 0.2 s and 0.5 s ago
+# Frames without the student's own previous brake share: with it, the student copied its
+# last action (quick suite, seed 0, 300-episode runs: 10 collisions with it, 4 without).
+action_feedback: false
 net_arch: [128, 128]
 epochs: 8
 batch_size: 256
 learning_rate: 0.001
-brake_weight: 6.0         # a missed brake costs more than an early one: the student never knows mu
+brake_weight: 2.0            # a missed brake costs more than an early one
 clip_obs: 10.0
