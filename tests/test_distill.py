@@ -117,7 +117,7 @@ def test_the_training_distribution_draws_the_traffic_families_and_radar_faults()
 
 
 def test_the_student_learns_a_separable_brake_rule():
-    cfg = load_distill_config(epochs=30, learning_rate=3e-3)
+    cfg = load_distill_config(epochs=30, learning_rate=3e-3, frame_lags=[0])
     import gymnasium as gym
 
     space = gym.spaces.Box(-100.0, 100.0, (3,), np.float32)
