@@ -10,7 +10,11 @@ each step, exactly as VecNormalize does::
     obs_n = clip((obs - obs_rms.mean) / sqrt(obs_rms.var + epsilon), -clip_obs, clip_obs)
 
 so acting needs no VecEnv. Actions are deterministic (the policy's mean) and
-clipped to the action space [-1, 1].
+clipped to the action space [-1, 1]. A policy whose metadata names
+``frame_lags`` acts on the observation stacked with the ones that many cycles
+before (``FrameStack``; with ``action_feedback`` each frame also ends with the
+policy's own previous brake share), kept by the controller and cleared by
+``reset``.
 
 An older pickled model (an SB3 ``.zip`` and a VecNormalize ``.pkl``) loads
 only with ``trust_pickle=True`` (``--trust-pickle`` on the command line) and a
