@@ -58,9 +58,10 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
 Speed (the radar is the observation model inside every environment step):
 stages pass typed tables (radar.fmcw_tables: peaks, groups, group fits,
 echoes), every stage works on the whole batch's table, and the stages that
-dominated the cost are compiled (numba, nopython, cached): the refinement and
-the split echoes' beats (radar.fmcw_kernels) and the two-echo pair search
-(radar.two_echo), each looping over its table's rows. The FFT stays in
+dominated the cost are compiled (numba, nopython, cached): the refinement with
+its split test and the split echoes' beats (radar.fmcw_kernels), the two-echo
+pair search (radar.two_echo), and the pairing's echo selection, candidates and
+measurements (radar.fmcw_pairing), each looping over its table's rows. The FFT stays in
 scipy.fft (complex64), the beam former one numpy matrix product per frame;
 signals and maps are complex64/float32. Each compiled row depends only on its
 own frame's samples, so a frame gives the same numbers alone or in any batch.
@@ -460,11 +461,19 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
+        self._window_energy = float(np.sum(self._window**2))
+        # fr -> R = c fr / (4 df fm) (FmcwDbfConfig.beat_to_range_m).
+        self._range_denom = 4.0 * cfg.sweep_width_hz * cfg.modulation_hz
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
         )
+        # A split echo's SNR per |sum of the Hann-weighted snapshot|^2 (fmcw_split).
+        self._split_snr_scale = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         self.threshold = -math.log(cfg.pfa)  # in units of the cell noise power
+        # Echoes that repeat a stronger one within these are dropped before pairing.
+        self._unique_tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
+        self._unique_tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
         # Radar equation: received power per channel = budget * sigma / R^4 (units of k T0 fs).
         lam = cfg.wavelength_m
         db = cfg.tx_power_dbm - 30.0 + cfg.tx_gain_dbi + cfg.rx_gain_dbi - cfg.system_loss_db
@@ -671,12 +680,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``sidelobe_margin_db`` of that one's times the window's envelope at
         ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
         """
-        nbin, nbeam = power.shape[2], power.shape[3]
         margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
-        c, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env, margin)
-        rest, j = np.divmod(c, nbeam)
-        rest, m = np.divmod(rest, nbin)
-        f, i = np.divmod(rest, 2)
+        c, f, i, j, m, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env,
+                                                     margin)
         return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
 
     def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:
@@ -777,96 +783,63 @@ class FmcwDbfRadar(RadarFrontEnd):
     def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
         """ML beat and angle per group, the split test, and splits: echoes of the batch.
 
-        The maximum-likelihood fit of each group (and the beats of each split's
-        echoes) is compiled (radar.fmcw_kernels), group by group on the raw
-        K x N samples of its (frame, interval); the tests on its results are
-        array operations over the batch's groups.
+        The maximum-likelihood fit of each group with its split test (and the
+        beats of each split's echoes) is compiled (radar.fmcw_kernels.fit_groups),
+        group by group on the raw K x N samples of its (frame, interval).
         """
         cfg = self.config
         ng = g.n
-        g_nu, g_u = np.full(ng, np.nan), np.full(ng, np.nan)
-        g_snr, g_split, g_sub = np.full(ng, np.nan), np.zeros(ng, bool), np.full(ng, np.nan)
-        live = np.nonzero(~g.sidelobe)[0]
         nb = signals.shape[0]
         n, k = cfg.n_samples, cfg.n_channels
-        gf, gi, gm = g.frame[live], g.interval[live], g.bin[live]
-        lp = np.log(np.maximum(g.lp_bins[live], 1e-30))
-        dm = _parabolic(lp[:, 0], lp[:, 1], lp[:, 2])
-        nu = (self.beat_hz[gm] + dm * cfg.bin_hz) / cfg.sample_rate_hz
-        u = np.sin(np.radians(g.angle0_deg[live]))
         x = signals.reshape(nb * 2, k, n)
-        fi = gf * 2 + gi
         t_step, u_step = 0.25 / n, 0.25 / (k * cfg.element_spacing_wavelengths)
-        nu, u, amp2, resid, total, yh = fmcw_kernels.refine_groups(
-            x, fi, nu, u, self._elem, self._time, self._window, t_step, u_step)
-        snr = amp2 * self.processing_gain / self.noise_power
-        s2 = self.noise_power * np.sum(self._window**2)
+        s2 = self.noise_power * self._window_energy
         # A single echo must leave a significant residual (noise test), and
         # optionally a set part of the snapshot: an extended target (a car's
-        # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %.
-        misfit = (resid / s2 > self._res_threshold) & (
-            resid > cfg.split_min_residual_fraction * total)
-        wide = g.width_deg[live] > cfg.max_group_width_deg
-        # A group narrower than half a beam that one echo does not explain is a noise
-        # or sidelobe fragment (a valley cut it off): it has no echo of its own. A
-        # weak real echo is narrow too (its flanks under the threshold) but fits.
-        fragment = misfit & ~wide & (
-            g.width_deg[live] < _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg)
-        suspect = (misfit | wide) & ~fragment
-        g_nu[live], g_u[live], g_snr[live] = nu, u, snr
-
-        # The refined (rectangular) estimate of a single echo cannot be much above
-        # the group's (Hann) map peak; when it is, the group is a noise peak and the
+        # rear face at 40 m) leaves 1-2 %, two cars abreast at 50 m 3-50 %. A group
+        # narrower than half a beam that one echo does not explain is a noise or
+        # sidelobe fragment (a valley cut it off): it has no echo of its own. A weak
+        # real echo is narrow too (its flanks under the threshold) but fits. The
+        # refined (rectangular) estimate of a single echo cannot be much above the
+        # group's (Hann) map peak; when it is, the group is a noise peak and the
         # estimate the slow sinc leakage of a far stronger echo in another bin.
-        leak = snr > g.level[live] * _MAX_REFINED_OVER_MAP
-        keep = ~suspect & ~leak & ~fragment
-        parts = [(live[keep], nu[keep], u[keep], snr[keep], g.width_deg[live][keep],
-                  np.zeros(keep.sum(), bool))]
-        sus = np.nonzero(suspect)[0]
-        if sus.size:
-            gg = live[sus]
-            y_all = np.zeros((ng, k), np.complex128)
-            y_all[live] = yh
+        g_nu, g_u, g_snr, status, y_all = fmcw_kernels.fit_groups(
+            x, g.frame, g.interval, g.bin, g.lp_bins, g.angle0_deg, g.width_deg, g.level,
+            g.sidelobe, self.beat_hz, cfg.bin_hz, cfg.sample_rate_hz, self._elem, self._time,
+            self._window, t_step, u_step, self.processing_gain, self.noise_power, s2,
+            self._res_threshold, cfg.split_min_residual_fraction, cfg.max_group_width_deg,
+            _MIN_SPLIT_WIDTH_BEAMS * self.beamwidth_deg, _MAX_REFINED_OVER_MAP)
+        g_split, g_sub = np.zeros(ng, bool), np.full(ng, np.nan)
+        single = np.nonzero(status == fmcw_kernels.GROUP_SINGLE)[0]
+        parts = [(single, g_nu[single], g_u[single], g_snr[single], g.width_deg[single],
+                  np.zeros(single.size, bool))]
+        gg = np.nonzero(status == fmcw_kernels.GROUP_SUSPECT)[0]
+        if gg.size:
+            nu_sus, fi_sus = g_nu[gg], g.frame[gg] * 2 + g.interval[gg]
             n_src, src_u, src_snr, g_sub[gg] = fmcw_split.split_groups(
                 gg, g.frame, g.interval, g.bin, g.jmin, g.jmax, g.beam, g.wide_left_deg,
-                g.wide_right_deg, g.width_deg, g.profile, g_u, yh[sus], self._elem,
+                g.wide_right_deg, g.width_deg, g.profile, g_u, y_all[gg], self._elem,
                 self.beam_angles_deg, self._std_rows,
                 _SPLIT_MARGIN_BEAMWIDTHS * self.beamwidth_deg, cfg.fov_half_angle_deg,
                 _SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, self.threshold,
                 cfg.min_split_separation_deg, cfg.max_group_width_deg, s2,
                 self._glrt_thresholds,
-                self.processing_gain / self.noise_power / np.sum(self._window) ** 2,
+                self._split_snr_scale,
                 _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
                 _SPLIT_MAX_SNAPSHOTS, self._std_du, self._std_resp, self._env_du,
                 self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0))
-            two = n_src == 2
-            g_split[gg] = two
-            take = np.arange(2)[None, :] < n_src[:, None]  # (Q, 2): the echoes each yields
-            q_of = np.nonzero(take)[0]
-            # Each echo of a split gets its own beat (its own range and rate).
-            src_nu = np.repeat(nu[sus][:, None], 2, axis=1)
-            if np.any(two):
-                src_nu[two] = fmcw_kernels.split_beats(
-                    x, fi[sus][two], src_u[two], nu[sus][two], self._elem, self._time,
-                    _SPLIT_BEAT_GRID_BINS, t_step)
-                # Echoes of different beats: both beats and angles jointly (RELAX), so
-                # that neither keeps a share of the other's (at one beat, the nulled beams
-                # already give each its own).
-                apart = np.nonzero(two)[0][np.abs(src_nu[two, 1] - src_nu[two, 0])
-                                           * cfg.n_samples > _SPLIT_RELAX_MIN_BINS]
-                if apart.size:
-                    src_nu[apart], src_u[apart], amp2_two = fmcw_kernels.relax_pairs(
-                        x, fi[sus][apart], src_nu[apart], src_u[apart], self._elem,
-                        self._time, t_step, u_step, _SPLIT_RELAX_ITERATIONS)
-                    src_snr[apart] = amp2_two * self.processing_gain / self.noise_power
-                # An echo whose own beat lies more than a bin from its group's is the
-                # leak of another bin's echo (which that bin's group reports): not this
-                # group's.
-                off = np.abs(src_nu - nu[sus][:, None]) * cfg.n_samples > _SPLIT_MAX_BEAT_OFFSET
-                take &= ~(off & two[:, None])
-                q_of = np.nonzero(take)[0]
-            parts.append((gg[q_of], src_nu[take], src_u[take], src_snr[take],
-                          np.where(two, self.beamwidth_deg, g.width_deg[gg])[q_of], two[q_of]))
+            g_split[gg] = n_src == 2
+            # Each echo of a split gets its own beat (its own range and rate); echoes of
+            # different beats get both beats and angles jointly (RELAX), so that neither
+            # keeps a share of the other's (at one beat, the nulled beams already give
+            # each its own). An echo whose own beat lies more than a bin from its group's
+            # is the leak of another bin's echo (which that bin's group reports): not
+            # this group's.
+            parts.append(fmcw_kernels.split_echoes(
+                x, gg, fi_sus, nu_sus, n_src, src_u, src_snr, g.width_deg[gg],
+                self.beamwidth_deg, self._elem, self._time, _SPLIT_BEAT_GRID_BINS, t_step,
+                u_step, _SPLIT_RELAX_ITERATIONS, _SPLIT_RELAX_MIN_BINS, _SPLIT_MAX_BEAT_OFFSET,
+                self.processing_gain, self.noise_power))
         grp, e_nu, e_u, e_snr, e_width, e_split = (
             np.concatenate(c) for c in zip(*parts, strict=True))
         echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,
@@ -882,43 +855,25 @@ class FmcwDbfRadar(RadarFrontEnd):
         echo indices of each frame's detections (else None).
         """
         cfg = self.config
-        beat = e.nu * cfg.sample_rate_hz
-        ang = np.degrees(np.arcsin(np.clip(e.u, -1.0, 1.0)))
-        level_db = 10.0 * np.log10(np.maximum(e.snr, 1e-30))
-        alive = self._unique_echoes(e, beat, ang)
-        up = np.nonzero(alive & (e.interval == 0))[0]
-        dn = np.nonzero(alive & (e.interval == 1))[0]
-        up = up[np.argsort(e.frame[up], kind="stable")]
-        dn = dn[np.argsort(e.frame[dn], kind="stable")]
+        # Repeats of a stronger echo (same frame, interval, about the same beat and
+        # angle) are dropped: a split group's echo found again by a neighbour, or one
+        # target whose peaks straddle two bins (strongest first, ties by index).
+        beat, ang, level_db, up, dn, cu, cd, su, sd = fmcw_pairing.pairing_echoes(
+            e.frame, e.interval, e.nu, e.u, e.snr, cfg.sample_rate_hz, nb,
+            self._unique_tol_hz, self._unique_tol_deg)
         fu, fdn = e.frame[up], e.frame[dn]
-        cu = np.bincount(fu, minlength=nb)
-        cd = np.bincount(fdn, minlength=nb)
-        su, sd = np.cumsum(cu) - cu, np.cumsum(cd) - cd
-        # All up x down candidates within each frame.
-        per_up = cd[fu]
-        ci = np.repeat(np.arange(up.size), per_up)
-        offs = np.arange(ci.size) - np.repeat(np.cumsum(per_up) - per_up, per_up)
-        cj = sd[fu[ci]] + offs
-        a, b = up[ci], dn[cj]
-        rr = cfg.beat_to_range_m((beat[a] + beat[b]) / 2.0)
-        r_max = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
-        ok = (rr >= cfg.min_range_m) & (rr <= r_max)
-        if cfg.pairing == "angle":
-            dang = np.abs(ang[a] - ang[b])
-            # The angle tolerance widens for weak echoes (their angle noise), and the two
-            # halves of one object carry about the same power (its fluctuation is common
-            # to both intervals).
-            tol = np.maximum(cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS * np.sqrt(
-                _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[a], 1.0)
-                + _ANGLE_NOISE_DEG**2 / np.maximum(e.snr[b], 1.0)))
-            dlevel = np.abs(level_db[a] - level_db[b])
-            ok &= (dang <= tol) & (dlevel <= _PAIR_MAX_LEVEL_DB)
-            cost = (dang / tol
-                    + dlevel / _PAIR_LEVEL_SCALE_DB
-                    + np.abs(e.width_deg[a] - e.width_deg[b]) / _PAIR_WIDTH_SCALE_DEG)
-            ci, cj, a, b, cost = ci[ok], cj[ok], a[ok], b[ok], cost[ok]
-            stat, s_frame = self._stationary_consistent(
-                e.frame[a], beat[a], beat[b], 0.5 * (ang[a] + ang[b]), nb)
+        by_angle = cfg.pairing == "angle"
+        # The up x down candidates within each frame that pass the gates. The angle
+        # tolerance widens for weak echoes (their angle noise), and the two halves of
+        # one object carry about the same power (its fluctuation is common to both
+        # intervals).
+        ci, cj, a, b, cost, speed = fmcw_pairing.pair_candidates(
+            up, dn, e.frame, nb, beat, ang, e.snr, level_db, e.width_deg, C_MPS,
+            self._range_denom, cfg.min_range_m, cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz),
+            by_angle, cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS, _ANGLE_NOISE_DEG**2,
+            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG, 2.0 * cfg.f0_hz)
+        if by_angle:
+            stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb)
             cost = cost - _STATIONARY_BONUS * stat
             # A stationary object's echo whose partner the other map holds below the
             # detection threshold is no mover's: it pairs with nothing else.
@@ -951,21 +906,12 @@ class FmcwDbfRadar(RadarFrontEnd):
             rd = np.empty(dn.size, int)
             od = np.lexsort((beat[dn], fdn))
             rd[od] = np.arange(dn.size) - sd[fdn[od]]
-            pick = np.nonzero(ok & (ru[ci] == rd[cj]))[0]
-        pa, pb = a[pick], b[pick]
-        pf = e.frame[pa]
-        o = np.argsort(pf, kind="stable")
-        pa, pb, pf = pa[o], pb[o], pf[o]
-        fr = (beat[pa] + beat[pb]) / 2.0
-        fdop = (beat[pb] - beat[pa]) / 2.0
-        wu, wd = e.snr[pa], e.snr[pb]
-        az = np.arcsin(np.clip((e.u[pa] * wu + e.u[pb] * wd) / (wu + wd), -1.0, 1.0))
-        rng_m = cfg.beat_to_range_m(fr)
-        rate = -cfg.doppler_to_speed_mps(fdop)
-        snr_db = 10.0 * np.log10((wu + wd) / 2.0)
+            pick = np.nonzero(ru[ci] == rd[cj])[0]
+        pa, pb, rng_m, rate, az, snr_db, beat_up, beat_down, cuts = fmcw_pairing.measure_pairs(
+            a[pick], b[pick], e.frame, nb, beat, e.u, e.snr, C_MPS, self._range_denom,
+            2.0 * cfg.f0_hz)
         split = e.split[pa] | e.split[pb]
-        cuts = np.searchsorted(pf, np.arange(nb + 1)).tolist()
-        beat_up, beat_down = beat[pa], beat[pb]
+        cuts = cuts.tolist()
         dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
                            {"beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s],
                             "split": split[s]})
@@ -976,9 +922,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                  for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
 
-    def _stationary_consistent(self, frame: np.ndarray, beat_up: np.ndarray,
-                               beat_down: np.ndarray, ang_deg: np.ndarray,
-                               nb: int) -> np.ndarray:
+    def _stationary_consistent(self, frame: np.ndarray, speed: np.ndarray,
+                               nb: int) -> tuple[np.ndarray, np.ndarray]:
         """Candidate pairs consistent with the frame's stationary world (radar-internal).
 
         A stationary object seen at azimuth theta closes at v_ego cos(theta), so
@@ -990,11 +935,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
         ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
         assignment. The radar needs no ego speed for this; moving targets are
-        not affected, as their pairs do not fall into the peak. Returns the
-        flags per candidate and each frame's stationary speed (NaN: none).
+        not affected, as their pairs do not fall into the peak. ``speed`` is
+        each candidate's s (fmcw_pairing.pair_candidates). Returns the flags per
+        candidate and each frame's stationary speed (NaN: none).
         """
-        rate = -self.config.doppler_to_speed_mps((beat_down - beat_up) / 2.0)
-        speed = -rate / np.cos(np.radians(ang_deg))
         return fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
             _STATIONARY_TOL_MPS)
@@ -1032,20 +976,6 @@ class FmcwDbfRadar(RadarFrontEnd):
             -math.log(_CONFIRM_PFA), self.threshold * _CONFIRM_MAX_OVER_THRESHOLD,
             _CONFIRM_MAX_RATIO)
         return out
-
-    def _unique_echoes(self, e: EchoTable, beat: np.ndarray, ang: np.ndarray) -> np.ndarray:
-        """Which echoes survive dropping repeats of a stronger one (same frame, interval,
-        about the same beat and angle): a split group's echo found again by a
-        neighbour, or one target whose peaks straddle two bins.
-
-        Echoes are visited strongest first (ties by index); one is dropped when
-        a kept echo repeats it (compiled: radar.fmcw_pairing.unique_echoes).
-        """
-        cfg = self.config
-        tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
-        tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
-        return fmcw_pairing.unique_echoes(e.frame * 2 + e.interval, beat, ang, e.snr, tol_hz,
-                                          tol_deg)
 
     # -------------------------------------------------------- intermediate
     def _intermediate(self, f: int, power: np.ndarray, pk: PeakTable, label: np.ndarray,

@@ -316,6 +316,33 @@ def test_compiled_refinement_finds_a_noise_free_tone_exactly():
     assert yh.shape == (1, k)
 
 
+def test_compiled_group_fit_sorts_groups_by_the_single_echo_test():
+    # Three groups on one noise-free tone: a sidelobe (skipped: NaN, zero snapshot), a
+    # narrow one that the single echo explains (kept, beat and angle exact), and the same
+    # one wider than max_group_width_deg (split suspect); a fourth whose map peak is far
+    # below its refined power is leakage (dropped).
+    cfg, n, k = RADAR.config, RADAR.config.n_samples, RADAR.config.n_channels
+    nu, u = 0.2037, math.sin(math.radians(2.3))
+    x = _tones([nu], [u], [3.0 - 4.0j])
+    bin0 = int(np.argmin(np.abs(RADAR.beat_hz - nu * cfg.sample_rate_hz)))
+    ones = np.ones(4, np.int64)
+    lp = np.tile(np.array([[1.0, 2.0, 1.0]], np.float32), (4, 1))
+    s2 = RADAR.noise_power * float(np.sum(RADAR._window**2))
+    g_nu, g_u, g_snr, status, y_all = fmcw_kernels.fit_groups(
+        x, 0 * ones, 0 * ones, bin0 * ones, lp, np.full(4, 2.0), np.array([3.0, 3.0, 9.0, 3.0]),
+        np.array([1e9, 1e9, 1e9, 1.0], np.float32), np.array([True, False, False, False]),
+        RADAR.beat_hz, cfg.bin_hz, cfg.sample_rate_hz, RADAR._elem, np.arange(n) - (n - 1) / 2,
+        RADAR._window, 0.25 / n, 0.25 / (k * 2.0), RADAR.processing_gain, RADAR.noise_power, s2,
+        RADAR._res_threshold, 0.0, cfg.max_group_width_deg, 0.5 * RADAR.beamwidth_deg, 4.0)
+    assert status.tolist() == [fmcw_kernels.GROUP_SIDELOBE, fmcw_kernels.GROUP_SINGLE,
+                               fmcw_kernels.GROUP_SUSPECT, fmcw_kernels.GROUP_DROPPED]
+    assert np.isnan(g_nu[0]) and np.isnan(g_snr[0]) and not np.any(y_all[0])
+    assert abs(g_nu[1] - nu) * n < 1e-5
+    assert abs(math.degrees(math.asin(g_u[1]) - math.asin(u))) < 1e-4
+    np.testing.assert_allclose(g_snr[1], 25.0 * RADAR.processing_gain / RADAR.noise_power,
+                               rtol=1e-5)
+    assert np.any(y_all[1])
+
 def test_compiled_split_beats_give_each_echo_its_own_beat():
     # Two echoes 2.5 deg apart, 0.4 bin apart in beat: with the other echo nulled,
     # each Newton search recovers its own beat from the group's common one.
@@ -328,6 +355,29 @@ def test_compiled_split_beats_give_each_echo_its_own_beat():
         np.arange(n) - (n - 1) / 2, np.arange(-3.0, 3.01, 0.5), 0.25 / n)
     np.testing.assert_allclose(got[0] * n, np.array(nus) * n, atol=1e-4)
 
+
+def test_compiled_split_echoes_give_each_echo_of_a_split_its_own_beat_and_drop_leaks():
+    # Two echoes 2.5 deg and 0.4 bin apart. Group 0 is split at them (each echo its own
+    # beat, the beam width); group 1 holds one echo (the group's beat and width); group 2
+    # none; group 3 is split but sits 2.5 bins off, so its echoes' beats are another
+    # bin's and are dropped.
+    n = RADAR.config.n_samples
+    nus = [0.1500, 0.1500 + 0.4 / n]
+    us = np.sin(np.radians([-1.0, 1.5]))
+    x = _tones(nus, us, [1.0, 0.8j])
+    centre = float(np.mean(nus))
+    grp, nu, u, snr, width, split = fmcw_kernels.split_echoes(
+        x, np.array([10, 11, 12, 13]), np.zeros(4, np.int64),
+        np.array([centre, centre, centre, centre + 2.5 / n]), np.array([2, 1, 0, 2]),
+        np.tile(us, (4, 1)), np.ones((4, 2)), np.array([5.0, 3.0, 3.0, 5.0]), 3.8,
+        RADAR._elem, np.arange(n) - (n - 1) / 2, np.arange(-3.0, 3.01, 0.5), 0.25 / n,
+        0.25 / (RADAR.config.n_channels * 2.0), 2, 0.25, 1.0, 2.0, 1.0)
+    assert grp.tolist() == [10, 10, 11]
+    np.testing.assert_allclose(nu[:2] * n, np.array(nus) * n, atol=1e-3)
+    assert nu[2] == centre
+    np.testing.assert_allclose(width, [3.8, 3.8, 3.0])
+    assert split.tolist() == [True, True, False]
+    np.testing.assert_allclose(snr[:2], [2.0, 2.0 * 0.64], rtol=1e-3)
 
 def test_mixed_frames_match_the_truth():
     # A handful of frames of four well separated point targets at 30 dB: every target
@@ -358,3 +408,25 @@ def test_grouping_with_a_beat_tolerance_still_measures_a_point_target():
     target = point_at(45.0, 3.0, 8.0, 30.0, radar=radar)
     testing.assert_detects(radar, Scene([target]), np.random.default_rng(4),
                            range_tol=0.25, rate_tol=0.3, azimuth_tol=math.radians(0.3))
+
+
+def test_compiled_pairing_echoes_drop_repeats_and_sort_each_interval_by_frame():
+    # Echoes of two frames, out of frame order; echo 3 repeats the stronger echo 0 (same
+    # frame, interval, beat within tolerance and angle): it is dropped. Up and down runs
+    # keep echo order within a frame.
+    from radar import fmcw_pairing
+
+    frame = np.array([1, 0, 1, 1, 0, 1])
+    interval = np.array([0, 0, 1, 0, 1, 0])
+    nu = np.array([0.10, 0.20, 0.11, 0.1001, 0.21, 0.30])
+    u = np.sin(np.radians([1.0, -2.0, 1.0, 1.1, -2.0, 5.0]))
+    snr = np.array([100.0, 50.0, 90.0, 10.0, 40.0, 1e-40])
+    beat, ang, level_db, up, dn, cu, cd, su, sd = fmcw_pairing.pairing_echoes(
+        frame, interval, nu, u, snr, 200e3, 2, 1500.0, 1.0)
+    np.testing.assert_allclose(beat, nu * 200e3)
+    np.testing.assert_allclose(ang, [1.0, -2.0, 1.0, 1.1, -2.0, 5.0])
+    np.testing.assert_allclose(level_db[:5], 10.0 * np.log10(snr[:5]))
+    assert level_db[5] == -300.0
+    assert up.tolist() == [1, 0, 5] and dn.tolist() == [4, 2]
+    assert cu.tolist() == [1, 2] and cd.tolist() == [1, 1]
+    assert su.tolist() == [0, 1] and sd.tolist() == [0, 1]
