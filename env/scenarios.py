@@ -978,80 +978,121 @@ def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(rng.uniform(lo, hi))
 
 
-def _sample_family_params(family: str, rng: np.random.Generator) -> dict[str, float]:
-    """Protocol-like parameters with some spread around the test points."""
-    ttc = _u(rng, 3.5, 6.0)
-    overlap = float(rng.choice([-50.0, -75.0, 50.0, 75.0, 100.0, 100.0]))
-    if family in ("CCRs", "FMVSS127_stopped"):
+def _stopped_lead(family: str):
+    def sample(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
         p = {"ego_speed_kph": _u(rng, 10.0, 100.0), "start_ttc_s": ttc}
         if family == "CCRs":
             p["overlap_pct"] = overlap
         return p
-    if family in ("CCRm", "FMVSS127_slower"):
+    return sample
+
+
+def _slower_lead(family: str):
+    def sample(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
         target = _u(rng, 10.0, 40.0)
         p = {"ego_speed_kph": _u(rng, target + 15.0, 100.0), "target_speed_kph": target,
              "start_ttc_s": ttc}
         if family == "CCRm":
             p["overlap_pct"] = overlap
         return p
-    if family == "CCRb":
-        return {"ego_speed_kph": _u(rng, 30.0, 90.0), "gap_m": _u(rng, 12.0, 40.0),
-                "decel_mps2": _u(rng, 2.0, 7.0), "brake_start_s": _u(rng, 0.5, 3.0)}
-    if family == "FMVSS127_braking":
-        return {"ego_speed_kph": _u(rng, 40.0, 100.0), "gap_m": _u(rng, 12.0, 40.0),
-                "decel_g": _u(rng, 0.3, 0.5), "brake_start_s": _u(rng, 0.5, 3.0)}
-    if family == "FA_adjacent_stopped":
-        return {"ego_speed_kph": _u(rng, 30.0, 100.0), "start_ttc_s": ttc,
-                "lane": float(rng.choice([-1.0, 1.0]))}
-    if family == "FA_parked_cars":
-        return {"ego_speed_kph": _u(rng, 30.0, 100.0), "start_ttc_s": ttc,
-                "clearance_m": _u(rng, 4.0, 6.0)}
-    if family == "FA_roadside_posts":
-        return {"ego_speed_kph": _u(rng, 30.0, 100.0), "spacing_m": _u(rng, 6.0, 15.0),
-                "offset_m": _u(rng, 3.5, 6.0), "sides": float(rng.choice([1.0, 2.0])),
-                "rcs_dbsm": _u(rng, -10.0, 5.0)}
-    if family == "FA_oncoming":
-        return {"ego_speed_kph": _u(rng, 30.0, 100.0), "oncoming_speed_kph": _u(rng, 30.0, 100.0),
-                "start_ttc_s": ttc}
-    if family == "FA_abreast":
-        return {"ego_speed_kph": _u(rng, 30.0, 100.0), "gap_m": _u(rng, 25.0, 60.0),
-                "adjacent_decel_mps2": _u(rng, 2.0, 7.0)}
-    if family == "CutIn":
-        ego = _u(rng, 40.0, 100.0)
-        return {"ego_speed_kph": ego, "cut_in_speed_kph": _u(rng, 0.5 * ego, 1.2 * ego),
-                "headway_s": _u(rng, 0.8, 2.5), "lane_change_s": _u(rng, 1.5, 3.0),
-                "brake_decel_mps2": float(rng.choice([0.0, _u(rng, 2.0, 6.0)])),
-                "side": float(rng.choice([-1.0, 1.0]))}
-    if family == "CutOut":
-        return {"ego_speed_kph": _u(rng, 40.0, 100.0), "lead_gap_m": _u(rng, 15.0, 40.0),
-                "stopped_ttc_s": _u(rng, 2.5, 4.0), "lane_change_s": _u(rng, 1.5, 2.5)}
-    if family == "CCRb_headway":
-        return {"ego_speed_kph": _u(rng, 30.0, 130.0), "headway_s": _u(rng, 0.8, 2.0),
-                "decel_mps2": _u(rng, 2.0, 6.0), "brake_start_s": _u(rng, 0.5, 3.0),
-                "overlap_pct": overlap}
-    if family == "StoppedBesideMoving":
-        ego = _u(rng, 30.0, 110.0)
-        return {"ego_speed_kph": ego, "adjacent_speed_kph": _u(rng, 0.2 * ego, 0.8 * ego),
-                "start_ttc_s": ttc, "alongside_ttc_s": _u(rng, 1.0, 3.0),
-                "lane": float(rng.choice([-1.0, 1.0]))}
-    if family == "MotorcycleBesideCar":
-        ego = _u(rng, 40.0, 100.0)
-        return {"ego_speed_kph": ego, "target_speed_kph": _u(rng, 0.0, 0.7 * ego),
-                "start_ttc_s": ttc, "motorcycle_y_m": _u(rng, -0.8, 0.8),
-                "lane": float(rng.choice([-1.0, 1.0]))}
-    if family == "LeadPullingAway":
-        ego = _u(rng, 30.0, 100.0)
-        return {"ego_speed_kph": ego, "lead_speed_kph": ego + _u(rng, 5.0, 30.0),
-                "gap_m": _u(rng, 8.0, 40.0), "duration_s": _u(rng, 6.0, 12.0)}
-    if family == "OvertakeCutIn":
-        ego = _u(rng, 40.0, 100.0)
-        return {"ego_speed_kph": ego, "overtake_speed_kph": ego + _u(rng, 10.0, 30.0),
-                "headway_s": _u(rng, 0.6, 1.5), "lane_change_s": _u(rng, 1.5, 3.0),
-                "brake_decel_mps2": float(rng.choice([0.0, _u(rng, 2.0, 6.0)])),
-                "side": float(rng.choice([-1.0, 1.0]))}
-    if family in ("FMVSS127_plate", "FA_gantry"):
-        return {"ego_speed_kph": _u(rng, 30.0, 120.0), "start_ttc_s": _u(rng, 4.0, 7.0)}
-    raise ValueError(f"no sampler for family {family!r}")
+    return sample
+
+
+def _cut_in(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
+    ego = _u(rng, 40.0, 100.0)
+    return {"ego_speed_kph": ego, "cut_in_speed_kph": _u(rng, 0.5 * ego, 1.2 * ego),
+            "headway_s": _u(rng, 0.8, 2.5), "lane_change_s": _u(rng, 1.5, 3.0),
+            "brake_decel_mps2": float(rng.choice([0.0, _u(rng, 2.0, 6.0)])),
+            "side": float(rng.choice([-1.0, 1.0]))}
+
+
+def _stopped_beside_moving(rng: np.random.Generator, ttc: float,
+                           overlap: float) -> dict[str, float]:
+    ego = _u(rng, 30.0, 110.0)
+    return {"ego_speed_kph": ego, "adjacent_speed_kph": _u(rng, 0.2 * ego, 0.8 * ego),
+            "start_ttc_s": ttc, "alongside_ttc_s": _u(rng, 1.0, 3.0),
+            "lane": float(rng.choice([-1.0, 1.0]))}
+
+
+def _motorcycle_beside_car(rng: np.random.Generator, ttc: float,
+                           overlap: float) -> dict[str, float]:
+    ego = _u(rng, 40.0, 100.0)
+    return {"ego_speed_kph": ego, "target_speed_kph": _u(rng, 0.0, 0.7 * ego),
+            "start_ttc_s": ttc, "motorcycle_y_m": _u(rng, -0.8, 0.8),
+            "lane": float(rng.choice([-1.0, 1.0]))}
+
+
+def _lead_pulling_away(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
+    ego = _u(rng, 30.0, 100.0)
+    return {"ego_speed_kph": ego, "lead_speed_kph": ego + _u(rng, 5.0, 30.0),
+            "gap_m": _u(rng, 8.0, 40.0), "duration_s": _u(rng, 6.0, 12.0)}
+
+
+def _overtake_cut_in(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
+    ego = _u(rng, 40.0, 100.0)
+    return {"ego_speed_kph": ego, "overtake_speed_kph": ego + _u(rng, 10.0, 30.0),
+            "headway_s": _u(rng, 0.6, 1.5), "lane_change_s": _u(rng, 1.5, 3.0),
+            "brake_decel_mps2": float(rng.choice([0.0, _u(rng, 2.0, 6.0)])),
+            "side": float(rng.choice([-1.0, 1.0]))}
+
+
+def _stationary_object(rng: np.random.Generator, ttc: float, overlap: float) -> dict[str, float]:
+    return {"ego_speed_kph": _u(rng, 30.0, 120.0), "start_ttc_s": _u(rng, 4.0, 7.0)}
+
+
+#: Each family's parameter sampler: (rng, a drawn start TTC, a drawn overlap) -> params.
+_SAMPLERS = {
+    "CCRs": _stopped_lead("CCRs"),
+    "FMVSS127_stopped": _stopped_lead("FMVSS127_stopped"),
+    "CCRm": _slower_lead("CCRm"),
+    "FMVSS127_slower": _slower_lead("FMVSS127_slower"),
+    "CCRb": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 90.0), "gap_m": _u(rng, 12.0, 40.0),
+        "decel_mps2": _u(rng, 2.0, 7.0), "brake_start_s": _u(rng, 0.5, 3.0)},
+    "FMVSS127_braking": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 40.0, 100.0), "gap_m": _u(rng, 12.0, 40.0),
+        "decel_g": _u(rng, 0.3, 0.5), "brake_start_s": _u(rng, 0.5, 3.0)},
+    "FA_adjacent_stopped": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 100.0), "start_ttc_s": ttc,
+        "lane": float(rng.choice([-1.0, 1.0]))},
+    "FA_parked_cars": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 100.0), "start_ttc_s": ttc,
+        "clearance_m": _u(rng, 4.0, 6.0)},
+    "FA_roadside_posts": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 100.0), "spacing_m": _u(rng, 6.0, 15.0),
+        "offset_m": _u(rng, 3.5, 6.0), "sides": float(rng.choice([1.0, 2.0])),
+        "rcs_dbsm": _u(rng, -10.0, 5.0)},
+    "FA_oncoming": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 100.0), "oncoming_speed_kph": _u(rng, 30.0, 100.0),
+        "start_ttc_s": ttc},
+    "FA_abreast": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 100.0), "gap_m": _u(rng, 25.0, 60.0),
+        "adjacent_decel_mps2": _u(rng, 2.0, 7.0)},
+    "CutIn": _cut_in,
+    "CutOut": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 40.0, 100.0), "lead_gap_m": _u(rng, 15.0, 40.0),
+        "stopped_ttc_s": _u(rng, 2.5, 4.0), "lane_change_s": _u(rng, 1.5, 2.5)},
+    "CCRb_headway": lambda rng, ttc, overlap: {
+        "ego_speed_kph": _u(rng, 30.0, 130.0), "headway_s": _u(rng, 0.8, 2.0),
+        "decel_mps2": _u(rng, 2.0, 6.0), "brake_start_s": _u(rng, 0.5, 3.0),
+        "overlap_pct": overlap},
+    "StoppedBesideMoving": _stopped_beside_moving,
+    "MotorcycleBesideCar": _motorcycle_beside_car,
+    "LeadPullingAway": _lead_pulling_away,
+    "OvertakeCutIn": _overtake_cut_in,
+    "FMVSS127_plate": _stationary_object,
+    "FA_gantry": _stationary_object,
+}
+
+
+def _sample_family_params(family: str, rng: np.random.Generator) -> dict[str, float]:
+    """Protocol-like parameters with some spread around the test points (a start TTC
+    and an overlap are drawn first for every family, so the stream is the same)."""
+    ttc = _u(rng, 3.5, 6.0)
+    overlap = float(rng.choice([-50.0, -75.0, 50.0, 75.0, 100.0, 100.0]))
+    if family not in _SAMPLERS:
+        raise ValueError(f"no sampler for family {family!r}")
+    return _SAMPLERS[family](rng, ttc, overlap)
 
 
 def random_scenario(rng: np.random.Generator, families: Iterable[str] | None = None,
