@@ -290,3 +290,20 @@ def test_radar_overrides_reach_the_env_and_fail_fast():
                             faults="interferer1",
                             radar_overrides={"interference_mitigation": "zero"})
     assert recs[0]["faults"] == "interferer1" and not recs[0]["collided"]
+
+
+def test_paired_onset_is_the_summary_onset_on_the_runs_both_avoid():
+    """One sign everywhere: seconds, negative = braked before the oracle; a run the
+    controller or the reference collides in does not count."""
+
+    def rec(ctrl, scenario, onset, collided=False):
+        return {"scenario": scenario, "seed": 0, "controller": ctrl, "threat_expected": True,
+                "collided": collided, "max_decel_mps2": 5.0, "max_jerk_mps3": 10.0,
+                "onset_vs_oracle_s": onset}
+
+    records = [rec("ttc", "a", -2.0), rec("ttc", "b", -1.0), rec("ttc", "c", -3.0, True),
+               rec("rule", "a", -0.5), rec("rule", "b", -1.5), rec("rule", "c", 4.0),
+               rec("oracle", "a", 0.0), rec("oracle", "b", 0.0), rec("oracle", "c", 0.0)]
+    rows = {r["controller"]: r for r in paired_against(records, reference="ttc")}
+    assert rows["rule"]["both_avoid"] == 2
+    assert rows["rule"]["onset_minus_oracle_s"] == pytest.approx(-1.0)  # not +4 from "c"

@@ -811,7 +811,8 @@ def paired_against(
     records: Sequence[Mapping[str, Any]], reference: str = "ttc"
 ) -> list[dict[str, Any]]:
     """Per controller: mean peak decel and jerk against ``reference`` on the threat
-    runs (same scenario and seed) that both avoid, and brake onset against the oracle."""
+    runs (same scenario and seed) that both avoid, and on those runs the median brake
+    onset minus the oracle's (``onset_vs_oracle_s``: seconds, negative = earlier)."""
     by_key = {(r["scenario"], r["seed"], r["controller"]): r for r in records}
     ctrls = list(dict.fromkeys(r["controller"] for r in records))
     rows = []
@@ -827,15 +828,10 @@ def paired_against(
             and not r["collided"]
             and not by_key[(r["scenario"], r["seed"], reference)]["collided"]
         ]
-        onset = [
-            r["brake_onset_ttc_s"]
-            - by_key[(r["scenario"], r["seed"], "oracle")]["brake_onset_ttc_s"]
-            for r in records
-            if r["controller"] == c
-            and (r["scenario"], r["seed"], "oracle") in by_key
-            and r["brake_onset_ttc_s"] is not None
-            and by_key[(r["scenario"], r["seed"], "oracle")]["brake_onset_ttc_s"] is not None
-        ]
+        # The same quantity as the summary's onset column (time, negative = earlier),
+        # on the runs both avoid.
+        onset = [a["onset_vs_oracle_s"] for a, _ in both
+                 if a.get("onset_vs_oracle_s") is not None]
         rows.append(
             {
                 "controller": c,
@@ -953,7 +949,7 @@ def markdown_table(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
             "## Against the staged TTC AEB, on the threat runs both avoid",
             "",
             "| controller | runs both avoid | peak decel (vs ttc) m/s² | peak jerk (vs ttc) m/s³ "
-            "| brake onset minus oracle's, s (median) |",
+            "| brake onset minus oracle's, s (median; negative = earlier) |",
             "|---|---|---|---|---|",
         ]
         for p in paired_against(records):
