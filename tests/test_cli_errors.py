@@ -20,6 +20,7 @@ from train import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 SAC_CONFIG = str(ROOT / "train" / "configs" / "sac.yaml")
+SHIPPED_MODELS = str(ROOT / "train" / "models")
 PPO_CONFIG = str(ROOT / "train" / "configs" / "ppo.yaml")
 
 
@@ -203,10 +204,11 @@ def test_valid_commands_reach_the_work_and_return_zero(files, stubs, capsys):
         ["train", "--config", files["tiny"], "--out", d / "ok_train", "--no-progress"],
         ["train", "--resume", files["run"], "--timesteps", "256", "--no-progress"],
         ["benchmark", "--suite", "CCRs_30kph_100pct", "--out", d / "ok_bench", "--no-progress"],
+        ["benchmark", "--model", SHIPPED_MODELS, "--out", d / "ok_model", "--no-progress"],
     ):
         code, err = _run(argv, capsys)
         assert code == 0, (argv, err)
-    assert stubs == ["radar", "train", "train", "benchmark"]
+    assert stubs == ["radar", "train", "train", "benchmark", "benchmark"]
 
 
 # --------------------------------------------------------------------------- the fuzz
@@ -225,9 +227,9 @@ _FLAGS = {
     "train": ["--algo", "--config", "--timesteps", "--n-envs", "--seed", "--out", "--resume",
               "--force", "--no-progress"],
     "benchmark": ["--suite", "--controllers", "--radar", "--seeds", "--workers", "--model",
-                  "--out", "--no-progress"],
+                  "--out", "--no-progress", "--trust-pickle"],
     "baseline": ["--suite", "--controllers", "--radar", "--seeds", "--workers", "--model",
-                 "--out", "--no-progress"],
+                 "--out", "--no-progress", "--trust-pickle"],
     "demo": ["--out", "--workers", "--suite", "--no-progress"],
     "convert-policy": ["--out", "--trust-pickle", "--algo"],
 }

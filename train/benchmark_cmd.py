@@ -47,6 +47,12 @@ def add_common_arguments(
         help="policy directory or .zip for 'learned' (default train/models/)",
     )
     parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow a --model in the old pickled SB3 format (it can run code on load; "
+        "`radarbrake convert-policy` converts it)",
+    )
+    parser.add_argument(
         "--backend",
         default="process",
         choices=BACKENDS,

@@ -44,9 +44,10 @@ def run(args: argparse.Namespace) -> int:
     # The benchmark command's own parser fills every other option with its default.
     parser = argparse.ArgumentParser(prog="radarbrake demo")
     benchmark_cmd.add_arguments(parser)
+    # "--flag=value": a value that starts with "-" (an --out of "-1") stays a value.
     bench_args = parser.parse_args(
-        ["--suite", args.suite, "--controllers", DEMO_CONTROLLERS,
-         "--out", str(args.out / "benchmark")]
-        + ([] if args.workers is None else ["--workers", str(args.workers)])
+        [f"--suite={args.suite}", f"--controllers={DEMO_CONTROLLERS}",
+         f"--out={args.out / 'benchmark'}"]
+        + ([] if args.workers is None else [f"--workers={args.workers}"])
         + (["--no-progress"] if args.no_progress else []))
     return benchmark_cmd.run_from_args(bench_args)
