@@ -242,6 +242,7 @@ def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, capsys):
                         eval_freq=10**6, hyperparams={"n_steps": 64, "batch_size": 64,
                                                       "n_epochs": 1})
     out = tmp_path / "run"
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when the suite runs in the background
 
     def interrupt_after_first_checkpoint():
         # A checkpoint exists only inside learn(), where the run's SIGINT handler is set.
@@ -260,7 +261,7 @@ def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, capsys):
     # The periodic checkpoint that was waited for, plus the one saved on SIGINT.
     assert latest_checkpoint(out).steps >= 128
     assert len(list((out / "checkpoints").glob("step_*"))) >= 2
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler restored
 
 
 @pytest.mark.parametrize("command", [None, "radar", "train", "benchmark", "baseline", "demo"])
