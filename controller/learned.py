@@ -205,6 +205,9 @@ class LearnedController(Controller):
     ) -> None:
         super().__init__()
         self.model = model
+        # An SB3 algorithm or a bare policy (policy_io): act() calls the policy itself.
+        self._policy = getattr(model, "policy", model)
+        self._policy.set_training_mode(False)
         self.frames = FrameStack(frame_lags)
         if not isinstance(action_feedback, bool):
             raise ValueError(f"LearnedController.action_feedback must be a bool, "
@@ -394,12 +397,29 @@ class LearnedController(Controller):
         self.frames.reset()
         self._previous_action = 0.0
 
+    def _deterministic_action(self, x: np.ndarray) -> np.ndarray:
+        """``model.predict(x, deterministic=True)`` without its per-call checks and
+        conversions (a quarter of the cost): the policy's forward pass, then SB3's own
+        unscaling (squashed policies) or clipping to the action space."""
+        import torch  # loaded with the policy already; kept out of the module's import
+
+        policy = self._policy
+        with torch.no_grad():
+            out = policy._predict(torch.from_numpy(np.asarray(x, np.float32).reshape(1, -1)),
+                                  deterministic=True)
+        action = out.numpy().reshape(-1)
+        if policy.squash_output:
+            action = policy.unscale_action(action)
+        else:
+            action = np.clip(action, policy.action_space.low, policy.action_space.high)
+        return np.asarray(action, dtype=np.float32).reshape(1)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action on the (normalised) observation and, for a
         frame-stacked policy, the observations of the frame lags before it (``FrameStack``)."""
         frame = policy_frame(obs, self._previous_action, self.action_feedback)
-        action, _ = self.model.predict(self.normalize(self.frames.push(frame)), deterministic=True)
-        a = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
+        a = np.clip(self._deterministic_action(self.normalize(self.frames.push(frame))),
+                    -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
         # A learned policy has no separate warning channel; braking is its warning.
