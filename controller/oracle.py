@@ -96,32 +96,39 @@ class GroundTruth:
                                  self.ego_width_m).gap_m
 
 
-def rollout_min_gap(
-    truth: GroundTruth, wait_steps: int, max_rollout_s: float = 20.0, brake: bool = True
-) -> float:
-    """Closest in-path gap (m) over a rollout: coast ``wait_steps`` cycles, then brake fully.
+def rollout_gap(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
+                ego: EgoVehicle | None = None, horizon_s: float = 20.0) -> float:
+    """Closest in-path gap (m) if the ego coasts ``wait_steps`` cycles, then holds a brake
+    demand of ``demand_mps2`` (saturating at its limit) to standstill or the horizon.
 
-    ``brake=False`` coasts for the whole horizon. The rollout steps clones of
-    the ego and the traffic exactly as the env does (traffic first, with the
-    ego's state before the step) and ends at the horizon or when the ego has
-    stopped. Zero or negative means contact.
+    ``ego`` replaces the truth's ego (a nominal twin); the traffic is cloned and
+    stepped exactly as the env steps it (cut-ins react to the ego).
     """
-    ego = truth.ego.clone()
+    car = (truth.ego if ego is None else ego).clone()
     tr = truth.traffic.clone()
-    full = float(ego.params.brake_limit_mps2)
     length, width = truth.ego_length_m, truth.ego_width_m
     closest = math.inf
-    for k in range(int(math.ceil(max_rollout_s / ego.dt))):
-        tr.step(ego.dt, ego.position_m, ego.speed_mps)
-        ego.step(full if brake and k >= wait_steps else 0.0)
-        gap = float(tr.lead(ego.position_m, ego.speed_mps, length, width).gap_m)
+    for k in range(int(math.ceil(horizon_s / car.dt))):
+        tr.step(car.dt, car.position_m, car.speed_mps)
+        car.step(demand_mps2 if k >= wait_steps else 0.0)
+        gap = float(tr.lead(car.position_m, car.speed_mps, length, width).gap_m)
         if gap < closest:
             closest = gap
             if closest <= 0.0:
                 return closest
-        if ego.speed_mps <= 0.0:
+        if car.speed_mps <= 0.0:
             break
     return closest
+
+
+def rollout_min_gap(
+    truth: GroundTruth, wait_steps: int, max_rollout_s: float = 20.0, brake: bool = True
+) -> float:
+    """Closest in-path gap (m) over a rollout: coast ``wait_steps`` cycles, then brake fully
+    (``rollout_gap`` at the ego's brake limit); ``brake=False`` coasts for the whole
+    horizon. Zero or negative means contact."""
+    demand = float(truth.ego.params.brake_limit_mps2) if brake else 0.0
+    return rollout_gap(truth, demand, wait_steps, horizon_s=max_rollout_s)
 
 
 def clearly_safe(truth: GroundTruth, wait_steps: int, margin_m: float) -> bool:

@@ -55,7 +55,13 @@ from typing import Any
 import numpy as np
 
 from controller.base import decel_to_action
-from controller.oracle import GroundTruth, OracleConfig, clearly_safe, rollout_min_gap
+from controller.oracle import (
+    GroundTruth,
+    OracleConfig,
+    clearly_safe,
+    rollout_gap,
+    rollout_min_gap,
+)
 from env.vehicle import EgoVehicle, VehicleCapability
 from radar.validation import require_int, require_range
 
@@ -173,31 +179,6 @@ def load_distill_config(path: str | Path | None = None, **overrides: Any) -> Dis
 
 
 # --------------------------------------------------------------------------- the teacher
-
-
-def rollout_gap(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
-                ego: EgoVehicle | None = None, horizon_s: float = 20.0) -> float:
-    """Closest in-path gap (m) if the ego coasts ``wait_steps`` cycles, then holds a brake
-    demand of ``demand_mps2`` (saturating at its limit) to standstill or the horizon.
-
-    ``ego`` replaces the truth's ego (a nominal twin); the traffic is cloned and
-    stepped exactly as the env steps it (cut-ins react to the ego).
-    """
-    car = (truth.ego if ego is None else ego).clone()
-    tr = truth.traffic.clone()
-    length, width = truth.ego_length_m, truth.ego_width_m
-    closest = math.inf
-    for k in range(int(math.ceil(horizon_s / car.dt))):
-        tr.step(car.dt, car.position_m, car.speed_mps)
-        car.step(demand_mps2 if k >= wait_steps else 0.0)
-        gap = float(tr.lead(car.position_m, car.speed_mps, length, width).gap_m)
-        if gap < closest:
-            closest = gap
-            if closest <= 0.0:
-                return closest
-        if car.speed_mps <= 0.0:
-            break
-    return closest
 
 
 def nominal_twin(ego: EgoVehicle, share: float = 1.0) -> EgoVehicle:
