@@ -161,7 +161,6 @@ def tracks_to_observation(
         cols = (tracks.confirmed, tracks.range_m, tracks.range_rate_mps, tracks.y, tracks.vy,
                 tracks.azimuth_rad, tracks.dtheta_dr, tracks.has_azimuth)
         conf, rng, rate, y, vy, az, dtdr, has_az = (c.tolist() for c in cols)
-        coasting = (tracks.misses > 0).tolist()
         (r_lo, r_hi), (rr_lo, rr_hi), (y_lo, y_hi), (vy_lo, vy_hi), (a_lo, a_hi), (d_lo, d_hi) = (
             TRACK_BOUNDS[name] for name in ("range", "range_rate", "lateral_offset",
                                              "lateral_speed", "azimuth", "dtheta_dr"))
@@ -172,8 +171,8 @@ def tracks_to_observation(
                            _clamp(vy[i], vy_lo, vy_hi), _clamp(az[i], a_lo, a_hi),
                            _clamp(dtdr[i], d_lo, d_hi), 1.0)
             else:
-                bound, sin_b = (math.pi / 2, 1.0) if coasting[i] else (no_angle_bound_rad,
-                                                                       sin_bound)
+                coasting = tracks.misses[i] > 0  # only range-only tracks pay for this
+                bound, sin_b = (math.pi / 2, 1.0) if coasting else (no_angle_bound_rad, sin_bound)
                 values += (1.0, 1.0 if conf[i] else 0.0, r, rr,
                            _clamp(r * sin_b, y_lo, y_hi), 0.0,
                            _clamp(bound, a_lo, a_hi), 0.0, 0.0)
