@@ -207,6 +207,9 @@ class LearnedController(Controller):
         self.model = model
         # An SB3 algorithm or a bare policy (policy_io): act() calls the policy itself.
         self._policy = getattr(model, "policy", model)
+        import torch  # loaded with the policy already; kept out of the module's import
+
+        self._torch = torch
         self._policy.set_training_mode(False)
         self.frames = FrameStack(frame_lags)
         if not isinstance(action_feedback, bool):
@@ -401,11 +404,9 @@ class LearnedController(Controller):
         """``model.predict(x, deterministic=True)`` without its per-call checks and
         conversions (a quarter of the cost): the policy's forward pass, then SB3's own
         unscaling (squashed policies) or clipping to the action space."""
-        import torch  # loaded with the policy already; kept out of the module's import
-
         policy = self._policy
-        with torch.no_grad():
-            out = policy._predict(torch.from_numpy(np.asarray(x, np.float32).reshape(1, -1)),
+        with self._torch.no_grad():
+            out = policy._predict(self._torch.from_numpy(np.asarray(x, np.float32).reshape(1, -1)),
                                   deterministic=True)
         action = out.numpy().reshape(-1)
         if policy.squash_output:
