@@ -136,15 +136,7 @@ class CutIn(Behaviour):
             if ego_v > 0.1 and 0.0 <= gap <= self.headway_s * ego_v:
                 s.t_trigger = t
                 s.y_start = s.y
-        accel = 0.0
-        if s.t_trigger is not None:
-            brake_from = s.t_trigger + self.lane_change_s + self.brake_delay_s
-            if self.brake_decel_mps2 > 0.0:
-                accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, self.brake_decel_mps2,
-                                     self.brake_ramp_s, 0.0)
-        _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
-        if s.t_trigger is not None:
-            _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
+        _merge_in(s, t, dt, self, self.brake_ramp_s)
 
 
 @dataclass(frozen=True)
@@ -199,13 +191,22 @@ class OvertakeCutIn(Behaviour):
         if s.t_trigger is None and s.x - ego_x >= self.headway_s * max(ego_v, 0.1):
             s.t_trigger = t
             s.y_start = s.y
-        accel = 0.0
-        if s.t_trigger is not None and self.brake_decel_mps2 > 0.0:
-            brake_from = s.t_trigger + self.lane_change_s + self.brake_delay_s
-            accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, self.brake_decel_mps2, 0.0, 0.0)
-        _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
-        if s.t_trigger is not None:
-            _lane_change(s, t + dt - s.t_trigger, self.lane_change_s, self.target_y_m)
+        _merge_in(s, t, dt, self, 0.0)
+
+
+def _merge_in(s: _AgentState, t: float, dt: float, b: CutIn | OvertakeCutIn,
+              brake_ramp_s: float) -> None:
+    """One step of a car merging into the ego's lane once triggered (``s.t_trigger``):
+    the lane change over ``b.lane_change_s``, then, ``b.brake_delay_s`` after it
+    ends, braking at ``b.brake_decel_mps2`` (if any) reached over ``brake_ramp_s``."""
+    accel = 0.0
+    if s.t_trigger is not None and b.brake_decel_mps2 > 0.0:
+        brake_from = s.t_trigger + b.lane_change_s + b.brake_delay_s
+        accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, b.brake_decel_mps2,
+                             brake_ramp_s, 0.0)
+    _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
+    if s.t_trigger is not None:
+        _lane_change(s, t + dt - s.t_trigger, b.lane_change_s, b.target_y_m)
 
 
 BEHAVIOURS: dict[str, type[Behaviour]] = {
