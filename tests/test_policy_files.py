@@ -31,6 +31,17 @@ def act(ctrl: LearnedController, obs: np.ndarray) -> np.ndarray:
     return ctrl.act(obs)
 
 
+#: The reference outputs were recorded on one CPU; torch's float32 matmul kernels differ
+#: by ISA (AVX-512 vs AVX2 accumulate in another order), which moves the last bits
+#: (seen: 5e-7 on an AMD EPYC). Across machines the outputs must agree to float32
+#: rounding of a 2-layer MLP; on one machine they are compared bit for bit below.
+CROSS_CPU_ATOL = 2e-6
+
+
+def assert_same_outputs(actual: np.ndarray, recorded: np.ndarray) -> None:
+    np.testing.assert_allclose(actual, recorded, rtol=0, atol=CROSS_CPU_ATOL)
+
+
 def test_the_converted_policy_acts_exactly_as_the_pickled_one_did():
     ref = np.load(REFERENCE)
     policy = LearnedController.load(CONVERTED)
@@ -39,9 +50,16 @@ def test_the_converted_policy_acts_exactly_as_the_pickled_one_did():
     np.testing.assert_array_equal(normalized, ref["normalized"])
     with torch.no_grad():
         mean = policy.model.get_distribution(torch.as_tensor(normalized)).mode().numpy()
-    np.testing.assert_array_equal(mean, ref["mean_actions"])
+    assert_same_outputs(mean, ref["mean_actions"])
     actions = np.array([act(policy, o) for o in ref["obs"]])
-    np.testing.assert_array_equal(actions, ref["actions"])
+    assert_same_outputs(actions, ref["actions"])
+    # On this machine, act() is exactly the policy's deterministic mode of that one
+    # observation, clipped (a batch of one: batch size changes the kernel's rounding).
+    with torch.no_grad():
+        dist = policy.model.get_distribution
+        modes = [dist(torch.as_tensor(x[None])).mode().numpy()[0] for x in normalized]
+        one_by_one = np.array(modes)
+    np.testing.assert_array_equal(actions, np.clip(one_by_one, -1.0, 1.0))
     assert 0.2 < float(np.mean(ref["actions"] > 0)) < 0.8  # the batch exercises both outcomes
 
 
@@ -185,6 +203,8 @@ def test_a_failed_policy_write_leaves_the_previous_policy_loadable(tmp_path, mon
     d = tmp_path / "m"
     shutil.copytree(CONVERTED, d)
     before = {p.name: p.read_bytes() for p in d.iterdir()}
+    ref = np.load(REFERENCE)
+    actions_before = np.array([act(LearnedController.load(d), o) for o in ref["obs"]])
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("RadarBrake-v0", scenario="CCRs")]))
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, policy_kwargs={"net_arch": [8]})
 
@@ -196,6 +216,5 @@ def test_a_failed_policy_write_leaves_the_previous_policy_loadable(tmp_path, mon
         save_policy_dir(d, model, policy_io.stats_to_json(venv), "ppo")
     monkeypatch.undo()
     assert {p.name: p.read_bytes() for p in d.iterdir()} == before  # no temporary file left
-    ref = np.load(REFERENCE)
     policy = LearnedController.load(d)
-    np.testing.assert_array_equal(np.array([act(policy, o) for o in ref["obs"]]), ref["actions"])
+    np.testing.assert_array_equal(np.array([act(policy, o) for o in ref["obs"]]), actions_before)
