@@ -289,7 +289,10 @@ def update_one(
     The track's exponentially averaged NIS per measurement dimension decides
     whether this cycle's prediction gets the manoeuvre process noise (P + dQ,
     S + D) before the gain is formed (adjustable process noise). ``scratch``
-    (``new_update_scratch()``) holds the temporaries.
+    (``new_update_scratch()``) holds the temporaries. A 2-dof update (no angle)
+    leaves the lateral state alone: through d(range)/dy = y / R a precise range
+    innovation (the ego braking) would otherwise move a laterally uncertain
+    track by metres in one cycle.
     """
     e, w, si, sinv, k, k_sinv, dqm, kskt = scratch
     m = 3 if use3 else 2
@@ -316,12 +319,16 @@ def update_one(
         for a in range(4):
             k[a, 2] = 0.0
     for r in range(4):
-        x[i, r] += k[r, 0] * w[0] + k[r, 1] * w[1] + k[r, 2] * w[2]
-    # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1).
+        if use3 or r in (0, 2):
+            x[i, r] += k[r, 0] * w[0] + k[r, 1] * w[1] + k[r, 2] * w[2]
+    # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1). Without an angle the
+    # lateral states (y, vy) are considered, not estimated (Schmidt-Kalman): their gain
+    # is zero, so their block of P keeps its value and only their cross terms shrink.
     _matmul_bt(_matmul(k, sinv, k_sinv), k, kskt)
     for a in range(4):
         for b in range(4):
-            p[i, a, b] -= kskt[a, b]
+            if use3 or a in (0, 2) or b in (0, 2):
+                p[i, a, b] -= kskt[a, b]
 
 
 @njit(cache=True)

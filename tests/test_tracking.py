@@ -129,7 +129,8 @@ def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
     "quiet": no manoeuvre adaptation, Q = quiet white acceleration. "manoeuvre":
     threshold 0, every update adds the manoeuvre noise, so Q = manoeuvre level.
     "some missing": every third detection has no azimuth (a 2-dof update of a
-    full track); "none": a range-only track (lateral state absent). "growing
+    full track, which leaves its lateral state alone: Schmidt-Kalman);
+    "none": a range-only track (lateral state absent). "growing
     noise": quiet, with range and azimuth sigmas that grow as R^2 (SNR-limited).
     """
     if mode == "growing noise":
@@ -166,8 +167,17 @@ def test_filter_matches_filterpy_extended_kalman_filter(mode, angles):
         z = np.array([[dets.range_m[0]], [dets.range_rate_mps[0]], [dets.azimuth_rad[0]]])
         if with_az:
             ekf.update(z, _jacobian, _hx, R=r3)
-        else:
+        elif angles == "none":
             ekf.update(z[:2], lambda s: _jacobian(s)[:2], lambda s: _hx(s)[:2], R=r3[:2, :2])
+        else:
+            # A full track without an angle: Schmidt-Kalman, the lateral states (y, vy)
+            # considered, not updated (zero gain rows), covariance in Joseph form.
+            h, r2 = _jacobian(ekf.x)[:2], r3[:2, :2]
+            gain = ekf.P @ h.T @ np.linalg.inv(h @ ekf.P @ h.T + r2)
+            gain[[1, 3], :] = 0.0
+            ekf.x = ekf.x + gain @ (z[:2] - _hx(ekf.x)[:2])
+            i_kh = np.eye(4) - gain @ h
+            ekf.P = i_kh @ ekf.P @ i_kh.T + gain @ r2 @ gain.T
         assert bool(tracks.has_azimuth[0]) == (angles != "none")
         state = np.array([tracks.x[0], tracks.y[0], tracks.vx[0], tracks.vy[0]])
         np.testing.assert_allclose(state, ekf.x[:, 0], rtol=1e-9, atol=1e-9)
