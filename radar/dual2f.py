@@ -49,6 +49,22 @@ targets use the FFT-domain separation, and a peak without a complete Doppler
 period inside the middle 80 % of the record (|range rate| below about 0.7 m/s
 with the defaults) falls back to the FFT phase (extras ``counter_valid`` = 0).
 
+Unresolved returns (radar/angle_spread.py): two cars parked at +-3 m at the
+same range close at the same speed and share one Doppler bin; per cycle the
+phase comparison then gives their power centroid, in the ego's lane, in about
+a third of the cycles, and nothing in one cycle's four (antenna, carrier
+group) values tells that from one car there. Over cycles it shows: the pair's
+indicated angle keeps being thrown far out by the fades of their sum, one
+car's stays on it. ``angle_spread_check`` (default on) follows each return
+over cycles and reports its azimuth only while a sequential test on those
+deviations says one object (``angle_*`` settings, ``cycle_interval_s`` the
+cycle repetition interval used to predict a return's range); otherwise the
+azimuth is NaN (range and range rate still reported) with extras
+``angle_resolved`` 0 and ``angle_spread_m`` the recent offsets' robust spread.
+A new return's angle comes 7-17 cycles after its first detection. The radar
+then keeps state per sensor (batch slot); ``reset`` clears it. Off, every
+cycle's phase-comparison angle is reported (the estimator itself).
+
 Each antenna is processed on its own (detection, Doppler, amplitudes) and the
 peaks are paired by Doppler: near the radar the two antennas see different
 range rates (d(R1 - R2)/dt = 2 l cos(theta) dtheta/dt, 1 m/s for a target
@@ -66,6 +82,7 @@ import numpy as np
 from scipy.ndimage import convolve1d
 from scipy.signal import windows
 
+from radar.angle_spread import AngleSpreadMonitor, SpreadSettings
 from radar.base import MeasurementNoise, RadarFrontEnd
 from radar.constants import C_MPS
 from radar.cw_doppler import (
@@ -115,6 +132,17 @@ class DualAntennaConfig:
     interference_mitigation: str = "interpolate"
     phase_detector: str = "fft"
     counter_clock_hz: float = 1e6
+    angle_spread_check: bool = True
+    angle_window_cycles: int = 8
+    angle_deviation_edges_m: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0)
+    angle_deviation_llr: tuple[float, ...] = (-1.3, -0.85, -0.05, 0.35, 1.3, 2.0)
+    angle_llr_start: float = 3.0
+    angle_llr_report: float = -1.5
+    angle_llr_floor: float = -3.0
+    angle_llr_max: float = 8.0
+    cycle_interval_s: float = 0.05
+    angle_range_gate_m: float = 2.0
+    angle_rate_gate_mps: float = 1.5
 
     def __post_init__(self) -> None:
         o = _OWNER
@@ -145,6 +173,24 @@ class DualAntennaConfig:
                        MITIGATIONS)
         require_choice(o, "phase_detector", self.phase_detector, ("fft", "counter"))
         require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
+        require_choice(o, "angle_spread_check", self.angle_spread_check, (True, False))
+        require_int(o, "angle_window_cycles", self.angle_window_cycles, 2, 100)
+        edges = tuple(self.angle_deviation_edges_m)
+        llrs = tuple(self.angle_deviation_llr)
+        if (len(edges) < 1 or len(llrs) != len(edges) + 1
+                or not all(math.isfinite(v) for v in edges + llrs)
+                or any(b <= a for a, b in zip(edges, edges[1:], strict=False)) or edges[0] <= 0):
+            raise ValueError(
+                f"{o}.angle_deviation_edges_m = {edges!r} must be increasing positive finite "
+                f"metres and angle_deviation_llr = {llrs!r} finite, one value more than edges"
+            )
+        require_range(o, "angle_llr_report", self.angle_llr_report, -100.0, 100.0)
+        require_range(o, "angle_llr_floor", self.angle_llr_floor, -100.0, self.angle_llr_report)
+        require_range(o, "angle_llr_start", self.angle_llr_start, self.angle_llr_floor, 100.0)
+        require_range(o, "angle_llr_max", self.angle_llr_max, self.angle_llr_start, 100.0)
+        require_range(o, "cycle_interval_s", self.cycle_interval_s, 0.0, 10.0, lo_open=True)
+        require_positive(o, "angle_range_gate_m", self.angle_range_gate_m)
+        require_positive(o, "angle_rate_gate_mps", self.angle_rate_gate_mps)
         group_span = (self.n_range_frequencies - 1) * self.range_step_hz
         if self.azimuth_step_hz <= 2.0 * group_span:
             raise ValueError(
@@ -264,6 +310,16 @@ class DualAntennaRadar(RadarFrontEnd):
             DopplerProcessor(self.plan.subset(ch), np.arange(m), cfg.false_alarm_probability)
             for ch in self.antenna_channels
         ]
+        self._spread = AngleSpreadMonitor(SpreadSettings(
+            cfg.angle_window_cycles, tuple(cfg.angle_deviation_edges_m),
+            tuple(cfg.angle_deviation_llr), cfg.angle_llr_start, cfg.angle_llr_floor,
+            cfg.angle_llr_report, cfg.angle_llr_max, 3, cfg.cycle_interval_s,
+            cfg.angle_range_gate_m, cfg.angle_rate_gate_mps, max_missed_cycles=2))
+
+    def reset(self) -> None:
+        """Forget the returns followed for the angle-spread test (and the faults' memory)."""
+        super().reset()
+        self._spread.reset()
 
     @property
     def cycle_time_s(self) -> float:
@@ -292,9 +348,9 @@ class DualAntennaRadar(RadarFrontEnd):
         than the angle noise, so the extent sigma is 1.5 m. The lateral bound
         stays 2.5 m (one car's detections must not feed a track from two parked
         cars a lane apart; 3.5 m gave more false activations between parked
-        cars). Two antennas cannot resolve two cars in one Doppler bin; the
-        tracker averages the glint over cycles, but a car a lane away still
-        glints into the path in some cycles: that artefact is the radar's.
+        cars). Two antennas cannot resolve two cars in one Doppler bin: such a
+        return's angle is withheld (NaN azimuth) by the angle-spread test
+        (module docstring), so its track is range-only, bounded by the beam.
         """
         return MeasurementNoise(range_sigma_m=0.03, range_sigma_at_100m_m=1.2,
                                 range_rate_sigma_mps=0.05, azimuth_sigma_deg=0.02,
@@ -415,7 +471,14 @@ class DualAntennaRadar(RadarFrontEnd):
         inter = []
         for b in range(n_batch):
             sel = det_frame == b
-            dets.append(Detections(*(c[sel] for c in cols), {k: v[sel] for k, v in extras.items()}))
+            r_b, v_b, az_b, snr_b = (c[sel] for c in cols)
+            ext_b = {k: v[sel] for k, v in extras.items()}
+            if cfg.angle_spread_check:
+                resolved, spread = self._spread.update(b, r_b, v_b, az_b)
+                ext_b["angle_spread_m"] = spread
+                ext_b["angle_resolved"] = resolved.astype(float)
+                az_b = np.where(resolved, az_b, np.nan)
+            dets.append(Detections(r_b, v_b, az_b, snr_b, ext_b))
             if return_intermediate:
                 psel = frame == b
                 inter.append(dict(

@@ -13,7 +13,10 @@ from radar.registry import make_radar
 from radar.scene import Scene, Target
 from tests.cw_helpers import N_SIGMA, match, range_sigma_m, speed_sigma_mps
 
-STEADY = dict(rcs_fluctuation_db=0.0, scatterer_jitter_m=0.0)
+#: The phase-comparison estimator itself: a steady target, every cycle's angle reported
+#: (the angle-spread test, which withholds a new return's angle for a few cycles, off).
+RAW = dict(angle_spread_check=False)
+STEADY = dict(rcs_fluctuation_db=0.0, scatterer_jitter_m=0.0, **RAW)
 
 
 def _radial_target(radar, range_m, azimuth_deg, rate_mps, snr_db):
@@ -76,7 +79,7 @@ def test_single_target_range_speed_and_azimuth_within_the_bound(
 
 
 def test_left_and_right_targets_get_opposite_signs():
-    radar = DualAntennaRadar()
+    radar = DualAntennaRadar(DualAntennaConfig(**RAW))
     scene = Scene([
         _radial_target(radar, 40.0, 6.0, -10.0, 40.0),  # left
         _radial_target(radar, 40.0, -6.0, -14.0, 40.0),  # right
@@ -191,7 +194,7 @@ def test_targets_outside_the_field_of_view_are_not_seen():
 
 
 def test_batch_equals_single_frames_and_cycle_time():
-    radar = DualAntennaRadar()
+    radar = DualAntennaRadar(DualAntennaConfig(**RAW))
     scenes = [Scene([_radial_target(radar, 20.0 + 15 * i, 4.0 - 3 * i, -5.0 * i, 40.0)])
               for i in range(3)]
     signals = radar.synthesize(scenes, np.random.default_rng(2))
@@ -236,7 +239,7 @@ def test_documented_figures_follow_from_the_defaults():
 
 def test_near_field_doppler_split_between_the_antennas_still_gives_one_detection():
     """At 3 m, -10 deg, closing at 60 m/s the antennas' range rates differ by 1 m/s."""
-    radar = DualAntennaRadar()
+    radar = DualAntennaRadar(DualAntennaConfig(**RAW))
     az = math.radians(-10.0)
     target = Target(3.0 * math.cos(az), 3.0 * math.sin(az), -60.0, 0.0, 10.0)
     for dets in radar.observe_batch([Scene([target])] * 3, np.random.default_rng(4)):
@@ -270,3 +273,100 @@ def test_fmcw_interference_reaches_only_carriers_inside_its_sweep_and_is_repaire
             assert ghosts / 6 > 5.0
         else:
             assert found == 6 and ghosts / 6 <= 0.2, (found, ghosts)
+
+
+# ---------------------------------------------------------------- unresolved returns
+
+
+def _approach(radar, lateral_m, seeds, speed_mps=16.7, start_m=67.0, end_m=12.0):
+    """Cycles (50 ms) closing on 1.8 m, 10 dBsm stationary cars at ``lateral_m``: per cycle,
+    the strongest detection's lateral offset (NaN: angle not reported) or None (nothing)."""
+    out = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        radar.reset()
+        x = start_m
+        while x > end_m:
+            scene = Scene([Target(x=x, y=y, vx=-speed_mps, vy=0.0, rcs_dbsm=10.0, width_m=1.8)
+                           for y in lateral_m])
+            d = radar.observe(scene, rng)
+            x -= speed_mps * 0.05
+            if len(d) == 0:
+                out.append(None)
+                continue
+            b = int(np.argmax(d.snr_db))
+            out.append(d.range_m[b] * math.sin(d.azimuth_rad[b]))
+    return out
+
+
+def _in_lane(lateral):
+    """Share of cycles with a reported angle inside the ego's path (|y| < 1.2 m)."""
+    return np.mean([y is not None and np.isfinite(y) and abs(y) < 1.2 for y in lateral])
+
+
+def test_parked_pair_in_one_doppler_bin_gives_no_confident_in_lane_angle():
+    """Two cars parked at +-3.15 m (FMVSS 127's pass-between) share one Doppler bin; the
+    phase comparison gives their power centroid, in the lane, in a third of the cycles.
+    The angle-spread test reports no angle for them; without it they glint into the lane."""
+    pair = (3.15, -3.15)
+    raw = _approach(DualAntennaRadar(DualAntennaConfig(**RAW)), pair, seeds=range(2))
+    assert _in_lane(raw) > 0.2
+    tested = _approach(DualAntennaRadar(), pair, seeds=range(4))
+    assert sum(y is not None for y in tested) > 0.95 * len(tested)  # still detected
+    assert _in_lane(tested) <= 0.01
+    assert np.mean([y is not None and np.isfinite(y) for y in tested]) <= 0.02
+
+
+def test_single_in_lane_stopped_car_keeps_a_confident_in_lane_angle():
+    """One stopped car ahead: its angle is reported once a few cycles show it compact
+    (measured over 12 approaches at 40-80 km/h from 4 s: first angle after 7-17 cycles;
+    an in-lane angle in 66 % of all cycles, 74 % with an angle); a car parked aside is
+    never in the lane."""
+    radar = DualAntennaRadar()
+    ahead = _approach(radar, (0.0,), seeds=range(4))
+    assert sum(y is not None for y in ahead) > 0.95 * len(ahead)
+    assert _in_lane(ahead) >= 0.55
+    first = next(i for i, y in enumerate(ahead) if y is not None and np.isfinite(y))
+    assert first >= 3  # no angle before the history can judge it
+    aside = _approach(radar, (3.15,), seeds=range(2))
+    assert _in_lane(aside) <= 0.02
+
+
+def test_angle_spread_monitor_follows_returns_and_forgets_on_reset():
+    from radar.angle_spread import AngleSpreadMonitor, SpreadSettings
+
+    mon = AngleSpreadMonitor(SpreadSettings(
+        window=8, deviation_edges_m=(0.5, 1.0, 1.5, 2.0, 3.0),
+        deviation_llr=(-1.3, -0.85, -0.05, 0.35, 1.3, 2.0), llr_start=3.0, llr_floor=-3.0,
+        llr_report=-1.5, llr_max=8.0, min_history=3, cycle_interval_s=0.05, range_gate_m=2.0,
+        rate_gate_mps=1.5, max_missed_cycles=2))
+    rng = np.random.default_rng(0)
+    seen = []
+    for k in range(12):  # a compact return (lateral 0.3 m sigma) closing at 10 m/s from 40 m
+        r = np.array([40.0 - 0.5 * k])
+        az = np.arcsin(rng.normal(0.0, 0.3, 1) / r)
+        resolved, _ = mon.update(0, r, np.array([-10.0]), az)
+        seen.append(bool(resolved[0]))
+    assert not any(seen[:4]) and all(seen[-4:])
+    # A wide one (lateral +-3 m at random) in another slot is never resolved.
+    wide = [mon.update(1, np.array([30.0 - 0.5 * k]), np.array([-10.0]),
+                       np.arcsin(rng.choice([-3.0, 0.0, 3.0], 1) / 30.0))[0][0]
+            for k in range(30)]
+    assert not any(wide)
+    mon.reset()
+    resolved, _ = mon.update(0, np.array([34.0]), np.array([-10.0]), np.array([0.0]))
+    assert not resolved[0]
+
+
+@pytest.mark.parametrize("field, kwargs", [
+    ("angle_window_cycles", dict(angle_window_cycles=1)),
+    ("angle_deviation_edges_m", dict(angle_deviation_edges_m=(1.0, 0.5))),
+    ("angle_deviation_edges_m", dict(angle_deviation_llr=(0.0, 1.0))),
+    ("angle_llr_floor", dict(angle_llr_floor=0.0)),
+    ("angle_llr_max", dict(angle_llr_max=1.0)),
+    ("cycle_interval_s", dict(cycle_interval_s=0.0)),
+    ("angle_spread_check", dict(angle_spread_check="yes")),
+])
+def test_bad_angle_spread_settings_raise_naming_the_field(field, kwargs):
+    with pytest.raises(ValueError, match=field):
+        DualAntennaConfig(**kwargs)
