@@ -4,7 +4,9 @@ Scene: three cars (1.8 m wide, five scatterers each) at different speeds and a
 pedestrian-sized point target, all in the beam. "single" times ``observe`` in a
 loop (the environment's call); "batched" times one ``observe_batch`` of B
 scenes. The real-time ratio is frames/s times the 50 ms radar cycle of the
-environment (how many sensors one core keeps up with).
+environment (how many sensors one core keeps up with). Rates are per second of
+this process's CPU time (``time.process_time``), as in the other benchmarks,
+so a loaded machine slows them less than wall time would.
 
 ``python -m benchmarks.cw_throughput [--quick]``.
 """
@@ -44,11 +46,11 @@ def radars() -> dict:
 
 def _rate(fn, frames: int, min_time_s: float) -> float:
     fn()  # warm-up (plans, caches)
-    done, start = 0, time.perf_counter()
+    done, start = 0, time.process_time()
     while True:
         fn()
         done += frames
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         if elapsed >= min_time_s:
             return done / elapsed
 

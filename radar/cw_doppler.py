@@ -266,28 +266,44 @@ def _sum_tones(phasor: np.ndarray, omega: np.ndarray, t0: float, ts: float,
     """out[b, c, n] += sum_s phasor[b, s, c] exp(j omega[b, s, c] (t0 + n ts)).
 
     Each tone is a rotation by exp(j omega ts) per sample (float64, re-anchored
-    every 64 samples), summed in float64 and stored as complex64.
+    every 64 samples), summed in float64 in scatterer order and stored as
+    complex64; the scatterers' rotations run side by side (independent chains).
     """
     n_batch, n_scat, n_ch = phasor.shape
     n = out.shape[2]
-    acc = np.zeros(n, np.complex128)
+    zr = np.empty(n_scat)
+    zi = np.empty(n_scat)
+    sr = np.empty(n_scat)
+    si = np.empty(n_scat)
+    idx = np.empty(n_scat, np.int64)
     for b in range(n_batch):
         for c in range(n_ch):
-            acc[:] = 0.0
+            k = 0
             for s in range(n_scat):
-                p = phasor[b, s, c]
-                if p == 0.0:
-                    continue
-                w = omega[b, s, c]
-                step = complex(math.cos(w * ts), math.sin(w * ts))
-                for lo in range(0, n, 64):
+                if phasor[b, s, c] != 0.0:
+                    idx[k] = s
+                    w = omega[b, s, c]
+                    sr[k] = math.cos(w * ts)
+                    si[k] = math.sin(w * ts)
+                    k += 1
+            for lo in range(0, n, 64):
+                for q in range(k):
+                    s = idx[q]
+                    w = omega[b, s, c]
                     ph = w * (t0 + lo * ts)
-                    z = p * complex(math.cos(ph), math.sin(ph))
-                    for i in range(lo, min(lo + 64, n)):
-                        acc[i] += z
-                        z *= step
-            for i in range(n):
-                out[b, c, i] += acc[i]
+                    z = phasor[b, s, c] * complex(math.cos(ph), math.sin(ph))
+                    zr[q] = z.real
+                    zi[q] = z.imag
+                for i in range(lo, min(lo + 64, n)):
+                    ar = 0.0
+                    ai = 0.0
+                    for q in range(k):
+                        a, bb = zr[q], zi[q]
+                        ar += a
+                        ai += bb
+                        zr[q] = a * sr[q] - bb * si[q]
+                        zi[q] = a * si[q] + bb * sr[q]
+                    out[b, c, i] += complex(ar, ai)
 
 
 @dataclass(frozen=True)
@@ -438,7 +454,8 @@ def _newton_peaks(xp: np.ndarray, window: np.ndarray, f0: np.ndarray, t0: float,
     d/df sum |Y0|^2 = 2 Re(conj(Y0) Y1), d2/df2 = 2 (|Y1|^2 + Re(conj(Y0) Y2)) with
     Y1 = sum u (-j 2 pi t), Y2 = sum u (-(2 pi t)^2), u = w x exp(-j 2 pi f t); a
     step is taken only where the curvature is negative, clipped to +-``max_step``.
-    The exponential is a per-sample rotation, re-anchored every 64 samples.
+    The exponential is a per-sample rotation, re-anchored every 64 samples, shared
+    by the channels.
     """
     n_p, n_ch, n = xp.shape
     f = f0.copy()
@@ -453,23 +470,21 @@ def _newton_peaks(xp: np.ndarray, window: np.ndarray, f0: np.ndarray, t0: float,
         for _ in range(steps):
             w = -2.0 * math.pi * f[p]
             cr, ci = math.cos(w * ts), math.sin(w * ts)
-            for c in range(n_ch):
-                s0r = s0i = s1r = s1i = s2r = s2i = 0.0
-                for lo in range(0, n, 64):
-                    er, ei = math.cos(w * (t0 + lo * ts)), math.sin(w * (t0 + lo * ts))
-                    for i in range(lo, min(lo + 64, n)):
-                        a = 2.0 * math.pi * (t0 + i * ts)
+            sums[:] = 0.0
+            for lo in range(0, n, 64):
+                er, ei = math.cos(w * (t0 + lo * ts)), math.sin(w * (t0 + lo * ts))
+                for i in range(lo, min(lo + 64, n)):
+                    a = 2.0 * math.pi * (t0 + i * ts)
+                    for c in range(n_ch):
                         ur = xr[c, i] * er - xi[c, i] * ei
                         ui = xr[c, i] * ei + xi[c, i] * er
-                        s0r += ur
-                        s0i += ui
-                        s1r += ui * a  # u * (-j a)
-                        s1i -= ur * a
-                        s2r -= ur * a * a
-                        s2i -= ui * a * a
-                        er, ei = er * cr - ei * ci, er * ci + ei * cr
-                sums[c, 0], sums[c, 1], sums[c, 2] = s0r, s0i, s1r
-                sums[c, 3], sums[c, 4], sums[c, 5] = s1i, s2r, s2i
+                        sums[c, 0] += ur
+                        sums[c, 1] += ui
+                        sums[c, 2] += ui * a  # u * (-j a)
+                        sums[c, 3] -= ur * a
+                        sums[c, 4] -= ur * a * a
+                        sums[c, 5] -= ui * a * a
+                    er, ei = er * cr - ei * ci, er * ci + ei * cr
             d1 = 0.0
             d2 = 0.0
             for c in range(n_ch):
@@ -519,23 +534,29 @@ def _other_peaks_removed(x: np.ndarray, frame: np.ndarray, det: np.ndarray, coef
 @njit(cache=True)
 def _tone_projections(xs: np.ndarray, chans: np.ndarray, w: np.ndarray, t0: float,
                       ts: float) -> np.ndarray:
-    """rhs[f, k, c] = sum_n exp(-j w[f, k] t_n) xs[f, chans[c], n]: (F, K, C) complex128."""
+    """rhs[f, k, c] = sum_n exp(-j w[f, k] t_n) xs[f, chans[c], n]: (F, K, C) complex128.
+
+    The rotation exp(-j w t_n), re-anchored every 64 samples, is shared by the channels.
+    """
     n_f, n_k = w.shape
     n = xs.shape[2]
-    rhs = np.zeros((n_f, n_k, chans.size), np.complex128)
+    n_c = chans.size
+    rhs = np.zeros((n_f, n_k, n_c), np.complex128)
+    acc = np.zeros(n_c, np.complex128)
     for fr in range(n_f):
         for k in range(n_k):
             rot = complex(math.cos(w[fr, k] * ts), -math.sin(w[fr, k] * ts))
-            for c in range(chans.size):
-                acc = 0j
-                z = 1.0 + 0j
-                for i in range(n):
-                    if i % 64 == 0:
-                        ph = w[fr, k] * (t0 + i * ts)
-                        z = complex(math.cos(ph), -math.sin(ph))
-                    acc += z * complex(xs[fr, chans[c], i])
-                    z *= rot
-                rhs[fr, k, c] = acc
+            acc[:] = 0j
+            z = 1.0 + 0j
+            for i in range(n):
+                if i % 64 == 0:
+                    ph = w[fr, k] * (t0 + i * ts)
+                    z = complex(math.cos(ph), -math.sin(ph))
+                for c in range(n_c):
+                    acc[c] += z * complex(xs[fr, chans[c], i])
+                z *= rot
+            for c in range(n_c):
+                rhs[fr, k, c] = acc[c]
     return rhs
 
 
