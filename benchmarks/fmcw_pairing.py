@@ -61,9 +61,10 @@ def beats_collide(scene: Scene, radar: FmcwDbfRadar) -> bool:
     return False
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, seed: int = 0) -> dict:
+    """The table; ``seed`` 0 is the recorded scene and noise set, others fresh ones."""
     n_scenes = 100 if quick else 500
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(7 + 1000 * seed)
     base = FmcwDbfRadar()
     scenes = [random_scene(rng, base) for _ in range(n_scenes)]
     n_targets = sum(len(s) for s in scenes)
@@ -76,7 +77,7 @@ def run(quick: bool = False) -> dict:
           f" | {'error rate, no collisions':>25} {'scenes all right':>17}")
     for pairing in ("angle", "frequency_order"):
         radar = FmcwDbfRadar(FmcwDbfConfig(pairing=pairing))
-        noise = np.random.default_rng(11)  # the same noise for both methods
+        noise = np.random.default_rng(11 + 1000 * seed)  # the same noise for both methods
         missed = ghosts = perfect = 0
         c_bad = c_perfect = 0
         for start in range(0, n_scenes, 64):
@@ -104,4 +105,12 @@ def run(quick: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    run()
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.fmcw_pairing",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="100 scenes")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="0: the recorded seed set; any other: fresh scenes and noise")
+    args = parser.parse_args()
+    run(quick=args.quick, seed=args.seed)

@@ -137,12 +137,12 @@ def measure(radar: FmcwDbfRadar, name: str, r: float, frames: int,
             "both": both / frames if name == "parked pair" else math.nan}
 
 
-def pairing_error_rate(radar: FmcwDbfRadar, n_scenes: int) -> float:
+def pairing_error_rate(radar: FmcwDbfRadar, n_scenes: int, seed: int = 0) -> float:
     from benchmarks.fmcw_pairing import random_scene
 
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(7 + 1000 * seed)
     scenes = [random_scene(rng, radar) for _ in range(n_scenes)]
-    noise = np.random.default_rng(11)
+    noise = np.random.default_rng(11 + 1000 * seed)
     bad = n = 0
     for start in range(0, n_scenes, 64):
         chunk = scenes[start:start + 64]
@@ -201,10 +201,12 @@ def _plot(ranges, pd, pred, path: Path) -> None:
     plt.close(fig)
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, seed: int = 0) -> dict:
+    """The table, its summary and the plot; ``seed`` 0 is the recorded seed set, others
+    draw fresh scenes and noise (a check against tuning to one set of frames)."""
     frames = 40 if quick else 200
     radar = FmcwDbfRadar()
-    rng = np.random.default_rng(2026)
+    rng = np.random.default_rng(2026 if seed == 0 else [2026, seed])
     near = [5.0, 8.0, 12.0, 16.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0]
     mid = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 80.0]
     families = {
@@ -237,7 +239,7 @@ def run(quick: bool = False) -> dict:
         "max_rate_err_p95": max(m["rate_err_p95"] for fam in results.values()
                                 for m in fam.values() if not math.isnan(m["rate_err_p95"])),
         "min_parked_both": min(m["both"] for m in results["parked pair"].values()),
-        "pairing_error_per_target": pairing_error_rate(radar, 100 if quick else 500),
+        "pairing_error_per_target": pairing_error_rate(radar, 100 if quick else 500, seed),
     }
     ranges = np.array(near)
     pd = np.array([results["dead ahead"][r]["pd"] for r in near])
@@ -256,4 +258,12 @@ def run(quick: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    run()
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.radar_traffic",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="40 frames a case")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="0: the recorded seed set; any other: fresh scenes and noise")
+    args = parser.parse_args()
+    run(quick=args.quick, seed=args.seed)

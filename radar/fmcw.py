@@ -43,7 +43,12 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    its own beat (beamed with the other echo nulled), and where the two beats
    differ, both beats and angles are refined jointly (RELAX: each echo on the
    samples less the other's estimate), so two targets of one group keep
-   their own ranges and rates; an echo whose beat is another bin's is dropped.
+   their own ranges and rates. Where those two point echoes (a steering
+   vector each) leave significantly more unexplained than two beats with free
+   spatial signatures (an extended, glinting face is no steering vector, and
+   the point model lends it the neighbour's beat), the beats come from that
+   free fit (radar.fmcw_kernels.two_tone_fit: every scatterer of one car shares
+   its beat). An echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
    explain (the lobes of a split pair).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
@@ -150,7 +155,9 @@ _CONFIRM_MAX_RATIO = 10.0
 _MAX_REFINED_OVER_MAP = 4.0
 # The two echoes of a split may differ by at most this power ratio (12 dB).
 _MAX_SPLIT_LEVEL_RATIO = 10.0 ** 1.2
-# The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger.
+# The echo sidelobe guard counts only echoes this much (power ratio, 6 dB) stronger,
+# and not those of a group that has an echo of its own within this (deg) of the echo.
+_ECHO_TWIN_DEG = 1.0
 _ECHO_GUARD_MIN_RATIO = 10.0 ** 0.6
 # Beat offsets (bins) searched for each echo of a split before its Newton refinement.
 _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
@@ -158,6 +165,20 @@ _SPLIT_BEAT_GRID_BINS = np.arange(-3.0, 3.01, 0.5)
 _SPLIT_RELAX_ITERATIONS = 2
 # ... for the echoes of a split whose beats (nulled beams) differ by more than this (bins).
 _SPLIT_RELAX_MIN_BINS = 0.25
+# The two-beat fit of a split (fmcw_kernels.two_tone_fit): offsets (bins) from the group's
+# beat searched, the least separation of the two beats (bins), and the separation from
+# which each echo's angle comes from its own beat's spatial signature.
+_SPLIT_TONE_GRID_BINS = np.arange(-1.5, 1.501, 0.05)
+_SPLIT_TONE_MIN_SEP_BINS = 0.15
+_SPLIT_TONE_ANGLE_MIN_BINS = 0.5
+# ... the most power its two tones may carry relative to what they explain (more: two
+# large tones close together that mostly cancel, a fit of noise),
+_SPLIT_TONE_MAX_CANCELLATION = 2.0
+# ... the farthest (bins) a beat may move from the point echoes' (beyond: another echo's),
+_SPLIT_TONE_MAX_SHIFT_BINS = 0.75
+# ... and the least part of the single beat's power the second must add (a car's own
+# return is not exactly one tone: under 1.5 %).
+_SPLIT_TONE_MIN_FRACTION = 0.025
 # A split echo whose beat lies farther than this (bins) from its group's is not its own.
 _SPLIT_MAX_BEAT_OFFSET = 1.0
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
@@ -520,6 +541,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         # [0]: one more complex amplitude; [m]: a second angle and m amplitudes.
         self._glrt_thresholds = np.array([float(gammainccinv(m + 1, cfg.split_pfa))
                                           for m in range(_SPLIT_MAX_SNAPSHOTS + 1)])
+        # A second beat (with its own K-channel signature) is significant at split_pfa.
+        self._tone_threshold = self.noise_power * float(gammainccinv(k + 1, cfg.split_pfa))
+        # ... and two point echoes (a steering vector each) leave significantly more: the
+        # free signatures' 2 (K - 1) more complex unknowns, at split_pfa.
+        self._tone_model_threshold = self.noise_power * float(
+            gammainccinv(2 * (k - 1), cfg.split_pfa))
         self._init_faults(faults)  # last: it reads the noise power
 
     # ------------------------------------------------------------------ info
@@ -772,12 +799,17 @@ class FmcwDbfRadar(RadarFrontEnd):
         stronger echoes of other groups at the same beat (+-1 bin) of its frame
         and interval at its angle: (sum_b sqrt(snr_b std(u_a - u_b)))^2. Only
         echoes at least 6 dB stronger count, so that two resolved echoes of
-        about equal level (two cars abreast) never explain each other.
+        about equal level (two cars abreast) never explain each other. Nor do the
+        echoes of a group whose own split resolved a split echo as a source of its
+        own (an echo within ``_ECHO_TWIN_DEG``): two groups of one run that a valley
+        cut apart each find both echoes of the pair, and the stronger one's main
+        lobe there says nothing about the weaker, which both fits resolved.
         """
         return fmcw_pairing.echo_sidelobes(
             e.frame * 2 + e.interval, e.group, g.bin, e.u, e.snr, _ECHO_GUARD_MIN_RATIO,
             max(self.config.group_tolerance_bins, 1), self._std_du, self._std_resp,
-            self._env_du, self._env_resp, 10.0 ** (self.config.sidelobe_margin_db / 10.0))
+            self._env_du, self._env_resp, 10.0 ** (self.config.sidelobe_margin_db / 10.0),
+            e.split, math.sin(math.radians(_ECHO_TWIN_DEG)))
 
     # ---------------------------------------------------------- refinement
     def _refine(self, signals: np.ndarray, g: GroupTable) -> tuple[EchoTable, GroupFit]:
@@ -839,13 +871,28 @@ class FmcwDbfRadar(RadarFrontEnd):
                 x, gg, fi_sus, nu_sus, n_src, src_u, src_snr, g.width_deg[gg],
                 self.beamwidth_deg, self._elem, self._time, _SPLIT_BEAT_GRID_BINS, t_step,
                 u_step, _SPLIT_RELAX_ITERATIONS, _SPLIT_RELAX_MIN_BINS, _SPLIT_MAX_BEAT_OFFSET,
-                self.processing_gain, self.noise_power))
+                self.processing_gain, self.noise_power, _SPLIT_TONE_GRID_BINS,
+                _SPLIT_TONE_MIN_SEP_BINS, self._tone_threshold, _SPLIT_TONE_MIN_FRACTION,
+                _SPLIT_TONE_ANGLE_MIN_BINS, self._tone_model_threshold,
+                _SPLIT_TONE_MAX_CANCELLATION, _SPLIT_TONE_MAX_SHIFT_BINS,
+                *self._row_beats(nb, g, g_nu, status)))
         grp, e_nu, e_u, e_snr, e_width, e_split = (
             np.concatenate(c) for c in zip(*parts, strict=True))
         echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,
                            u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
         echoes = echoes.take(~self._echo_sidelobes(echoes, g))
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
+
+    @staticmethod
+    def _row_beats(nb: int, g: GroupTable, g_nu: np.ndarray,
+                   status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The refined beats of the groups with an echo, by (frame, interval) row:
+        row r's are beats[start[r]:start[r + 1]] (groups are in row order)."""
+        keep = ((status == fmcw_kernels.GROUP_SINGLE) | (status == fmcw_kernels.GROUP_SUSPECT)
+                ) & np.isfinite(g_nu)
+        rows = (g.frame * 2 + g.interval)[keep]
+        start = np.searchsorted(rows, np.arange(2 * nb + 1)).astype(np.int64)
+        return start, np.ascontiguousarray(g_nu[keep], np.float64)
 
     # ------------------------------------------------------------- pairing
     def _pair_and_measure(self, e, nb: int, power: np.ndarray, want_pairs: bool = False):

@@ -385,14 +385,165 @@ def fit_groups(x: np.ndarray, frame: np.ndarray, interval: np.ndarray, beat_bin:
 
 
 @njit(cache=True)
+def _two_echo_power(xs: np.ndarray, elem: np.ndarray, time: np.ndarray, nu: np.ndarray,
+                    u: np.ndarray) -> float:
+    """Power that two point echoes (steering vector a(u_i) times tone e(nu_i), free
+    complex amplitudes) explain in xs (K, N): b^H G^-1 b, b_i = (a_i e_i)^H x."""
+    k, n = xs.shape
+    ca = np.empty((2, k), np.complex64)
+    ce = np.empty((2, n), np.complex64)
+    b = np.empty(2, np.complex128)
+    for i in range(2):
+        _tone(u[i], elem, ca[i])  # conj(a_i)
+        _tone(nu[i], time, ce[i])  # conj(e_i)
+        y = np.dot(xs, ce[i])
+        acc = 0j
+        for r in range(k):
+            acc += complex(ca[i, r]) * complex(y[r])
+        b[i] = acc
+    ga = 0j
+    for r in range(k):
+        ga += complex(ca[0, r]) * complex(ca[1, r]).conjugate()
+    ge = 0j
+    for t in range(n):
+        ge += complex(ce[0, t]) * complex(ce[1, t]).conjugate()
+    c0, c1 = _pair_amplitudes(b[0], b[1], ga * ge, float(k * n))
+    return (b[0].conjugate() * c0 + b[1].conjugate() * c1).real
+
+
+@njit(cache=True)
+def _free_power(xs: np.ndarray, time: np.ndarray, nu1: float, nu2: float) -> float:
+    """Power two tones at nu1, nu2 with free spatial signatures explain in xs (K, N)."""
+    n = xs.shape[1]
+    nus = np.empty(2)
+    nus[0], nus[1] = nu1, nu2
+    z = np.empty((2, xs.shape[0]), np.complex128)
+    p = np.empty(2)
+    _tone_columns(xs, time, nus, np.empty(n, np.complex64), z, p)
+    return _two_tone_power(z[0], z[1], p[0], p[1], nu2 - nu1, n, np.inf)
+
+
+@njit(cache=True)
+def _without_tones(xs: np.ndarray, time: np.ndarray, nus: np.ndarray, nu0: float,
+                   min_bins: float) -> np.ndarray:
+    """xs (K, N) with the tones ``nus`` (cycles per sample) farther than ``min_bins``
+    from ``nu0`` projected out, each with a free spatial signature (the other
+    groups' echoes of the interval: their rectangular-window leakage, which has
+    their spatial signature, would otherwise be fitted as part of this group's)."""
+    k, n = xs.shape
+    out = xs.copy()
+    e = np.empty(n, np.complex64)
+    for o in range(nus.size):
+        if not abs(nus[o] - nu0) * n > min_bins:
+            continue
+        _tone(nus[o], time, e)  # conj(e_o)
+        z = np.dot(out, e)
+        for c in range(k):
+            zc = z[c] / np.float32(n)
+            for t in range(n):
+                out[c, t] -= zc * e[t].conjugate()
+    return out
+
+
+@njit(cache=True)
+def _tone_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
+                 src_nu: np.ndarray, src_u: np.ndarray, src_snr: np.ndarray,
+                 elem: np.ndarray, time: np.ndarray, tone_grid_bins: np.ndarray,
+                 tone_min_sep_bins: float, tone_threshold: float, tone_min_fraction: float,
+                 tone_angle_min_bins: float, tone_model_threshold: float,
+                 tone_max_cancellation: float, tone_max_shift_bins: float,
+                 row_start: np.ndarray, row_nu: np.ndarray, u_step: float,
+                 snr_per_amp2_num: float, snr_per_amp2_den: float) -> np.ndarray:
+    """The split groups ``two`` whose samples hold two beats (``two_tone_fit``): each
+    echo gets the beat whose spatial signature its steering vector explains best
+    (the assignment with the larger sum of |a(u_i)^H s|^2), its SNR from that
+    signature beamed at its angle, and, for beats at least ``tone_angle_min_bins``
+    apart (the signatures then barely share noise), its angle refined on its own
+    signature. Two beats count when the second explains more than the best single
+    one by ``tone_threshold`` (noise) and by ``tone_min_fraction`` of it: one car's
+    return is not exactly one tone (its scatterers' ranges and rates differ a
+    little), which at 40 dB leaves far more than noise, but under 1.5 % of its
+    power, where a second car 12 dB weaker adds 6 %. And only where the two point
+    echoes found so far (``src_nu``, ``src_u``: a steering vector each) leave
+    ``tone_model_threshold`` more unexplained than free signatures at the same
+    beats (tested first, as it is cheap): the point model fits point targets
+    better (far fewer unknowns), the free one an extended face, whose glint the
+    point model takes from its neighbour's beat.
+    The other groups' beats of each row of ``x`` (``row_nu[row_start[r]:row_start[r
+    + 1]]``) beyond the search window are projected out first (``_without_tones``).
+    In place; returns which of ``two`` were so fitted."""
+    n = x.shape[2]
+    reach = max(abs(tone_grid_bins[0]), abs(tone_grid_bins[-1])) + 1.0
+    k = elem.size
+    done = np.zeros(two.size, np.bool_)
+    ca = np.empty(k, np.complex128)
+    scratch = np.empty(max(n, k), np.complex128)
+    sig = np.empty((2, k), np.complex128)
+    for p in range(two.size):
+        q = two[p]
+        r = fi[q]
+        xs = _without_tones(x[r], time, row_nu[row_start[r]:row_start[r + 1]], nu[q], reach)
+        # The spatial model's test, at the point echoes' own beats.
+        free = _free_power(xs, time, src_nu[q, 0], src_nu[q, 1])
+        if not free - _two_echo_power(xs, elem, time, src_nu[q], src_u[q]) > (
+                tone_model_threshold):
+            continue
+        n1, n2, j2, j1, s1, s2 = two_tone_fit(xs, time, nu[q], tone_grid_bins,
+                                              tone_min_sep_bins, 3, tone_max_cancellation)
+        if not (j2 - j1 > tone_threshold and j2 - j1 > tone_min_fraction * j1):
+            continue
+        m = np.zeros((2, 2))
+        for i in range(2):
+            _tone(src_u[q, i], elem, ca)  # conj(a(u_i))
+            acc1 = 0j
+            acc2 = 0j
+            for c in range(k):
+                acc1 += ca[c] * s1[c]
+                acc2 += ca[c] * s2[c]
+            m[i, 0] = acc1.real * acc1.real + acc1.imag * acc1.imag
+            m[i, 1] = acc2.real * acc2.real + acc2.imag * acc2.imag
+        swap = m[0, 1] + m[1, 0] > m[0, 0] + m[1, 1]
+        beats = (n2, n1) if swap else (n1, n2)
+        # A beat that moved far from the point echo's is a third echo's (another target
+        # inside the search window), not this one's own.
+        shift = max(abs(beats[0] - src_nu[q, 0]), abs(beats[1] - src_nu[q, 1])) * n
+        if shift > tone_max_shift_bins:
+            continue
+        for c in range(k):
+            sig[0, c] = s2[c] if swap else s1[c]
+            sig[1, c] = s1[c] if swap else s2[c]
+        own_angles = abs(n2 - n1) * n >= tone_angle_min_bins
+        for i in range(2):
+            src_nu[q, i] = beats[i]
+            if own_angles:
+                src_u[q, i] = newton_tone(sig[i], elem, src_u[q, i], u_step, 3, scratch)
+            _tone(src_u[q, i], elem, ca)
+            acc = 0j
+            for c in range(k):
+                acc += ca[c] * sig[i, c]
+            acc /= k
+            src_snr[q, i] = ((acc.real * acc.real + acc.imag * acc.imag)
+                             * snr_per_amp2_num / snr_per_amp2_den)
+        done[p] = True
+    return done
+
+
+@njit(cache=True)
 def _beats_of_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
                      src_nu: np.ndarray, src_u: np.ndarray, src_snr: np.ndarray,
                      elem: np.ndarray, time: np.ndarray, grid_bins: np.ndarray, t_step: float,
                      u_step: float, relax_iterations: int, relax_min_bins: float,
-                     snr_per_amp2_num: float, snr_per_amp2_den: float) -> None:
-    """``split_echoes``'s own beats of the split groups ``two``, in place in ``src_nu``,
-    then the joint RELAX refinement of those whose beats lie apart (``src_u``,
-    ``src_snr`` too)."""
+                     snr_per_amp2_num: float, snr_per_amp2_den: float,
+                     tone_grid_bins: np.ndarray, tone_min_sep_bins: float,
+                     tone_threshold: float, tone_min_fraction: float,
+                     tone_angle_min_bins: float, tone_model_threshold: float,
+                     tone_max_cancellation: float, tone_max_shift_bins: float,
+                     row_start: np.ndarray, row_nu: np.ndarray) -> None:
+    """``split_echoes``'s own beats of the split groups ``two``, in place in ``src_nu``:
+    each echo's beat with the other echo nulled (``split_beats``), and the joint
+    RELAX refinement of those whose beats lie apart (``src_u``, ``src_snr`` too);
+    then, where two point echoes do not explain the samples, the two-beat fit with
+    free spatial signatures (``_tone_splits``)."""
     n = x.shape[2]
     n_two = two.size
     beats = split_beats(x, fi[two], src_u[two], nu[two], elem, time, grid_bins, t_step)
@@ -416,6 +567,11 @@ def _beats_of_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndar
                 src_nu[q, i] = r_nu[p, i]
                 src_u[q, i] = r_u[p, i]
                 src_snr[q, i] = amp2[p, i] * snr_per_amp2_num / snr_per_amp2_den
+    _tone_splits(x, two, fi, nu, src_nu, src_u, src_snr, elem, time, tone_grid_bins,
+                 tone_min_sep_bins, tone_threshold, tone_min_fraction, tone_angle_min_bins,
+                 tone_model_threshold, tone_max_cancellation, tone_max_shift_bins, row_start,
+                 row_nu, u_step,
+                 snr_per_amp2_num, snr_per_amp2_den)
 
 
 @njit(cache=True)
@@ -424,7 +580,11 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
                  width_deg: np.ndarray, beamwidth_deg: float, elem: np.ndarray,
                  time: np.ndarray, grid_bins: np.ndarray, t_step: float, u_step: float,
                  relax_iterations: int, relax_min_bins: float, max_beat_offset_bins: float,
-                 snr_per_amp2_num: float, snr_per_amp2_den: float):
+                 snr_per_amp2_num: float, snr_per_amp2_den: float,
+                 tone_grid_bins: np.ndarray, tone_min_sep_bins: float, tone_threshold: float,
+                 tone_min_fraction: float, tone_angle_min_bins: float,
+                 tone_model_threshold: float, tone_max_cancellation: float,
+                 tone_max_shift_bins: float, row_start: np.ndarray, row_nu: np.ndarray):
     """The echoes (0, 1 or 2 each) of the groups the split examined, with their own beats.
 
     Per group (``group``, its row ``fi`` of ``x``, beat ``nu``) the split found
@@ -458,7 +618,9 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
     if n_two:
         _beats_of_splits(x, two, fi, nu, src_nu, src_u, src_snr, elem, time, grid_bins, t_step,
                          u_step, relax_iterations, relax_min_bins, snr_per_amp2_num,
-                         snr_per_amp2_den)
+                         snr_per_amp2_den, tone_grid_bins, tone_min_sep_bins, tone_threshold,
+                         tone_min_fraction, tone_angle_min_bins, tone_model_threshold,
+                         tone_max_cancellation, tone_max_shift_bins, row_start, row_nu)
     ne = 0
     for q in range(nq):
         ne += min(n_src[q], 2)
@@ -482,3 +644,112 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
             e_split[m] = is_two
             m += 1
     return e_group[:m], e_nu[:m], e_u[:m], e_snr[:m], e_width[:m], e_split[:m]
+
+
+@njit(cache=True)
+def _tone_columns(xs: np.ndarray, time: np.ndarray, nus: np.ndarray, e: np.ndarray,
+                  z: np.ndarray, p: np.ndarray) -> None:
+    """z[g] = xs exp(-j 2 pi nus[g] t) (each channel's rectangular DTFT at the beat,
+    (G, K)) and p[g] = |z[g]|^2; ``e`` complex64 scratch of len(time)."""
+    for g in range(nus.size):
+        _tone(nus[g], time, e)
+        zg = np.dot(xs, e)
+        acc = 0.0
+        for c in range(zg.size):
+            z[g, c] = zg[c]
+            acc += zg[c].real * zg[c].real + zg[c].imag * zg[c].imag
+        p[g] = acc
+
+
+@njit(cache=True)
+def _two_tone_power(z1: np.ndarray, z2: np.ndarray, p1: float, p2: float, d: float,
+                    n: int, max_cancellation: float) -> float:
+    """Power that two tones (beats d cycles per sample apart) with free spatial
+    signatures explain: (N |z1|^2 + N |z2|^2 - 2 g Re(z1^H z2)) / (N^2 - g^2), g the
+    Dirichlet kernel sum_t exp(j 2 pi d t) over the centred times (real); -1 when
+    the two signatures carry more than ``max_cancellation`` times that power (two
+    large tones that mostly cancel: a fit of noise and leakage, not two echoes)."""
+    s = np.sin(np.pi * d)
+    g = float(n) if abs(s) < 1e-12 else np.sin(np.pi * d * n) / s
+    cross = 0.0
+    for c in range(z1.size):
+        cross += (z1[c].conjugate() * z2[c]).real
+    den = max(n * n - g * g, 1e-9 * n * n)
+    power = (n * (p1 + p2) - 2.0 * g * cross) / den
+    # N (|s1|^2 + |s2|^2), s1 = (N z1 - g z2) / den, s2 = (N z2 - g z1) / den.
+    carried = n * ((n * n + g * g) * (p1 + p2) - 4.0 * n * g * cross) / (den * den)
+    return power if carried <= max_cancellation * max(power, 1e-300) else -1.0
+
+
+@njit(cache=True)
+def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.ndarray,
+                 min_sep_bins: float, zooms: int, max_cancellation: float):
+    """Two beats with free spatial signatures (K-vectors) that explain the most of xs (K, N).
+
+    Every scatterer of one car shares its beat (one range and rate), whatever
+    its spread across the face, so a car's part of the samples is s e(nu)^T
+    with a spatial signature s that need not be a steering vector (an
+    extended, glinting face is not one). Two cars of one group are then
+    X = s1 e(nu1)^T + s2 e(nu2)^T + noise, and the beats' maximum-likelihood
+    fit needs no angle: the power of X's projection onto span(e1, e2)
+    (``_two_tone_power``), searched over pairs of ``grid_bins`` (offsets in
+    bins from ``nu0``, cycles per sample) at least ``min_sep_bins`` apart,
+    then ``zooms`` stages of 7 x 7 candidates around the best pair, each a
+    third of the previous step. Returns nu1 < nu2, the power both explain,
+    the best single tone's (|z|^2 / N), and the least-squares signatures
+    s1, s2 (K,) per sample.
+    """
+    k, n = xs.shape
+    ng = grid_bins.size
+    zp = 7
+    width = max(ng, 2 * zp)
+    nus = np.empty(width)
+    z = np.empty((width, k), np.complex128)
+    p = np.empty(width)
+    e = np.empty(n, np.complex64)
+    for g in range(ng):
+        nus[g] = nu0 + grid_bins[g] / n
+    _tone_columns(xs, time, nus[:ng], e, z, p)
+    single = 0.0
+    for g in range(ng):
+        single = max(single, p[g] / n)
+    best = -1.0
+    n1 = n2 = nu0
+    for i in range(ng):
+        for j in range(i + 1, ng):
+            if (grid_bins[j] - grid_bins[i]) < min_sep_bins:
+                continue
+            jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n,
+                                 max_cancellation)
+            if jj > best:
+                best, n1, n2 = jj, nus[i], nus[j]
+    step = (grid_bins[1] - grid_bins[0]) / n if ng > 1 else 0.0
+    for _ in range(zooms):
+        b1, b2 = n1, n2
+        for t in range(zp):
+            d = (t - (zp - 1) / 2.0) * (2.0 * step / (zp - 1))
+            nus[t] = n1 + d
+            nus[zp + t] = n2 + d
+        _tone_columns(xs, time, nus[:2 * zp], e, z, p)
+        for i in range(zp):
+            for j in range(zp, 2 * zp):
+                if (nus[j] - nus[i]) * n < min_sep_bins:
+                    continue
+                jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n,
+                                     max_cancellation)
+                if jj > best:
+                    best, b1, b2 = jj, nus[i], nus[j]
+        n1, n2 = b1, b2
+        step /= 3.0
+    nus[0], nus[1] = n1, n2
+    _tone_columns(xs, time, nus[:2], e, z, p)
+    d = n2 - n1
+    s = np.sin(np.pi * d)
+    g = float(n) if abs(s) < 1e-12 else np.sin(np.pi * d * n) / s
+    den = max(n * n - g * g, 1e-9 * n * n)
+    s1 = np.empty(k, np.complex128)
+    s2 = np.empty(k, np.complex128)
+    for c in range(k):
+        s1[c] = (n * z[0, c] - g * z[1, c]) / den
+        s2[c] = (n * z[1, c] - g * z[0, c]) / den
+    return n1, n2, best, single, s1, s2

@@ -19,15 +19,30 @@ from numba import njit
 
 
 @njit(cache=True)
+def _has_twin(order: np.ndarray, lo: int, hi: int, group: np.ndarray, split: np.ndarray,
+              u: np.ndarray, g: int, ua: float, tol: float) -> bool:
+    """Does group ``g``'s split hold an echo (among order[lo:hi]) within ``tol`` of ``ua``?"""
+    for sc in range(lo, hi):
+        c = order[sc]
+        if group[c] == g and split[c] and abs(u[c] - ua) <= tol:
+            return True
+    return False
+
+
+@njit(cache=True)
 def echo_sidelobes(key: np.ndarray, group: np.ndarray, group_bin: np.ndarray, u: np.ndarray,
                    snr: np.ndarray, min_ratio: float, bin_tol: int, std_du: np.ndarray,
                    std_resp: np.ndarray, env_du: np.ndarray, env_resp: np.ndarray,
-                   margin: float) -> np.ndarray:
+                   margin: float, split: np.ndarray, twin_du: float) -> np.ndarray:
     """Echoes whose SNR is within ``margin`` of the in-phase sum of the beam responses
     of the stronger echoes (by ``min_ratio``) of other groups of their (frame,
     interval) ``key`` at about their bin (+- ``bin_tol``): (sum_b sqrt(snr_b
     resp(u_a - u_b)))^2, resp the standard distribution with its nulls filled by
-    the sidelobe envelope. Sums run over b in index order."""
+    the sidelobe envelope. Sums run over b in index order. A group whose own split
+    holds an echo within ``twin_du`` (in sin(angle)) of a split echo a has resolved
+    a as a source of its own: its echoes do not explain a (two groups of one run
+    that a valley cut apart each find both echoes of a split pair; ``split`` flags
+    the echoes of splits)."""
     n = key.size
     out = np.zeros(n, np.bool_)
     order = np.argsort(key, kind="mergesort")
@@ -43,6 +58,9 @@ def echo_sidelobes(key: np.ndarray, group: np.ndarray, group_bin: np.ndarray, u:
                 b = order[sb]
                 if (group[a] == group[b] or not snr[b] > snr[a] * min_ratio
                         or abs(group_bin[group[b]] - group_bin[group[a]]) > bin_tol):
+                    continue
+                if split[a] and _has_twin(order, lo, hi, group, split, u, group[b], u[a],
+                                          twin_du):
                     continue
                 du = u[a] - u[b]
                 resp = max(np.interp(du, std_du, std_resp), np.interp(abs(du), env_du, env_resp))

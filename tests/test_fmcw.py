@@ -12,6 +12,7 @@ from radar import (
     FmcwDbfRadar,
     Scene,
     Target,
+    fmcw,
     fmcw_kernels,
     make_radar,
     radar_names,
@@ -371,7 +372,11 @@ def test_compiled_split_echoes_give_each_echo_of_a_split_its_own_beat_and_drop_l
         np.array([centre, centre, centre, centre + 2.5 / n]), np.array([2, 1, 0, 2]),
         np.tile(us, (4, 1)), np.ones((4, 2)), np.array([5.0, 3.0, 3.0, 5.0]), 3.8,
         RADAR._elem, np.arange(n) - (n - 1) / 2, np.arange(-3.0, 3.01, 0.5), 0.25 / n,
-        0.25 / (RADAR.config.n_channels * 2.0), 2, 0.25, 1.0, 2.0, 1.0)
+        0.25 / (RADAR.config.n_channels * 2.0), 2, 0.25, 1.0, 2.0, 1.0,
+        fmcw._SPLIT_TONE_GRID_BINS, fmcw._SPLIT_TONE_MIN_SEP_BINS, RADAR._tone_threshold,
+        fmcw._SPLIT_TONE_MIN_FRACTION, fmcw._SPLIT_TONE_ANGLE_MIN_BINS,
+        RADAR._tone_model_threshold, fmcw._SPLIT_TONE_MAX_CANCELLATION,
+        fmcw._SPLIT_TONE_MAX_SHIFT_BINS, np.zeros(x.shape[0] + 1, np.int64), np.zeros(0))
     assert grp.tolist() == [10, 10, 11]
     np.testing.assert_allclose(nu[:2] * n, np.array(nus) * n, atol=1e-3)
     assert nu[2] == centre

@@ -120,3 +120,28 @@ def test_a_weak_echo_two_beams_from_a_strong_one_is_its_own():
         ang = np.degrees(np.arcsin(u[0]))
         found += bool(n_src[0] == 2 and np.all(np.abs(ang - angs) < 0.3))
     assert found >= 19
+
+
+def test_two_tone_fit_recovers_two_beats_with_arbitrary_spatial_signatures():
+    # Two beats 0.6 bins apart, each with a random K-channel signature (an extended,
+    # glinting face is no steering vector), at about 25 dB: both beats within 0.1 bin
+    # (a single tone's CRB is 0.02 bin).
+    from radar import fmcw_kernels
+
+    r = RADAR
+    n, k = r.config.n_samples, r.config.n_channels
+    rng = np.random.default_rng(8)
+    errs = []
+    for _ in range(20):
+        beats = 20.0 + rng.uniform(-0.5, 0.5) + np.array([0.0, 0.6])
+        sig = (rng.standard_normal((2, k)) + 1j * rng.standard_normal((2, k))) * 2.0
+        tones = np.exp(2j * np.pi * np.outer(beats / n, r._time))
+        noise = math.sqrt(r.noise_power / 2.0) * (rng.standard_normal((k, n))
+                                                  + 1j * rng.standard_normal((k, n)))
+        x = (sig.T @ tones + noise).astype(np.complex64)
+        n1, n2, both, single, _, _ = fmcw_kernels.two_tone_fit(
+            x, r._time, float(np.mean(beats)) / n, f._SPLIT_TONE_GRID_BINS,
+            f._SPLIT_TONE_MIN_SEP_BINS, 3, f._SPLIT_TONE_MAX_CANCELLATION)
+        assert both - single > r._tone_threshold
+        errs.append(max(abs(n1 * n - beats[0]), abs(n2 * n - beats[1])))
+    assert np.percentile(errs, 90) <= 0.1

@@ -40,6 +40,27 @@ def test_d1_split_echoes_keep_their_own_rates():
     assert _rate(scenes, 1, rng) >= 0.95
 
 
+def test_extended_neighbour_does_not_lend_its_rate_to_the_in_lane_car():
+    # A stopped in-lane car beside a next-lane car 2 m/s faster at 45-65 m: one group,
+    # split in two; each car's face is several glinting scatterers, not a steering
+    # vector, and the point-echo beats took a share of the neighbour's (main: rate
+    # error above 0.3 m/s in 10-17 % of frames, p90 0.29-0.38 m/s over four seeds).
+    rng = np.random.default_rng(13)
+    scenes = [Scene([Target(r, 0.0, -EGO, 0.0, 10.0, width_m=1.8),
+                     Target(r, 3.5, -EGO - 2.0, 0.0, 10.0, width_m=1.8)])
+              for r in rng.uniform(45.0, 65.0, 80)]
+    err = []
+    for s, d in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+        t = s.targets[0]
+        y = d.range_m * np.sin(d.azimuth_rad)
+        near = (np.abs(d.range_m - t.range_m) <= 1.5) & (np.abs(y - t.y) <= 1.65)
+        if np.any(near):
+            err.append(np.min(np.abs(d.range_rate_mps[near] - t.range_rate_mps)))
+    assert len(err) >= 70
+    assert np.percentile(err, 90) <= 0.2
+    assert np.mean(np.array(err) > 0.3) <= 0.06
+
+
 def test_d3_parked_pair_both_reported():
     # Two parked cars at y = +-3.15 m: main's guard (with the grating lobe in its
     # envelope) reported both in 0 of 200 frames at 18-50 m.
