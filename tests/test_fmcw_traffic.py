@@ -340,3 +340,29 @@ def test_pairing_gates_scale_with_the_echoes_angle_noise_and_need_equal_levels()
     assert _pairs_of_two_echoes(30.0, 30.0, 1.3) == 0
     assert _pairs_of_two_echoes(38.0, 36.0, 0.3) == 1
     assert _pairs_of_two_echoes(38.0, 10.0, 0.3) == 0
+
+
+def _echoes(group, u_deg, snr_db, split):
+    from radar.fmcw_tables import EchoTable
+
+    n = len(group)
+    z = np.zeros(n, np.int64)
+    return EchoTable(group=np.array(group, np.int64), frame=z, interval=z,
+                     nu=np.full(n, 0.1), u=np.sin(np.radians(u_deg)),
+                     snr=10.0 ** (np.array(snr_db) / 10.0), width_deg=np.full(n, 3.8),
+                     split=np.array(split))
+
+
+def test_echo_guard_keeps_a_split_echo_that_the_neighbour_group_resolved_too():
+    # A valley cut one run (in-lane car 0.6 deg, 22 dB; next-lane car 3.6 deg, 31 dB)
+    # into two groups of adjacent bins, and each group's split found both echoes. Main
+    # dropped the in-lane echo of both groups as the other group's main lobe (frames of
+    # 'beside 2' at 50 m without an in-lane detection).
+    from types import SimpleNamespace
+
+    g = SimpleNamespace(bin=np.array([62, 61]))
+    pair = _echoes([0, 0, 1, 1], [0.6, 3.6, 0.6, 3.6], [22.0, 31.0, 22.0, 31.0], [True] * 4)
+    assert not RADAR._echo_sidelobes(pair, g).any()
+    # A lone weak echo of another group under the strong one's main lobe still is one.
+    lone = _echoes([0, 1], [3.6, 0.6], [31.0, 22.0], [True, False])
+    assert RADAR._echo_sidelobes(lone, g).tolist() == [False, True]
