@@ -10,7 +10,8 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    complex white noise at the receiver's noise floor.
 2. Window (Hann) and FFT per channel (scipy.fft, complex64).
 3. DBF: one matrix product with the 41 tapered steering vectors gives the
-   beam x beat power map of each interval, in units of the noise floor of one
+   beam x beat power map of each interval (its power and floor one compiled
+   pass, radar.fmcw_maps), in units of the noise floor of one
    cell (known analytically from the config, see ``noise_cell_power``).
 4. Level peaks: local maxima in beat frequency per beam above the
    noise-referenced threshold ``-ln(pfa) x noise power`` (per-cell false-alarm
@@ -61,10 +62,12 @@ echoes), every stage works on the whole batch's table, and the stages that
 dominated the cost are compiled (numba, nopython, cached): the refinement with
 its split test and the split echoes' beats (radar.fmcw_kernels), the two-echo
 pair search (radar.two_echo), and the pairing's echo selection, candidates and
-measurements (radar.fmcw_pairing), each looping over its table's rows. The FFT stays in
-scipy.fft (complex64), the beam former one numpy matrix product per frame;
-signals and maps are complex64/float32. Each compiled row depends only on its
-own frame's samples, so a frame gives the same numbers alone or in any batch.
+measurements (radar.fmcw_pairing), each looping over its table's rows; the
+map power and floor (radar.fmcw_maps) and the receiver's interference detector
+(radar.interference) likewise. The FFT stays in scipy.fft (complex64), the beam
+former one numpy matrix product per frame; signals and maps are complex64/float32.
+Each compiled row depends only on its own frame's samples, so a frame gives the
+same numbers alone or in any batch.
 """
 
 from __future__ import annotations
@@ -81,7 +84,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import gammainccinv
 
-from radar import fmcw_grouping, fmcw_kernels, fmcw_pairing, fmcw_split
+from radar import fmcw_grouping, fmcw_kernels, fmcw_maps, fmcw_pairing, fmcw_split
 from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
@@ -166,7 +169,7 @@ _MAX_SPLIT_CANCELLATION = 10.0
 
 
 #: A map whose measured noise floor exceeds the thermal one by this factor (1.8 dB)
-#: is re-referenced to its own floor (``FmcwDbfRadar._normalise_raised_floor``).
+#: is re-referenced to its own floor (``FmcwDbfRadar._maps``).
 FLOOR_RISE_LIMIT = 1.5
 
 
@@ -605,7 +608,23 @@ class FmcwDbfRadar(RadarFrontEnd):
 
         Beams are the last axis, so the peaks of one echo in adjacent beams are
         neighbours in memory (grouping is a run-length pass) and a group's beam
-        profile is one row.
+        profile is one row. The windowed FFT is scipy.fft's (complex64), the beam
+        former one matrix product per frame; the power and the floor (below) are
+        one compiled pass (radar.fmcw_maps.beam_power).
+
+        The floor: for noise alone a cell's power is exponential with mean 1
+        (the map's unit), so the median over a beam's beat cells is ln 2; the
+        few cells that hold echoes barely move it. Per beam, because an
+        interferer's bursts are coherent across the channels and raise the floor
+        most in the beams toward it. A floor raised by more than
+        ``FLOOR_RISE_LIMIT`` (interference, a noise burst) then raises the
+        detection threshold with it, as a CFAR receiver's does, instead of
+        flooding the chain with false peaks: that beam is divided by its measured
+        floor (median / ln 2). A very strong near echo's range sidelobes can raise
+        its own beam's floor as well, and that beam is re-referenced the same way
+        (the masking a CFAR receiver shows); elsewhere a healthy map is left as it
+        is. The median exceeds the limit exactly when more than half the cells
+        do, so the pass counts them and takes a median only then.
         """
         nb, _, k, _ = signals.shape
         spec = scipy.fft.fft(signals * self._window32, axis=-1, overwrite_x=True, workers=1)
@@ -613,37 +632,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         # One product per frame (the same shape whatever the batch, so a frame's map
         # does not depend on the other frames).
         beams = np.matmul(band.reshape(nb, -1, k), self._dbf_scaled)
-        parts = beams.view(np.float32)
-        np.square(parts, out=parts)
-        power = parts[..., 0::2] + parts[..., 1::2]
-        power = power.reshape(nb, 2, self.beat_hz.size, self.beam_angles_deg.size)
-        return self._normalise_raised_floor(power)
-
-    def _normalise_raised_floor(self, power: np.ndarray) -> np.ndarray:
-        """Measure each map's floor and, where it stands above thermal noise, re-reference to it.
-
-        For noise alone a cell's power is exponential with mean 1 (the map's
-        unit), so the median over a beam's beat cells is ln 2; the few cells
-        that hold echoes barely move it. Per beam, because an interferer's
-        bursts are coherent across the channels and raise the floor most in
-        the beams toward it. A floor raised by more than
-        ``FLOOR_RISE_LIMIT`` (interference, a noise burst) then raises the
-        detection threshold with it, as a CFAR receiver's does, instead of
-        flooding the chain with false peaks. A very strong near echo's range
-        sidelobes can raise its own beam's floor as well, and that beam is
-        re-referenced the same way (the masking a CFAR receiver shows);
-        elsewhere a healthy map is left as it is.
-        """
-        # The median exceeds the limit exactly when more than half the cells do: a
-        # count is far cheaper than a median, and the median is only taken then.
-        level = np.float32(FLOOR_RISE_LIMIT * math.log(2.0))
-        raised = np.count_nonzero(power > level, axis=2) * 2 > power.shape[2]  # (B, 2, beams)
-        b, iv, beam = np.nonzero(raised)
-        if b.size:
-            cols = power[b, iv, :, beam]  # (raised beams, bins)
-            floor = np.median(cols, axis=1) / np.float32(math.log(2.0))
-            power[b, iv, :, beam] = cols / floor[:, None].astype(np.float32)
-        return power
+        return fmcw_maps.beam_power(beams, 2, np.float32(FLOOR_RISE_LIMIT * math.log(2.0)),
+                                    np.float32(math.log(2.0)))
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config

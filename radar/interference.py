@@ -69,8 +69,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy.special import fresnel
 from scipy.stats import chi2
 
@@ -227,6 +229,13 @@ SUMMED_PFA = 1e-6
 DETECTOR_DIFFERENCE_ORDER = 3
 
 
+@lru_cache(maxsize=64)
+def summed_threshold(n_channels: int) -> float:
+    """The channel-summed test's threshold over its median: chi-square with 2 K degrees
+    of freedom at ``SUMMED_PFA`` over its median (3.8 for 8 channels, 20 for one)."""
+    return float(chi2.isf(SUMMED_PFA, 2 * n_channels) / chi2.median(2 * n_channels))
+
+
 def _differences_hit(signal: np.ndarray, threshold: float, order: int) -> np.ndarray:
     """Flags (..., N): where the row's ``order``-th difference stands above its median.
 
@@ -241,15 +250,16 @@ def _differences_hit(signal: np.ndarray, threshold: float, order: int) -> np.nda
     the per-channel median (a 15 dBsm car at 8-20 m with an interferer 30 m
     ahead: found in 77 % of cycles, 13 % without it). A flagged difference flags
     the two middle samples of its stencil.
+
+    This is the reference form of the test (any order); ``corrupted_samples``
+    runs the same test compiled (``_burst_flags``) for the order it uses.
     """
     d = np.diff(signal, n=order, axis=-1)
     power = d.real**2 + d.imag**2
     dhit = np.any(_above_median(power, threshold), axis=-2)
     if signal.shape[-2] > 1:
-        k = signal.shape[-2]
         summed = np.sum(power, axis=-2, keepdims=True)
-        limit = float(chi2.isf(SUMMED_PFA, 2 * k) / chi2.median(2 * k))
-        dhit |= _above_median(summed, limit)[..., 0, :]
+        dhit |= _above_median(summed, summed_threshold(signal.shape[-2]))[..., 0, :]
     hit = np.zeros(signal.shape[:-2] + signal.shape[-1:], bool)
     lo = (order - 1) // 2
     m = dhit.shape[-1]
@@ -258,16 +268,104 @@ def _differences_hit(signal: np.ndarray, threshold: float, order: int) -> np.nda
     return hit
 
 
+@njit(cache=True)
+def _row_above_median(power: np.ndarray, threshold, tiny, half, out: np.ndarray) -> None:
+    """``out[i] |= power[i] > threshold * max(median(power), tiny)`` (``_above_median`` of
+    one row, the same arithmetic; ``half`` is 0.5 in the power's precision), the
+    median taken only when it can matter.
+
+    Cheap exact pre-test: when more than half the samples satisfy threshold x p >=
+    max(p), the median (the middle sample, or the mean of the middle two) is one of
+    them or lies between two of them, so threshold x median >= max(p) and nothing
+    is flagged. For noise alone the maximum of 128 exponential powers is about
+    5.4 x their mean, so 76 % of the samples pass at threshold 20 and the median is
+    never needed; only a row with a real outlier is sorted.
+    """
+    m = power.size
+    top = power[0]
+    for i in range(1, m):
+        if power[i] > top:
+            top = power[i]
+    count = 0
+    for i in range(m):
+        if threshold * power[i] >= top:
+            count += 1
+    if count >= m // 2 + 1:
+        return
+    srt = np.sort(power)
+    if m % 2:
+        med = srt[m // 2]
+    else:
+        med = (srt[m // 2 - 1] + srt[m // 2]) * half  # numpy's mean of the middle two
+    limit = threshold * max(med, tiny)
+    for i in range(m):
+        if power[i] > limit:
+            out[i] = True
+
+
+@njit(cache=True)
+def _burst_flags(x: np.ndarray, threshold, summed_threshold, tiny, half,
+                 differences: bool) -> np.ndarray:
+    """Flags (R, N) of ``x`` (R rows, K channels, N samples): the amplitude test per
+    channel and, if ``differences``, the third-difference tests (per channel and
+    summed over the channels; ``_differences_hit``, order 3). ``threshold``,
+    ``summed_threshold``, ``tiny`` and ``half`` (0.5) come in the power's own precision."""
+    n_rows, k_ch, n = x.shape
+    hit = np.zeros((n_rows, n), np.bool_)
+    m = n - 3
+    power = np.empty(n, x.real.dtype)
+    dpower = np.empty(max(m, 0), x.real.dtype)
+    summed = np.empty(max(m, 0), x.real.dtype)
+    dhit = np.zeros(max(m, 0), np.bool_)
+    for r in range(n_rows):
+        dhit[:] = False
+        for kk in range(k_ch):
+            row = x[r, kk]
+            for i in range(n):
+                v = row[i]
+                power[i] = v.real * v.real + v.imag * v.imag
+            _row_above_median(power, threshold, tiny, half, hit[r])
+            if differences and m > 0:
+                for i in range(m):
+                    # np.diff three times: the same operations in the same order.
+                    a0, a1, a2, a3 = row[i], row[i + 1], row[i + 2], row[i + 3]
+                    b0, b1, b2 = a1 - a0, a2 - a1, a3 - a2
+                    d = (b2 - b1) - (b1 - b0)
+                    p = d.real * d.real + d.imag * d.imag
+                    dpower[i] = p
+                    summed[i] = p if kk == 0 else summed[i] + p
+                _row_above_median(dpower, threshold, tiny, half, dhit)
+        if differences and m > 0:
+            if k_ch > 1:
+                _row_above_median(summed, summed_threshold, tiny, half, dhit)
+            for i in range(m):  # a flagged difference flags the middle two of its stencil
+                if dhit[i]:
+                    hit[r, i + 1] = True
+                    hit[r, i + 2] = True
+    return hit
+
+
 def corrupted_samples(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
     """Flags (..., N) of samples hit on any channel: ``signal`` is (..., channels, N).
 
     The amplitude test, and for ``method="interpolate"`` also the same test on a
-    difference of the samples (``_differences_hit``); then the guard.
+    difference of the samples (``_differences_hit``); then the guard. Compiled
+    for complex64 and complex128 signals (``_burst_flags``, the flags of the
+    numpy form exactly), in numpy otherwise.
     """
-    power = signal.real**2 + signal.imag**2
-    hit = np.any(_above_median(power, config.threshold), axis=-2)
-    if config.method == "interpolate":
-        hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
+    if signal.dtype in (np.complex64, np.complex128) and signal.shape[-1] > 0:
+        real = signal.real.dtype.type
+        k, n = signal.shape[-2:]
+        rows = np.ascontiguousarray(signal).reshape(-1, k, n)
+        hit = _burst_flags(rows, real(config.threshold), real(summed_threshold(k)),
+                           real(np.finfo(np.float32).tiny), real(0.5),
+                           config.method == "interpolate")
+        hit = hit.reshape(signal.shape[:-2] + (n,))
+    else:
+        power = signal.real**2 + signal.imag**2
+        hit = np.any(_above_median(power, config.threshold), axis=-2)
+        if config.method == "interpolate":
+            hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
     g = config.guard_samples
     if g and hit.any():
         padded = np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(g, g)])
