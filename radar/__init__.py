@@ -3,6 +3,8 @@
 Importing a radar's module registers it with ``make_radar`` by name.
 """
 
+# First: importing it points numba's cache at this source version (radar.compile_cache).
+import radar.compile_cache  # noqa: F401
 from radar import testing
 from radar.detections import Detections
 from radar.dual2f import DualAntennaConfig, DualAntennaRadar
