@@ -4,7 +4,9 @@
 the scenes' scatterers (``radar.scene.batch_scatterers``: extended cars with
 depth, occlusion, heights), the ones inside the field of view and the maximum
 range, then per frame the complex white receiver noise (``radar.noise``) and
-the echoes summed over scatterers in one nopython loop, complex64 throughout.
+the echoes summed over scatterers in one nopython loop, complex64 throughout
+(the noise of a batch with one generator per scene is one compiled call too,
+``radar.noise.fill_frames``).
 
 Echo model (unchanged from the matrix form it replaces): a scatterer at slant
 range R closing at -dR/dt gives, in the up and the down interval, a tone of
@@ -34,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from radar.constants import C_MPS
-from radar.noise import complex_noise
+from radar.noise import complex_noise, draw_seed, fill_frames
 from radar.scene import Scene, batch_scatterers
 
 if TYPE_CHECKING:
@@ -50,9 +52,8 @@ def synthesize_frames(radar: FmcwDbfRadar, scenes: Sequence[Scene],
     cfg = radar.config
     b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
     sc = batch_scatterers(scenes, cfg.mount_height_m)
-    seen = ((np.abs(sc.azimuth_rad) <= math.radians(cfg.fov_half_angle_deg))
-            & (sc.range_m <= cfg.max_range_m) & (sc.rcs_m2 > 0.0))
-    frame, rng_m, rate, az, rcs, elev, fluct = (v[seen] for v in sc)
+    frame, rng_m, rate, az, rcs, elev, fluct, n_fluct = _visible(
+        *sc, math.radians(cfg.fov_half_angle_deg), float(cfg.max_range_m), b)
     phase = np.zeros(frame.size)
     if isinstance(rng, np.random.Generator):
         signal = complex_noise(rng, (b, 2, k, n), radar.noise_power)
@@ -61,13 +62,17 @@ def synthesize_frames(radar: FmcwDbfRadar, scenes: Sequence[Scene],
         if len(rng) != b:
             raise ValueError(f"synthesize_frames needs one generator per scene ({b}), "
                              f"got {len(rng)}")
-        signal = np.empty((b, 2, k, n), np.complex64)
-        bounds = np.searchsorted(frame, np.arange(b + 1))
+        # Per frame, its generator draws the noise seed, then its scatterers' phases.
+        seeds = np.empty(b, np.uint64)
+        draws = []
         for f, g in enumerate(rng):
-            signal[f] = complex_noise(g, (2, k, n), radar.noise_power)
-            lo, hi = bounds[f], bounds[f + 1]
-            mine = fluct[lo:hi]
-            phase[lo:hi][mine] = g.random(int(np.count_nonzero(mine)))
+            seeds[f] = draw_seed(g)
+            if n_fluct[f]:
+                draws.append(g.random(int(n_fluct[f])))
+        signal = np.empty((b, 2, k, n), np.complex64)
+        fill_frames(seeds, signal, radar.noise_power)
+        if draws:
+            phase[fluct] = np.concatenate(draws)
     if frame.size == 0:
         return signal
     half_elev = math.radians(cfg.elevation_beamwidth_deg) / 2.0
@@ -78,6 +83,19 @@ def synthesize_frames(radar: FmcwDbfRadar, scenes: Sequence[Scene],
                 float(cfg.anti_alias_cutoff_hz), float(cfg.sample_rate_hz),
                 float(cfg.interval_s), float(cfg.f0_hz), float(cfg.sweep_width_hz), fine)
     return signal
+
+
+@njit(cache=True)
+def _visible(frame, rng_m, rate, az, rcs, elev, fluct, max_az_rad, max_range_m, n_frames):
+    """The scatterers inside the field of view and the maximum range with some RCS (in
+    frame order), and each frame's count of fluctuating ones (its phase draws)."""
+    keep = np.flatnonzero((np.abs(az) <= max_az_rad) & (rng_m <= max_range_m) & (rcs > 0.0))
+    n_fluct = np.zeros(n_frames, np.int64)
+    for j in keep:
+        if fluct[j]:
+            n_fluct[frame[j]] += 1
+    return (frame[keep], rng_m[keep], rate[keep], az[keep], rcs[keep], elev[keep],
+            fluct[keep], n_fluct)
 
 
 def elevation_gain(elevation_rad: np.ndarray, beamwidth_deg: float,

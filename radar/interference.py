@@ -390,16 +390,24 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
     if config.method == "interpolate":
         if config.pulse_bandwidth is None:
             return ar_interpolate(signal, hit, config.ar_order), hit.mean(axis=-1)
+        # Only the rows with a flag are repaired (the others stay bit for bit): they
+        # are taken out, repaired and put back, so a batch pays for its hit rows only.
+        k, n = signal.shape[-2:]
+        flat_hit = hit.reshape(-1, n)
+        rows = np.flatnonzero(flat_hit.any(axis=-1))
+        sub = signal.reshape(-1, k, n)[rows]
+        sub_hit = flat_hit[rows]
         # Two passes: the echoes under the bursts bias the first fit of the bursts'
         # amplitudes (they project onto the pulse), so the second fit is made on the
         # samples less the echoes the first pass interpolated there.
-        core = corrupted_samples(signal, replace(config, guard_samples=0))
-        first = signal.copy()
-        cancel_bursts(first, core, config.pulse_bandwidth, fit=hit)
-        echoes = ar_interpolate(first, hit, config.ar_order)
+        core = corrupted_samples(sub, replace(config, guard_samples=0))
+        first = sub.copy()
+        cancel_bursts(first, core, config.pulse_bandwidth, fit=sub_hit)
+        echoes = ar_interpolate(first, sub_hit, config.ar_order)
+        cancel_bursts(sub, core, config.pulse_bandwidth, echoes, fit=sub_hit)
         out = signal.copy()
-        cancel_bursts(out, core, config.pulse_bandwidth, echoes, fit=hit)
-        return ar_interpolate(out, hit, config.ar_order), hit.mean(axis=-1)
+        out.reshape(-1, k, n)[rows] = ar_interpolate(sub, sub_hit, config.ar_order)
+        return out, hit.mean(axis=-1)
     keep = (~hit).astype(np.float32)
     if config.method == "taper":
         # Raised-cosine ramps: the weight is the minimum over a window of the
@@ -447,61 +455,151 @@ def cancel_bursts(signal: np.ndarray, core: np.ndarray, pulse_bandwidth: float,
     flags = core.reshape(-1, n)
     fit_flags = flags if fit is None else fit.reshape(-1, n)
     known = None if echoes is None else echoes.reshape(flat.shape)
-    idx = np.arange(n, dtype=float)
     for r in np.flatnonzero(flags.any(axis=-1)):
         x = flat[r].astype(np.complex128)
         if known is not None:
             x = x - known[r]
-        f, ff = flags[r], fit_flags[r]
-        power = np.sum(x.real**2 + x.imag**2, axis=0)
-        edges = np.diff(np.concatenate([[0], f.astype(np.int8), [0]]))
-        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-        peaks = np.array([a + int(np.argmax(power[a:b])) for a, b in zip(starts, stops,
-                                                                          strict=True)])
-        # Each burst's window of +-3 samples (clipped to the row: repeated edge samples
-        # are masked out of the match).
-        offs = np.arange(-3, 4)
-        wins = peaks[:, None] + offs[None, :]
-        inside = (wins >= 0) & (wins < n)
-        wins = np.clip(wins, 0, n - 1)
-        tau = peaks[:, None] + _SHIFTS[None, :]  # (bursts, shifts)
-        pulses = np.sinc(pulse_bandwidth * (wins[:, None, :] - tau[:, :, None])) * inside[:, None]
-        energy = np.sum(pulses**2, axis=2)  # (bursts, shifts)
-        own = np.arange(peaks.size)
-        g = np.zeros((peaks.size, x.shape[0]), np.complex128)
-        basis = np.zeros((n, peaks.size))
-        for _ in range(3):
-            # Each burst's time against the row less the other bursts' current model
-            # (their tails overlap), then all amplitudes jointly.
-            model = basis @ g  # (n, channels)
-            mine = basis[wins, own[:, None]][..., None] * g[:, None, :]  # (bursts, win, ch)
-            y = x.T[wins] - (model[wins] - mine)  # (bursts, win, channels)
-            proj = np.matmul(pulses.astype(np.complex128), y)  # (bursts, shifts, channels)
-            match = np.sum(proj.real**2 + proj.imag**2, axis=2) / energy
-            centres = _refined_peak(match, tau)
-            basis = np.sinc(pulse_bandwidth * (idx[:, None] - centres[None, :]))
-            bf = basis[ff]
-            gram = bf.T @ bf
-            gram += np.eye(gram.shape[0]) * (1e-9 * np.trace(gram) + 1e-30)
-            g = np.linalg.solve(gram, bf.T @ x[:, ff].T)  # (bursts, channels)
-        model = (basis @ g).T
-        before = np.sum(np.abs(x[:, ff]) ** 2)
-        after = np.sum(np.abs(x[:, ff] - model[:, ff]) ** 2)
-        if after < 0.5 * before:
+        model, apply = _burst_model(x, flags[r], fit_flags[r], float(pulse_bandwidth), _SHIFTS)
+        if apply:
             flat[r] -= model.astype(signal.dtype)
 
 
-_SHIFTS = np.linspace(-1.0, 1.0, 41)
+@njit(cache=True)
+def _run_peaks(flags: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """The strongest sample of each run of ``flags`` (one burst per run)."""
+    n = flags.size
+    peaks = []
+    i = 0
+    while i < n:
+        if not flags[i]:
+            i += 1
+            continue
+        best = i
+        j = i
+        while j < n and flags[j]:
+            if power[j] > power[best]:
+                best = j
+            j += 1
+        peaks.append(best)
+        i = j
+    out = np.empty(len(peaks), np.int64)
+    for q in range(len(peaks)):
+        out[q] = peaks[q]
+    return out
 
 
-def _refined_peak(match: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Per row of ``match`` (bursts, shifts): the best ``tau``, refined by a parabola."""
-    i = np.clip(np.argmax(match, axis=1), 1, match.shape[1] - 2)
-    rows = np.arange(match.shape[0])
-    a, b, c = match[rows, i - 1], match[rows, i], match[rows, i + 1]
+@njit(cache=True)
+def _burst_pulses(peaks: np.ndarray, n: int, pulse_bandwidth: float, shifts: np.ndarray):
+    """Each burst's window of +-3 samples about its peak (clipped to the row: repeated
+    edge samples are masked out of the match), its trial crossing times ``tau`` and the
+    pulses sinc(B (t - tau)) on the window, with their energies."""
+    nb, ns, nw = peaks.size, shifts.size, 7
+    wins = np.empty((nb, nw), np.int64)
+    inside = np.empty((nb, nw))
+    for q in range(nb):
+        for w in range(nw):
+            t = peaks[q] + w - 3
+            inside[q, w] = 1.0 if 0 <= t < n else 0.0
+            wins[q, w] = min(max(t, 0), n - 1)
+    tau = np.empty((nb, ns))
+    pulses = np.empty((nb, ns, nw))
+    energy = np.zeros((nb, ns))
+    for q in range(nb):
+        for s in range(ns):
+            tau[q, s] = peaks[q] + shifts[s]
+            for w in range(nw):
+                v = np.sinc(pulse_bandwidth * (wins[q, w] - tau[q, s])) * inside[q, w]
+                pulses[q, s, w] = v
+                energy[q, s] += v * v
+    return wins, tau, pulses, energy
+
+
+@njit(cache=True)
+def _best_time(match: np.ndarray, tau: np.ndarray, step_size: float) -> float:
+    """The best trial time of one burst, refined by a parabola through the match's peak."""
+    ns = match.size
+    best_s = 0
+    for s in range(1, ns):
+        if match[s] > match[best_s]:
+            best_s = s
+    i = min(max(best_s, 1), ns - 2)
+    a, b, c = match[i - 1], match[i], match[i + 1]
     den = a - 2.0 * b + c
-    step = np.where(den < 0.0, 0.5 * (a - c) / np.where(den < 0.0, den, -1.0), 0.0)
-    return tau[rows, i] + np.clip(step, -0.5, 0.5) * (_SHIFTS[1] - _SHIFTS[0])
+    step = 0.5 * (a - c) / den if den < 0.0 else 0.0
+    return tau[i] + min(max(step, -0.5), 0.5) * step_size
+
+
+@njit(cache=True)
+def _burst_times(x, wins, tau, pulses, energy, basis, g, step_size):
+    """Each burst's crossing time, matched against the row less the other bursts' current
+    model (their tails overlap)."""
+    k_ch = x.shape[0]
+    nb, ns, nw = pulses.shape
+    model = np.ascontiguousarray(basis.astype(np.complex128)) @ g  # (n, channels)
+    centres = np.empty(nb)
+    y = np.empty((nw, k_ch), np.complex128)
+    match = np.empty(ns)
+    for q in range(nb):
+        for w in range(nw):
+            t = wins[q, w]
+            for c in range(k_ch):
+                y[w, c] = x[c, t] - (model[t, c] - basis[t, q] * g[q, c])
+        for s in range(ns):
+            tot = 0.0
+            for c in range(k_ch):
+                acc = 0j
+                for w in range(nw):
+                    acc += pulses[q, s, w] * y[w, c]
+                tot += acc.real * acc.real + acc.imag * acc.imag
+            match[s] = tot / energy[q, s]
+        centres[q] = _best_time(match, tau[q], step_size)
+    return centres
+
+
+@njit(cache=True)
+def _burst_model(x: np.ndarray, flags: np.ndarray, fit_flags: np.ndarray,
+                 pulse_bandwidth: float, shifts: np.ndarray):
+    """One row's burst model (``cancel_bursts``): (model (K, N) complex128, whether it
+    removes at least half the fitted samples' energy). ``x`` (K, N) complex128."""
+    k_ch, n = x.shape
+    power = np.zeros(n)
+    for c in range(k_ch):
+        for i in range(n):
+            v = x[c, i]
+            power[i] += v.real * v.real + v.imag * v.imag
+    peaks = _run_peaks(flags, power)
+    nb = peaks.size
+    wins, tau, pulses, energy = _burst_pulses(peaks, n, pulse_bandwidth, shifts)
+    ff = np.flatnonzero(fit_flags)
+    g = np.zeros((nb, k_ch), np.complex128)
+    basis = np.zeros((n, nb))
+    xt_ff = np.ascontiguousarray(x[:, ff].T)  # (fitted samples, channels)
+    for _ in range(3):
+        # Each burst's time, then all amplitudes jointly.
+        centres = _burst_times(x, wins, tau, pulses, energy, basis, g, shifts[1] - shifts[0])
+        for t in range(n):
+            for q in range(nb):
+                basis[t, q] = np.sinc(pulse_bandwidth * (t - centres[q]))
+        bf = np.ascontiguousarray(basis[ff])
+        gram = bf.T @ bf
+        tr = np.trace(gram)
+        for q in range(nb):
+            gram[q, q] += 1e-9 * tr + 1e-30
+        g = np.ascontiguousarray(np.linalg.solve(
+            gram.astype(np.complex128), np.ascontiguousarray(bf.T).astype(np.complex128) @ xt_ff))
+    model = np.ascontiguousarray((basis.astype(np.complex128) @ g).T)
+    before = 0.0
+    after = 0.0
+    for c in range(k_ch):
+        for t in ff:
+            v = x[c, t]
+            d = v - model[c, t]
+            before += v.real * v.real + v.imag * v.imag
+            after += d.real * d.real + d.imag * d.imag
+    return model, after < 0.5 * before
+
+
+_SHIFTS = np.linspace(-1.0, 1.0, 41)
 
 
 def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.ndarray:
@@ -519,50 +617,94 @@ def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.nd
     return out
 
 
-def _fill_row(x: np.ndarray, miss: np.ndarray, max_order: int) -> np.ndarray:
-    """One row (channels, N): the AR fit on its clean stretches, then the least-squares fill."""
-    k, n = x.shape
-    clean = ~miss
-    # Windows of p + 1 consecutive clean samples, for each order down from max_order.
-    run = np.zeros(n + 1, int)
+@njit(cache=True)
+def _ar_order(miss: np.ndarray, max_order: int):
+    """The AR order a row's clean stretches support (0: none) and the ends t of its
+    clean windows x[t - p .. t]: the largest p <= max_order with at least p windows."""
+    n = miss.size
+    run = np.zeros(n + 1, np.int64)
     for i in range(n):  # run[i + 1]: clean samples ending at i
-        run[i + 1] = run[i] + 1 if clean[i] else 0
-    order = 0
+        run[i + 1] = 0 if miss[i] else run[i] + 1
     for p in range(min(max_order, n // 4), 0, -1):
-        ends = np.flatnonzero(run[1:] >= p + 1)  # window x[t - p .. t], t in ends
+        ends = np.flatnonzero(run[1:] >= p + 1)
         if ends.size >= p:  # 2 k p equations or more for p unknowns
-            order = p
-            break
-    if order == 0:
-        x[:, miss] = 0.0
-        return x
-    p = order
-    lag = ends[:, None] - np.arange(1, p + 1)[None, :]  # (W, p): t - 1 .. t - p
-    # Forward x[t] = sum_i c_i x[t - i]; backward conj(x[t - p]) = sum_i c_i conj(x[t - p + i]).
-    fwd_a = x[:, lag].reshape(-1, p)
-    fwd_b = x[:, ends].reshape(-1)
-    back_lag = (ends - p)[:, None] + np.arange(1, p + 1)[None, :]
-    back_a = np.conj(x[:, back_lag]).reshape(-1, p)
-    back_b = np.conj(x[:, ends - p]).reshape(-1)
-    a = np.concatenate([fwd_a, back_a])
-    b = np.concatenate([fwd_b, back_b])
-    gram = a.conj().T @ a
-    gram += np.eye(p) * (1e-9 * np.trace(gram).real / p + np.finfo(float).tiny)
-    coef = np.linalg.solve(gram, a.conj().T @ b)
-    # The prediction errors, forward e[t] = sum_i a_i x[t - i] (a_0 = 1, a_i = -c_i)
-    # and backward e'[t] = sum_i conj(a_i) x[t - p + i], t = p .. N - 1 (every
-    # sample, the row's ends included, then enters some error with weight 1), are
-    # E @ x; their energy is x^H R x with R = E^H E banded, built here band by band.
-    filt = np.concatenate([[1.0], -coef])
-    t = np.arange(p, n)
+            return p, ends
+    return 0, np.zeros(0, np.int64)
+
+
+@njit(cache=True)
+def _ar_coefficients(x: np.ndarray, ends: np.ndarray, p: int) -> np.ndarray:
+    """The modified covariance AR fit: forward x[t] = sum_i c_i x[t - i] and backward
+    conj(x[t - p]) = sum_i c_i conj(x[t - p + i]) over the clean windows, all channels."""
+    k = x.shape[0]
+    nw = ends.size
+    a = np.empty((2 * k * nw, p), np.complex128)
+    b = np.empty(2 * k * nw, np.complex128)
+    for c in range(k):
+        for w in range(nw):
+            t = ends[w]
+            r = c * nw + w
+            for i in range(p):
+                a[r, i] = x[c, t - 1 - i]
+                a[k * nw + r, i] = np.conj(x[c, t - p + 1 + i])
+            b[r] = x[c, t]
+            b[k * nw + r] = np.conj(x[c, t - p])
+    ah = np.ascontiguousarray(np.conj(a).T)
+    gram = ah @ a
+    ridge = 1e-9 * np.trace(gram).real / p + 2.2250738585072014e-308  # + float tiny
+    for i in range(p):
+        gram[i, i] += ridge
+    return np.linalg.solve(gram, ah @ b)
+
+
+@njit(cache=True)
+def _error_normal(coef: np.ndarray, n: int) -> np.ndarray:
+    """R = E^H E of the prediction errors, forward e[t] = sum_i a_i x[t - i] (a_0 = 1,
+    a_i = -c_i) and backward e'[t] = sum_i conj(a_i) x[t - p + i], t = p .. N - 1 (every
+    sample, the row's ends included, then enters some error with weight 1); the error
+    energy is x^H R x. R is banded; built band by band."""
+    p = coef.size
+    filt = np.empty(p + 1, np.complex128)
+    filt[0] = 1.0
+    filt[1:] = -coef
     normal = np.zeros((n, n), np.complex128)
     for i in range(p + 1):
         for m in range(p + 1):
             w = np.conj(filt[i]) * filt[m]
-            normal[t - i, t - m] += w  # forward: E[t, t - i] = a_i
-            normal[t - p + i, t - p + m] += np.conj(w)  # backward: E'[t, t - p + i] = conj(a_i)
-    lhs = normal[np.ix_(miss, miss)]
-    lhs += np.eye(lhs.shape[0]) * (1e-6 * np.trace(lhs).real / lhs.shape[0])
-    rhs = -(normal[np.ix_(miss, clean)] @ x[:, clean].T)  # (missing, channels)
-    x[:, miss] = np.linalg.solve(lhs, rhs).T
+            for t in range(p, n):
+                normal[t - i, t - m] += w  # forward: E[t, t - i] = a_i
+            for t in range(p, n):
+                normal[t - p + i, t - p + m] += np.conj(w)  # backward: E'[t, t - p + i]
+    return normal
+
+
+@njit(cache=True)
+def _fill_row(x: np.ndarray, miss: np.ndarray, max_order: int) -> np.ndarray:
+    """One row (channels, N): the AR fit on its clean stretches, then the least-squares
+    fill (the missing samples that minimise the prediction error energy x^H R x)."""
+    k, n = x.shape
+    p, ends = _ar_order(miss, max_order)
+    mi = np.flatnonzero(miss)
+    if p == 0:
+        for i in mi:
+            x[:, i] = 0.0
+        return x
+    normal = _error_normal(_ar_coefficients(x, ends, p), n)
+    ci = np.flatnonzero(~miss)
+    nm = mi.size
+    lhs = np.empty((nm, nm), np.complex128)
+    cross = np.empty((nm, ci.size), np.complex128)
+    for u in range(nm):
+        for v in range(nm):
+            lhs[u, v] = normal[mi[u], mi[v]]
+        for v in range(ci.size):
+            cross[u, v] = normal[mi[u], ci[v]]
+    ridge = 1e-6 * np.trace(lhs).real / nm
+    for u in range(nm):
+        lhs[u, u] += ridge
+    rhs = -(cross @ np.ascontiguousarray(x[:, ci].T))  # (missing, channels)
+    sol = np.linalg.solve(lhs, rhs)
+    for u in range(nm):
+        for c in range(k):
+            x[c, mi[u]] = sol[u, c]
     return x

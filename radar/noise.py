@@ -8,7 +8,9 @@ Flood 2014) feeding Marsaglia and Tsang's ziggurat (2000) with 128 layers.
 The layer index and the sample's 32 value bits come from different bits of
 each 64-bit word, which avoids the correlation Doornik (2005) found in the
 original's shared 32-bit word. The same Generator state gives the same noise,
-bit for bit; the caller's Generator advances by one draw.
+bit for bit; the caller's Generator advances by one draw. ``fill_frames`` fills
+a batch of frames, each from its own generator's seed (``draw_seed``), in one
+compiled call.
 
 Why not ``Generator.standard_normal``: its float32 ziggurat is the same
 method, but a radar frame needs tens of thousands of samples per call and the
@@ -133,6 +135,43 @@ def complex_noise(
     if any(d < 0 for d in dims):
         raise ValueError(f"complex_noise.shape must be non-negative, got {shape!r}")
     out = np.empty(dims, np.complex64)
-    seed = np.uint64(rng.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True))
-    _fill_normal(seed, out.reshape(-1).view(np.float32), math.sqrt(0.5 * power), _KN, _WN, _FN)
+    _fill_normal(draw_seed(rng), out.reshape(-1).view(np.float32), math.sqrt(0.5 * power),
+                 _KN, _WN, _FN)
     return out
+
+
+#: Bit generators whose raw output is one full 64-bit word (``random_raw`` is then the
+#: draw ``Generator.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)`` makes).
+_RAW64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.SFC64, np.random.Philox)
+
+
+def draw_seed(rng: np.random.Generator) -> np.uint64:
+    """The one 64-bit seed ``complex_noise`` draws from ``rng`` (advancing it by one draw).
+
+    For the 64-bit bit generators it is the raw next word, read without the
+    bounded-integer machinery of ``Generator.integers`` (the same value, 7 x cheaper);
+    any other (MT19937) goes through ``integers``.
+    """
+    if type(rng.bit_generator) in _RAW64:
+        return np.uint64(rng.bit_generator.random_raw())
+    return np.uint64(rng.integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True))
+
+
+def fill_frames(seeds: np.ndarray, out: np.ndarray, power: float) -> None:
+    """Fill each frame ``out[i]`` (complex64, frames on the first axis, C-contiguous)
+    with ``complex_noise`` of mean power ``power`` from ``seeds[i]`` (``draw_seed`` of
+    that frame's generator), in one compiled call: frame i is then exactly
+    ``complex_noise(generator_i, out[i].shape, power)``."""
+    if out.dtype != np.complex64 or not out.flags.c_contiguous or len(seeds) != out.shape[0]:
+        raise ValueError("fill_frames needs a C-contiguous complex64 array with one seed "
+                         "per frame")
+    flat = out.reshape(out.shape[0], -1).view(np.float32)
+    _fill_frames(np.asarray(seeds, np.uint64), flat, math.sqrt(0.5 * power), _KN, _WN, _FN)
+
+
+@njit(cache=True)
+def _fill_frames(seeds: np.ndarray, out: np.ndarray, scale: float,
+                 kn: np.ndarray, wn: np.ndarray, fn: np.ndarray) -> None:
+    """``_fill_normal`` of each row of ``out`` (frames, samples) float32 from its seed."""
+    for f in range(out.shape[0]):
+        _fill_normal(seeds[f], out[f], scale, kn, wn, fn)

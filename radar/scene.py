@@ -190,11 +190,20 @@ def batch_scatterers(scenes: Sequence[Scene],
     radar ``mount_height_m`` above the road, and each scatterer's RCS times its
     occlusion transmission squared (``shadow_transmission``).
     """
-    table = _target_table(scenes)
+    return BatchScatterers(*_batch_kernel(_target_table(scenes), float(mount_height_m)))
+
+
+@njit(cache=True)
+def _batch_kernel(table: np.ndarray, mount_height_m: float):
+    """``batch_scatterers``' fields in one compiled call: layout, geometry, shadows."""
     row, x, y, vx, vy, rcs, fluct, _ = _scatterer_kernel(table)
-    r, rate, az, elev = _radar_geometry(table, row, x, y, vx, vy, float(mount_height_m))
-    rcs = rcs * shadow_transmission(table, row, x, y, mount_height_m) ** 2
-    return BatchScatterers(table[row, 0].astype(np.int64), r, rate, az, rcs, elev, fluct)
+    r, rate, az, elev = _radar_geometry(table, row, x, y, vx, vy, mount_height_m)
+    shadow = _shadow_kernel(table, row, x, y, mount_height_m)
+    frame = np.empty(row.size, np.int64)
+    for j in range(row.size):
+        rcs[j] = rcs[j] * (shadow[j] * shadow[j])
+        frame[j] = np.int64(table[row[j], 0])
+    return frame, r, rate, az, rcs, elev, fluct
 
 
 def shadow_transmission(table: np.ndarray, row: np.ndarray, x: np.ndarray, y: np.ndarray,

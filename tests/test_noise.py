@@ -45,3 +45,22 @@ def test_same_seed_same_noise_bit_for_bit_and_the_generator_advances():
 def test_bad_input_is_a_clear_error(args, match):
     with pytest.raises(ValueError, match=match):
         complex_noise(*args)
+
+
+@pytest.mark.parametrize("bit_generator", [np.random.PCG64, np.random.SFC64, np.random.Philox,
+                                           np.random.MT19937])
+def test_a_batch_of_frames_is_each_frames_own_noise_bit_for_bit(bit_generator):
+    # fill_frames with draw_seed per generator is complex_noise of each generator alone,
+    # and leaves each generator where complex_noise leaves it.
+    from radar.noise import draw_seed, fill_frames
+
+    gens = [np.random.Generator(bit_generator(s)) for s in range(5)]
+    twins = [np.random.Generator(bit_generator(s)) for s in range(5)]
+    out = np.empty((5, 2, 8, 16), np.complex64)
+    fill_frames(np.array([draw_seed(g) for g in gens], np.uint64), out, 3.0)
+    for f, twin in enumerate(twins):
+        alone = complex_noise(twin, (2, 8, 16), 3.0)
+        assert np.array_equal(out[f].view(np.uint32), alone.view(np.uint32))
+        assert gens[f].random() == twin.random()
+    with pytest.raises(ValueError, match="one seed per frame"):
+        fill_frames(np.zeros(4, np.uint64), out, 1.0)
