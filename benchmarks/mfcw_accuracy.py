@@ -82,8 +82,11 @@ def mfcw_rows(trials: int, rng: np.random.Generator) -> list[dict]:
 def dual_rows(trials: int, rng: np.random.Generator) -> list[dict]:
     rows = []
     for detector in ("fft", "counter"):
+        # The phase-comparison estimator itself: every cycle's angle (the angle-spread
+        # test, which withholds a new return's angle for some cycles, off).
         radar = DualAntennaRadar(DualAntennaConfig(phase_detector=detector, rcs_fluctuation_db=0.0,
-                                                   false_alarm_probability=1e-3))
+                                                   false_alarm_probability=1e-3,
+                                                   angle_spread_check=False))
         cfg = radar.config
         m = cfg.n_range_frequencies
         for snr_db in SNRS_DB:

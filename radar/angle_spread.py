@@ -73,6 +73,7 @@ class SpreadSettings:
     """The test's parameters (validated by the radar's config)."""
 
     window: int
+    reference_spread_m: float
     deviation_edges_m: tuple[float, ...]
     deviation_llr: tuple[float, ...]
     llr_start: float
@@ -106,11 +107,12 @@ def _median(values: np.ndarray) -> float:
 
 @njit(cache=True)
 def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndarray,
-               gate_r: float, gate_v: float) -> np.ndarray:
+               gate_r: np.ndarray, gate_v: float) -> np.ndarray:
     """For each new return, the index of the followed one it continues (-1: new).
 
     Greedy on the normalised distance |dr| / gate_r + |dv| / gate_v (smallest
-    first, ties to the lower index), one to one, both inside their gates.
+    first, ties to the lower index), one to one, both inside their gates
+    (``gate_r`` per new return).
     """
     n, h = r.size, prev_r.size
     match = np.full(n, -1, np.int64)
@@ -119,8 +121,8 @@ def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndar
         for k in range(h):
             dr = abs(r[j] - prev_r[k])
             dv = abs(v[j] - prev_v[k])
-            if dr <= gate_r and dv <= gate_v:
-                cost[j, k] = dr / gate_r + dv / gate_v
+            if dr <= gate_r[j] and dv <= gate_v:
+                cost[j, k] = dr / gate_r[j] + dv / gate_v
     for _ in range(min(n, h)):
         best, bj, bk = np.inf, -1, -1
         for j in range(n):
@@ -136,13 +138,14 @@ def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndar
 
 
 @njit(cache=True)
-def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, edges, llrs,
-           llr_start, llr_floor, llr_report, llr_max, min_history, interval, gate_r, gate_v,
-           max_missed):
+def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, noise, gate_r, ref_m,
+           edges, llrs,
+           llr_start, llr_floor, llr_report, llr_max, min_history, interval, gate_v, max_missed):
     """One cycle of one slot: (resolved, spread, and the slot's new history arrays).
 
     Association (range predicted over ``interval`` per cycle since last seen),
-    each new lateral offset's deviation from the median of those before it,
+    each new lateral offset's deviation from the median of those before it
+    (scaled by ref / sqrt(ref^2 + 2 noise^2), ``noise`` its lateral noise sigma),
     its bin's log likelihood ratio added to the return's sum (held in
     [llr_floor, llr_max]); resolved while the sum is at most ``llr_report``.
     The spread is the MAD-based sigma of the window (NaN below two offsets).
@@ -167,7 +170,10 @@ def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, edges, llr
         for k in range(w - 1):
             before += np.isfinite(lat[j, k])
         if before >= min_history and math.isfinite(y):
-            dev = abs(y - _median(lat[j, :-1]))
+            # In units of one object's spread: the angle noise widens it at low SNR.
+            sn = noise[j] if math.isfinite(noise[j]) else 0.0
+            dev = abs(y - _median(lat[j, :-1])) * ref_m / math.sqrt(ref_m * ref_m
+                                                                    + 2.0 * sn * sn)
             b = 0
             while b < edges.size and edges[b] < dev:
                 b += 1
@@ -207,8 +213,14 @@ class AngleSpreadMonitor:
         self._slots = []
 
     def update(self, slot: int, range_m: np.ndarray, rate_mps: np.ndarray,
-               azimuth_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               azimuth_rad: np.ndarray, lateral_noise_m: np.ndarray, range_noise_m: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
         """One cycle of slot ``slot``: (resolved flags, lateral spread in m) per detection.
+
+        ``lateral_noise_m`` is each detection's lateral noise sigma (R times its
+        azimuth's, from its SNR): a deviation is judged in units of
+        sqrt(reference_spread_m^2 + 2 noise^2), one object's spread.
+        ``range_noise_m`` widens the range gate: range_gate_m + 3 sigma.
 
         The detections' lateral offsets join the histories they continue;
         returns not seen this cycle are kept for ``max_missed_cycles`` cycles.
@@ -221,7 +233,8 @@ class AngleSpreadMonitor:
         resolved, spread, h.range_m, h.rate_mps, h.lateral_m, h.llr, h.missed = _cycle(
             h.range_m, h.rate_mps, h.lateral_m, h.llr, h.missed,
             np.ascontiguousarray(range_m, f64), np.ascontiguousarray(rate_mps, f64),
-            np.ascontiguousarray(azimuth_rad, f64), self._edges, self._llrs, cfg.llr_start,
-            cfg.llr_floor, cfg.llr_report, cfg.llr_max, cfg.min_history, cfg.cycle_interval_s,
-            cfg.range_gate_m, cfg.rate_gate_mps, cfg.max_missed_cycles)
+            np.ascontiguousarray(azimuth_rad, f64), np.ascontiguousarray(lateral_noise_m, f64),
+            cfg.range_gate_m + 3.0 * np.asarray(range_noise_m, f64), cfg.reference_spread_m,
+            self._edges, self._llrs, cfg.llr_start, cfg.llr_floor, cfg.llr_report, cfg.llr_max,
+            cfg.min_history, cfg.cycle_interval_s, cfg.rate_gate_mps, cfg.max_missed_cycles)
         return resolved, spread

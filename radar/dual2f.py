@@ -134,6 +134,7 @@ class DualAntennaConfig:
     counter_clock_hz: float = 1e6
     angle_spread_check: bool = True
     angle_window_cycles: int = 8
+    angle_reference_spread_m: float = 0.5
     angle_deviation_edges_m: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0)
     angle_deviation_llr: tuple[float, ...] = (-1.3, -0.85, -0.05, 0.35, 1.3, 2.0)
     angle_llr_start: float = 3.0
@@ -175,6 +176,8 @@ class DualAntennaConfig:
         require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
         require_choice(o, "angle_spread_check", self.angle_spread_check, (True, False))
         require_int(o, "angle_window_cycles", self.angle_window_cycles, 2, 100)
+        require_range(o, "angle_reference_spread_m", self.angle_reference_spread_m, 0.0, 10.0,
+                      lo_open=True)
         edges = tuple(self.angle_deviation_edges_m)
         llrs = tuple(self.angle_deviation_llr)
         if (len(edges) < 1 or len(llrs) != len(edges) + 1
@@ -311,10 +314,21 @@ class DualAntennaRadar(RadarFrontEnd):
             for ch in self.antenna_channels
         ]
         self._spread = AngleSpreadMonitor(SpreadSettings(
-            cfg.angle_window_cycles, tuple(cfg.angle_deviation_edges_m),
+            cfg.angle_window_cycles, cfg.angle_reference_spread_m,
+            tuple(cfg.angle_deviation_edges_m),
             tuple(cfg.angle_deviation_llr), cfg.angle_llr_start, cfg.angle_llr_floor,
             cfg.angle_llr_report, cfg.angle_llr_max, 3, cfg.cycle_interval_s,
             cfg.angle_range_gate_m, cfg.angle_rate_gate_mps, max_missed_cycles=2))
+
+    def _azimuth_sigma(self, snr_db: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
+        """Noise sigma (rad) of the FFT detector's azimuth at a per-channel SNR: the group
+        phases referred to their centres, var(dphi_i) = 1/(2 M snr) + 1/(2 (M-1) snr)."""
+        cfg = self.config
+        m = cfg.n_range_frequencies
+        snr = 10.0 ** (np.asarray(snr_db, float) / 10.0)
+        var_dphi = 1.0 / (2 * m * snr) + 1.0 / (2 * (m - 1) * snr)
+        scale = 8.0 * math.pi * cfg.antenna_half_spacing_m * cfg.group_step_hz
+        return C_MPS * np.sqrt(2.0 * var_dphi) / (scale * np.maximum(np.cos(azimuth_rad), 0.5))
 
     def reset(self) -> None:
         """Forget the returns followed for the angle-spread test (and the faults' memory)."""
@@ -474,7 +488,11 @@ class DualAntennaRadar(RadarFrontEnd):
             r_b, v_b, az_b, snr_b = (c[sel] for c in cols)
             ext_b = {k: v[sel] for k, v in extras.items()}
             if cfg.angle_spread_check:
-                resolved, spread = self._spread.update(b, r_b, v_b, az_b)
+                noise = self.measurement_noise()
+                sigma_r = np.hypot(noise.range_sigma_m,
+                                   noise.range_sigma_at_100m_m * (r_b / 100.0) ** 2)
+                resolved, spread = self._spread.update(
+                    b, r_b, v_b, az_b, r_b * self._azimuth_sigma(snr_b, az_b), sigma_r)
                 ext_b["angle_spread_m"] = spread
                 ext_b["angle_resolved"] = resolved.astype(float)
                 az_b = np.where(resolved, az_b, np.nan)

@@ -336,7 +336,7 @@ def test_angle_spread_monitor_follows_returns_and_forgets_on_reset():
     from radar.angle_spread import AngleSpreadMonitor, SpreadSettings
 
     mon = AngleSpreadMonitor(SpreadSettings(
-        window=8, deviation_edges_m=(0.5, 1.0, 1.5, 2.0, 3.0),
+        window=8, reference_spread_m=0.5, deviation_edges_m=(0.5, 1.0, 1.5, 2.0, 3.0),
         deviation_llr=(-1.3, -0.85, -0.05, 0.35, 1.3, 2.0), llr_start=3.0, llr_floor=-3.0,
         llr_report=-1.5, llr_max=8.0, min_history=3, cycle_interval_s=0.05, range_gate_m=2.0,
         rate_gate_mps=1.5, max_missed_cycles=2))
@@ -345,16 +345,18 @@ def test_angle_spread_monitor_follows_returns_and_forgets_on_reset():
     for k in range(12):  # a compact return (lateral 0.3 m sigma) closing at 10 m/s from 40 m
         r = np.array([40.0 - 0.5 * k])
         az = np.arcsin(rng.normal(0.0, 0.3, 1) / r)
-        resolved, _ = mon.update(0, r, np.array([-10.0]), az)
+        resolved, _ = mon.update(0, r, np.array([-10.0]), az, np.array([0.05]), np.array([0.1]))
         seen.append(bool(resolved[0]))
     assert not any(seen[:4]) and all(seen[-4:])
     # A wide one (lateral +-3 m at random) in another slot is never resolved.
     wide = [mon.update(1, np.array([30.0 - 0.5 * k]), np.array([-10.0]),
-                       np.arcsin(rng.choice([-3.0, 0.0, 3.0], 1) / 30.0))[0][0]
+                       np.arcsin(rng.choice([-3.0, 0.0, 3.0], 1) / 30.0), np.array([0.05]),
+                       np.array([0.1]))[0][0]
             for k in range(30)]
     assert not any(wide)
     mon.reset()
-    resolved, _ = mon.update(0, np.array([34.0]), np.array([-10.0]), np.array([0.0]))
+    resolved, _ = mon.update(0, np.array([34.0]), np.array([-10.0]), np.array([0.0]),
+                             np.array([0.05]), np.array([0.1]))
     assert not resolved[0]
 
 
