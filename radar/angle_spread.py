@@ -34,23 +34,29 @@ The test (``AngleSpreadMonitor``) is Wald's sequential probability ratio
 test of "one object" against "unresolved scatterers" on those deviations.
 Each detection is followed from cycle to cycle by range and range rate (the
 nearest within the gates, its range predicted over the cycle interval from
-its rate). Each new offset, once ``min_history`` offsets precede it, adds the
-log likelihood ratio of its deviation's bin (``deviation_edges_m``,
-``deviation_llr``: the measured histograms above, pair over one car: -1.3,
--0.85, -0.05, +0.35, +1.3, +2.0 for < 0.5, 0.5-1, 1-1.5, 1.5-2, 2-3, > 3 m)
-to the return's sum, which starts at ``llr_start`` (a new return is presumed
-unresolved) and is held inside [``llr_floor``, ``llr_max``]. The angle is
-reported while the sum is at most ``llr_report``; otherwise the azimuth is
-NaN: the radar states that it did not resolve the angle, and a tracker
-updates in range and range rate only (a range-only track, bounded by the
-beam; a full track keeps its lateral estimate). The high cap makes a return
-once found unresolved need a long run of compact cycles to be believed
-again, so a pair whose glint happens to stay near its centroid for a few
-cycles does not slip through as one confident in-lane return; the floor
-lets one car's occasional glint outlier withhold only that cycle's angle and
-the next few. The price: a new return's angle comes some 7-17 cycles after
-its first detection (0.35-0.85 s at 20 Hz), and one car loses its angle in
-about a quarter of its cycles (its track keeps its lateral estimate).
+its rate; the range gate widened by three of the detection's range sigmas).
+Each new offset, once ``min_history`` offsets precede it, is judged by its
+deviation in units of one object's spread: times ``reference_spread_m`` /
+sqrt(``reference_spread_m``^2 + 2 noise^2), with noise its lateral sigma from
+the SNR-limited angle noise (far away, where that noise dominates, a car's
+offsets scatter by it, not by glint). The deviation's bin
+(``deviation_edges_m``, ``deviation_llr``: the measured histograms above,
+pair over one car: -1.3, -0.85, -0.05, +0.35, +1.3, +2.0 for < 0.5, 0.5-1,
+1-1.5, 1.5-2, 2-3, > 3 m) adds its log likelihood ratio to the return's sum,
+which starts at ``llr_start`` (a new return is presumed unresolved) and is
+held inside [``llr_floor``, ``llr_max``]. The angle is reported while the sum
+is at most ``llr_report``; otherwise the azimuth is NaN: the radar states
+that it did not resolve the angle, and a tracker updates in range and range
+rate only (a range-only track, bounded by the beam; a full track keeps its
+lateral estimate). The high cap makes a return once found unresolved need a
+long run of compact cycles to be believed again, so a pair whose glint
+happens to stay near its centroid for a few cycles does not slip through as
+one confident in-lane return; the floor lets one car's occasional glint
+outlier withhold only that cycle's angle and the next few. The price: a new
+return's angle comes some 7-16 cycles after its first detection (0.35-0.8 s
+at 20 Hz), and one car loses its angle in about a fifth of its cycles (its
+track keeps its lateral estimate); a car 120-150 m away has its angle in
+about half of them.
 
 The monitor keeps state per sensor (batch slot, as the adaptive MFCW radar
 does); ``reset`` forgets it.

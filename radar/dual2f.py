@@ -61,7 +61,7 @@ deviations says one object (``angle_*`` settings, ``cycle_interval_s`` the
 cycle repetition interval used to predict a return's range); otherwise the
 azimuth is NaN (range and range rate still reported) with extras
 ``angle_resolved`` 0 and ``angle_spread_m`` the recent offsets' robust spread.
-A new return's angle comes 7-17 cycles after its first detection. The radar
+A new return's angle comes 7-16 cycles after its first detection. The radar
 then keeps state per sensor (batch slot); ``reset`` clears it. Off, every
 cycle's phase-comparison angle is reported (the estimator itself).
 

@@ -319,8 +319,8 @@ def test_parked_pair_in_one_doppler_bin_gives_no_confident_in_lane_angle():
 
 def test_single_in_lane_stopped_car_keeps_a_confident_in_lane_angle():
     """One stopped car ahead: its angle is reported once a few cycles show it compact
-    (measured over 12 approaches at 40-80 km/h from 4 s: first angle after 7-17 cycles;
-    an in-lane angle in 66 % of all cycles, 74 % with an angle); a car parked aside is
+    (measured over 12 approaches at 40-80 km/h from 4 s: first angle after 7-16 cycles;
+    an in-lane angle in 70 % of all cycles, 79 % with an angle); a car parked aside is
     never in the lane."""
     radar = DualAntennaRadar()
     ahead = _approach(radar, (0.0,), seeds=range(4))
