@@ -34,23 +34,29 @@ The test (``AngleSpreadMonitor``) is Wald's sequential probability ratio
 test of "one object" against "unresolved scatterers" on those deviations.
 Each detection is followed from cycle to cycle by range and range rate (the
 nearest within the gates, its range predicted over the cycle interval from
-its rate). Each new offset, once ``min_history`` offsets precede it, adds the
-log likelihood ratio of its deviation's bin (``deviation_edges_m``,
-``deviation_llr``: the measured histograms above, pair over one car: -1.3,
--0.85, -0.05, +0.35, +1.3, +2.0 for < 0.5, 0.5-1, 1-1.5, 1.5-2, 2-3, > 3 m)
-to the return's sum, which starts at ``llr_start`` (a new return is presumed
-unresolved) and is held inside [``llr_floor``, ``llr_max``]. The angle is
-reported while the sum is at most ``llr_report``; otherwise the azimuth is
-NaN: the radar states that it did not resolve the angle, and a tracker
-updates in range and range rate only (a range-only track, bounded by the
-beam; a full track keeps its lateral estimate). The high cap makes a return
-once found unresolved need a long run of compact cycles to be believed
-again, so a pair whose glint happens to stay near its centroid for a few
-cycles does not slip through as one confident in-lane return; the floor
-lets one car's occasional glint outlier withhold only that cycle's angle and
-the next few. The price: a new return's angle comes some 7-17 cycles after
-its first detection (0.35-0.85 s at 20 Hz), and one car loses its angle in
-about a quarter of its cycles (its track keeps its lateral estimate).
+its rate; the range gate widened by three of the detection's range sigmas).
+Each new offset, once ``min_history`` offsets precede it, is judged by its
+deviation in units of one object's spread: times ``reference_spread_m`` /
+sqrt(``reference_spread_m``^2 + 2 noise^2), with noise its lateral sigma from
+the SNR-limited angle noise (far away, where that noise dominates, a car's
+offsets scatter by it, not by glint). The deviation's bin
+(``deviation_edges_m``, ``deviation_llr``: the measured histograms above,
+pair over one car: -1.3, -0.85, -0.05, +0.35, +1.3, +2.0 for < 0.5, 0.5-1,
+1-1.5, 1.5-2, 2-3, > 3 m) adds its log likelihood ratio to the return's sum,
+which starts at ``llr_start`` (a new return is presumed unresolved) and is
+held inside [``llr_floor``, ``llr_max``]. The angle is reported while the sum
+is at most ``llr_report``; otherwise the azimuth is NaN: the radar states
+that it did not resolve the angle, and a tracker updates in range and range
+rate only (a range-only track, bounded by the beam; a full track keeps its
+lateral estimate). The high cap makes a return once found unresolved need a
+long run of compact cycles to be believed again, so a pair whose glint
+happens to stay near its centroid for a few cycles does not slip through as
+one confident in-lane return; the floor lets one car's occasional glint
+outlier withhold only that cycle's angle and the next few. The price: a new
+return's angle comes some 7-16 cycles after its first detection (0.35-0.8 s
+at 20 Hz), and one car loses its angle in about a fifth of its cycles (its
+track keeps its lateral estimate); a car 120-150 m away has its angle in
+about half of them.
 
 The monitor keeps state per sensor (batch slot, as the adaptive MFCW radar
 does); ``reset`` forgets it.
@@ -73,6 +79,7 @@ class SpreadSettings:
     """The test's parameters (validated by the radar's config)."""
 
     window: int
+    reference_spread_m: float
     deviation_edges_m: tuple[float, ...]
     deviation_llr: tuple[float, ...]
     llr_start: float
@@ -106,11 +113,12 @@ def _median(values: np.ndarray) -> float:
 
 @njit(cache=True)
 def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndarray,
-               gate_r: float, gate_v: float) -> np.ndarray:
+               gate_r: np.ndarray, gate_v: float) -> np.ndarray:
     """For each new return, the index of the followed one it continues (-1: new).
 
     Greedy on the normalised distance |dr| / gate_r + |dv| / gate_v (smallest
-    first, ties to the lower index), one to one, both inside their gates.
+    first, ties to the lower index), one to one, both inside their gates
+    (``gate_r`` per new return).
     """
     n, h = r.size, prev_r.size
     match = np.full(n, -1, np.int64)
@@ -119,8 +127,8 @@ def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndar
         for k in range(h):
             dr = abs(r[j] - prev_r[k])
             dv = abs(v[j] - prev_v[k])
-            if dr <= gate_r and dv <= gate_v:
-                cost[j, k] = dr / gate_r + dv / gate_v
+            if dr <= gate_r[j] and dv <= gate_v:
+                cost[j, k] = dr / gate_r[j] + dv / gate_v
     for _ in range(min(n, h)):
         best, bj, bk = np.inf, -1, -1
         for j in range(n):
@@ -136,13 +144,14 @@ def _associate(prev_r: np.ndarray, prev_v: np.ndarray, r: np.ndarray, v: np.ndar
 
 
 @njit(cache=True)
-def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, edges, llrs,
-           llr_start, llr_floor, llr_report, llr_max, min_history, interval, gate_r, gate_v,
-           max_missed):
+def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, noise, gate_r, ref_m,
+           edges, llrs,
+           llr_start, llr_floor, llr_report, llr_max, min_history, interval, gate_v, max_missed):
     """One cycle of one slot: (resolved, spread, and the slot's new history arrays).
 
     Association (range predicted over ``interval`` per cycle since last seen),
-    each new lateral offset's deviation from the median of those before it,
+    each new lateral offset's deviation from the median of those before it
+    (scaled by ref / sqrt(ref^2 + 2 noise^2), ``noise`` its lateral noise sigma),
     its bin's log likelihood ratio added to the return's sum (held in
     [llr_floor, llr_max]); resolved while the sum is at most ``llr_report``.
     The spread is the MAD-based sigma of the window (NaN below two offsets).
@@ -167,7 +176,10 @@ def _cycle(prev_r, prev_v, prev_lat, prev_llr, prev_missed, r, v, az, edges, llr
         for k in range(w - 1):
             before += np.isfinite(lat[j, k])
         if before >= min_history and math.isfinite(y):
-            dev = abs(y - _median(lat[j, :-1]))
+            # In units of one object's spread: the angle noise widens it at low SNR.
+            sn = noise[j] if math.isfinite(noise[j]) else 0.0
+            dev = abs(y - _median(lat[j, :-1])) * ref_m / math.sqrt(ref_m * ref_m
+                                                                    + 2.0 * sn * sn)
             b = 0
             while b < edges.size and edges[b] < dev:
                 b += 1
@@ -207,8 +219,14 @@ class AngleSpreadMonitor:
         self._slots = []
 
     def update(self, slot: int, range_m: np.ndarray, rate_mps: np.ndarray,
-               azimuth_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               azimuth_rad: np.ndarray, lateral_noise_m: np.ndarray, range_noise_m: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
         """One cycle of slot ``slot``: (resolved flags, lateral spread in m) per detection.
+
+        ``lateral_noise_m`` is each detection's lateral noise sigma (R times its
+        azimuth's, from its SNR): a deviation is judged in units of
+        sqrt(reference_spread_m^2 + 2 noise^2), one object's spread.
+        ``range_noise_m`` widens the range gate: range_gate_m + 3 sigma.
 
         The detections' lateral offsets join the histories they continue;
         returns not seen this cycle are kept for ``max_missed_cycles`` cycles.
@@ -221,7 +239,8 @@ class AngleSpreadMonitor:
         resolved, spread, h.range_m, h.rate_mps, h.lateral_m, h.llr, h.missed = _cycle(
             h.range_m, h.rate_mps, h.lateral_m, h.llr, h.missed,
             np.ascontiguousarray(range_m, f64), np.ascontiguousarray(rate_mps, f64),
-            np.ascontiguousarray(azimuth_rad, f64), self._edges, self._llrs, cfg.llr_start,
-            cfg.llr_floor, cfg.llr_report, cfg.llr_max, cfg.min_history, cfg.cycle_interval_s,
-            cfg.range_gate_m, cfg.rate_gate_mps, cfg.max_missed_cycles)
+            np.ascontiguousarray(azimuth_rad, f64), np.ascontiguousarray(lateral_noise_m, f64),
+            cfg.range_gate_m + 3.0 * np.asarray(range_noise_m, f64), cfg.reference_spread_m,
+            self._edges, self._llrs, cfg.llr_start, cfg.llr_floor, cfg.llr_report, cfg.llr_max,
+            cfg.min_history, cfg.cycle_interval_s, cfg.rate_gate_mps, cfg.max_missed_cycles)
         return resolved, spread
