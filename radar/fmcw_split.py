@@ -67,7 +67,6 @@ def split_groups(  # noqa: C901
     yp = np.empty((nq, k), np.complex128)
     ys = np.zeros((nq, max_snap, k), np.complex128)
     n_snap = np.ones(nq, np.int64)
-    partner = np.full(nq, -1, np.int64)  # the other interval's group fitted jointly
     far_u = np.empty(ng)
     cand = np.empty(ng, np.int64)
     cand_score = np.empty(ng)
@@ -142,7 +141,6 @@ def split_groups(  # noqa: C901
                 nc += 1
         if nc > 0:
             order = np.argsort(cand_score[:nc], kind="mergesort")
-            partner[q] = cand[order[0]]
             for c in range(min(nc, max_snap - 1)):
                 o = cand[order[c]]
                 for r in range(k):
@@ -228,9 +226,6 @@ def split_groups(  # noqa: C901
             src_snr[q, 0] = src_snr[q, 1] = snr1
         if n_grid[q] < 2:
             n_src[q] = 0  # the window is too narrow for a grid
-    _adopt_partner_splits(gg, ng, partner, n_grid, n_src, src_u, src_snr, elem, proj, yp,
-                          gain, threshold, max_level_ratio, max_cancellation, std_du, std_resp,
-                          env_du, env_resp, sidelobe_margin)
     return n_src, src_u, src_snr, sub_deg
 
 
@@ -241,44 +236,3 @@ def _level_limit(du, max_level_ratio, std_du, std_resp, env_du, env_resp, sidelo
     or sidelobe envelope) times ``sidelobe_margin`` could not explain."""
     resp = max(np.interp(du, std_du, std_resp), np.interp(abs(du), env_du, env_resp))
     return max(max_level_ratio, 1.0 / max(resp * sidelobe_margin, 1e-30))
-
-
-@njit(cache=True)
-def _adopt_partner_splits(gg, ng, partner, n_grid, n_src, src_u, src_snr, elem, proj, yp,
-                          gain, threshold, max_level_ratio, max_cancellation, std_du,
-                          std_resp, env_du, env_resp, sidelobe_margin) -> None:
-    """A group that was not split, whose joint-fit partner in the other interval was
-    split into two echoes, takes that pair's angles when its own snapshot holds both
-    above the threshold, balanced as ``split_groups`` requires and without
-    cancellation: the two intervals of a frame see the same echoes, and a weaker
-    second echo's GLRT in one interval alone fails more often than in the pair's
-    (a motorcycle beside a car; then pairing found its echo in one interval only).
-    In place."""
-    nq = gg.size
-    k = elem.size
-    q_of = np.full(ng, -1, np.int64)
-    for q in range(nq):
-        q_of[gg[q]] = q
-    for q in range(nq):
-        if n_src[q] == 2 or partner[q] < 0 or n_grid[q] < 2:
-            continue
-        p = q_of[partner[q]]
-        if p < 0 or n_src[p] != 2:
-            continue
-        c1, c2 = amplitudes(elem, proj[q], yp[q], src_u[p, 0], src_u[p, 1], True)
-        p1 = c1.real * c1.real + c1.imag * c1.imag
-        p2 = c2.real * c2.real + c2.imag * c2.imag
-        if not (np.isfinite(p1) and np.isfinite(p2)):
-            continue
-        total = 0.0
-        for r in range(k):
-            total += yp[q, r].real * yp[q, r].real + yp[q, r].imag * yp[q, r].imag
-        snr_a, snr_b = p1 * gain, p2 * gain
-        limit = _level_limit(src_u[p, 1] - src_u[p, 0], max_level_ratio, std_du, std_resp,
-                             env_du, env_resp, sidelobe_margin)
-        if (snr_a > threshold and snr_b > threshold
-                and k * (p1 + p2) <= max_cancellation * max(total, 1e-30)
-                and min(snr_a, snr_b) * limit >= max(snr_a, snr_b)):
-            n_src[q] = 2
-            src_u[q, 0], src_u[q, 1] = src_u[p, 0], src_u[p, 1]
-            src_snr[q, 0], src_snr[q, 1] = snr_a, snr_b
