@@ -50,7 +50,8 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    free fit (radar.fmcw_kernels.two_tone_fit: every scatterer of one car shares
    its beat). An echo whose beat is another bin's is dropped.
    An echo-level guard drops echoes that stronger echoes' beam patterns
-   explain (the lobes of a split pair).
+   explain (the lobes of a split pair), except a split echo that the other
+   group's own split resolved as well (one run cut in two by a valley).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
    one assignment per frame, preferring pairs that fit the frame's stationary
    world; an echo of that world whose partner the other map holds below the
@@ -176,6 +177,9 @@ _SPLIT_TONE_ANGLE_MIN_BINS = 0.5
 _SPLIT_TONE_MAX_CANCELLATION = 2.0
 # ... the farthest (bins) a beat may move from the point echoes' (beyond: another echo's),
 _SPLIT_TONE_MAX_SHIFT_BINS = 0.75
+# ... the least part of each beat's signature power its own steering vector must hold
+# (one compact face; a wall across the view, a gantry, spreads each beat over it),
+_SPLIT_TONE_MIN_COHERENCE = 0.6
 # ... and the least part of the single beat's power the second must add (a car's own
 # return is not exactly one tone: under 1.5 %).
 _SPLIT_TONE_MIN_FRACTION = 0.025
@@ -875,7 +879,7 @@ class FmcwDbfRadar(RadarFrontEnd):
                 _SPLIT_TONE_MIN_SEP_BINS, self._tone_threshold, _SPLIT_TONE_MIN_FRACTION,
                 _SPLIT_TONE_ANGLE_MIN_BINS, self._tone_model_threshold,
                 _SPLIT_TONE_MAX_CANCELLATION, _SPLIT_TONE_MAX_SHIFT_BINS,
-                *self._row_beats(nb, g, g_nu, status)))
+                _SPLIT_TONE_MIN_COHERENCE, *self._row_beats(nb, g, g_nu, status)))
         grp, e_nu, e_u, e_snr, e_width, e_split = (
             np.concatenate(c) for c in zip(*parts, strict=True))
         echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,

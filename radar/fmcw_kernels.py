@@ -452,8 +452,8 @@ def _tone_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
                  tone_min_sep_bins: float, tone_threshold: float, tone_min_fraction: float,
                  tone_angle_min_bins: float, tone_model_threshold: float,
                  tone_max_cancellation: float, tone_max_shift_bins: float,
-                 row_start: np.ndarray, row_nu: np.ndarray, u_step: float,
-                 snr_per_amp2_num: float, snr_per_amp2_den: float) -> np.ndarray:
+                 tone_min_coherence: float, row_start: np.ndarray, row_nu: np.ndarray,
+                 u_step: float, snr_per_amp2_num: float, snr_per_amp2_den: float) -> np.ndarray:
     """The split groups ``two`` whose samples hold two beats (``two_tone_fit``): each
     echo gets the beat whose spatial signature its steering vector explains best
     (the assignment with the larger sum of |a(u_i)^H s|^2), its SNR from that
@@ -512,6 +512,20 @@ def _tone_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
         for c in range(k):
             sig[0, c] = s2[c] if swap else s1[c]
             sig[1, c] = s1[c] if swap else s2[c]
+        # Each beat's signature must be one compact face: most of its power in its
+        # own beam (a wall of scatterers across the view, a gantry, has many beats).
+        compact = True
+        for i in range(2):
+            _tone(src_u[q, i], elem, ca)
+            acc = 0j
+            tot = 0.0
+            for c in range(k):
+                acc += ca[c] * sig[i, c]
+                tot += sig[i, c].real * sig[i, c].real + sig[i, c].imag * sig[i, c].imag
+            if (acc.real * acc.real + acc.imag * acc.imag) < tone_min_coherence * k * tot:
+                compact = False
+        if not compact:
+            continue
         own_angles = abs(n2 - n1) * n >= tone_angle_min_bins
         for i in range(2):
             src_nu[q, i] = beats[i]
@@ -538,7 +552,8 @@ def _beats_of_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndar
                      tone_threshold: float, tone_min_fraction: float,
                      tone_angle_min_bins: float, tone_model_threshold: float,
                      tone_max_cancellation: float, tone_max_shift_bins: float,
-                     row_start: np.ndarray, row_nu: np.ndarray) -> None:
+                     tone_min_coherence: float, row_start: np.ndarray,
+                     row_nu: np.ndarray) -> None:
     """``split_echoes``'s own beats of the split groups ``two``, in place in ``src_nu``:
     each echo's beat with the other echo nulled (``split_beats``), and the joint
     RELAX refinement of those whose beats lie apart (``src_u``, ``src_snr`` too);
@@ -569,8 +584,8 @@ def _beats_of_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndar
                 src_snr[q, i] = amp2[p, i] * snr_per_amp2_num / snr_per_amp2_den
     _tone_splits(x, two, fi, nu, src_nu, src_u, src_snr, elem, time, tone_grid_bins,
                  tone_min_sep_bins, tone_threshold, tone_min_fraction, tone_angle_min_bins,
-                 tone_model_threshold, tone_max_cancellation, tone_max_shift_bins, row_start,
-                 row_nu, u_step,
+                 tone_model_threshold, tone_max_cancellation, tone_max_shift_bins,
+                 tone_min_coherence, row_start, row_nu, u_step,
                  snr_per_amp2_num, snr_per_amp2_den)
 
 
@@ -584,7 +599,8 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
                  tone_grid_bins: np.ndarray, tone_min_sep_bins: float, tone_threshold: float,
                  tone_min_fraction: float, tone_angle_min_bins: float,
                  tone_model_threshold: float, tone_max_cancellation: float,
-                 tone_max_shift_bins: float, row_start: np.ndarray, row_nu: np.ndarray):
+                 tone_max_shift_bins: float, tone_min_coherence: float,
+                 row_start: np.ndarray, row_nu: np.ndarray):
     """The echoes (0, 1 or 2 each) of the groups the split examined, with their own beats.
 
     Per group (``group``, its row ``fi`` of ``x``, beat ``nu``) the split found
@@ -620,7 +636,8 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
                          u_step, relax_iterations, relax_min_bins, snr_per_amp2_num,
                          snr_per_amp2_den, tone_grid_bins, tone_min_sep_bins, tone_threshold,
                          tone_min_fraction, tone_angle_min_bins, tone_model_threshold,
-                         tone_max_cancellation, tone_max_shift_bins, row_start, row_nu)
+                         tone_max_cancellation, tone_max_shift_bins, tone_min_coherence,
+                         row_start, row_nu)
     ne = 0
     for q in range(nq):
         ne += min(n_src[q], 2)

@@ -376,7 +376,8 @@ def test_compiled_split_echoes_give_each_echo_of_a_split_its_own_beat_and_drop_l
         fmcw._SPLIT_TONE_GRID_BINS, fmcw._SPLIT_TONE_MIN_SEP_BINS, RADAR._tone_threshold,
         fmcw._SPLIT_TONE_MIN_FRACTION, fmcw._SPLIT_TONE_ANGLE_MIN_BINS,
         RADAR._tone_model_threshold, fmcw._SPLIT_TONE_MAX_CANCELLATION,
-        fmcw._SPLIT_TONE_MAX_SHIFT_BINS, np.zeros(x.shape[0] + 1, np.int64), np.zeros(0))
+        fmcw._SPLIT_TONE_MAX_SHIFT_BINS, fmcw._SPLIT_TONE_MIN_COHERENCE,
+        np.zeros(x.shape[0] + 1, np.int64), np.zeros(0))
     assert grp.tolist() == [10, 10, 11]
     np.testing.assert_allclose(nu[:2] * n, np.array(nus) * n, atol=1e-3)
     assert nu[2] == centre
