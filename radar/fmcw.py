@@ -169,7 +169,7 @@ _SPLIT_RELAX_MIN_BINS = 0.25
 # The two-beat fit of a split (fmcw_kernels.two_tone_fit): offsets (bins) from the group's
 # beat searched, the least separation of the two beats (bins), and the separation from
 # which each echo's angle comes from its own beat's spatial signature.
-_SPLIT_TONE_GRID_BINS = np.arange(-1.0, 1.001, 0.05)
+_SPLIT_TONE_GRID_BINS = np.arange(-1.5, 1.501, 0.05)
 _SPLIT_TONE_MIN_SEP_BINS = 0.15
 _SPLIT_TONE_ANGLE_MIN_BINS = 0.5
 # ... the most power its two tones may carry relative to what they explain (more: two

@@ -412,18 +412,15 @@ def _two_echo_power(xs: np.ndarray, elem: np.ndarray, time: np.ndarray, nu: np.n
 
 
 @njit(cache=True)
-def _two_beats_there(xs: np.ndarray, time: np.ndarray, nu: np.ndarray, threshold: float,
-                     min_fraction: float) -> float:
-    """The power two tones at nu (2,) with free spatial signatures explain in xs
-    (K, N) when it exceeds the better one's alone (|z|^2 / N) by ``threshold`` and
-    by ``min_fraction`` of it; else 0."""
+def _free_power(xs: np.ndarray, time: np.ndarray, nu1: float, nu2: float) -> float:
+    """Power two tones at nu1, nu2 with free spatial signatures explain in xs (K, N)."""
     n = xs.shape[1]
+    nus = np.empty(2)
+    nus[0], nus[1] = nu1, nu2
     z = np.empty((2, xs.shape[0]), np.complex128)
     p = np.empty(2)
-    _tone_columns(xs, time, nu, np.empty(n, np.complex64), z, p)
-    both = _two_tone_power(z[0], z[1], p[0], p[1], nu[1] - nu[0], n, np.inf)
-    one = max(p[0], p[1]) / n
-    return both if (both - one > threshold and both - one > min_fraction * one) else 0.0
+    _tone_columns(xs, time, nus, np.empty(n, np.complex64), z, p)
+    return _two_tone_power(z[0], z[1], p[0], p[1], nu2 - nu1, n, np.inf)
 
 
 @njit(cache=True)
@@ -446,39 +443,6 @@ def _without_tones(xs: np.ndarray, time: np.ndarray, nus: np.ndarray, nu0: float
             for t in range(n):
                 out[c, t] -= zc * e[t].conjugate()
     return out
-
-
-@njit(cache=True)
-def _assign_tones(elem: np.ndarray, u: np.ndarray, s1: np.ndarray, s2: np.ndarray,
-                  sig: np.ndarray, min_coherence: float):
-    """Which tone belongs to which echo (at sin(angles) ``u`` (2,)): the assignment
-    with the larger sum of |a(u_i)^H s|^2 (swap: echo 0 takes s2); the signatures in
-    echo order into ``sig`` (2, K); and whether each is one compact face, its own
-    steering vector holding ``min_coherence`` of its power (a wall of scatterers
-    across the view, a gantry, spreads each of its many beats over it)."""
-    k = elem.size
-    ca = np.empty(k, np.complex128)
-    m = np.zeros((2, 2))
-    for i in range(2):
-        _tone(u[i], elem, ca)  # conj(a(u_i))
-        acc1 = 0j
-        acc2 = 0j
-        for c in range(k):
-            acc1 += ca[c] * s1[c]
-            acc2 += ca[c] * s2[c]
-        m[i, 0] = acc1.real * acc1.real + acc1.imag * acc1.imag
-        m[i, 1] = acc2.real * acc2.real + acc2.imag * acc2.imag
-    swap = m[0, 1] + m[1, 0] > m[0, 0] + m[1, 1]
-    compact = True
-    for i in range(2):
-        tot = 0.0
-        for c in range(k):
-            sig[i, c] = (s2[c] if swap else s1[c]) if i == 0 else (s1[c] if swap else s2[c])
-            tot += sig[i, c].real * sig[i, c].real + sig[i, c].imag * sig[i, c].imag
-        own = m[i, 1] if (i == 0) == swap else m[i, 0]
-        if own < min_coherence * k * tot:
-            compact = False
-    return swap, compact
 
 
 @njit(cache=True)
@@ -518,16 +482,9 @@ def _tone_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
     for p in range(two.size):
         q = two[p]
         r = fi[q]
-        # Cheap first: do two beats at the point echoes' own explain significantly
-        # more than the better one alone (echoes at one beat, most splits, stop here)?
-        # Then the same on the samples without the other groups' tones, and the
-        # spatial model's test there.
-        if not _two_beats_there(x[r], time, src_nu[q], tone_threshold, tone_min_fraction):
-            continue
         xs = _without_tones(x[r], time, row_nu[row_start[r]:row_start[r + 1]], nu[q], reach)
-        free = _two_beats_there(xs, time, src_nu[q], tone_threshold, tone_min_fraction)
-        if not free:
-            continue
+        # The spatial model's test, at the point echoes' own beats.
+        free = _free_power(xs, time, src_nu[q, 0], src_nu[q, 1])
         if not free - _two_echo_power(xs, elem, time, src_nu[q], src_u[q]) > (
                 tone_model_threshold):
             continue
@@ -535,12 +492,39 @@ def _tone_splits(x: np.ndarray, two: np.ndarray, fi: np.ndarray, nu: np.ndarray,
                                               tone_min_sep_bins, 3, tone_max_cancellation)
         if not (j2 - j1 > tone_threshold and j2 - j1 > tone_min_fraction * j1):
             continue
-        swap, compact = _assign_tones(elem, src_u[q], s1, s2, sig, tone_min_coherence)
+        m = np.zeros((2, 2))
+        for i in range(2):
+            _tone(src_u[q, i], elem, ca)  # conj(a(u_i))
+            acc1 = 0j
+            acc2 = 0j
+            for c in range(k):
+                acc1 += ca[c] * s1[c]
+                acc2 += ca[c] * s2[c]
+            m[i, 0] = acc1.real * acc1.real + acc1.imag * acc1.imag
+            m[i, 1] = acc2.real * acc2.real + acc2.imag * acc2.imag
+        swap = m[0, 1] + m[1, 0] > m[0, 0] + m[1, 1]
         beats = (n2, n1) if swap else (n1, n2)
         # A beat that moved far from the point echo's is a third echo's (another target
         # inside the search window), not this one's own.
         shift = max(abs(beats[0] - src_nu[q, 0]), abs(beats[1] - src_nu[q, 1])) * n
-        if shift > tone_max_shift_bins or not compact:
+        if shift > tone_max_shift_bins:
+            continue
+        for c in range(k):
+            sig[0, c] = s2[c] if swap else s1[c]
+            sig[1, c] = s1[c] if swap else s2[c]
+        # Each beat's signature must be one compact face: most of its power in its
+        # own beam (a wall of scatterers across the view, a gantry, has many beats).
+        compact = True
+        for i in range(2):
+            _tone(src_u[q, i], elem, ca)
+            acc = 0j
+            tot = 0.0
+            for c in range(k):
+                acc += ca[c] * sig[i, c]
+                tot += sig[i, c].real * sig[i, c].real + sig[i, c].imag * sig[i, c].imag
+            if (acc.real * acc.real + acc.imag * acc.imag) < tone_min_coherence * k * tot:
+                compact = False
+        if not compact:
             continue
         own_angles = abs(n2 - n1) * n >= tone_angle_min_bins
         for i in range(2):
