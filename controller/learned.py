@@ -14,7 +14,15 @@ clipped to the action space [-1, 1]. A policy whose metadata names
 ``frame_lags`` acts on the observation stacked with the ones that many cycles
 before (``FrameStack``; with ``action_feedback`` each frame also ends with the
 policy's own previous brake share), kept by the controller and cleared by
-``reset``.
+``reset``. A policy whose metadata sets ``capability_input`` also reads the
+brake limit the road gives as the car's own braking shows it
+(``controller.capability.BrakeResponseEstimate``, fed with the observed
+deceleration and the policy's own commands, never the road's friction): the
+stacked frames are followed by ``CAPABILITY_FEATURES``. A policy whose
+metadata sets ``confirmed_tracks_only`` sees, like the rule controllers, only
+the tracks that passed the tracker's M-of-N confirmation
+(``confirmed_tracks``): a tentative track (one or two cycles of clutter, an
+interference ghost) never reaches its input.
 
 An older pickled model (an SB3 ``.zip`` and a VecNormalize ``.pkl``) loads
 only with ``trust_pickle=True`` (``--trust-pickle`` on the command line) and a
@@ -42,6 +50,16 @@ import numpy as np
 
 from controller import policy_io
 from controller.base import Controller
+from controller.capability import MIN_SHARE, BrakeResponseEstimate
+from env.observation import (
+    EGO_DECEL,
+    EGO_SPEED,
+    EMPTY_RANGE_M,
+    FIELD,
+    N_EGO,
+    N_TRACK_FIELDS,
+    TTC_CAP_S,
+)
 from env.vehicle import VehicleCapability
 from radar.validation import require_choice, require_positive
 
@@ -122,6 +140,41 @@ def resolve_files(
 FRAME_LAGS_KEY = "frame_lags"
 #: The metadata key saying whether each frame ends with the policy's previous brake share.
 ACTION_FEEDBACK_KEY = "action_feedback"
+#: The metadata key saying whether the policy sees confirmed tracks only.
+CONFIRMED_ONLY_KEY = "confirmed_tracks_only"
+#: The metadata key saying whether the input ends with the brake-capability features.
+CAPABILITY_INPUT_KEY = "capability_input"
+#: What follows the stacked frames with ``capability_input``: the estimated brake limit as
+#: a share of the nominal one (1 until the car has braked), and 1 once it is measured.
+CAPABILITY_FEATURES = ("brake_limit_share", "brake_limit_measured")
+
+
+def confirmed_tracks(obs: np.ndarray) -> np.ndarray:
+    """The observation with only its confirmed tracks, in their threat order, in the first
+    slots, and empty slots (``env.observation`` encoding) after them."""
+    o = np.asarray(obs, dtype=np.float32).reshape(-1)
+    slots = o[N_EGO:].reshape(-1, N_TRACK_FIELDS)
+    keep = (slots[:, FIELD["present"]] > 0.5) & (slots[:, FIELD["confirmed"]] > 0.5)
+    if keep.all():
+        return o.copy()
+    out = np.empty_like(o)
+    out[:N_EGO] = o[:N_EGO]
+    table = out[N_EGO:].reshape(-1, N_TRACK_FIELDS)
+    n = int(keep.sum())
+    table[:n] = slots[keep]
+    table[n:] = 0.0
+    table[n:, FIELD["range"]] = EMPTY_RANGE_M
+    table[n:, FIELD["ttc"]] = TTC_CAP_S
+    return out
+
+
+def capability_features(estimate: BrakeResponseEstimate, obs: np.ndarray) -> np.ndarray:
+    """``CAPABILITY_FEATURES`` after feeding ``estimate`` this cycle's observation (its
+    measured deceleration and speed); the caller then reports its command with
+    ``estimate.commanded``."""
+    o = np.asarray(obs).reshape(-1)
+    estimate.observe(float(o[EGO_DECEL]), float(o[EGO_SPEED]))
+    return np.array([estimate.share, float(estimate.measured)], np.float32)
 
 
 def policy_frame(obs: np.ndarray, previous_action: float, action_feedback: bool) -> np.ndarray:
@@ -175,16 +228,21 @@ class FrameStack:
         newest = len(self._history) - 1
         return np.concatenate([self._history[newest - lag] for lag in self.lags])
 
-    def space(self, observation_space: Any, action_feedback: bool = False) -> Any:
-        """The Box of the stacked input for an env ``observation_space`` (``policy_frame``)."""
+    def space(self, observation_space: Any, action_feedback: bool = False,
+              capability_input: bool = False) -> Any:
+        """The Box of the stacked input for an env ``observation_space`` (``policy_frame``),
+        followed by ``CAPABILITY_FEATURES`` with ``capability_input``."""
         from gymnasium import spaces
 
         low = np.asarray(observation_space.low, np.float32).reshape(-1)
         high = np.asarray(observation_space.high, np.float32).reshape(-1)
         if action_feedback:
             low, high = np.append(low, np.float32(0.0)), np.append(high, np.float32(1.0))
-        return spaces.Box(np.tile(low, self.n_frames), np.tile(high, self.n_frames),
-                          dtype=np.float32)
+        low, high = np.tile(low, self.n_frames), np.tile(high, self.n_frames)
+        if capability_input:
+            low = np.append(low, np.array([MIN_SHARE, 0.0], np.float32))
+            high = np.append(high, np.array([1.0, 1.0], np.float32))
+        return spaces.Box(low, high, dtype=np.float32)
 
 
 class LearnedController(Controller):
@@ -202,6 +260,9 @@ class LearnedController(Controller):
         algo: str = "ppo",
         frame_lags: Sequence[int] = (0,),
         action_feedback: bool = False,
+        capability_input: bool = False,
+        cycle_time_s: float = 0.05,
+        confirmed_only: bool = False,
     ) -> None:
         super().__init__()
         self.model = model
@@ -217,7 +278,17 @@ class LearnedController(Controller):
                              f"got {action_feedback!r}")
         self.action_feedback = action_feedback
         self._previous_action = 0.0
+        if not isinstance(capability_input, bool):
+            raise ValueError(f"LearnedController.capability_input must be a bool, "
+                             f"got {capability_input!r}")
+        self.brake_estimate = (BrakeResponseEstimate(self.capability, cycle_time_s)
+                               if capability_input else None)
+        if not isinstance(confirmed_only, bool):
+            raise ValueError(f"LearnedController.confirmed_only must be a bool, "
+                             f"got {confirmed_only!r}")
+        self.confirmed_only = confirmed_only
         size = int(np.prod(model.observation_space.shape))
+        size -= len(CAPABILITY_FEATURES) if capability_input else 0
         if size % self.frames.n_frames:
             raise ValueError(f"LearnedController: the policy's input of {size} values is not "
                              f"{self.frames.n_frames} stacked frames")
@@ -312,9 +383,20 @@ class LearnedController(Controller):
             raise policy_io.PolicyFormatError(
                 f"{path / policy_io.METADATA_FILE}: {ACTION_FEEDBACK_KEY} must be true or "
                 f"false, got {feedback!r}")
+        capability_input = meta.get(CAPABILITY_INPUT_KEY, False)
+        if not isinstance(capability_input, bool):
+            raise policy_io.PolicyFormatError(
+                f"{path / policy_io.METADATA_FILE}: {CAPABILITY_INPUT_KEY} must be true or "
+                f"false, got {capability_input!r}")
+        confirmed_only = meta.get(CONFIRMED_ONLY_KEY, False)
+        if not isinstance(confirmed_only, bool):
+            raise policy_io.PolicyFormatError(
+                f"{path / policy_io.METADATA_FILE}: {CONFIRMED_ONLY_KEY} must be true or "
+                f"false, got {confirmed_only!r}")
         out = cls(
             policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used,
-            frame_lags=lags, action_feedback=feedback,
+            frame_lags=lags, action_feedback=feedback, capability_input=capability_input,
+            confirmed_only=confirmed_only,
         )
         out.source = {
             "model": str(path / policy_io.WEIGHTS_FILE),
@@ -399,6 +481,8 @@ class LearnedController(Controller):
         super().reset(capability)
         self.frames.reset()
         self._previous_action = 0.0
+        if self.brake_estimate is not None:
+            self.brake_estimate.reset(self.capability)
 
     def _deterministic_action(self, x: np.ndarray) -> np.ndarray:
         """``model.predict(x, deterministic=True)`` without its per-call checks and
@@ -418,11 +502,16 @@ class LearnedController(Controller):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action on the (normalised) observation and, for a
         frame-stacked policy, the observations of the frame lags before it (``FrameStack``)."""
-        frame = policy_frame(obs, self._previous_action, self.action_feedback)
-        a = np.clip(self._deterministic_action(self.normalize(self.frames.push(frame))),
-                    -1.0, 1.0)
+        seen = confirmed_tracks(obs) if self.confirmed_only else obs
+        frame = policy_frame(seen, self._previous_action, self.action_feedback)
+        x = self.frames.push(frame)
+        if self.brake_estimate is not None:
+            x = np.concatenate([x, capability_features(self.brake_estimate, obs)])
+        a = np.clip(self._deterministic_action(self.normalize(x)), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
+        if self.brake_estimate is not None:
+            self.brake_estimate.commanded(float(a[0]))
         # A learned policy has no separate warning channel; braking is its warning.
         self.warning = bool(a[0] > 0.0)
         self._previous_action = float(a[0])

@@ -22,11 +22,17 @@ from train.distill import (
     make_student,
 )
 
+#: The experiment with the car's own estimate of the road (not the shipped policy's config).
+CAPABILITY_CONFIG = CONFIG_FILE.parent / "dagger_capability.yaml"
+
 
 def test_the_shipped_config_loads_and_keeps_held_out_families_out_of_training():
     cfg = load_distill_config()
     assert cfg.held_out_families and not set(cfg.held_out_families) & set(cfg.train_families)
     assert [cfg.beta(i) for i in range(3)] == [1.0, 0.5, 0.25]
+    capability = load_distill_config(CAPABILITY_CONFIG)
+    assert capability.capability_input and capability.teacher_probe_fraction > 0.0
+    assert capability.held_out_families == cfg.held_out_families
 
 
 @pytest.mark.parametrize("changes, match", [
@@ -37,6 +43,11 @@ def test_the_shipped_config_loads_and_keeps_held_out_families_out_of_training():
     ({"fault_presets": ["nope"]}, "fault_presets"),
     ({"beta_decay": 1.5}, "beta_decay"),
     ({"train_families": "CCRs"}, "must be a list"),
+    ({"capability_input": "yes"}, "capability_input must be true or false"),
+    ({"confirmed_tracks_only": 1}, "confirmed_tracks_only must be true or false"),
+    ({"teacher_probe_fraction": 1.5}, "teacher_probe_fraction"),
+    ({"capability_input": False, "teacher_probe_fraction": 0.05}, "needs capability_input"),
+    ({"collect_workers": 2}, "needs episode_seeds"),
 ])
 def test_bad_config_values_name_the_field(changes, match):
     with pytest.raises(ValueError, match=match):
@@ -117,7 +128,8 @@ def test_the_training_distribution_draws_the_traffic_families_and_radar_faults()
 
 
 def test_the_student_learns_a_separable_brake_rule():
-    cfg = load_distill_config(epochs=30, learning_rate=3e-3, frame_lags=[0])
+    cfg = load_distill_config(epochs=30, learning_rate=3e-3, frame_lags=[0], capability_input=False,
+                              teacher_probe_fraction=0.0)
     import gymnasium as gym
 
     space = gym.spaces.Box(-100.0, 100.0, (3,), np.float32)
@@ -149,9 +161,9 @@ def test_the_frame_stack_repeats_the_first_frame_then_lags_by_cycles():
 
 
 def test_radarbrake_train_dagger_writes_a_policy_the_learned_controller_loads(tmp_path):
-    from controller.learned import LearnedController
+    from controller.learned import LearnedController, confirmed_tracks
 
-    data = yaml.safe_load(CONFIG_FILE.read_text())
+    data = yaml.safe_load(CAPABILITY_CONFIG.read_text())
     data.update(iterations=2, episodes_per_iteration=2, epochs=1, net_arch=[8, 8],
                 train_families=["CCRs", "FA_parked_cars"], frame_lags=[0, 3],
                 action_feedback=True)
@@ -166,17 +178,20 @@ def test_radarbrake_train_dagger_writes_a_policy_the_learned_controller_loads(tm
     assert meta["held_out_families"] == data["held_out_families"]
     assert list((out / "tb").iterdir())  # TensorBoard events
     assert meta["frame_lags"] == [0, 3] and meta["action_feedback"] is True
+    assert meta["capability_input"] is True and meta["confirmed_tracks_only"] is True
     ctrl = LearnedController.load(out)
     assert ctrl.frames.lags == (0, 3) and ctrl.action_feedback
+    assert ctrl.brake_estimate is not None and ctrl.confirmed_only
     env = RadarBrakeEnv(scenario="CCRs_50kph_100pct")
     obs, _ = env.reset(seed=0)
     ctrl.reset(env.scenario.capability)
     a = ctrl.act(obs)
     assert a.shape == (1,) and -1.0 <= a[0] <= 1.0
     # The controller acts on the input the student was trained on: two frames, each the
-    # observation and the previous brake share (none before the first cycle).
-    frame = np.append(obs, np.float32(0.0))
-    student_input = np.concatenate([frame, frame])
+    # observation (confirmed tracks only) and the previous brake share (none before the
+    # first cycle), then the brake-limit estimate (the nominal limit, not yet measured).
+    frame = np.append(confirmed_tracks(obs), np.float32(0.0))
+    student_input = np.concatenate([frame, frame, [1.0, 0.0]]).astype(np.float32)
     expected = ctrl.model.predict(ctrl.normalize(student_input), deterministic=True)[0]
     np.testing.assert_allclose(a, np.clip(expected, -1.0, 1.0))
 
@@ -188,3 +203,21 @@ def test_dagger_refuses_resume_and_ppo_flags(extra, word, capsys):
         cli.main(["train", "--algo", "dagger", *extra])
     assert exc.value.code == 2
     assert word in capsys.readouterr().err
+
+
+def test_a_run_is_the_same_collected_in_worker_processes_or_in_this_one(tmp_path):
+    # Each episode brings its own seeds and the student's weights, so the pool's order of
+    # work cannot change the run.
+    data = yaml.safe_load(CAPABILITY_CONFIG.read_text())
+    data.update(iterations=2, episodes_per_iteration=3, epochs=1, net_arch=[8, 8],
+                train_families=["CCRs"], fault_prob=0.0)
+    assert data["episode_seeds"] is True
+    outs = []
+    for workers in (1, 2):
+        config = tmp_path / f"w{workers}.yaml"
+        config.write_text(yaml.safe_dump(dict(data, collect_workers=workers)))
+        outs.append(tmp_path / f"student{workers}")
+        assert cli.main(["train", "--config", str(config), "--out", str(outs[-1]),
+                         "--no-progress"]) == 0
+    for name in ("policy.pt", "vecnormalize.json"):
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name

@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from controller.base import decel_to_action
+from controller.capability import BrakeResponseEstimate
 from controller.oracle import (
     GroundTruth,
     OracleConfig,
@@ -81,6 +82,10 @@ class DistillConfig:
     teacher_target_gap_m: float = 1.5
     teacher_onset_fraction: float = 0.5
     teacher_headroom_mps2: float = 0.2
+    teacher_probe_fraction: float = 0.0
+    teacher_probe_onset_fraction: float = 0.12
+    capability_input: bool = False
+    confirmed_tracks_only: bool = False
     radar: str = "fmcw_dbf"
     train_families: tuple[str, ...] = ()
     fault_presets: tuple[str, ...] = ()
@@ -94,11 +99,10 @@ class DistillConfig:
     learning_rate: float = 1e-3
     brake_weight: float = 3.0
     clip_obs: float = 10.0
+    episode_seeds: bool = False
+    collect_workers: int = 1
 
     def __post_init__(self) -> None:
-        from env.scenarios import FAMILIES, SAMPLED_FAMILIES
-        from radar.faults import FAULT_PRESETS
-
         if self.algo != "dagger":
             raise ValueError(f"DistillConfig.algo must be 'dagger', got {self.algo!r}")
         require_int("DistillConfig", "seed", self.seed, 0, 2**32 - 1)
@@ -113,7 +117,23 @@ class DistillConfig:
                       0.05, 1.0)
         require_range("DistillConfig", "teacher_headroom_mps2", self.teacher_headroom_mps2,
                       0.0, 5.0)
+        require_range("DistillConfig", "teacher_probe_fraction", self.teacher_probe_fraction,
+                      0.0, 1.0)
+        require_range("DistillConfig", "teacher_probe_onset_fraction",
+                      self.teacher_probe_onset_fraction, 0.01, 1.0)
+        for name in ("action_feedback", "capability_input", "confirmed_tracks_only",
+                     "episode_seeds"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"DistillConfig.{name} must be true or false, "
+                                 f"got {getattr(self, name)!r}")
+        if self.teacher_probe_fraction > 0.0 and not self.capability_input:
+            raise ValueError("DistillConfig.teacher_probe_fraction > 0 needs capability_input: "
+                             "a probe teaches nothing to a student that cannot read its result")
         require_range("DistillConfig", "fault_prob", self.fault_prob, 0.0, 1.0)
+        require_int("DistillConfig", "collect_workers", self.collect_workers, 1, 64)
+        if self.collect_workers > 1 and not self.episode_seeds:
+            raise ValueError("DistillConfig.collect_workers > 1 needs episode_seeds: true (the "
+                             "sequential stream shares one generator across episodes)")
         require_int("DistillConfig", "epochs", self.epochs, 1, 1000)
         require_int("DistillConfig", "batch_size", self.batch_size, 1, 1_000_000)
         require_range("DistillConfig", "learning_rate", self.learning_rate, 0.0, 1.0,
@@ -127,6 +147,21 @@ class DistillConfig:
             if isinstance(value, str) or not isinstance(value, Sequence):
                 raise ValueError(f"DistillConfig.{name} must be a list, got {value!r}")
             object.__setattr__(self, name, tuple(value))
+        self._check_names()
+        for n in self.net_arch:
+            require_int("DistillConfig", "net_arch", n, 1, 4096)
+        from controller.learned import FrameStack
+
+        try:
+            FrameStack(self.frame_lags)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"DistillConfig.frame_lags: {exc}") from None
+
+    def _check_names(self) -> None:
+        """The family and fault-preset names: known, and none both trained on and held out."""
+        from env.scenarios import FAMILIES, SAMPLED_FAMILIES
+        from radar.faults import FAULT_PRESETS
+
         if not self.train_families:
             raise ValueError("DistillConfig.train_families must name at least one family")
         for f in self.train_families:
@@ -143,17 +178,6 @@ class DistillConfig:
         both = sorted(set(self.train_families) & set(self.held_out_families))
         if both:
             raise ValueError(f"DistillConfig: {both} are both trained on and held out")
-        for n in self.net_arch:
-            require_int("DistillConfig", "net_arch", n, 1, 4096)
-        from controller.learned import FrameStack
-
-        if not isinstance(self.action_feedback, bool):
-            raise ValueError(f"DistillConfig.action_feedback must be true or false, "
-                             f"got {self.action_feedback!r}")
-        try:
-            FrameStack(self.frame_lags)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"DistillConfig.frame_lags: {exc}") from None
 
     def beta(self, iteration: int) -> float:
         """The probability that the teacher drives in ``iteration`` (0-based)."""
@@ -181,11 +205,14 @@ def load_distill_config(path: str | Path | None = None, **overrides: Any) -> Dis
 # --------------------------------------------------------------------------- the teacher
 
 
-def nominal_twin(ego: EgoVehicle, share: float = 1.0) -> EgoVehicle:
-    """The ego on a dry road, its brake capped at ``share`` of its nominal limit, at its
-    position and speed with the brake released: what the car's designer could predict
-    without knowing the road."""
-    nominal = VehicleCapability.nominal(ego.params).max_decel_mps2
+def nominal_twin(ego: EgoVehicle, share: float = 1.0,
+                 limit_mps2: float | None = None) -> EgoVehicle:
+    """The ego on a dry road, its brake capped at ``share`` of ``limit_mps2`` (default its
+    nominal limit), at its position and speed with the brake released: what the car's
+    designer could predict without knowing the road, or knowing only the limit the car's
+    own braking has shown (``controller.capability.BrakeResponseEstimate``)."""
+    nominal = (VehicleCapability.nominal(ego.params).max_decel_mps2 if limit_mps2 is None
+               else float(limit_mps2))
     params = dataclasses.replace(ego.params, mu=1.0, max_brake_mps2=share * nominal)
     twin = EgoVehicle(params, ego.dt, ego.speed_mps)
     twin.position_m = ego.position_m
@@ -209,13 +236,26 @@ class ComfortTeacher:
       brake happens to end.
     - **Release** as the oracle's latch: nothing in the path closes and
       coasting ``coast_horizon_s`` is safe.
+    - **With the car's own estimate of the road** (``act_with_truth(truth,
+      estimate)``, a ``BrakeResponseEstimate`` fed with what the student sees and
+      commands): the onset is judged on a twin whose limit is the estimate, so
+      once the car's braking has shown a slippery road the teacher brakes
+      earlier, as the student can. With ``probe_fraction`` > 0, while the
+      estimate is not yet measured, a light probe brake (that fraction of the
+      limit) starts once stopping the closing on the in-path object ``target_gap_m``
+      short of it would take ``probe_onset_fraction`` of the nominal limit
+      (closing^2 / (2 (gap - target)), the observation's ``required_decel``; a
+      closed form, cheap enough for every cycle): prefill/partial braking. It
+      shows the road before the real onset is due, and ends as soon as the
+      estimate is measured.
 
     Reads ground truth: a teacher, never a deployable controller.
     """
 
     def __init__(self, target_gap_m: float = 1.5, onset_fraction: float = 0.6,
                  headroom_mps2: float = 0.2, bisection_steps: int = 6,
-                 oracle: OracleConfig | None = None) -> None:
+                 oracle: OracleConfig | None = None, probe_fraction: float = 0.0,
+                 probe_onset_fraction: float = 0.12) -> None:
         self.target_gap_m = require_range("ComfortTeacher", "target_gap_m", target_gap_m,
                                           0.0, 20.0)
         self.onset_fraction = require_range("ComfortTeacher", "onset_fraction",
@@ -225,6 +265,10 @@ class ComfortTeacher:
         self.bisection_steps = require_int("ComfortTeacher", "bisection_steps",
                                            bisection_steps, 1, 20)
         self.oracle = OracleConfig() if oracle is None else oracle
+        self.probe_fraction = require_range("ComfortTeacher", "probe_fraction", probe_fraction,
+                                            0.0, 1.0)
+        self.probe_onset_fraction = require_range("ComfortTeacher", "probe_onset_fraction",
+                                                  probe_onset_fraction, 0.01, 1.0)
         self.engaged = False
 
     def reset(self) -> None:
@@ -248,10 +292,11 @@ class ComfortTeacher:
                 lo = mid
         return hi
 
-    def _onset(self, truth: GroundTruth) -> bool:
-        """Whether the dry-road twin, braking at the onset fraction from the next cycle,
-        would come closer than the target gap."""
-        twin = nominal_twin(truth.ego, self.onset_fraction)
+    def _onset(self, truth: GroundTruth, share: float, limit_mps2: float | None = None
+               ) -> bool:
+        """Whether the dry-road twin, braking at ``share`` of ``limit_mps2`` (default the
+        nominal limit) from the next cycle, would come closer than the target gap."""
+        twin = nominal_twin(truth.ego, share, limit_mps2)
         dry = GroundTruth(twin, truth.traffic, truth.ego_length_m, truth.ego_width_m)
         if clearly_safe(dry, 1, self.target_gap_m):
             return False
@@ -260,8 +305,23 @@ class ComfortTeacher:
         limit = float(twin.params.brake_limit_mps2)
         return rollout_gap(truth, limit, 1, ego=twin, horizon_s=self.oracle.max_rollout_s) < need
 
-    def act_with_truth(self, truth: GroundTruth) -> np.ndarray:
-        """The teacher's action in this state of the world (a brake fraction in [0, 1])."""
+    def _probe_due(self, truth: GroundTruth) -> bool:
+        """Whether stopping the closing on the in-path object ``target_gap_m`` short of it
+        takes ``probe_onset_fraction`` of the nominal limit or more."""
+        e = truth.ego
+        lead = truth.traffic.lead(e.position_m, e.speed_mps, truth.ego_length_m,
+                                  truth.ego_width_m)
+        closing = lead.closing_speed_mps
+        if not lead.present or closing <= 0.0 or not math.isfinite(lead.gap_m):
+            return False
+        room = max(lead.gap_m - self.target_gap_m, 0.5)
+        nominal = VehicleCapability.nominal(e.params).max_decel_mps2
+        return closing * closing / (2.0 * room) >= self.probe_onset_fraction * nominal
+
+    def act_with_truth(self, truth: GroundTruth, estimate: BrakeResponseEstimate | None = None
+                       ) -> np.ndarray:
+        """The teacher's action in this state of the world (a brake fraction in [0, 1]);
+        ``estimate`` is the car's own estimate of its brake limit (class docstring)."""
         ego, cfg = truth.ego, self.oracle
         limit = float(ego.params.brake_limit_mps2)
         if ego.speed_mps <= 0.0:
@@ -270,9 +330,14 @@ class ComfortTeacher:
                 truth, 0, cfg.coast_horizon_s, brake=False) >= min(self.target_gap_m,
                                                                    truth.gap_m()):
             self.engaged = False
-        if not self.engaged and ego.speed_mps > 0.0 and self._onset(truth):
+        known = None if estimate is None else estimate.limit_mps2
+        if not self.engaged and ego.speed_mps > 0.0 and self._onset(truth, self.onset_fraction,
+                                                                    known):
             self.engaged = True
         if not self.engaged:
+            if (self.probe_fraction > 0.0 and estimate is not None and not estimate.measured
+                    and ego.speed_mps > 0.0 and self._probe_due(truth)):
+                return np.array([self.probe_fraction], np.float32)
             return decel_to_action(0.0, limit)
         needed = self._needed(truth)
         demand = limit if not math.isfinite(needed) else min(needed + self.headroom_mps2, limit)
@@ -292,6 +357,8 @@ class Student:
     action_space: Any
     frames: Any = None  # controller.learned.FrameStack
     action_feedback: bool = False  # each frame ends with the previous brake share
+    capability_input: bool = False  # the input ends with the brake-capability features
+    confirmed_only: bool = False  # the frames hold confirmed tracks only
     use_sde: bool = False
     obs_mean: np.ndarray = field(default_factory=lambda: np.zeros(0))
     obs_var: np.ndarray = field(default_factory=lambda: np.ones(0))
@@ -324,12 +391,14 @@ def make_student(config: DistillConfig, observation_space: Any, action_space: An
 
     torch.manual_seed(config.seed)
     frames = FrameStack(config.frame_lags)
-    space = frames.space(observation_space, config.action_feedback)
+    space = frames.space(observation_space, config.action_feedback, config.capability_input)
     kwargs = {"net_arch": list(config.net_arch), "log_std_init": -0.5}
     policy = ActorCriticPolicy(space, action_space, lambda _: 0.0, **kwargs)
     n = int(np.prod(space.shape))
     return Student(policy, kwargs, space, action_space, frames=frames,
                    action_feedback=config.action_feedback,
+                   capability_input=config.capability_input,
+                   confirmed_only=config.confirmed_tracks_only,
                    obs_mean=np.zeros(n), obs_var=np.ones(n), clip_obs=config.clip_obs)
 
 
@@ -367,35 +436,53 @@ def fit_student(student: Student, obs: np.ndarray, target: np.ndarray, config: D
 
 def collect_episode(scenario: Any, seed: int, teacher: ComfortTeacher, student: Student | None,
                     beta: float, rng: np.random.Generator, radar: str = "fmcw_dbf",
-                    frame_lags: Sequence[int] = (0,), action_feedback: bool = False
+                    frame_lags: Sequence[int] = (0,), action_feedback: bool = False,
+                    capability_input: bool = False, confirmed_only: bool = False
                     ) -> dict[str, Any]:
     """One episode driven per cycle by the teacher (probability ``beta``) or the student;
     returns the policy inputs (the observation stacked by ``frame_lags``, the
     student's own when there is one; with ``action_feedback`` each frame ends with the
-    brake share applied the cycle before), the teacher's labels and the outcome."""
-    from controller.learned import FrameStack, policy_frame
+    brake share applied the cycle before; with ``capability_input`` the input ends with
+    ``controller.learned.CAPABILITY_FEATURES`` of a ``BrakeResponseEstimate`` fed with the
+    observations and the applied actions, which the teacher also reads; with
+    ``confirmed_only`` the frames hold confirmed tracks only), the teacher's labels and
+    the outcome."""
+    from controller.learned import (
+        FrameStack,
+        capability_features,
+        confirmed_tracks,
+        policy_frame,
+    )
     from controller.oracle import WorldMirror
     from env.brake_env import RadarBrakeEnv
 
     lags = student.frames.lags if student is not None else tuple(frame_lags)
     feedback = student.action_feedback if student is not None else action_feedback
+    with_capability = student.capability_input if student is not None else capability_input
+    confirmed_only = student.confirmed_only if student is not None else confirmed_only
     env = RadarBrakeEnv(scenario=scenario, radar=radar)
     obs, info = env.reset(seed=seed)
     mirror = WorldMirror(scenario, env.dt)
     truth = mirror.reset(info)
     teacher.reset()
     frames = FrameStack(lags)
+    estimate = BrakeResponseEstimate(scenario.capability, env.dt) if with_capability else None
     xs, ys = [], []
     done = False
     applied = 0.0
     while not done:
-        label = teacher.act_with_truth(truth)
-        x = frames.push(policy_frame(obs, applied, feedback))
+        seen = confirmed_tracks(obs) if confirmed_only else obs
+        x = frames.push(policy_frame(seen, applied, feedback))
+        if estimate is not None:
+            x = np.concatenate([x, capability_features(estimate, obs)])
+        label = teacher.act_with_truth(truth, estimate)
         xs.append(x)
         ys.append(float(label[0]))
         use_teacher = student is None or rng.random() < beta
         action = label if use_teacher else student.act(x)
         applied = float(action[0])
+        if estimate is not None:
+            estimate.commanded(applied)
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
         if not done:
@@ -408,7 +495,103 @@ def collect_episode(scenario: Any, seed: int, teacher: ComfortTeacher, student: 
             "final_speed_mps": float(info["truth"]["ego_speed_mps"])}
 
 
+# --------------------------------------------------------------------------- workers
+
+#: A collecting process's teacher, student and config (``_start_collector``).
+_COLLECTOR: dict[str, Any] = {}
+
+
+def make_teacher(config: DistillConfig) -> ComfortTeacher:
+    """The config's teacher."""
+    return ComfortTeacher(config.teacher_target_gap_m, config.teacher_onset_fraction,
+                          config.teacher_headroom_mps2,
+                          probe_fraction=config.teacher_probe_fraction,
+                          probe_onset_fraction=config.teacher_probe_onset_fraction)
+
+
+def _start_collector(config: DistillConfig, student: Student | None = None) -> None:
+    """Set up a process that collects episodes (a pool worker, or this process with its
+    own student)."""
+    import gymnasium as gym
+    import torch
+
+    from env.observation import observation_bounds
+
+    torch.set_num_threads(1)
+    if student is None:
+        low, high = observation_bounds()
+        student = make_student(config, gym.spaces.Box(low, high, dtype=np.float32),
+                               gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32))
+    _COLLECTOR.update(config=config, student=student, teacher=make_teacher(config),
+                      version=None)
+
+
+def _collect_task(task: tuple[Any, ...]) -> dict[str, Any]:
+    """One episode of an iteration: (scenario, env seed, the episode's generator or its
+    seed, beta, student version, student weights or None for the teacher alone)."""
+    scenario, seed, rng, beta, version, weights = task
+    cfg, student = _COLLECTOR["config"], None
+    if weights is not None:
+        student = _COLLECTOR["student"]
+        if _COLLECTOR["version"] != version:
+            student.policy.load_state_dict(weights["policy"])
+            student.obs_mean, student.obs_var = weights["mean"], weights["var"]
+            _COLLECTOR["version"] = version
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    return collect_episode(scenario, seed, _COLLECTOR["teacher"], student, beta,
+                           rng, cfg.radar, cfg.frame_lags,
+                           cfg.action_feedback, cfg.capability_input,
+                           cfg.confirmed_tracks_only)
+
+
+def _student_weights(student: Student) -> dict[str, Any]:
+    return {"policy": {k: v.detach().clone() for k, v in student.policy.state_dict().items()},
+            "mean": student.obs_mean.copy(), "var": student.obs_var.copy()}
+
+
 # --------------------------------------------------------------------------- the run
+
+
+def _episodes(config: DistillConfig, rng: np.random.Generator, beta: float, iteration: int,
+              weights: dict[str, Any] | None, pool: Any) -> Any:
+    """An iteration's episodes, in order. With ``episode_seeds`` every episode draws its
+    scenario, env seed and generator from ``rng`` up front (so the pool may run them in
+    any order); without, one after the other, each episode's student/teacher draws
+    continuing ``rng`` (the stream of the runs before ``episode_seeds`` existed)."""
+    from env.scenarios import random_scenario
+
+    def draw() -> tuple[Any, int]:
+        sc = random_scenario(rng, config.train_families, config.fault_presets,
+                             config.fault_prob)
+        return sc, int(rng.integers(2**31))
+
+    if not config.episode_seeds:
+        for _ in range(config.episodes_per_iteration):
+            sc, seed = draw()
+            yield _collect_task((sc, seed, rng, beta, iteration, weights))
+        return
+    tasks = [(*draw(), int(rng.integers(2**63)), beta, iteration, weights)
+             for _ in range(config.episodes_per_iteration)]
+    yield from (pool.imap(_collect_task, tasks, chunksize=1) if pool is not None
+                else map(_collect_task, tasks))
+
+
+def _collector_pool(config: DistillConfig, student: Student) -> Any:
+    """A spawn pool of ``collect_workers`` processes, or None (collect in this process,
+    with ``student`` itself). Every episode brings its own seeds and the student's
+    weights, so the episodes, and the run, are the same for any number of workers."""
+    import multiprocessing as mp
+    import os
+
+    from train.benchmark import _ONE_THREAD, spawn_safe_main
+
+    if config.collect_workers == 1 or not spawn_safe_main():
+        _start_collector(config, student)
+        return None
+    os.environ.update(_ONE_THREAD)
+    return mp.get_context("spawn").Pool(config.collect_workers, initializer=_start_collector,
+                                         initargs=(config,))
 
 
 def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = True,
@@ -420,9 +603,13 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
-    from controller.learned import ACTION_FEEDBACK_KEY, FRAME_LAGS_KEY
+    from controller.learned import (
+        ACTION_FEEDBACK_KEY,
+        CAPABILITY_INPUT_KEY,
+        CONFIRMED_ONLY_KEY,
+        FRAME_LAGS_KEY,
+    )
     from env.observation import observation_bounds
-    from env.scenarios import random_scenario
     from train.policy_export import save_policy_dir
     from train.train import git_revision, versions
 
@@ -435,8 +622,6 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     obs_space = gym.spaces.Box(low, high, dtype=np.float32)
     act_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
     student = make_student(config, obs_space, act_space)
-    teacher = ComfortTeacher(config.teacher_target_gap_m, config.teacher_onset_fraction,
-                             config.teacher_headroom_mps2)
     writer = SummaryWriter(str(out / "tb"))
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
@@ -444,16 +629,13 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     episode = 0
     bar = tqdm(total=config.iterations * config.episodes_per_iteration, unit="episode",
                disable=not progress_bar)
+    pool = _collector_pool(config, student)
     try:
         for it in range(config.iterations):
             beta = config.beta(it)
             collisions, steps = 0, 0
-            for _ in range(config.episodes_per_iteration):
-                sc = random_scenario(rng, config.train_families, config.fault_presets,
-                                     config.fault_prob)
-                ep = collect_episode(sc, int(rng.integers(2**31)), teacher,
-                                     None if it == 0 else student, beta, rng, config.radar,
-                                     config.frame_lags, config.action_feedback)
+            weights = None if it == 0 else _student_weights(student)
+            for ep in _episodes(config, rng, beta, it, weights, pool):
                 xs.append(ep["obs"])
                 ys.append(ep["label"])
                 collisions += ep["collision"]
@@ -471,6 +653,8 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
             writer.add_scalar("dagger/samples", row["samples"], episode)
             bar.set_postfix(it=it, loss=f"{loss:.3f}", coll=row["collision_rate"])
     finally:
+        if pool is not None:
+            pool.terminate()
         bar.close()
         writer.close()
     stats = {
@@ -495,6 +679,8 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
         "held_out_families": list(config.held_out_families),
         FRAME_LAGS_KEY: list(config.frame_lags),
         ACTION_FEEDBACK_KEY: config.action_feedback,
+        CAPABILITY_INPUT_KEY: config.capability_input,
+        CONFIRMED_ONLY_KEY: config.confirmed_tracks_only,
         "config": json.loads(json.dumps(dataclasses.asdict(config))),
         "history": history,
         "wall_time_s": round(time.perf_counter() - start, 1),
