@@ -245,6 +245,15 @@ class FrameStack:
         return spaces.Box(low, high, dtype=np.float32)
 
 
+def _metadata_flag(meta: dict, key: str, path: Path) -> bool:
+    """A true/false key of a policy's metadata (absent: False); anything else is refused."""
+    value = meta.get(key, False)
+    if not isinstance(value, bool):
+        raise policy_io.PolicyFormatError(
+            f"{path / policy_io.METADATA_FILE}: {key} must be true or false, got {value!r}")
+    return value
+
+
 class LearnedController(Controller):
     """Acts with a trained SB3 policy on manually normalised observations."""
 
@@ -378,21 +387,10 @@ class LearnedController(Controller):
             raise policy_io.PolicyFormatError(
                 f"{path / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
                 f"counts, got {lags!r}")
-        feedback = meta.get(ACTION_FEEDBACK_KEY, False)
-        if not isinstance(feedback, bool):
-            raise policy_io.PolicyFormatError(
-                f"{path / policy_io.METADATA_FILE}: {ACTION_FEEDBACK_KEY} must be true or "
-                f"false, got {feedback!r}")
-        capability_input = meta.get(CAPABILITY_INPUT_KEY, False)
-        if not isinstance(capability_input, bool):
-            raise policy_io.PolicyFormatError(
-                f"{path / policy_io.METADATA_FILE}: {CAPABILITY_INPUT_KEY} must be true or "
-                f"false, got {capability_input!r}")
-        confirmed_only = meta.get(CONFIRMED_ONLY_KEY, False)
-        if not isinstance(confirmed_only, bool):
-            raise policy_io.PolicyFormatError(
-                f"{path / policy_io.METADATA_FILE}: {CONFIRMED_ONLY_KEY} must be true or "
-                f"false, got {confirmed_only!r}")
+        feedback, capability_input, confirmed_only = (
+            _metadata_flag(meta, key, path)
+            for key in (ACTION_FEEDBACK_KEY, CAPABILITY_INPUT_KEY, CONFIRMED_ONLY_KEY)
+        )
         out = cls(
             policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used,
             frame_lags=lags, action_feedback=feedback, capability_input=capability_input,

@@ -362,16 +362,27 @@ def corrupted_samples(signal: np.ndarray, config: MitigationConfig) -> np.ndarra
                            config.method == "interpolate")
         hit = hit.reshape(signal.shape[:-2] + (n,))
     else:
-        power = signal.real**2 + signal.imag**2
-        hit = np.any(_above_median(power, config.threshold), axis=-2)
-        if config.method == "interpolate":
-            hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
-    g = config.guard_samples
-    if g and hit.any():
-        padded = np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(g, g)])
-        n = hit.shape[-1]
-        hit = np.logical_or.reduce([padded[..., i:i + n] for i in range(2 * g + 1)])
+        hit = burst_flags_numpy(signal, config)
+    return with_guard(hit, config.guard_samples)
+
+
+def burst_flags_numpy(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
+    """The detector's flags before the guard, in numpy: every row's median taken (the
+    form ``_burst_flags`` reproduces exactly)."""
+    power = signal.real**2 + signal.imag**2
+    hit = np.any(_above_median(power, config.threshold), axis=-2)
+    if config.method == "interpolate":
+        hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
     return hit
+
+
+def with_guard(hit: np.ndarray, guard: int) -> np.ndarray:
+    """``hit`` (..., N) widened by ``guard`` samples on each side."""
+    if not guard or not hit.any():
+        return hit
+    padded = np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(guard, guard)])
+    n = hit.shape[-1]
+    return np.logical_or.reduce([padded[..., i:i + n] for i in range(2 * guard + 1)])
 
 
 def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, np.ndarray]:

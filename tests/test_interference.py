@@ -7,27 +7,17 @@ import numpy as np
 import pytest
 
 from radar.interference import (
-    DETECTOR_DIFFERENCE_ORDER,
     MitigationConfig,
-    _above_median,
-    _differences_hit,
+    burst_flags_numpy,
     corrupted_samples,
     mitigate,
+    with_guard,
 )
 
 
 def _reference_flags(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
     """The detector in numpy: every row's median taken, no pre-test."""
-    power = signal.real**2 + signal.imag**2
-    hit = np.any(_above_median(power, config.threshold), axis=-2)
-    if config.method == "interpolate":
-        hit |= _differences_hit(signal, config.threshold, DETECTOR_DIFFERENCE_ORDER)
-    g = config.guard_samples
-    if g and hit.any():
-        padded = np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(g, g)])
-        n = hit.shape[-1]
-        hit = np.logical_or.reduce([padded[..., i:i + n] for i in range(2 * g + 1)])
-    return hit
+    return with_guard(burst_flags_numpy(signal, config), config.guard_samples)
 
 
 def _rows(rng, k, n, rows=20):
