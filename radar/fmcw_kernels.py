@@ -663,19 +663,41 @@ def split_echoes(x: np.ndarray, group: np.ndarray, fi: np.ndarray, nu: np.ndarra
     return e_group[:m], e_nu[:m], e_u[:m], e_snr[:m], e_width[:m], e_split[:m]
 
 
+#: Relative slack of the pair search's bounds (the approximate kernel sums differ from
+#: the exact ones by ~1e-13 relative; pairs within this of the best are evaluated exactly).
+_PAIR_SLACK = 1e-7
+#: Bound on the rounding difference of g between pairs of one separation.
+_G_SLACK = 1e-9
+
+
+@njit(cache=True)
+def _tone_column(xs: np.ndarray, time: np.ndarray, nu: float, e: np.ndarray,
+                 z: np.ndarray) -> float:
+    """z = xs exp(-j 2 pi nu t) (K,) and the return value |z|^2; ``e`` complex64
+    scratch of len(time)."""
+    _tone(nu, time, e)
+    zg = np.dot(xs, e)
+    acc = 0.0
+    for c in range(zg.size):
+        z[c] = zg[c]
+        acc += zg[c].real * zg[c].real + zg[c].imag * zg[c].imag
+    return acc
+
+
+@njit(cache=True)
+def _dirichlet(d: float, n: int) -> float:
+    """sum_t exp(j 2 pi d t) over n centred sample times (real): sin(pi d n) / sin(pi d)."""
+    s = np.sin(np.pi * d)
+    return float(n) if abs(s) < 1e-12 else np.sin(np.pi * d * n) / s
+
+
 @njit(cache=True)
 def _tone_columns(xs: np.ndarray, time: np.ndarray, nus: np.ndarray, e: np.ndarray,
                   z: np.ndarray, p: np.ndarray) -> None:
     """z[g] = xs exp(-j 2 pi nus[g] t) (each channel's rectangular DTFT at the beat,
     (G, K)) and p[g] = |z[g]|^2; ``e`` complex64 scratch of len(time)."""
     for g in range(nus.size):
-        _tone(nus[g], time, e)
-        zg = np.dot(xs, e)
-        acc = 0.0
-        for c in range(zg.size):
-            z[g, c] = zg[c]
-            acc += zg[c].real * zg[c].real + zg[c].imag * zg[c].imag
-        p[g] = acc
+        p[g] = _tone_column(xs, time, nus[g], e, z[g])
 
 
 @njit(cache=True)
@@ -686,8 +708,7 @@ def _two_tone_power(z1: np.ndarray, z2: np.ndarray, p1: float, p2: float, d: flo
     Dirichlet kernel sum_t exp(j 2 pi d t) over the centred times (real); -1 when
     the two signatures carry more than ``max_cancellation`` times that power (two
     large tones that mostly cancel: a fit of noise and leakage, not two echoes)."""
-    s = np.sin(np.pi * d)
-    g = float(n) if abs(s) < 1e-12 else np.sin(np.pi * d * n) / s
+    g = _dirichlet(d, n)
     cross = 0.0
     for c in range(z1.size):
         cross += (z1[c].conjugate() * z2[c]).real
@@ -696,6 +717,64 @@ def _two_tone_power(z1: np.ndarray, z2: np.ndarray, p1: float, p2: float, d: flo
     # N (|s1|^2 + |s2|^2), s1 = (N z1 - g z2) / den, s2 = (N z2 - g z1) / den.
     carried = n * ((n * n + g * g) * (p1 + p2) - 4.0 * n * g * cross) / (den * den)
     return power if carried <= max_cancellation * max(power, 1e-300) else -1.0
+
+
+@njit(cache=True)
+def _grid_pair(z: np.ndarray, p: np.ndarray, nus: np.ndarray, grid_bins: np.ndarray,
+               min_sep_bins: float, n: int, max_cancellation: float) -> tuple[int, int, float]:
+    """The best pair (i, j, power) of the exhaustive scan over the grid's pairs
+    (``_two_tone_power`` of every pair i < j at least ``min_sep_bins`` apart, the
+    first of equal maxima; (-1, -1, -1.0) if none), the same bits with far fewer
+    exact evaluations. On a uniform grid a pair's Dirichlet kernel g depends on its
+    separation j - i alone, up to rounding (|error| < 1e-10, bounded by
+    ``_G_SLACK``): one g per separation gives a bound of each pair's power without
+    its cross term, then an estimate with it, and only a pair these leave able to
+    beat the best so far is evaluated exactly (and compared as the scan does)."""
+    ng = nus.size
+    k = z.shape[1]
+    uniform = ng > 2
+    h = (grid_bins[ng - 1] - grid_bins[0]) / max(ng - 1, 1)
+    for g in range(ng):
+        if abs(grid_bins[g] - (grid_bins[0] + g * h)) > 1e-12:
+            uniform = False
+    gk = np.empty(ng)
+    for s in range(1, ng):
+        gk[s] = _dirichlet(nus[s] - nus[0], n)
+    sq = np.sqrt(p[:ng])
+    zr = np.empty((ng, k))
+    zi = np.empty((ng, k))
+    for g in range(ng):
+        for c in range(k):
+            zr[g, c] = z[g, c].real
+            zi[g, c] = z[g, c].imag
+    nn = float(n) * n
+    best = -1.0
+    bi = bj = -1
+    for i in range(ng):
+        for j in range(i + 1, ng):
+            if (grid_bins[j] - grid_bins[i]) < min_sep_bins:
+                continue
+            if uniform and best > 0.0:
+                g_hi = abs(gk[j - i]) + _G_SLACK
+                den_lo = nn - g_hi * g_hi
+                if den_lo > 0.01 * nn:
+                    s_tot = p[i] + p[j]
+                    # |cross| <= |z_i| |z_j|: the power's bound without the cross term.
+                    bound = (n * s_tot + 2.0 * g_hi * sq[i] * sq[j]) / den_lo
+                    if bound * (1.0 + _PAIR_SLACK) <= best:
+                        continue
+                    cross = 0.0
+                    for c in range(k):
+                        cross += zr[i, c] * zr[j, c] + zi[i, c] * zi[j, c]
+                    g0 = gk[j - i]
+                    den0 = nn - g0 * g0
+                    scale = (n * s_tot + 2.0 * abs(g0 * cross)) / den0
+                    if (n * s_tot - 2.0 * g0 * cross) / den0 + _PAIR_SLACK * scale <= best:
+                        continue
+            jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n, max_cancellation)
+            if jj > best:
+                best, bi, bj = jj, i, j
+    return bi, bj, best
 
 
 @njit(cache=True)
@@ -715,6 +794,10 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
     third of the previous step. Returns nu1 < nu2, the power both explain,
     the best single tone's (|z|^2 / N), and the least-squares signatures
     s1, s2 (K,) per sample.
+
+    The grid's pairs are scanned by ``_grid_pair`` (the exhaustive scan's result,
+    bit for bit, from a few exact evaluations), and a zoom's centre tones, which
+    are the best pair's, reuse its columns.
     """
     k, n = xs.shape
     ng = grid_bins.size
@@ -726,28 +809,40 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
     e = np.empty(n, np.complex64)
     for g in range(ng):
         nus[g] = nu0 + grid_bins[g] / n
-    _tone_columns(xs, time, nus[:ng], e, z, p)
+        p[g] = _tone_column(xs, time, nus[g], e, z[g])
     single = 0.0
     for g in range(ng):
         single = max(single, p[g] / n)
-    best = -1.0
-    n1 = n2 = nu0
-    for i in range(ng):
-        for j in range(i + 1, ng):
-            if (grid_bins[j] - grid_bins[i]) < min_sep_bins:
-                continue
-            jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n,
-                                 max_cancellation)
-            if jj > best:
-                best, n1, n2 = jj, nus[i], nus[j]
+    bi, bj, best = _grid_pair(z[:ng], p[:ng], nus[:ng], grid_bins, min_sep_bins, n,
+                              max_cancellation)
+    # The columns of the best pair so far (reused: the zooms' centre tones are the pair).
+    zc = np.empty((2, k), np.complex128)
+    pc = np.empty(2)
+    if bi >= 0:
+        n1, n2 = nus[bi], nus[bj]
+        zc[0], zc[1] = z[bi], z[bj]
+        pc[0], pc[1] = p[bi], p[bj]
+    else:
+        n1 = n2 = nu0
+        pc[0] = _tone_column(xs, time, n1, e, zc[0])
+        pc[1] = _tone_column(xs, time, n2, e, zc[1])
     step = (grid_bins[1] - grid_bins[0]) / n if ng > 1 else 0.0
+    centre = (zp - 1) // 2
     for _ in range(zooms):
         b1, b2 = n1, n2
         for t in range(zp):
             d = (t - (zp - 1) / 2.0) * (2.0 * step / (zp - 1))
             nus[t] = n1 + d
             nus[zp + t] = n2 + d
-        _tone_columns(xs, time, nus[:2 * zp], e, z, p)
+        for t in range(2 * zp):
+            if t == centre or t == zp + centre:
+                h = 0 if t == centre else 1
+                if nus[t] == (n1 if h == 0 else n2):
+                    z[t] = zc[h]
+                    p[t] = pc[h]
+                    continue
+            p[t] = _tone_column(xs, time, nus[t], e, z[t])
+        ci, cj = -1, -1
         for i in range(zp):
             for j in range(zp, 2 * zp):
                 if (nus[j] - nus[i]) * n < min_sep_bins:
@@ -756,17 +851,18 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
                                      max_cancellation)
                 if jj > best:
                     best, b1, b2 = jj, nus[i], nus[j]
+                    ci, cj = i, j
+        if ci >= 0:
+            zc[0], zc[1] = z[ci], z[cj]
+            pc[0], pc[1] = p[ci], p[cj]
         n1, n2 = b1, b2
         step /= 3.0
-    nus[0], nus[1] = n1, n2
-    _tone_columns(xs, time, nus[:2], e, z, p)
     d = n2 - n1
-    s = np.sin(np.pi * d)
-    g = float(n) if abs(s) < 1e-12 else np.sin(np.pi * d * n) / s
+    g = _dirichlet(d, n)
     den = max(n * n - g * g, 1e-9 * n * n)
     s1 = np.empty(k, np.complex128)
     s2 = np.empty(k, np.complex128)
     for c in range(k):
-        s1[c] = (n * z[0, c] - g * z[1, c]) / den
-        s2[c] = (n * z[1, c] - g * z[0, c]) / den
+        s1[c] = (n * zc[0, c] - g * zc[1, c]) / den
+        s2[c] = (n * zc[1, c] - g * zc[0, c]) / den
     return n1, n2, best, single, s1, s2
