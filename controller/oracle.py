@@ -108,10 +108,12 @@ def rollout_gap(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
     tr = truth.traffic.clone()
     length, width = truth.ego_length_m, truth.ego_width_m
     closest = math.inf
-    for k in range(int(math.ceil(horizon_s / car.dt))):
-        tr.step(car.dt, car.position_m, car.speed_mps)
-        car.step(demand_mps2 if k >= wait_steps else 0.0)
-        gap = float(tr.lead(car.position_m, car.speed_mps, length, width).gap_m)
+    dt = car.dt
+    traffic_step, car_step, lead_gap = tr.step, car.step, tr.lead_gap
+    for k in range(int(math.ceil(horizon_s / dt))):
+        traffic_step(dt, car.position_m, car.speed_mps)
+        car_step(demand_mps2 if k >= wait_steps else 0.0)
+        gap = float(lead_gap(car.position_m, length, width))
         if gap < closest:
             closest = gap
             if closest <= 0.0:

@@ -601,9 +601,9 @@ class Traffic:
                                 if self.overlaps_laterally(i, ego_width_m)])
         return self._in_lane[ego_width_m]
 
-    def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
-             ego_width_m: float) -> LeadTruth:
-        """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
+    def _nearest_ahead(self, ego_front_x: float, ego_length_m: float,
+                       ego_width_m: float) -> tuple[int, float]:
+        """(index, gap) of the nearest agent ahead overlapping the ego's width; (-1, inf)."""
         rear = ego_front_x - ego_length_m
         best, gap = -1, math.inf
         x, length = self.x, self.length
@@ -611,6 +611,16 @@ class Traffic:
             g = x[i] - ego_front_x
             if g < gap and x[i] + length[i] > rear and self.overlaps_laterally(i, ego_width_m):
                 best, gap = i, g
+        return best, gap
+
+    def lead_gap(self, ego_front_x: float, ego_length_m: float, ego_width_m: float) -> float:
+        """``lead(...).gap_m`` alone (inf without a lead): what a rollout needs per step."""
+        return self._nearest_ahead(ego_front_x, ego_length_m, ego_width_m)[1]
+
+    def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
+             ego_width_m: float) -> LeadTruth:
+        """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
+        best, gap = self._nearest_ahead(ego_front_x, ego_length_m, ego_width_m)
         if best < 0:
             return LeadTruth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
         closing = ego_speed_mps - self.vx[best]

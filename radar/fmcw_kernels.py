@@ -35,6 +35,28 @@ def _tone(nu: float, pos: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _tones(nus: np.ndarray, pos: np.ndarray, out: np.ndarray) -> None:
+    """out[g] = ``_tone(nus[g], pos)`` for every g, the same numbers: the recurrences
+    of all tones run side by side (independent products in flight, not one chain)."""
+    ng = nus.size
+    cur = np.empty(ng, np.complex128)
+    rot = np.empty(ng, np.complex128)
+    for g in range(ng):
+        ph = -_TWO_PI * nus[g] * pos[0]
+        cur[g] = complex(np.cos(ph), np.sin(ph))
+        if pos.size > 1:
+            dph = -_TWO_PI * nus[g] * (pos[1] - pos[0])
+            rot[g] = complex(np.cos(dph), np.sin(dph))
+        else:
+            rot[g] = 1.0 + 0j
+    for i in range(pos.size):
+        for g in range(ng):
+            c = cur[g]
+            out[g, i] = c
+            cur[g] = c * rot[g]
+
+
+@njit(cache=True)
 def newton_tone(z: np.ndarray, pos: np.ndarray, nu: float, max_step: float, steps: int,
                 ph: np.ndarray) -> float:
     """Maximise |sum_l z_l exp(-j 2 pi nu pos_l)|^2 over nu by Newton's method.
@@ -676,6 +698,12 @@ def _tone_column(xs: np.ndarray, time: np.ndarray, nu: float, e: np.ndarray,
     """z = xs exp(-j 2 pi nu t) (K,) and the return value |z|^2; ``e`` complex64
     scratch of len(time)."""
     _tone(nu, time, e)
+    return _column(xs, e, z)
+
+
+@njit(cache=True)
+def _column(xs: np.ndarray, e: np.ndarray, z: np.ndarray) -> float:
+    """z = xs e (K,) for a tone ``e`` (complex64, len N) and the return value |z|^2."""
     zg = np.dot(xs, e)
     acc = 0.0
     for c in range(zg.size):
@@ -778,6 +806,53 @@ def _grid_pair(z: np.ndarray, p: np.ndarray, nus: np.ndarray, grid_bins: np.ndar
 
 
 @njit(cache=True)
+def _zoom(xs: np.ndarray, time: np.ndarray, n1: float, n2: float, step: float, best: float,
+          min_sep_bins: float, max_cancellation: float, zc: np.ndarray, pc: np.ndarray,
+          nus: np.ndarray, z: np.ndarray, p: np.ndarray, tones: np.ndarray):
+    """One zoom stage of ``two_tone_fit``: 7 x 7 candidates within +-``step`` of the
+    pair (n1, n2); returns (best, n1, n2). ``zc``, ``pc`` hold the pair's columns
+    (the candidates' centres, reused) and are updated to the new pair's; ``nus``,
+    ``z``, ``p``, ``tones`` are scratch of at least 14 rows."""
+    zp = 7
+    n = xs.shape[1]
+    centre = (zp - 1) // 2
+    todo = np.empty(2 * zp, np.int64)
+    todo_nu = np.empty(2 * zp)
+    b1, b2 = n1, n2
+    for t in range(zp):
+        d = (t - (zp - 1) / 2.0) * (2.0 * step / (zp - 1))
+        nus[t] = n1 + d
+        nus[zp + t] = n2 + d
+    m = 0
+    for t in range(2 * zp):
+        if t == centre or t == zp + centre:
+            h = 0 if t == centre else 1
+            if nus[t] == (n1 if h == 0 else n2):
+                z[t] = zc[h]
+                p[t] = pc[h]
+                continue
+        todo[m] = t
+        todo_nu[m] = nus[t]
+        m += 1
+    _tones(todo_nu[:m], time, tones)
+    for c in range(m):
+        p[todo[c]] = _column(xs, tones[c], z[todo[c]])
+    ci, cj = -1, -1
+    for i in range(zp):
+        for j in range(zp, 2 * zp):
+            if (nus[j] - nus[i]) * n < min_sep_bins:
+                continue
+            jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n, max_cancellation)
+            if jj > best:
+                best, b1, b2 = jj, nus[i], nus[j]
+                ci, cj = i, j
+    if ci >= 0:
+        zc[0], zc[1] = z[ci], z[cj]
+        pc[0], pc[1] = p[ci], p[cj]
+    return best, b1, b2
+
+
+@njit(cache=True)
 def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.ndarray,
                  min_sep_bins: float, zooms: int, max_cancellation: float):
     """Two beats with free spatial signatures (K-vectors) that explain the most of xs (K, N).
@@ -807,9 +882,12 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
     z = np.empty((width, k), np.complex128)
     p = np.empty(width)
     e = np.empty(n, np.complex64)
+    tones = np.empty((width, n), np.complex64)
     for g in range(ng):
         nus[g] = nu0 + grid_bins[g] / n
-        p[g] = _tone_column(xs, time, nus[g], e, z[g])
+    _tones(nus[:ng], time, tones)
+    for g in range(ng):
+        p[g] = _column(xs, tones[g], z[g])
     single = 0.0
     for g in range(ng):
         single = max(single, p[g] / n)
@@ -827,35 +905,9 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
         pc[0] = _tone_column(xs, time, n1, e, zc[0])
         pc[1] = _tone_column(xs, time, n2, e, zc[1])
     step = (grid_bins[1] - grid_bins[0]) / n if ng > 1 else 0.0
-    centre = (zp - 1) // 2
     for _ in range(zooms):
-        b1, b2 = n1, n2
-        for t in range(zp):
-            d = (t - (zp - 1) / 2.0) * (2.0 * step / (zp - 1))
-            nus[t] = n1 + d
-            nus[zp + t] = n2 + d
-        for t in range(2 * zp):
-            if t == centre or t == zp + centre:
-                h = 0 if t == centre else 1
-                if nus[t] == (n1 if h == 0 else n2):
-                    z[t] = zc[h]
-                    p[t] = pc[h]
-                    continue
-            p[t] = _tone_column(xs, time, nus[t], e, z[t])
-        ci, cj = -1, -1
-        for i in range(zp):
-            for j in range(zp, 2 * zp):
-                if (nus[j] - nus[i]) * n < min_sep_bins:
-                    continue
-                jj = _two_tone_power(z[i], z[j], p[i], p[j], nus[j] - nus[i], n,
-                                     max_cancellation)
-                if jj > best:
-                    best, b1, b2 = jj, nus[i], nus[j]
-                    ci, cj = i, j
-        if ci >= 0:
-            zc[0], zc[1] = z[ci], z[cj]
-            pc[0], pc[1] = p[ci], p[cj]
-        n1, n2 = b1, b2
+        best, n1, n2 = _zoom(xs, time, n1, n2, step, best, min_sep_bins, max_cancellation,
+                             zc, pc, nus, z, p, tones)
         step /= 3.0
     d = n2 - n1
     g = _dirichlet(d, n)

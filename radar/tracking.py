@@ -44,8 +44,10 @@ detection alone would lock a track onto one half of the car: near the ego, a
 Compiled. The tracks live in fixed-capacity arrays, and each stage - the
 EKF's predict and linearisation over all tracks (radar/ekf.py), the gates,
 the extent cap, the join of extra detections, the correction, management,
-births and merging - is a numba function over all of them; only the
-assignment of ambiguous gates is scipy's ``linear_sum_assignment``.
+births and merging - is a numba function over all of them. One compiled call
+(``_update``) runs a whole cycle; only where the gates are ambiguous does it
+stop after gating, for scipy's ``linear_sum_assignment``, and a second call
+(``_finish``) completes the cycle.
 filterpy supplies the process-noise model and is the reference the tests
 check the filter against.
 """
@@ -869,6 +871,105 @@ def _merge_and_snapshot(
     return n, _kinematics(n, x, min_rate), counts, flags, p[:n].copy()
 
 
+# The fused update's parameters: one float and one int vector instead of a dozen
+# scalars (each argument of a compiled call costs its dispatch).
+_P_DT, _P_EXT2, _P_GATE2, _P_GATE3, _P_MAX_LAT, _P_LAT_VAR = 0, 1, 2, 3, 4, 5
+_P_NIS_SMOOTHING, _P_NIS_THRESHOLD, _P_MERGE_LAT, _P_MERGE_RANGE = 6, 7, 8, 9
+_P_MERGE_RATE, _P_MIN_RATE = 10, 11
+_I_CONFIRM_M, _I_CONFIRM_N, _I_MAX_MISS, _I_MAX_TRACKS = 0, 1, 2, 3
+#: ``_update``'s status: done, bad range or rate, bad azimuth, assignment needed.
+_DONE, _BAD_RANGE, _BAD_AZIMUTH, _AMBIGUOUS = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _with_room(n: int, births: np.ndarray, snr: np.ndarray, max_tracks: int) -> np.ndarray:
+    """The births (detection indices, ascending) there is room for: all, or the
+    strongest ``max_tracks - n`` (by SNR, ties in index order), ascending."""
+    room = max_tracks - n
+    if room <= 0:
+        return births[:0]
+    if births.size <= room:
+        return births
+    strongest = np.argsort(-snr[births], kind="mergesort")[:room]
+    return np.sort(births[strongest])
+
+
+@njit(cache=True)
+def _finish(
+    n: int, assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
+    det_has: np.ndarray, snr: np.ndarray, cycle: int, next_id: int, par: np.ndarray,
+    ipar: np.ndarray, dq: np.ndarray, r_model: np.ndarray,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> tuple:
+    """After the assignment: join, correct, manage, birth (the strongest first when
+    the table is short of room), merge, snapshot. Returns (n, next_id, kinematics,
+    counts, flags, covariance) (``_merge_and_snapshot``)."""
+    if n:
+        births, n = _correct_and_manage(
+            n, assigned, gated, d2, z, det_has, cycle, ipar[_I_CONFIRM_M],
+            ipar[_I_CONFIRM_N], ipar[_I_MAX_MISS], dq, r_model, par[_P_EXT2],
+            par[_P_LAT_VAR], par[_P_NIS_SMOOTHING], par[_P_NIS_THRESHOLD],
+            x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman)
+    else:
+        births = np.arange(z.shape[0])
+    births = _with_room(n, births, snr, ipar[_I_MAX_TRACKS])
+    if births.size:
+        n = _birth(n, births, z, det_has, next_id, cycle, ipar[_I_CONFIRM_M] <= 1, r_model,
+                   par[_P_EXT2], par[_P_LAT_VAR], x, p, lat, nis, ids, born, hits, misses,
+                   confirmed, has_az)
+        next_id += births.size
+    n, kin, counts, flags, cov = _merge_and_snapshot(
+        n, par[_P_MERGE_LAT], par[_P_MERGE_RANGE], par[_P_MERGE_RATE], par[_P_MIN_RATE],
+        cycle, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
+    return n, next_id, kin, counts, flags, cov
+
+
+@njit(cache=True)
+def _update(
+    rng: np.ndarray, rate: np.ndarray, az: np.ndarray, snr: np.ndarray, n: int, cycle: int,
+    next_id: int, par: np.ndarray, ipar: np.ndarray, q: np.ndarray, dq: np.ndarray,
+    r_model: np.ndarray,
+    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
+    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
+    has_az: np.ndarray,
+    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+) -> tuple:
+    """One tracker cycle in one compiled call: check the detections, predict and gate
+    every track and, unless the gates are ambiguous, the rest (``_finish``).
+
+    Returns (status, n, next_id, kinematics, counts, flags, covariance, d2, cost,
+    gated, assigned, z, det_has): status ``_DONE`` with the snapshot;
+    ``_BAD_RANGE`` / ``_BAD_AZIMUTH`` with nothing changed; ``_AMBIGUOUS`` with
+    the tracks predicted and the gates, for the caller to assign and ``_finish``.
+    """
+    z, det_has, err = _check_measurements(rng, rate, az)
+    m = z.shape[0]
+    d2 = np.empty((n, m))
+    cost = d2
+    gated = np.zeros((n, m), np.bool_)
+    assigned = np.full(n, -1)
+    kin = np.empty((8, 0))
+    counts = np.empty((4, 0), np.int64)
+    flags = np.empty((2, 0), np.bool_)
+    cov = np.empty((0, 4, 4))
+    if err:
+        return err, n, next_id, kin, counts, flags, cov, d2, cost, gated, assigned, z, det_has
+    if n:
+        d2, cost, gated, assigned, ambiguous = _predict_and_gate(
+            n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_GATE2],
+            par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses, has_az, h, jac, pht, s, dman)
+        if ambiguous:
+            return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, d2, cost, gated,
+                    assigned, z, det_has)
+    n, next_id, kin, counts, flags, cov = _finish(
+        n, assigned, gated, d2, z, det_has, snr, cycle, next_id, par, ipar, dq, r_model,
+        x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman)
+    return _DONE, n, next_id, kin, counts, flags, cov, d2, cost, gated, assigned, z, det_has
+
+
 # ------------------------------------------------------------------ the tracker
 
 
@@ -878,8 +979,9 @@ class KalmanTracker:
     ``dt`` is the radar cycle time (s). The tracks live in fixed-capacity
     arrays (``max_tracks`` rows); every stage - predict and linearise, gate,
     the extent cap, join, correct, manage, birth, merge - is a compiled
-    function over all tracks; only the assignment of ambiguous gates is
-    scipy's ``linear_sum_assignment``. Each update returns a fresh ``Tracks``.
+    function over all tracks, and one compiled call runs them all (two where
+    ambiguous gates need scipy's ``linear_sum_assignment`` between them).
+    Each update returns a fresh ``Tracks``.
 
     Examples
     --------
@@ -905,6 +1007,13 @@ class KalmanTracker:
         self._lat_var = cfg.init_lateral_speed_sigma_mps**2
         self._gate2 = cfg.gate_threshold(2)
         self._gate3 = cfg.gate_threshold(3)
+        self._par = np.array([
+            self.dt, self._ext2, self._gate2, self._gate3, cfg.max_lateral_innovation_m,
+            self._lat_var, cfg.maneuver_nis_smoothing, cfg.maneuver_nis_threshold,
+            cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
+            cfg.dtheta_dr_min_range_rate_mps], np.float64)
+        self._ipar = np.array(
+            [cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses, cfg.max_tracks], np.int64)
         self._tab = _TrackTable.with_capacity(cfg.max_tracks)
         self._cache = EkfCache.with_capacity(cfg.max_tracks)
         self.reset()
@@ -944,23 +1053,35 @@ class KalmanTracker:
             raise ValueError(
                 f"KalmanTracker.update needs a radar.Detections, got {type(dets).__name__}"
             )
-        tab, cfg = self._tab, self.config
+        tab = self._tab
         if tab.n == 0 and dets.range_m.shape[0] == 0:  # nothing to track: only the clock
             self._cycle += 1
             self._tracks = _EMPTY_TRACKS
             return _EMPTY_TRACKS
-        z, det_has = self._measurements(dets)
-        self._cycle += 1
-        if tab.n:
-            births = self._predict_associate_correct(z, det_has)
-        else:
-            births = np.arange(z.shape[0])
-        if births.size:
-            self._birth(births, z, det_has, dets.snr_db)
-        n, kin, counts, flags, cov = _merge_and_snapshot(
-            tab.n, cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
-            cfg.dtheta_dr_min_range_rate_mps, self._cycle, *self._columns())
-        tab.n = n
+        cycle = self._cycle + 1
+        cols, cache = self._columns(), self._cache
+        out = _update(dets.range_m, dets.range_rate_mps, dets.azimuth_rad, dets.snr_db, tab.n,
+                      cycle, self._next_id, self._par, self._ipar, self._q, self._dq, self._r,
+                      *cols, cache.h, cache.jac, cache.pht, cache.s, cache.dman)
+        status, n, next_id, kin, counts, flags, cov = out[:7]
+        if status == _BAD_RANGE:
+            raise ValueError(
+                "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
+                f"range_m={dets.range_m!r}, range_rate_mps={dets.range_rate_mps!r}"
+            )
+        if status == _BAD_AZIMUTH:
+            raise ValueError(
+                f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
+            )
+        self._cycle = cycle
+        if status == _AMBIGUOUS:
+            d2, cost, gated, assigned, z, det_has = out[7:]
+            _assign(gated, cost, assigned)
+            n, next_id, kin, counts, flags, cov = _finish(
+                n, assigned, gated, d2, z, det_has, dets.snr_db, cycle, next_id, self._par,
+                self._ipar, self._dq, self._r, *cols, cache.h, cache.jac, cache.pht, cache.s,
+                cache.dman)
+        tab.n, self._next_id = n, next_id
         self._tracks = Tracks._trusted(
             counts[0], *kin, counts[1], counts[2], counts[3], flags[0], flags[1], cov
         ) if n else _EMPTY_TRACKS
@@ -971,55 +1092,6 @@ class KalmanTracker:
     def _columns(self) -> tuple[np.ndarray, ...]:
         t = self._tab
         return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az)
-
-    def _measurements(self, dets: Detections) -> tuple[np.ndarray, np.ndarray]:
-        """Measurements as an (m, 3) array (azimuth 0 where NaN) and has-azimuth flags."""
-        z, has, err = _check_measurements(dets.range_m, dets.range_rate_mps, dets.azimuth_rad)
-        if err == 1:
-            raise ValueError(
-                "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
-                f"range_m={dets.range_m!r}, range_rate_mps={dets.range_rate_mps!r}"
-            )
-        if err == 2:
-            raise ValueError(
-                f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
-            )
-        return z, has
-
-    def _predict_associate_correct(self, z: np.ndarray, det_has: np.ndarray) -> np.ndarray:
-        """Predict every track, then gate, cap, assign, join, correct and manage; returns
-        the detections outside every gate (the candidates for new tracks)."""
-        tab, c, cfg = self._tab, self._cache, self.config
-        n = tab.n
-        d2, cost, gated, assigned, ambiguous = _predict_and_gate(
-            n, self.dt, z, det_has, self._q, self._dq, self._r, self._ext2, self._gate2,
-            self._gate3, cfg.max_lateral_innovation_m, tab.x, tab.p, tab.lat, tab.misses,
-            tab.has_az, c.h, c.jac, c.pht, c.s, c.dman)
-        if ambiguous:
-            _assign(gated, cost, assigned)
-        births, tab.n = _correct_and_manage(
-            n, assigned, gated, d2, z, det_has, self._cycle, cfg.confirm_m, cfg.confirm_n,
-            cfg.max_coast_misses, self._dq, self._r, self._ext2, self._lat_var,
-            cfg.maneuver_nis_smoothing, cfg.maneuver_nis_threshold, *self._columns(),
-            c.h, c.jac, c.pht, c.s, c.dman)
-        return births
-
-    def _birth(
-        self, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, snr: np.ndarray
-    ) -> None:
-        """Start tentative tracks from ``births`` (detections outside every gate), the
-        strongest first when there is not room for all."""
-        tab = self._tab
-        room = self.config.max_tracks - tab.n
-        if room <= 0:
-            return
-        if births.size > room:
-            strongest = np.argsort(-np.asarray(snr, float)[births], kind="stable")[:room]
-            births = np.sort(births[strongest])
-        tab.n = _birth(tab.n, births, z, det_has, self._next_id, self._cycle,
-                       self.config.confirm_m <= 1, self._r, self._ext2, self._lat_var,
-                       *self._columns())
-        self._next_id += births.size
 
 
 def _assign(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> None:
