@@ -74,16 +74,17 @@ def level_peaks(power: np.ndarray, threshold: float, range_env: np.ndarray, marg
     nb, ni, nbin, nbeam = power.shape
     flat = power.reshape(-1)
     thr32 = np.float32(threshold)
-    # Two passes (count, then fill), so that the scan's loop has no reallocation.
+    # Two passes (mark, then fill), so that the scan's loop has no reallocation; the
+    # marks combine the three tests without branches (the loop vectorises).
     is_peak = np.zeros(flat.size, np.bool_)
-    n = 0
     for fi in range(nb * ni):
         base = fi * nbin * nbeam
         for c in range(base + nbeam, base + (nbin - 1) * nbeam):
             v = flat[c]
-            if v > thr32 and v > flat[c - nbeam] and v >= flat[c + nbeam]:
-                is_peak[c] = True
-                n += 1
+            is_peak[c] = (v > thr32) & (v > flat[c - nbeam]) & (v >= flat[c + nbeam])
+    n = 0
+    for c in range(flat.size):
+        n += is_peak[c]
     idx = np.empty(n, np.int64)
     p = 0
     for c in range(flat.size):

@@ -45,9 +45,10 @@ Compiled. The tracks live in fixed-capacity arrays, and each stage - the
 EKF's predict and linearisation over all tracks (radar/ekf.py), the gates,
 the extent cap, the join of extra detections, the correction, management,
 births and merging - is a numba function over all of them. One compiled call
-(``_update``) runs a whole cycle; only where the gates are ambiguous does it
-stop after gating, for scipy's ``linear_sum_assignment``, and a second call
-(``_finish``) completes the cycle.
+(``_update``) runs a whole cycle, the assignment included where the gates'
+conflicts are stars (``_assign_stars``: a car's two detections in one track's
+gate); only where they are not does it stop after gating, for scipy's
+``linear_sum_assignment``, and a second call (``_finish``) completes the cycle.
 filterpy supplies the process-noise model and is the reference the tests
 check the filter against.
 """
@@ -476,6 +477,70 @@ def _unambiguous(gated: np.ndarray) -> bool:
     for j in range(m):
         if col[j] > 1:
             return False
+    return True
+
+
+#: Cost gap (d^2 + ln|S| units) below which the two best choices of a star count as
+#: tied: ``_assign_stars`` then leaves the assignment to scipy. Scipy's own rounding,
+#: at the 1e9 no-gate cost, is about 1e-6.
+_STAR_TIE = 1e-3
+
+
+@njit(cache=True)
+def _star_leaf(centre: int, gated: np.ndarray, cost: np.ndarray, by_row: bool,
+               count: np.ndarray, others: np.ndarray) -> int:
+    """The least-cost leaf of a star (track ``centre``'s gated detections, or with
+    ``by_row`` False detection ``centre``'s gating tracks; ``count`` the centres'
+    and ``others`` the leaves' numbers of gated pairs), skipping leaves in other
+    gates too (another star's); -1 without a leaf, -2 where two conflicts share a
+    pair (not a star) or the two best costs lie within ``_STAR_TIE``."""
+    n_leaf = gated.shape[1] if by_row else gated.shape[0]
+    best, second, leaf = math.inf, math.inf, -1
+    for k in range(n_leaf):
+        if not (gated[centre, k] if by_row else gated[k, centre]):
+            continue
+        if others[k] > 1:
+            if count[centre] > 1:
+                return -2  # two tracks and two detections in one conflict
+            continue
+        c = cost[centre, k] if by_row else cost[k, centre]
+        if c < best:
+            best, second, leaf = c, best, k
+        elif c < second:
+            second = c
+    if leaf >= 0 and second - best < _STAR_TIE:
+        return -2
+    return leaf
+
+
+@njit(cache=True)
+def _assign_stars(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> bool:
+    """The global-nearest-neighbour assignment where every set of conflicting gates is
+    a star: one track gating several detections that no other track gates (the two
+    halves of a car), or one detection in several tracks' gates that gate nothing
+    else. The optimum then gives each star's centre its least-cost leaf, and every
+    other gated pair is alone. Fills ``assigned`` and returns True; returns False
+    (``assigned`` undefined) where a conflict is not a star or a star's two best
+    costs lie within ``_STAR_TIE`` (scipy's ``linear_sum_assignment`` decides)."""
+    n, m = gated.shape
+    row = np.zeros(n, np.int64)
+    col = np.zeros(m, np.int64)
+    for i in range(n):
+        for j in range(m):
+            if gated[i, j]:
+                row[i] += 1
+                col[j] += 1
+    for i in range(n):
+        # A track's detections; those in other gates too are their detection's star.
+        assigned[i] = _star_leaf(i, gated, cost, True, row, col) if row[i] else -1
+        if assigned[i] == -2 or (row[i] > 1 and assigned[i] < 0):
+            return False
+    for j in range(m):
+        if col[j] > 1:
+            i = _star_leaf(j, gated, cost, False, col, row)
+            if i < 0:
+                return False
+            assigned[i] = j
     return True
 
 
@@ -961,7 +1026,7 @@ def _update(
         d2, cost, gated, assigned, ambiguous = _predict_and_gate(
             n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_GATE2],
             par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses, has_az, h, jac, pht, s, dman)
-        if ambiguous:
+        if ambiguous and not _assign_stars(gated, cost, assigned):
             return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, d2, cost, gated,
                     assigned, z, det_has)
     n, next_id, kin, counts, flags, cov = _finish(

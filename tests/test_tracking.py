@@ -603,3 +603,31 @@ def test_tracks_struct():
     x_before = tracks.x.copy()
     tracker.update(detections(truth, rng)[0])
     assert np.array_equal(tracks.x, x_before)
+
+
+def test_star_assignment_equals_scipy_or_defers_to_it():
+    """``_assign_stars`` gives scipy's assignment wherever it answers, and answers the
+    common conflicts (a track with two detections, a detection in two gates)."""
+    from radar.tracking import _BIG_COST, _assign_stars
+
+    rng = np.random.default_rng(11)
+    answered = 0
+    for trial in range(300):
+        n, m = rng.integers(1, 7), rng.integers(1, 7)
+        gated = rng.uniform(size=(n, m)) < (0.15 if trial % 2 else 0.35)
+        cost = rng.normal(0.0, 3.0, (n, m))
+        assigned = np.full(n, -7)
+        if not _assign_stars(gated, cost, assigned):
+            continue
+        answered += 1
+        rows, cols = linear_sum_assignment(np.where(gated, cost, _BIG_COST))
+        want = np.full(n, -1)
+        ok = gated[rows, cols]
+        want[rows[ok]] = cols[ok]
+        np.testing.assert_array_equal(assigned, want, err_msg=f"trial {trial}")
+    assert 100 < answered < 300  # stars answered, other conflicts left to scipy
+    # A tie within _STAR_TIE is left to scipy.
+    gated = np.array([[True, True]])
+    assert not _assign_stars(gated, np.array([[1.0, 1.0 + 1e-6]]), np.empty(1, np.int64))
+    assert _assign_stars(gated, np.array([[1.0, 1.5]]), out := np.empty(1, np.int64))
+    assert out[0] == 0
