@@ -63,6 +63,24 @@ frequencies), and not the bursts, which are broadband, per channel and summed
 over the channels (``_differences_hit``). A row with nothing
 flagged is returned unchanged, bit for bit, so a receiver without
 interference pays for the test only.
+
+Detection, cancellation and fill are iterated (``detection_passes``), in the
+manner of Hogbom's CLEAN ("Aperture synthesis with a non-regular distribution
+of interferometer baselines", Astron. Astrophys. Suppl. 15, 1974): find what
+stands out, remove its model, and search the residual again. The medians the
+tests compare against are robust only while bursts cover under half a row,
+and an interferer chirping every 50 us crosses the victim every 10 samples,
+its pulses' tails (-19 dB three samples out) over the whole row: the medians
+then sit on the tails, the weaker bursts pass unflagged, and the AR model is
+fitted to samples still holding them (12 dB above the noise). A biased model
+fills each gap with a damped echo, i.e. a periodic multiplicative error on
+every strong echo, whose spectrum is the echo's replicas at +-fs / 10 (+-12.8
+beat bins, +-20 kHz): in the up interval at fb - 20 kHz and in the down one at
+fb + 20 kHz, they pair at the echo's range and angle with range rates +-39 m/s
+off the real one (ghost pairs at 15-22 dB SNR beside a 10 dBsm car at 20 m).
+Once the found bursts and their tails are cancelled the medians fall to the
+noise and echoes, the missed bursts stand out, and their rows are repaired
+again, until no new sample is flagged.
 """
 
 from __future__ import annotations
@@ -196,7 +214,11 @@ class MitigationConfig:
     its clean stretches give at least ``ar_order`` clean windows of
     ``ar_order + 1`` samples); ``pulse_bandwidth`` is the receiver's anti-alias
     cut-off over half the sample rate (2 B / fs; None: no burst cancellation),
-    which sets the shape of a fast crossing's burst, ``sinc(2 B t)``.
+    which sets the shape of a fast crossing's burst, ``sinc(2 B t)``;
+    ``detection_passes`` is the most detect-cancel-fill passes a row gets with
+    burst cancellation (each pass searches the previous pass's cancelled
+    residual for bursts the raised medians hid; a row stops once a pass
+    flags nothing new; 1: a single detection).
     """
 
     method: str = "off"
@@ -205,6 +227,7 @@ class MitigationConfig:
     taper_samples: int = 3
     ar_order: int = 2
     pulse_bandwidth: float | None = None
+    detection_passes: int = 4
 
     def __post_init__(self) -> None:
         o = "MitigationConfig"
@@ -213,6 +236,7 @@ class MitigationConfig:
         require_int(o, "guard_samples", self.guard_samples, 0, 32)
         require_int(o, "taper_samples", self.taper_samples, 1, 32)
         require_int(o, "ar_order", self.ar_order, 1, 32)
+        require_int(o, "detection_passes", self.detection_passes, 1, 16)
         if self.pulse_bandwidth is not None:
             require_range(o, "pulse_bandwidth", self.pulse_bandwidth, 0.0, 1.0, lo_open=True)
 
@@ -401,24 +425,7 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
     if config.method == "interpolate":
         if config.pulse_bandwidth is None:
             return ar_interpolate(signal, hit, config.ar_order), hit.mean(axis=-1)
-        # Only the rows with a flag are repaired (the others stay bit for bit): they
-        # are taken out, repaired and put back, so a batch pays for its hit rows only.
-        k, n = signal.shape[-2:]
-        flat_hit = hit.reshape(-1, n)
-        rows = np.flatnonzero(flat_hit.any(axis=-1))
-        sub = signal.reshape(-1, k, n)[rows]
-        sub_hit = flat_hit[rows]
-        # Two passes: the echoes under the bursts bias the first fit of the bursts'
-        # amplitudes (they project onto the pulse), so the second fit is made on the
-        # samples less the echoes the first pass interpolated there.
-        core = corrupted_samples(sub, replace(config, guard_samples=0))
-        first = sub.copy()
-        cancel_bursts(first, core, config.pulse_bandwidth, fit=sub_hit)
-        echoes = ar_interpolate(first, sub_hit, config.ar_order)
-        cancel_bursts(sub, core, config.pulse_bandwidth, echoes, fit=sub_hit)
-        out = signal.copy()
-        out.reshape(-1, k, n)[rows] = ar_interpolate(sub, sub_hit, config.ar_order)
-        return out, hit.mean(axis=-1)
+        return _cancel_and_fill(signal, hit, config)
     keep = (~hit).astype(np.float32)
     if config.method == "taper":
         # Raised-cosine ramps: the weight is the minimum over a window of the
@@ -435,6 +442,51 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
         keep = weight
     cleaned = signal * keep[..., None, :].astype(signal.real.dtype)
     return cleaned, hit.mean(axis=-1)
+
+
+def _cancel_and_fill(signal: np.ndarray, hit: np.ndarray,
+                     config: MitigationConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``mitigate``'s "interpolate" with burst cancellation: detect, cancel, fill, repeated.
+
+    Only the rows with a flag are repaired (the others stay bit for bit): they
+    are taken out, repaired and put back, so a batch pays for its hit rows only.
+    Per pass, two cancellations: the echoes under the bursts bias the first fit
+    of the bursts' amplitudes (they project onto the pulse), so the second fit
+    is made on the samples less the echoes the first one's fill put there.
+    Then the cancelled rows are searched again (the module's docstring: the
+    medians a burst hides under); a row whose flags grew is repaired again from
+    its original samples with the grown flags, the others are done.
+    """
+    k, n = signal.shape[-2:]
+    flat_hit = hit.reshape(-1, n)
+    rows = np.flatnonzero(flat_hit.any(axis=-1))
+    sub = signal.reshape(-1, k, n)[rows]
+    bare = replace(config, guard_samples=0)
+    core = corrupted_samples(sub, bare)
+    sub_hit = flat_hit[rows].copy()
+    cancelled = np.empty_like(sub)
+    todo = np.arange(rows.size)
+    for p in range(config.detection_passes):
+        x, c, h = sub[todo], core[todo], sub_hit[todo]
+        first = x.copy()
+        cancel_bursts(first, c, config.pulse_bandwidth, fit=h)
+        echoes = ar_interpolate(first, h, config.ar_order)
+        cancel_bursts(x, c, config.pulse_bandwidth, echoes, fit=h)
+        cancelled[todo] = x
+        if p == config.detection_passes - 1:
+            break
+        grown = c | corrupted_samples(x, bare)
+        more = np.any(grown != c, axis=-1)
+        if not more.any():
+            break
+        todo = todo[more]
+        core[todo] = grown[more]
+        sub_hit[todo] = with_guard(grown[more], config.guard_samples)
+    out = signal.copy()
+    out.reshape(-1, k, n)[rows] = ar_interpolate(cancelled, sub_hit, config.ar_order)
+    final = flat_hit.copy()
+    final[rows] = sub_hit
+    return out, final.reshape(hit.shape).mean(axis=-1)
 
 
 def cancel_bursts(signal: np.ndarray, core: np.ndarray, pulse_bandwidth: float,

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from radar import FmcwDbfConfig, FmcwDbfRadar, Interferer, RadarFaults, Scene, Target
 from radar.interference import (
     MitigationConfig,
     burst_flags_numpy,
@@ -67,3 +68,79 @@ def test_repair_touches_only_flagged_rows_and_a_frame_is_repaired_as_alone():
     for f in (2, 4):
         alone, _ = mitigate(x[f:f + 1], cfg)
         assert np.array_equal(alone[0], out[f])
+
+
+# ----------------------------------------------------- repair sidebands (ghost pairs)
+# A stopped 10 dBsm car in the next lane 20 m ahead (the FMVSS 127 adjacent-stopped
+# scene at 60 km/h), one interferer 30 m ahead chirping every 50 us: it crosses the
+# victim every 10 samples. Frames (by seed) where a single detection pass leaves bursts
+# unflagged under the raised medians: the AR fill is fitted to samples still holding
+# them and fills every gap with a damped echo, a periodic error whose replicas of the
+# car sit +-fs/10 (12.8 bins, 20 kHz) away in each interval and pair into ghosts at the
+# car's range and angle, +-39 m/s off its range rate.
+_ADJACENT = Target(19.17, 3.5, -16.67, 0.0, rcs_dbsm=10.0, width_m=1.8)
+_GHOST_SEEDS = (120, 131, 254, 277, 288)
+_ONE_PASS = MitigationConfig(method="interpolate", pulse_bandwidth=0.77, detection_passes=1)
+
+
+def _adjacent_frames(seeds):
+    synth = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"),
+                         faults=RadarFaults(interferers=(Interferer(),)))
+    return np.stack([synth.synthesize(Scene([_ADJACENT]), np.random.default_rng(s))
+                     for s in seeds])
+
+
+def _sideband_ghosts(dets):
+    """Detections at the car's range whose rate is 39.2 +- 4 m/s off the car's."""
+    out = []
+    for d in dets:
+        near = np.abs(d.range_m - _ADJACENT.range_m) < 1.5
+        off = np.abs(d.range_rate_mps - _ADJACENT.range_rate_mps)
+        out.append(int(np.count_nonzero(near & (np.abs(off - 39.2) < 4.0))))
+    return out
+
+
+def test_repeated_detection_removes_the_repairs_sideband_ghost_pairs():
+    sig = _adjacent_frames(_GHOST_SEEDS)
+    plain = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"))
+    one_pass = _sideband_ghosts(plain.process(mitigate(sig, _ONE_PASS)[0]))
+    assert all(n >= 1 for n in one_pass) and sum(one_pass) >= 8, one_pass  # the defect
+    dets = FmcwDbfRadar().process(sig)  # the default: detection repeated
+    assert _sideband_ghosts(dets) == [0] * len(_GHOST_SEEDS)
+    for d in dets:  # and the car itself is still there
+        car = (np.abs(d.range_m - _ADJACENT.range_m) < 1.5) & (
+            np.abs(d.range_rate_mps - _ADJACENT.range_rate_mps) < 0.5)
+        assert car.any()
+
+
+def _replica_over_floor_db(frame):
+    """Per interval: the beat spectrum of the beam toward the car, its largest level 12-14
+    bins either side of its peak (the car), over the spectrum's median (the floor), in dB.
+    (Channel k of the default array sits at (k - 3.5) 2 wavelengths.)"""
+    elem = (np.arange(frame.shape[-2]) - 3.5) * 2.0
+    steer = np.exp(2j * np.pi * math.sin(_ADJACENT.azimuth_rad) * elem)
+    beam = np.einsum("k,ikn->in", np.conj(steer), frame)
+    spec = np.abs(np.fft.fft(beam * np.hanning(frame.shape[-1]), axis=-1)) ** 2
+    out = []
+    for row in spec:
+        b = int(np.argmax(row))
+        side = [row[(b + s * d) % row.size] for s in (-1, 1) for d in (12, 13, 14)]
+        out.append(10 * np.log10(max(side) / np.median(row)))
+    return np.array(out)
+
+
+def test_the_ghosts_are_the_repairs_replicas_of_the_strong_echo():
+    # The mechanism, in the beam toward the car: after the one-pass repair its replicas
+    # 12.8 bins out stand 12 dB or more above the floor in every frame; after the
+    # repeated one they are at the floor, as in the healthy radar's frames (no
+    # interferer, the same car), where the largest of the six bins, noise and the car's
+    # own range sidelobes, is 3-9 dB above the median.
+    sig = _adjacent_frames(_GHOST_SEEDS)
+    one = mitigate(sig, _ONE_PASS)[0]
+    fixed, frac = mitigate(sig, MitigationConfig(method="interpolate", pulse_bandwidth=0.77))
+    assert np.all(frac > 0.3)  # the bursts cover a third of the samples or more
+    healthy = FmcwDbfRadar().synthesize([Scene([_ADJACENT])] * 5, np.random.default_rng(0))
+    limit = max(_replica_over_floor_db(f).max() for f in healthy) + 1.0
+    assert limit < 11.0
+    assert all(_replica_over_floor_db(f).min() > 12.0 for f in one)
+    assert all(_replica_over_floor_db(f).max() < limit for f in fixed)
