@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from radar import FmcwDbfConfig, FmcwDbfRadar, Interferer, RadarFaults, Scene, Target
+from radar.fmcw import MITIGATION_TONES
 from radar.interference import MitigationConfig, mitigate
 
 EGO_MPS = 20.0
@@ -63,7 +64,8 @@ def measure(faults: RadarFaults, mitigation: str, range_m: float, frames: int,
                 cfg = radar.config
                 sig = mitigate(sig[None], MitigationConfig(
                     method=mitigation,
-                    pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz))[0][0]
+                    pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz,
+                    max_tones=MITIGATION_TONES))[0][0]
             power.append(float(np.mean(np.abs(sig) ** 2)) / radar.sample_noise_power)
     floor = 10.0 * np.log10(np.mean(power)) if power else 0.0
     return {"pd": hits / frames, "ghosts_per_frame": ghosts / frames,

@@ -10,7 +10,8 @@ cars), once per fault condition of three ladders (``radar.FAULT_PRESETS``):
 - blockage: 0, 6, 12, 20 dB two-way;
 - interference: none, one interferer at 30 m, one at 10 m, three; with the
   radar's default mitigation (``interference_mitigation="interpolate"``: the
-  bursts cancelled and the gaps AR-interpolated), with zeroing (the conditions
+  bursts cancelled, searched for again in the residual, and the gaps filled
+  with the strong echoes' tones plus AR interpolation), with zeroing (the conditions
   named ``...+zero``) and without mitigation (``...+off``).
 
 Reported per controller and condition: collision rate over threat runs and

@@ -196,6 +196,9 @@ _MAX_SPLIT_CANCELLATION = 10.0
 #: A map whose measured noise floor exceeds the thermal one by this factor (1.8 dB)
 #: is re-referenced to its own floor (``FmcwDbfRadar._maps``).
 FLOOR_RISE_LIMIT = 1.5
+#: Strong echoes the interference repair models on a row's clean samples before its AR
+#: fill (``radar.interference.tone_model``): a car is one to three tones in a row.
+MITIGATION_TONES = 4
 
 
 @dataclass(frozen=True)
@@ -242,8 +245,10 @@ class FmcwDbfConfig:
       object's range sidelobes are removed by the range sidelobe guard).
     - ``interference_mitigation`` = "interpolate": other radars' chirp bursts
       are found in the samples before the range FFT, cancelled with their
-      modelled pulse and the flagged samples filled by AR interpolation
-      (``radar.interference.mitigate``); a frame with no burst found is left
+      modelled pulse, searched for again in the residual, and the flagged
+      samples filled with the strong echoes' tones fitted to the clean samples
+      plus AR interpolation of the rest (``radar.interference.mitigate``);
+      a frame with no burst found is left
       bit for bit as it is. "zero" / "taper" zero the flagged samples, "off"
       does nothing.
     - ``pfa`` = 1e-5 per map cell: threshold 11.5 x the cell noise power (10.6 dB).
@@ -464,7 +469,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         self.config = cfg
         self._mitigation = MitigationConfig(
             method=cfg.interference_mitigation,
-            pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz)
+            pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz,
+            max_tones=MITIGATION_TONES)
         n, k = cfg.n_samples, cfg.n_channels
         # Element positions across the aperture (wavelengths, centred, positive left).
         self._elem = (np.arange(k) - (k - 1) / 2.0) * cfg.element_spacing_wavelengths

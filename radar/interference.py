@@ -54,6 +54,22 @@ channel. Three repairs:
   a gap without replicas; receiver noise is not predictable, and a gap of
   noise alone is filled with about 0, as zeroing would. When the clean
   stretches are too short for a model, the row falls back to zeroing.
+  With ``max_tones`` > 0 (the FMCW radar) the strong echoes are modelled
+  first: up to that many tones, each a beat frequency common to the channels
+  with its own complex amplitude per channel, are fitted to the clean samples
+  only (a greedy nonlinear least-squares fit in the manner of RELAX, Li and
+  Stoica, "Efficient mixed-spectrum estimation with applications to target
+  feature extraction", IEEE Trans. SP 44(2), 1996: the frequency at the peak
+  of the clean samples' periodogram summed over the channels, refined by
+  Newton steps, then all the row's amplitudes jointly), each kept only while
+  it stands above the residual's noise at ``TONE_PFA``; the gaps get the
+  tones' values, plus the AR fill of the residual. Why: an AR model fitted to
+  noisy samples is damped (noise pulls its poles inside the unit circle),
+  so where an echo's per-sample SNR is near 0 dB (a 10 dBsm car at 50-80 m,
+  or a nearer one that fluctuates low) it fills each gap with a fraction of
+  the echo, and a gap every 10 samples then leaves the zeroing's replicas
+  (+-fs / 10) at a lower level and costs the echo 2-4 dB of its peak; the
+  least-squares tone is unbiased at any SNR.
 
 Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
 median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
@@ -91,7 +107,7 @@ from functools import lru_cache
 
 import numpy as np
 from numba import njit
-from scipy.special import fresnel
+from scipy.special import fresnel, gammainccinv
 from scipy.stats import chi2
 
 from radar.validation import require_choice, require_int, require_range
@@ -218,7 +234,9 @@ class MitigationConfig:
     ``detection_passes`` is the most detect-cancel-fill passes a row gets with
     burst cancellation (each pass searches the previous pass's cancelled
     residual for bursts the raised medians hid; a row stops once a pass
-    flags nothing new; 1: a single detection).
+    flags nothing new; 1: a single detection); ``max_tones`` is the most
+    strong echoes (tones) ``"interpolate"`` models on a row's clean samples
+    before the AR fill of the rest (0: AR fill only).
     """
 
     method: str = "off"
@@ -228,6 +246,7 @@ class MitigationConfig:
     ar_order: int = 2
     pulse_bandwidth: float | None = None
     detection_passes: int = 4
+    max_tones: int = 0
 
     def __post_init__(self) -> None:
         o = "MitigationConfig"
@@ -237,6 +256,7 @@ class MitigationConfig:
         require_int(o, "taper_samples", self.taper_samples, 1, 32)
         require_int(o, "ar_order", self.ar_order, 1, 32)
         require_int(o, "detection_passes", self.detection_passes, 1, 16)
+        require_int(o, "max_tones", self.max_tones, 0, 16)
         if self.pulse_bandwidth is not None:
             require_range(o, "pulse_bandwidth", self.pulse_bandwidth, 0.0, 1.0, lo_open=True)
 
@@ -424,7 +444,7 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
         return signal, np.zeros(signal.shape[:-2])
     if config.method == "interpolate":
         if config.pulse_bandwidth is None:
-            return ar_interpolate(signal, hit, config.ar_order), hit.mean(axis=-1)
+            return reconstruct(signal, hit, config), hit.mean(axis=-1)
         return _cancel_and_fill(signal, hit, config)
     keep = (~hit).astype(np.float32)
     if config.method == "taper":
@@ -470,7 +490,7 @@ def _cancel_and_fill(signal: np.ndarray, hit: np.ndarray,
         x, c, h = sub[todo], core[todo], sub_hit[todo]
         first = x.copy()
         cancel_bursts(first, c, config.pulse_bandwidth, fit=h)
-        echoes = ar_interpolate(first, h, config.ar_order)
+        echoes = reconstruct(first, h, config)
         cancel_bursts(x, c, config.pulse_bandwidth, echoes, fit=h)
         cancelled[todo] = x
         if p == config.detection_passes - 1:
@@ -483,7 +503,7 @@ def _cancel_and_fill(signal: np.ndarray, hit: np.ndarray,
         core[todo] = grown[more]
         sub_hit[todo] = with_guard(grown[more], config.guard_samples)
     out = signal.copy()
-    out.reshape(-1, k, n)[rows] = ar_interpolate(cancelled, sub_hit, config.ar_order)
+    out.reshape(-1, k, n)[rows] = reconstruct(cancelled, sub_hit, config)
     final = flat_hit.copy()
     final[rows] = sub_hit
     return out, final.reshape(hit.shape).mean(axis=-1)
@@ -663,6 +683,86 @@ def _burst_model(x: np.ndarray, flags: np.ndarray, fit_flags: np.ndarray,
 
 
 _SHIFTS = np.linspace(-1.0, 1.0, 41)
+
+
+#: False-alarm probability per row of each modelled tone (``tone_model``).
+TONE_PFA = 1e-3
+#: Zero padding of the periodogram that seeds each tone's frequency.
+TONE_OVERSAMPLING = 8
+
+
+def reconstruct(signal: np.ndarray, hit: np.ndarray, config: MitigationConfig) -> np.ndarray:
+    """The flagged samples of each row filled (a copy): the row's strong tones modelled on
+    its clean samples (``tone_model``, up to ``config.max_tones``), the residual filled by
+    AR interpolation (``ar_interpolate``). ``signal`` (..., channels, N), ``hit`` (..., N).
+    """
+    if config.max_tones == 0:
+        return ar_interpolate(signal, hit, config.ar_order)
+    out = signal.copy()
+    flat = out.reshape(-1, *signal.shape[-2:])
+    flags = hit.reshape(-1, signal.shape[-1])
+    for r in np.flatnonzero(flags.any(axis=-1)):
+        x, miss = flat[r].astype(np.complex128), flags[r]
+        tones = tone_model(x, miss, config.max_tones)
+        rest = _fill_row(x - tones, miss, config.ar_order)
+        flat[r][:, miss] = (tones[:, miss] + rest[:, miss]).astype(signal.dtype)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _tone_threshold(n_channels: int, n_samples: int) -> float:
+    """A tone's channel-summed power over the noise, at ``TONE_PFA`` per row: the
+    noise's is Gamma(K, 1), tried at about N independent frequencies."""
+    return float(gammainccinv(n_channels, TONE_PFA / n_samples))
+
+
+def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
+    """The strong tones of one row (channels, N), fitted to its clean samples (``~miss``).
+
+    Greedy, each tone against the residual of the ones before (RELAX's first
+    sweep, Li and Stoica 1996): its frequency, shared by the channels, is the
+    peak of the clean residual's periodogram summed over the channels
+    (``TONE_OVERSAMPLING`` x zero-padded), refined by three Newton steps on
+    that sum; it is kept if its power stands above ``_tone_threshold`` x the
+    residual's noise (the median of the clean residual's power / ln 2, which
+    an unmodelled echo only raises), and then all the kept tones' complex
+    amplitudes, one per tone and channel, are one least-squares fit to the
+    clean samples. Returns the model on every sample (complex128, like ``x``).
+    """
+    k, n = x.shape
+    keep = ~miss
+    n_clean = int(np.count_nonzero(keep))
+    model = np.zeros((k, n), np.complex128)
+    if n_clean < 4 * max_tones or n_clean < 8:
+        return model
+    t = np.arange(n, dtype=float)
+    w = keep.astype(float)
+    xc = x[:, keep]
+    threshold = _tone_threshold(k, n)
+    grid = TONE_OVERSAMPLING * n
+    basis = np.empty((n, 0), np.complex128)
+    resid = x * w
+    for _ in range(max_tones):
+        power = np.sum(np.abs(np.fft.fft(resid, grid, axis=-1)) ** 2, axis=0)
+        nu = float(np.argmax(power)) / grid
+        for _ in range(3):  # Newton on f(nu) = sum_c |sum_t w_t r_ct e^(-j 2 pi nu t)|^2
+            e = np.exp(-2j * np.pi * nu * t) * w
+            s0, s1, s2 = resid @ e, resid @ (e * (-2j * np.pi * t)), resid @ (
+                e * -(2 * np.pi * t) ** 2)
+            d1 = 2.0 * np.real(np.vdot(s0, s1))
+            d2 = 2.0 * np.real(np.vdot(s1, s1) + np.vdot(s0, s2))
+            if d2 >= 0.0:
+                break
+            nu += float(np.clip(-d1 / d2, -0.5 / grid, 0.5 / grid))
+        s0 = resid @ (np.exp(-2j * np.pi * nu * t) * w)
+        noise = np.median(np.abs(resid[:, keep]) ** 2) / math.log(2.0)
+        if np.sum(np.abs(s0) ** 2) / n_clean <= threshold * noise:
+            break
+        basis = np.column_stack([basis, np.exp(2j * np.pi * nu * t)])
+        amp = np.linalg.lstsq(basis[keep], xc.T, rcond=None)[0]  # (tones, channels)
+        model = (basis @ amp).T
+        resid = (x - model) * w
+    return model
 
 
 def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.ndarray:

@@ -12,6 +12,7 @@ from radar.interference import (
     burst_flags_numpy,
     corrupted_samples,
     mitigate,
+    reconstruct,
     with_guard,
 )
 
@@ -144,3 +145,40 @@ def test_the_ghosts_are_the_repairs_replicas_of_the_strong_echo():
     assert limit < 11.0
     assert all(_replica_over_floor_db(f).min() > 12.0 for f in one)
     assert all(_replica_over_floor_db(f).max() < limit for f in fixed)
+
+
+def test_tone_model_fills_a_noisy_echo_undamped_where_the_ar_fill_damps_it():
+    # A tone at 0 dB per-sample SNR on 8 channels (a 10 dBsm car at about 75 m), a gap
+    # of 5 samples in every 10 (one interferer 30 m ahead repairs 40-60 % of a row): the
+    # AR model fitted to the noisy clean samples is damped and fills the gaps with a
+    # fraction of the tone, which leaves the zeroing's replicas 12.8 bins out and costs
+    # the peak; the tones fitted to the clean samples fill it unbiased (the error is the
+    # fit's noise only).
+    rng = np.random.default_rng(21)
+    k, n, rows = 8, 128, 12
+    t = np.arange(n)
+    steer = np.exp(2j * np.pi * 0.3 * np.arange(k))[:, None]
+    miss = (t % 10) < 5
+    err = {0: [], 4: []}
+    peak_loss = {0: [], 4: []}
+    for _ in range(rows):
+        tone = steer * np.exp(2j * np.pi * (rng.uniform(5, 40) / n * t + rng.random()))
+        noise = (rng.standard_normal((k, n)) + 1j * rng.standard_normal((k, n))) * math.sqrt(0.5)
+        x = (tone + noise)[None].astype(np.complex128)
+        for tones in err:
+            cfg = MitigationConfig(method="interpolate", max_tones=tones)
+            filled = reconstruct(x, miss[None], cfg)[0]
+            e = filled[:, miss] - tone[:, miss]
+            err[tones].append(np.mean(np.abs(e) ** 2))
+            beam = np.conj(steer[:, 0]) @ filled / k
+            clean = np.conj(steer[:, 0]) @ (tone + noise) / k
+            win = np.hanning(n)
+            peak_loss[tones].append(np.max(np.abs(np.fft.fft(clean * win))) ** 2
+                                    / np.max(np.abs(np.fft.fft(beam * win))) ** 2)
+    ar_db, tone_db = (10 * np.log10(np.mean(err[m])) for m in (0, 4))
+    # Measured: AR fill error -5.5 dB of the tone and 1.1 dB of peak lost; tones -16 dB
+    # and 0.1 dB.
+    assert ar_db > -8.0, ar_db  # damped: the AR fill misses much of the tone (the defect)
+    assert tone_db < -13.0, tone_db  # the noise of a least-squares fit on 64 x 8 samples
+    assert 10 * np.log10(np.mean(peak_loss[0])) > 0.6  # the AR fill costs the peak
+    assert abs(10 * np.log10(np.mean(peak_loss[4]))) < 0.3
