@@ -69,7 +69,12 @@ channel. Three repairs:
   or a nearer one that fluctuates low) it fills each gap with a fraction of
   the echo, and a gap every 10 samples then leaves the zeroing's replicas
   (+-fs / 10) at a lower level and costs the echo 2-4 dB of its peak; the
-  least-squares tone is unbiased at any SNR.
+  least-squares tone is unbiased at any SNR once its frequency is right.
+  Limit: with some 60 % of a row gapped in a regular pattern, a tone's replica
+  at +-fs / 10 is nearly as consistent with the clean samples as the tone
+  (2.3 dB below it for a single ideal tone, 6 of every 10 samples gapped), and
+  an extended echo's replica can win the selection (seen once in the
+  robustness benchmark's 3-seed run, README "Radar faults").
 
 Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
 median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
