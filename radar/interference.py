@@ -54,6 +54,27 @@ channel. Three repairs:
   a gap without replicas; receiver noise is not predictable, and a gap of
   noise alone is filled with about 0, as zeroing would. When the clean
   stretches are too short for a model, the row falls back to zeroing.
+  With ``max_tones`` > 0 (the FMCW radar) the strong echoes are modelled
+  first: up to that many tones, each a beat frequency common to the channels
+  with its own complex amplitude per channel, are fitted to the clean samples
+  only (a greedy nonlinear least-squares fit in the manner of RELAX, Li and
+  Stoica, "Efficient mixed-spectrum estimation with applications to target
+  feature extraction", IEEE Trans. SP 44(2), 1996: the frequency at the peak
+  of the clean samples' periodogram summed over the channels, refined by
+  Newton steps, then all the row's amplitudes jointly), each kept only while
+  it stands above the residual's noise at ``TONE_PFA``; the gaps get the
+  tones' values, plus the AR fill of the residual. Why: an AR model fitted to
+  noisy samples is damped (noise pulls its poles inside the unit circle),
+  so where an echo's per-sample SNR is near 0 dB (a 10 dBsm car at 50-80 m,
+  or a nearer one that fluctuates low) it fills each gap with a fraction of
+  the echo, and a gap every 10 samples then leaves the zeroing's replicas
+  (+-fs / 10) at a lower level and costs the echo 2-4 dB of its peak; the
+  least-squares tone is unbiased at any SNR once its frequency is right.
+  Limit: with some 60 % of a row gapped in a regular pattern, a tone's replica
+  at +-fs / 10 is nearly as consistent with the clean samples as the tone
+  (2.3 dB below it for a single ideal tone, 6 of every 10 samples gapped), and
+  an extended echo's replica can win the selection (seen once in the
+  robustness benchmark's 3-seed run, README "Radar faults").
 
 Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
 median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
@@ -63,6 +84,24 @@ frequencies), and not the bursts, which are broadband, per channel and summed
 over the channels (``_differences_hit``). A row with nothing
 flagged is returned unchanged, bit for bit, so a receiver without
 interference pays for the test only.
+
+Detection, cancellation and fill are iterated (``detection_passes``), in the
+manner of Hogbom's CLEAN ("Aperture synthesis with a non-regular distribution
+of interferometer baselines", Astron. Astrophys. Suppl. 15, 1974): find what
+stands out, remove its model, and search the residual again. The medians the
+tests compare against are robust only while bursts cover under half a row,
+and an interferer chirping every 50 us crosses the victim every 10 samples,
+its pulses' tails (-19 dB three samples out) over the whole row: the medians
+then sit on the tails, the weaker bursts pass unflagged, and the AR model is
+fitted to samples still holding them (12 dB above the noise). A biased model
+fills each gap with a damped echo, i.e. a periodic multiplicative error on
+every strong echo, whose spectrum is the echo's replicas at +-fs / 10 (+-12.8
+beat bins, +-20 kHz): in the up interval at fb - 20 kHz and in the down one at
+fb + 20 kHz, they pair at the echo's range and angle with range rates +-39 m/s
+off the real one (ghost pairs at 15-22 dB SNR beside a 10 dBsm car at 20 m).
+Once the found bursts and their tails are cancelled the medians fall to the
+noise and echoes, the missed bursts stand out, and their rows are repaired
+again, until no new sample is flagged.
 """
 
 from __future__ import annotations
@@ -73,7 +112,7 @@ from functools import lru_cache
 
 import numpy as np
 from numba import njit
-from scipy.special import fresnel
+from scipy.special import fresnel, gammainccinv
 from scipy.stats import chi2
 
 from radar.validation import require_choice, require_int, require_range
@@ -196,7 +235,13 @@ class MitigationConfig:
     its clean stretches give at least ``ar_order`` clean windows of
     ``ar_order + 1`` samples); ``pulse_bandwidth`` is the receiver's anti-alias
     cut-off over half the sample rate (2 B / fs; None: no burst cancellation),
-    which sets the shape of a fast crossing's burst, ``sinc(2 B t)``.
+    which sets the shape of a fast crossing's burst, ``sinc(2 B t)``;
+    ``detection_passes`` is the most detect-cancel-fill passes a row gets with
+    burst cancellation (each pass searches the previous pass's cancelled
+    residual for bursts the raised medians hid; a row stops once a pass
+    flags nothing new; 1: a single detection); ``max_tones`` is the most
+    strong echoes (tones) ``"interpolate"`` models on a row's clean samples
+    before the AR fill of the rest (0: AR fill only).
     """
 
     method: str = "off"
@@ -205,6 +250,8 @@ class MitigationConfig:
     taper_samples: int = 3
     ar_order: int = 2
     pulse_bandwidth: float | None = None
+    detection_passes: int = 4
+    max_tones: int = 0
 
     def __post_init__(self) -> None:
         o = "MitigationConfig"
@@ -213,6 +260,8 @@ class MitigationConfig:
         require_int(o, "guard_samples", self.guard_samples, 0, 32)
         require_int(o, "taper_samples", self.taper_samples, 1, 32)
         require_int(o, "ar_order", self.ar_order, 1, 32)
+        require_int(o, "detection_passes", self.detection_passes, 1, 16)
+        require_int(o, "max_tones", self.max_tones, 0, 16)
         if self.pulse_bandwidth is not None:
             require_range(o, "pulse_bandwidth", self.pulse_bandwidth, 0.0, 1.0, lo_open=True)
 
@@ -400,25 +449,8 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
         return signal, np.zeros(signal.shape[:-2])
     if config.method == "interpolate":
         if config.pulse_bandwidth is None:
-            return ar_interpolate(signal, hit, config.ar_order), hit.mean(axis=-1)
-        # Only the rows with a flag are repaired (the others stay bit for bit): they
-        # are taken out, repaired and put back, so a batch pays for its hit rows only.
-        k, n = signal.shape[-2:]
-        flat_hit = hit.reshape(-1, n)
-        rows = np.flatnonzero(flat_hit.any(axis=-1))
-        sub = signal.reshape(-1, k, n)[rows]
-        sub_hit = flat_hit[rows]
-        # Two passes: the echoes under the bursts bias the first fit of the bursts'
-        # amplitudes (they project onto the pulse), so the second fit is made on the
-        # samples less the echoes the first pass interpolated there.
-        core = corrupted_samples(sub, replace(config, guard_samples=0))
-        first = sub.copy()
-        cancel_bursts(first, core, config.pulse_bandwidth, fit=sub_hit)
-        echoes = ar_interpolate(first, sub_hit, config.ar_order)
-        cancel_bursts(sub, core, config.pulse_bandwidth, echoes, fit=sub_hit)
-        out = signal.copy()
-        out.reshape(-1, k, n)[rows] = ar_interpolate(sub, sub_hit, config.ar_order)
-        return out, hit.mean(axis=-1)
+            return reconstruct(signal, hit, config), hit.mean(axis=-1)
+        return _cancel_and_fill(signal, hit, config)
     keep = (~hit).astype(np.float32)
     if config.method == "taper":
         # Raised-cosine ramps: the weight is the minimum over a window of the
@@ -435,6 +467,51 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
         keep = weight
     cleaned = signal * keep[..., None, :].astype(signal.real.dtype)
     return cleaned, hit.mean(axis=-1)
+
+
+def _cancel_and_fill(signal: np.ndarray, hit: np.ndarray,
+                     config: MitigationConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``mitigate``'s "interpolate" with burst cancellation: detect, cancel, fill, repeated.
+
+    Only the rows with a flag are repaired (the others stay bit for bit): they
+    are taken out, repaired and put back, so a batch pays for its hit rows only.
+    Per pass, two cancellations: the echoes under the bursts bias the first fit
+    of the bursts' amplitudes (they project onto the pulse), so the second fit
+    is made on the samples less the echoes the first one's fill put there.
+    Then the cancelled rows are searched again (the module's docstring: the
+    medians a burst hides under); a row whose flags grew is repaired again from
+    its original samples with the grown flags, the others are done.
+    """
+    k, n = signal.shape[-2:]
+    flat_hit = hit.reshape(-1, n)
+    rows = np.flatnonzero(flat_hit.any(axis=-1))
+    sub = signal.reshape(-1, k, n)[rows]
+    bare = replace(config, guard_samples=0)
+    core = corrupted_samples(sub, bare)
+    sub_hit = flat_hit[rows].copy()
+    cancelled = np.empty_like(sub)
+    todo = np.arange(rows.size)
+    for p in range(config.detection_passes):
+        x, c, h = sub[todo], core[todo], sub_hit[todo]
+        first = x.copy()
+        cancel_bursts(first, c, config.pulse_bandwidth, fit=h)
+        echoes = reconstruct(first, h, config)
+        cancel_bursts(x, c, config.pulse_bandwidth, echoes, fit=h)
+        cancelled[todo] = x
+        if p == config.detection_passes - 1:
+            break
+        grown = c | corrupted_samples(x, bare)
+        more = np.any(grown != c, axis=-1)
+        if not more.any():
+            break
+        todo = todo[more]
+        core[todo] = grown[more]
+        sub_hit[todo] = with_guard(grown[more], config.guard_samples)
+    out = signal.copy()
+    out.reshape(-1, k, n)[rows] = reconstruct(cancelled, sub_hit, config)
+    final = flat_hit.copy()
+    final[rows] = sub_hit
+    return out, final.reshape(hit.shape).mean(axis=-1)
 
 
 def cancel_bursts(signal: np.ndarray, core: np.ndarray, pulse_bandwidth: float,
@@ -611,6 +688,86 @@ def _burst_model(x: np.ndarray, flags: np.ndarray, fit_flags: np.ndarray,
 
 
 _SHIFTS = np.linspace(-1.0, 1.0, 41)
+
+
+#: False-alarm probability per row of each modelled tone (``tone_model``).
+TONE_PFA = 1e-3
+#: Zero padding of the periodogram that seeds each tone's frequency.
+TONE_OVERSAMPLING = 8
+
+
+def reconstruct(signal: np.ndarray, hit: np.ndarray, config: MitigationConfig) -> np.ndarray:
+    """The flagged samples of each row filled (a copy): the row's strong tones modelled on
+    its clean samples (``tone_model``, up to ``config.max_tones``), the residual filled by
+    AR interpolation (``ar_interpolate``). ``signal`` (..., channels, N), ``hit`` (..., N).
+    """
+    if config.max_tones == 0:
+        return ar_interpolate(signal, hit, config.ar_order)
+    out = signal.copy()
+    flat = out.reshape(-1, *signal.shape[-2:])
+    flags = hit.reshape(-1, signal.shape[-1])
+    for r in np.flatnonzero(flags.any(axis=-1)):
+        x, miss = flat[r].astype(np.complex128), flags[r]
+        tones = tone_model(x, miss, config.max_tones)
+        rest = _fill_row(x - tones, miss, config.ar_order)
+        flat[r][:, miss] = (tones[:, miss] + rest[:, miss]).astype(signal.dtype)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _tone_threshold(n_channels: int, n_samples: int) -> float:
+    """A tone's channel-summed power over the noise, at ``TONE_PFA`` per row: the
+    noise's is Gamma(K, 1), tried at about N independent frequencies."""
+    return float(gammainccinv(n_channels, TONE_PFA / n_samples))
+
+
+def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
+    """The strong tones of one row (channels, N), fitted to its clean samples (``~miss``).
+
+    Greedy, each tone against the residual of the ones before (RELAX's first
+    sweep, Li and Stoica 1996): its frequency, shared by the channels, is the
+    peak of the clean residual's periodogram summed over the channels
+    (``TONE_OVERSAMPLING`` x zero-padded), refined by three Newton steps on
+    that sum; it is kept if its power stands above ``_tone_threshold`` x the
+    residual's noise (the median of the clean residual's power / ln 2, which
+    an unmodelled echo only raises), and then all the kept tones' complex
+    amplitudes, one per tone and channel, are one least-squares fit to the
+    clean samples. Returns the model on every sample (complex128, like ``x``).
+    """
+    k, n = x.shape
+    keep = ~miss
+    n_clean = int(np.count_nonzero(keep))
+    model = np.zeros((k, n), np.complex128)
+    if n_clean < 4 * max_tones or n_clean < 8:
+        return model
+    t = np.arange(n, dtype=float)
+    w = keep.astype(float)
+    xc = x[:, keep]
+    threshold = _tone_threshold(k, n)
+    grid = TONE_OVERSAMPLING * n
+    basis = np.empty((n, 0), np.complex128)
+    resid = x * w
+    for _ in range(max_tones):
+        power = np.sum(np.abs(np.fft.fft(resid, grid, axis=-1)) ** 2, axis=0)
+        nu = float(np.argmax(power)) / grid
+        for _ in range(3):  # Newton on f(nu) = sum_c |sum_t w_t r_ct e^(-j 2 pi nu t)|^2
+            e = np.exp(-2j * np.pi * nu * t) * w
+            s0, s1, s2 = resid @ e, resid @ (e * (-2j * np.pi * t)), resid @ (
+                e * -(2 * np.pi * t) ** 2)
+            d1 = 2.0 * np.real(np.vdot(s0, s1))
+            d2 = 2.0 * np.real(np.vdot(s1, s1) + np.vdot(s0, s2))
+            if d2 >= 0.0:
+                break
+            nu += float(np.clip(-d1 / d2, -0.5 / grid, 0.5 / grid))
+        s0 = resid @ (np.exp(-2j * np.pi * nu * t) * w)
+        noise = np.median(np.abs(resid[:, keep]) ** 2) / math.log(2.0)
+        if np.sum(np.abs(s0) ** 2) / n_clean <= threshold * noise:
+            break
+        basis = np.column_stack([basis, np.exp(2j * np.pi * nu * t)])
+        amp = np.linalg.lstsq(basis[keep], xc.T, rcond=None)[0]  # (tones, channels)
+        model = (basis @ amp).T
+        resid = (x - model) * w
+    return model
 
 
 def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.ndarray:
