@@ -2,8 +2,9 @@
 
 Every deployable controller offers ``reset(capability)`` and ``act(obs) ->
 action`` (shape (1,), float32, in [-1, 1]; demand = clip(a, 0, 1) * the car's
-brake limit): it sees the observation only, and the car's nominal capability
-(``env.vehicle.VehicleCapability``) once. Only the oracle reads ground truth,
+nominal brake limit, which the road caps at mu g): it sees the observation
+only, and the car's nominal capability (``env.vehicle.VehicleCapability``)
+once. Only the oracle reads ground truth,
 through ``OracleController.act_with_truth``; it is a reference, never deployable.
 """
 

@@ -13,9 +13,12 @@ interface of its own (``act_with_truth``); the benchmark gives truth to it
 alone.
 
 Action mapping (the env's): the action is a float32 array of shape (1,) in
-[-1, 1] and the env applies ``demand = clip(a, 0, 1) * brake limit``; so any
-a <= 0 means no brake, and this module returns -1 for "no brake" to keep clear
-of the boundary.
+[-1, 1] and the env applies ``demand = clip(a, 0, 1) * nominal limit``, the
+car's nominal (dry-road) brake limit ``VehicleCapability.max_decel_mps2``, the
+same on every road; the road then caps the realised deceleration at mu g. So a
+controller maps a deceleration to an action with its capability's nominal
+limit, which it knows, never with the road's; any a <= 0 means no brake, and
+this module returns -1 for "no brake" to keep clear of the boundary.
 """
 
 from __future__ import annotations
@@ -46,7 +49,8 @@ def require_capability(owner: str, capability: object) -> VehicleCapability:
 
 
 def decel_to_action(decel_mps2: float, max_brake_mps2: float) -> np.ndarray:
-    """The action that demands ``decel_mps2`` (>= 0; saturates at max_brake).
+    """The action that demands ``decel_mps2`` (>= 0; saturates at max_brake), where
+    ``max_brake_mps2`` is what the env maps an action of 1 to: the nominal limit.
 
     Zero (or less) demand maps to -1, i.e. no brake.
     """
@@ -58,7 +62,8 @@ def decel_to_action(decel_mps2: float, max_brake_mps2: float) -> np.ndarray:
 
 
 def action_to_decel(action: np.ndarray, max_brake_mps2: float) -> float:
-    """The env's mapping, for checks: clip(a, 0, 1) * max_brake."""
+    """The env's mapping, for checks: clip(a, 0, 1) * max_brake (the nominal limit, as
+    the env applies it; the demand, not what a slippery road realises of it)."""
     a = float(np.asarray(action, dtype=float).reshape(-1)[0])
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {a!r}")

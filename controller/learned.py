@@ -17,8 +17,9 @@ policy's own previous brake share), kept by the controller and cleared by
 ``reset``. A policy whose metadata sets ``capability_input`` also reads the
 brake limit the road gives as the car's own braking shows it
 (``controller.capability.BrakeResponseEstimate``, fed with the observed
-deceleration and the policy's own commands, never the road's friction): the
-stacked frames are followed by ``CAPABILITY_FEATURES``. A policy whose
+deceleration and the policy's own commands, never the road's friction; the
+road shows only once the policy's demand saturates the tyres): the stacked
+frames are followed by ``CAPABILITY_FEATURES``. A policy whose
 metadata sets ``confirmed_tracks_only`` sees, like the rule controllers, only
 the tracks that passed the tracker's M-of-N confirmation
 (``confirmed_tracks``): a tentative track (one or two cycles of clutter, an
@@ -180,8 +181,9 @@ def capability_features(estimate: BrakeResponseEstimate, obs: np.ndarray) -> np.
 def policy_frame(obs: np.ndarray, previous_action: float, action_feedback: bool) -> np.ndarray:
     """One frame of a policy's input: the observation, and with ``action_feedback`` the
     brake share clip(a, 0, 1) the policy itself commanded the cycle before. Its own
-    command is no ground truth, and against the measured deceleration it shows how
-    much the brake really gives (the road's grip), which the observation alone cannot."""
+    command is no ground truth, and against the measured deceleration it shows whether
+    the road gives what was asked (it falls short once the tyres saturate), which the
+    observation alone cannot."""
     frame = np.asarray(obs, dtype=np.float32).reshape(-1)
     if not action_feedback:
         return frame

@@ -73,7 +73,7 @@ class OracleConfig:
 
 @dataclass(frozen=True)
 class GroundTruth:
-    """What the oracle reads: the ego (actuator state, real brake limit) and every agent.
+    """What the oracle reads: the ego (actuator state, the road's real limit) and every agent.
 
     Both are the caller's; the oracle only clones them.
     """
@@ -125,9 +125,10 @@ def rollout_min_gap(
     truth: GroundTruth, wait_steps: int, max_rollout_s: float = 20.0, brake: bool = True
 ) -> float:
     """Closest in-path gap (m) over a rollout: coast ``wait_steps`` cycles, then brake fully
-    (``rollout_gap`` at the ego's brake limit); ``brake=False`` coasts for the whole
-    horizon. Zero or negative means contact."""
-    demand = float(truth.ego.params.brake_limit_mps2) if brake else 0.0
+    (``rollout_gap`` at full demand, the nominal limit, as the env maps an action of 1;
+    the road caps what is realised); ``brake=False`` coasts for the whole horizon. Zero
+    or negative means contact."""
+    demand = float(truth.ego.params.nominal_brake_limit_mps2) if brake else 0.0
     return rollout_gap(truth, demand, wait_steps, horizon_s=max_rollout_s)
 
 
@@ -144,7 +145,7 @@ def clearly_safe(truth: GroundTruth, wait_steps: int, margin_m: float) -> bool:
     ego, tr = truth.ego, truth.traffic
     p = ego.params
     v = float(ego.speed_mps)
-    limit = float(p.brake_limit_mps2)
+    limit = float(p.brake_limit_mps2)  # what full demand realises on this road
     delay = wait_steps * float(ego.dt) + 2.0 * (p.dead_time_s + p.actuator_tau_s)
     travel = v * delay + v * v / (2.0 * limit)
     moving_time = delay + v / limit
@@ -211,7 +212,7 @@ class OracleController(Controller):
             raise ValueError(f"OracleController.truth must be a GroundTruth, got {truth!r}")
         cfg = self.config
         ego = truth.ego
-        full = float(ego.params.brake_limit_mps2)
+        full = float(ego.params.nominal_brake_limit_mps2)  # an action of 1, as the env maps it
         if ego.speed_mps <= 0.0:
             self.engaged = False
         elif self.engaged and not truth.closing() and self._safe(

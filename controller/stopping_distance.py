@@ -16,9 +16,10 @@ For each confirmed track, with own speed Va and closing speed Vr = -dR/dt:
   the same).
 
 On danger the controller warns and brakes at ``brake_decel_mps2`` (the car's
-full brake by default); a latch (``controller.latch``) holds the brake until
-standstill or until the threat is gone, because the memoryless rule would
-release as soon as braking harder than alpha made R > Ra again.
+full brake by default: full demand, which the road caps at what it gives); a
+latch (``controller.latch``) holds the brake until standstill or until the
+threat is gone, because the memoryless rule would release as soon as braking
+harder than alpha made R > Ra again.
 
 Settings, and why (defaults):
 
@@ -43,8 +44,8 @@ Settings, and why (defaults):
   later for a real threat, never for a single-cycle excursion of a track.
 - ``alpha`` comes from the car, not a constant: ``alpha_fraction`` (0.5) of the
   brake limit the controller believes in, which is the nominal (dry-road)
-  limit from ``VehicleCapability`` until the car's own braking shows less
-  (``controller.capability``): 4.9 m/s^2 on the default car, where the patent
+  limit from ``VehicleCapability`` until the car's own braking saturates below
+  it (``controller.capability``): 4.9 m/s^2 on the default car, where the patent
   example's fixed 5 m/s^2 was more than a wet road (mu 0.5) gives. Half the
   limit leaves room for the 2-of-3 persistence and ``margin_m`` 2 m.
 - The brake acts only after its delay L (dead time + lag constant, 0.4 s on
@@ -251,7 +252,8 @@ class StoppingDistanceController(Controller):
     def act(self, obs: np.ndarray) -> np.ndarray:
         cfg = self.config
         o = decode(obs)
-        limit = self.brake_estimate.observe(o.ego_decel, o.ego_speed)
+        self.brake_estimate.observe(o.ego_decel, o.ego_speed)  # alpha follows the road
+        nominal = float(self.capability.max_decel_mps2)  # what an action of 1 demands
         danger, _ = self._assess(o)
         self.danger = bool(danger.any())
         confirmed_danger = bool(self._persistence.update(self.danger))
@@ -259,10 +261,10 @@ class StoppingDistanceController(Controller):
         braking = self._latch.update(confirmed_danger, o.ego_speed, threat)
         self.warning = braking
         if not braking:
-            action = decel_to_action(0.0, limit)
+            action = decel_to_action(0.0, nominal)
         else:
-            decel = limit if cfg.brake_decel_mps2 is None else cfg.brake_decel_mps2
-            action = decel_to_action(decel, limit)
+            decel = nominal if cfg.brake_decel_mps2 is None else cfg.brake_decel_mps2
+            action = decel_to_action(decel, nominal)
         self.brake_estimate.commanded(float(action[0]))
         return action
 

@@ -14,9 +14,11 @@ in-path track falls below its stopping time plus a margin (0.1 s):
 
 The stage decelerations are shares of the car's nominal (dry-road) limit A
 from its ``VehicleCapability`` (the example's 3.8, 5.3 and 9.8 m/s^2 on a
-9.8 m/s^2 car), each capped at the limit the brake really shows
-(``controller.capability``: the nominal limit until the car's own braking
-shows less, e.g. on a wet road).
+9.8 m/s^2 car), and each stage demands its own deceleration on every road
+(the env maps an action to a share of the nominal limit; the road caps what
+is realised). For the stopping times each is capped at the limit the brake
+really shows (``controller.capability``: the nominal limit until the car's
+own braking saturates below it, e.g. PB1 on snow).
 
 Unlike the example, whose brake acts at once, each stopping time also
 includes the car's brake delay L (``VehicleCapability.brake_delay_s``: its
@@ -288,10 +290,12 @@ class TtcAebController(Controller):
             self.stage = now if now == FCW else NONE
         self.warning = self.stage >= FCW
         if self.stage < PB1:
-            action = decel_to_action(0.0, limit)
+            action = decel_to_action(0.0, nominal)
         else:
-            decel = float(cfg.stage_decels(nominal, limit)[self.stage - PB1])
-            action = decel_to_action(decel, limit)
+            # The stage's own demand, a share of the nominal limit (what the env maps an
+            # action to); the road caps what it realises, and that cap shows the road.
+            decel = float(cfg.stage_decels(nominal)[self.stage - PB1])
+            action = decel_to_action(decel, nominal)
         self.brake_estimate.commanded(float(action[0]))
         return action
 

@@ -235,8 +235,11 @@ class RadarBrakeEnv(gym.Env):
 
     ``step(a)`` is ``finish_step(radar.observe(advance_world(a), np_random))``.
 
-    Action: Box(-1, 1, (1,)); brake demand = clip(a, 0, 1) * the ego's brake
-    limit (min(max_brake, mu g)). Non-finite actions raise ValueError.
+    Action: Box(-1, 1, (1,)); brake demand = clip(a, 0, 1) * the car's nominal
+    brake limit (``VehicleParams.nominal_brake_limit_mps2``, min(max_brake, 1 g),
+    the same on every road); the road caps what is realised at mu g
+    (env/vehicle.py), so an action tells the policy nothing about the road until
+    it asks for more than the road gives. Non-finite actions raise ValueError.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -370,7 +373,7 @@ class RadarBrakeEnv(gym.Env):
         params = VehicleParams(mu=sc.mu, actuator_tau_s=sc.actuator_tau_s,
                                dead_time_s=sc.dead_time_s, max_brake_mps2=sc.max_brake_mps2)
         self._ego = EgoVehicle(params, self.dt, sc.ego_speed_mps)
-        self._brake_limit = params.brake_limit_mps2
+        self._brake_limit = params.nominal_brake_limit_mps2  # the demand range, not mu g
         self._radar = self.radar_pool.get(sc.noise_figure_offset_db, sc.radar_faults)
         self._radar.reset()
         self.tracker.reset()
@@ -420,7 +423,11 @@ class RadarBrakeEnv(gym.Env):
     # ----------------------------------------------------------------- step hooks
 
     def _brake_demand(self, action) -> float:
-        """Brake demand (m/s^2) from an action: clip(a, 0, 1) x the brake limit."""
+        """Brake demand (m/s^2) from an action: clip(a, 0, 1) x the nominal brake limit.
+
+        A share of the car's nominal (dry-road) limit, never of the road's: a brake
+        command asks for a deceleration, and the tyres deliver at most mu g of it.
+        """
         if type(action) is np.ndarray and action.shape == (1,):
             a = float(action[0])
         else:

@@ -9,10 +9,22 @@ discretised with ``control.sample_system`` (zero-order hold) at the simulation
 step. python-control is slow per call, so the discrete matrices are built once
 per (actuator settings, dt) and cached; the hot loop steps them with numpy.
 
-The achieved deceleration is the actuator output clipped to [0, limit], where
-the limit is road friction ``mu * g`` (and ``max_brake_mps2`` when that is
-lower): the tyres cannot transmit more, and a brake cannot push the car forward
-(the Pade approximation's small initial undershoot is clipped away).
+The order is the physical one. The demand (a deceleration, m/s^2) is what the
+brake is asked for relative to the car's nominal capability, whatever the road:
+it is capped only by the brake's own command range, the nominal limit
+``VehicleParams.nominal_brake_limit_mps2`` (min(``max_brake_mps2``, 1 g)). The
+actuator turns that demand into brake force (lag and dead time); the tyres
+then transmit at most road friction ``mu * g``: the achieved deceleration is
+the actuator output clipped to [0, ``brake_limit_mps2``] (friction saturation,
+what ABS holds the wheels at), and a brake cannot push the car forward (the
+Pade approximation's small initial undershoot is clipped away). So the same
+demand gives the same deceleration on every road until the road's limit is
+reached, a demand above ``mu * g`` saturates there (sooner the higher the
+demand, as the brake force passes the tyres' limit sooner), and the road shows
+itself only once the brake asks for more than it gives. The actuator state
+follows the demand, not the saturated output: released from a demand above
+``mu * g``, the brake force falls from the demanded level, and the deceleration
+stays at the road's limit until it has fallen below it.
 """
 
 from __future__ import annotations
@@ -32,10 +44,12 @@ from radar.validation import require_int, require_positive, require_range, requi
 class VehicleParams:
     """Ego vehicle and brake actuator settings.
 
-    ``max_brake_mps2`` None means the friction limit ``mu * g``; a number caps
-    the actuator below that (the friction limit still applies when it is
-    lower). ``pade_order`` is the order of the dead-time approximation (3 keeps
-    the sampled step response within 2 % of a true dead time at the defaults).
+    ``max_brake_mps2`` None means a brake that can lock the wheels on a dry road
+    (its command range, the nominal limit, is 1 g); a number caps the brake's
+    command range below that. The friction limit ``mu * g`` applies to what the
+    tyres transmit, whatever the brake asks. ``pade_order`` is the order of the
+    dead-time approximation (3 keeps the sampled step response within 2 % of a
+    true dead time at the defaults).
     """
 
     mu: float = 1.0
@@ -58,11 +72,24 @@ class VehicleParams:
         return float(self.mu) * G_MPS2
 
     @property
-    def brake_limit_mps2(self) -> float:
-        """The largest deceleration the car can reach: min(max_brake, mu * g)."""
+    def nominal_brake_limit_mps2(self) -> float:
+        """The brake's command range, the car's nominal (dry-road) limit: min(max_brake, 1 g).
+
+        What full demand (an env action of 1) asks for on every road; the road's
+        friction is not in it.
+        """
         if self.max_brake_mps2 is None:
-            return self.friction_limit_mps2
-        return min(float(self.max_brake_mps2), self.friction_limit_mps2)
+            return G_MPS2
+        return min(float(self.max_brake_mps2), G_MPS2)
+
+    @property
+    def brake_limit_mps2(self) -> float:
+        """The largest deceleration the car reaches on this road: min(nominal, mu * g).
+
+        Ground truth (the road's friction is in it): for the oracle, the reward and
+        scoring, never for a deployable controller.
+        """
+        return min(self.nominal_brake_limit_mps2, self.friction_limit_mps2)
 
 
 @dataclass(frozen=True)
@@ -92,8 +119,8 @@ class VehicleCapability:
     @classmethod
     def nominal(cls, params: VehicleParams) -> VehicleCapability:
         """The car's nominal capability: ``params`` on a dry road (mu = 1)."""
-        cap = G_MPS2 if params.max_brake_mps2 is None else min(params.max_brake_mps2, G_MPS2)
-        return cls(float(cap), float(params.dead_time_s), float(params.actuator_tau_s))
+        return cls(params.nominal_brake_limit_mps2, float(params.dead_time_s),
+                   float(params.actuator_tau_s))
 
 
 def actuator_transfer_function(params: VehicleParams) -> control.TransferFunction:
@@ -145,7 +172,9 @@ class EgoVehicle:
     ``step(brake_demand_mps2)`` holds the demand over one step (zero-order
     hold), advances the actuator, and integrates speed and position with the
     mean of the deceleration at the start and end of the step. The demand is a
-    deceleration magnitude (>= 0); values above the brake limit saturate.
+    deceleration magnitude (>= 0) capped at the brake's command range (the
+    nominal limit); the achieved deceleration is the actuator's output capped at
+    what the road transmits (``brake_limit_mps2``; module docstring).
     """
 
     def __init__(self, params: VehicleParams, dt: float, speed_mps: float) -> None:
@@ -154,7 +183,8 @@ class EgoVehicle:
         self.params = params
         self.dt = require_range("EgoVehicle", "dt", dt, 1e-4, 1.0)
         self._step_matrix = actuator_step_matrix(params, self.dt)
-        self._limit = params.brake_limit_mps2
+        self._command_cap = params.nominal_brake_limit_mps2  # the brake's command range
+        self._limit = params.brake_limit_mps2  # what the tyres transmit on this road
         n = self._step_matrix.shape[0]
         self._zu = np.zeros(n)  # actuator state followed by the held input
         self._out = np.zeros(n)
@@ -181,7 +211,8 @@ class EgoVehicle:
 
     @property
     def actuator_output_mps2(self) -> float:
-        """The actuator's unclipped output (before friction and standstill)."""
+        """The actuator's output, the deceleration the brake force would give on a road
+        with grip to spare (before the friction cap and standstill)."""
         return float(self._out[-1])
 
     def step(self, brake_demand_mps2: float) -> None:
@@ -192,7 +223,7 @@ class EgoVehicle:
                 "EgoVehicle.brake_demand_mps2 is a deceleration magnitude and must be >= 0, "
                 f"got {brake_demand_mps2!r}"
             )
-        demand = min(demand, self._limit)
+        demand = min(demand, self._command_cap)
         self.brake_demand_mps2 = demand
         zu = self._zu
         zu[-1] = demand
@@ -224,6 +255,7 @@ class EgoVehicle:
         other.params = self.params
         other.dt = self.dt
         other._step_matrix = self._step_matrix
+        other._command_cap = self._command_cap
         other._limit = self._limit
         other._zu = self._zu.copy()
         other._out = self._out.copy()

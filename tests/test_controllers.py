@@ -717,23 +717,34 @@ def test_deployable_controllers_act_on_the_observation_alone_and_the_oracle_on_t
         OracleController().act_with_truth(make_obs(20.0, []), {"gap_m": 10.0})
 
 
-def test_brake_estimate_learns_a_wet_road_from_the_cars_own_deceleration():
+def test_brake_estimate_learns_a_wet_road_only_once_the_brake_saturates():
     from controller import BrakeCapabilityEstimate
-    from env.vehicle import VehicleCapability
+    from env.vehicle import EgoVehicle, VehicleCapability, VehicleParams
 
-    cap = VehicleCapability()  # 9.81 m/s^2, 0.1 s + 0.3 s: settled after 1.0 s (20 cycles)
+    cap = VehicleCapability()  # 9.81 m/s^2, 0.1 s + 0.3 s
+    wet = VehicleParams(mu=0.5)  # gives 4.905 m/s^2
+
+    def run(fraction: float, cycles: int = 30) -> BrakeCapabilityEstimate:
+        est, car = BrakeCapabilityEstimate(cap, 0.05), EgoVehicle(wet, 0.05, 25.0)
+        for _ in range(cycles):
+            est.observe(car.decel_mps2, car.speed_mps)
+            est.commanded(fraction)
+            car.step(fraction * cap.max_decel_mps2)  # the env's mapping: a share of nominal
+        est.observe(car.decel_mps2, car.speed_mps)
+        return est
+
+    # Asking for less than the road gives shows nothing but a lower bound.
+    for fraction in (0.2, 0.45):
+        est = run(fraction)
+        assert est.limit_mps2 == 9.81 and not est.measured
+        assert est.lower_bound_mps2 == pytest.approx(fraction * 9.81, rel=0.02)
+    # Full demand saturates 0.3 s after onset (dead time + tau ln 2): the plateau is mu g.
+    est = run(1.0, cycles=4)
+    assert not est.measured and est.limit_mps2 == 9.81
+    est = run(1.0, cycles=8)
+    assert est.measured and est.limit_mps2 == pytest.approx(4.905, rel=0.01)
+    # A stopping car teaches nothing.
     est = BrakeCapabilityEstimate(cap, 0.05)
-    for _ in range(19):
-        assert est.observe(4.9, 20.0) == 9.81  # not settled yet: the nominal limit
-        est.commanded(1.0)
-    est.commanded(1.0)
-    assert est.observe(4.9, 20.0) == pytest.approx(4.9) and est.measured
-    # Half demand settling at 2.45 m/s^2 also says 4.9; a stopping car teaches nothing.
-    est.reset(cap)
-    for _ in range(20):
-        est.commanded(0.5)
-    assert est.observe(2.45, 20.0) == pytest.approx(4.9)
-    est.reset(cap)
     for _ in range(20):
         est.commanded(1.0)
     assert est.observe(0.0, 0.5) == 9.81 and not est.measured
@@ -775,18 +786,29 @@ def test_a_stopped_car_too_close_to_stop_for_is_physically_unavoidable():
     assert physically_unavoidable(wet)
 
 
-def test_ttc_stage_demand_follows_what_a_wet_road_gives():
-    # PB1 held on a road that gives half the nominal limit (the env maps an action to
-    # that share of the real limit): once the car's own deceleration shows it, the
-    # controller asks for twice the fraction, so PB1 delivers its 3.8 m/s^2 again.
-    c = TtcAebController(TtcAebConfig(persistence=NOW))
-    real_limit = 0.5 * MAX_BRAKE
-    decel, fractions = 0.0, []
-    for _ in range(40):
-        a = c.act(make_obs(20.0, [{"x": 100.0, "vx": -20.0}], ego_decel=decel))  # TTC 5 s
-        fractions.append(float(a[0]))
-        decel = action_to_decel(a, real_limit)
-    assert c.stage == PB1
-    assert fractions[0] == pytest.approx(3.8 / 9.8, rel=1e-3)
-    assert c.brake_estimate.limit_mps2 == pytest.approx(real_limit, rel=1e-3)
-    assert decel == pytest.approx(3.8 / 9.8 * MAX_BRAKE, rel=1e-3)
+def test_ttc_stage_demands_its_own_deceleration_and_escalates_once_snow_shows():
+    # PB1 asks for 3.8 m/s^2 (its share of the nominal limit) on every road. On snow
+    # (2.94 m/s^2) the tyres saturate, the car's own deceleration shows the limit, and the
+    # stopping times computed with it put the same TTC (5 s at 20 m/s) in full braking;
+    # on a dry road PB1 holds.
+    from env.vehicle import EgoVehicle, VehicleParams
+
+    stages = {}
+    for mu in (1.0, 0.3):
+        c = TtcAebController(TtcAebConfig(persistence=NOW))
+        car = EgoVehicle(VehicleParams(mu=mu), 0.05, 20.0)
+        fractions = []
+        for _ in range(40):
+            a = c.act(make_obs(20.0, [{"x": 100.0, "vx": -20.0}], ego_decel=car.decel_mps2))
+            fractions.append(float(a[0]))
+            car.step(action_to_decel(a, MAX_BRAKE))
+        assert fractions[0] == pytest.approx(3.8 / 9.8, rel=1e-3)
+        stages[mu] = c.stage
+        if mu == 0.3:
+            assert c.brake_estimate.measured
+            assert c.brake_estimate.limit_mps2 == pytest.approx(0.3 * MAX_BRAKE, rel=0.01)
+            assert fractions[-1] == 1.0
+        else:
+            assert not c.brake_estimate.measured
+            assert car.decel_mps2 == pytest.approx(3.8 / 9.8 * MAX_BRAKE, rel=5e-3)
+    assert stages == {1.0: PB1, 0.3: FB}

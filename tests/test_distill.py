@@ -31,7 +31,9 @@ def test_the_shipped_config_loads_and_keeps_held_out_families_out_of_training():
     assert cfg.held_out_families and not set(cfg.held_out_families) & set(cfg.train_families)
     assert [cfg.beta(i) for i in range(3)] == [1.0, 0.5, 0.25]
     capability = load_distill_config(CAPABILITY_CONFIG)
-    assert capability.capability_input and capability.teacher_probe_fraction > 0.0
+    # No probe: under the env's mapping (a share of the nominal limit) a light probe shows
+    # no road, so the experiment's teacher no longer probes.
+    assert capability.capability_input and capability.teacher_probe_fraction == 0.0
     assert capability.held_out_families == cfg.held_out_families
 
 
@@ -98,13 +100,18 @@ def test_the_teacher_brakes_shortly_before_the_oracle_gently_and_stops_in_the_wi
 
 
 def test_the_teachers_onset_is_blind_to_the_road_but_its_braking_is_not():
-    dry = get_scenario("CCRs", ego_speed_kph=60.0, start_ttc_s=5.0)
-    wet = get_scenario("CCRs", ego_speed_kph=60.0, start_ttc_s=5.0, mu=0.55)
-    eps = [collect_episode(sc, 0, ComfortTeacher(onset_fraction=0.5), None, 1.0,
-                           np.random.default_rng(0)) for sc in (dry, wet)]
-    assert onset_step(eps[0]["label"]) == onset_step(eps[1]["label"])
-    assert eps[1]["label"].max() > eps[0]["label"].max() + 0.3  # a larger share of less grip
-    assert not eps[1]["collision"] and 0.5 <= eps[1]["final_gap_m"] <= 3.0
+    # The action is a share of the nominal limit: on mu 0.55 (5.4 m/s^2) the road gives
+    # the 5.1 m/s^2 the dry-road stop asks for, so the episode is the dry one; on mu 0.45
+    # (4.4 m/s^2) the demand saturates and the teacher asks for more. (Under the old
+    # mapping, a share of the road's limit, mu 0.55 already showed a larger share.)
+    scenarios = [get_scenario("CCRs", ego_speed_kph=60.0, start_ttc_s=5.0, mu=mu)
+                 for mu in (1.0, 0.55, 0.45)]
+    dry, damp, wet = (collect_episode(sc, 0, ComfortTeacher(onset_fraction=0.5), None, 1.0,
+                                      np.random.default_rng(0)) for sc in scenarios)
+    np.testing.assert_array_equal(damp["label"], dry["label"])
+    assert onset_step(dry["label"]) == onset_step(wet["label"])
+    assert wet["label"].max() > dry["label"].max() + 0.2  # more demand where less grip
+    assert not wet["collision"] and 0.5 <= wet["final_gap_m"] <= 3.0
 
 
 def test_the_teacher_never_brakes_in_a_scene_without_a_threat():

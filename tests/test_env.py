@@ -265,6 +265,25 @@ def test_full_brake_from_ttc_4s_at_50kph_stops_short_of_the_car():
         -min(cfg.short_stop_cap, cfg.short_stop_per_m * (gap - cfg.stop_gap_max_m)))
 
 
+@pytest.mark.parametrize("action", [0.3, 0.5, 1.0])
+def test_an_action_demands_the_same_deceleration_on_every_road_and_the_road_caps_it(action):
+    # The action is a share of the car's nominal limit (1 g here), not of the road's
+    # mu g: on snow and on a dry road the same action demands the same deceleration, and
+    # the realised deceleration settles at min(demand, mu g). (The env used to map an
+    # action to a share of min(brake cap, mu g), so a light brake revealed mu at once.)
+    settled = {}
+    for mu in (0.3, 1.0):
+        sc = get_scenario("CCRs", ego_speed_kph=80.0, start_ttc_s=8.0, mu=mu)
+        e = RadarBrakeEnv(scenario=sc, radar=BlindRadar(), with_reward=False)
+        e.reset(seed=0)
+        for _ in range(44):  # 2.2 s: the brake (0.1 s + 0.3 s lag) has settled to 0.1 %
+            info = e.step(np.array([action], np.float32))[-1]
+        assert info["brake_demand_mps2"] == pytest.approx(action * G, rel=1e-6)
+        settled[mu] = -info["truth"]["ego_accel_mps2"]
+        assert settled[mu] == pytest.approx(min(action * G, mu * G), rel=2e-3)
+    assert settled[1.0] > settled[0.3] or action * G <= 0.3 * G
+
+
 def test_ccrm_ends_when_the_ego_drops_below_the_target_speed():
     e = RadarBrakeEnv(scenario="CCRm_60kph", radar=BlindRadar())
     obs, reward, terminated, truncated, info = run_episode(e, FULL_BRAKE)[-1]

@@ -81,7 +81,30 @@ def test_deceleration_is_limited_by_friction(mu):
             break
     assert peak <= mu * G_MPS2 + 1e-9
     assert peak == pytest.approx(mu * G_MPS2, rel=1e-3)
-    assert car.brake_demand_mps2 == pytest.approx(mu * G_MPS2)  # the command saturates
+    # The command saturates at the brake's command range (the nominal 1 g), not at the
+    # road's mu g: the road caps what the tyres transmit, not what the brake is asked.
+    assert car.brake_demand_mps2 == pytest.approx(G_MPS2)
+
+
+def test_the_tyres_cap_the_actuators_output_which_follows_the_demand_on_any_road():
+    # The physical order: the actuator builds the demanded brake force on every road,
+    # the tyres transmit at most mu g of it. Same demand, same actuator output; the
+    # achieved deceleration is min(output, mu g) at every cycle, so a demand above the
+    # road's limit reaches it sooner than a demand at the limit would.
+    dt, demand = 0.05, G_MPS2
+    cars = {mu: EgoVehicle(VehicleParams(mu=mu), dt, 30.0) for mu in (0.3, 1.0)}
+    at_limit = EgoVehicle(VehicleParams(mu=0.3), dt, 30.0)
+    for k in range(30):
+        for car in cars.values():
+            car.step(demand)
+        at_limit.step(0.3 * G_MPS2)
+        out = cars[1.0].actuator_output_mps2
+        assert cars[0.3].actuator_output_mps2 == out
+        for mu, car in cars.items():
+            assert car.decel_mps2 == pytest.approx(min(max(out, 0.0), mu * G_MPS2), abs=1e-12)
+        if k == 5:  # 0.3 s: full demand has saturated snow, a demand of mu g has not
+            assert cars[0.3].decel_mps2 == pytest.approx(0.3 * G_MPS2)
+            assert at_limit.decel_mps2 < 0.8 * 0.3 * G_MPS2
 
 
 def test_max_brake_caps_below_friction():
@@ -94,6 +117,18 @@ def test_max_brake_caps_below_friction():
     assert car.decel_mps2 == pytest.approx(6.0, rel=1e-3)
 
 
+def saturated_stopping_distance(v: float, demand: float, limit: float, tau: float,
+                                dead: float) -> float:
+    """Distance to stop under a FOPDT brake step to ``demand`` whose deceleration the
+    tyres cap at ``limit`` < ``demand``: the lag's rise until it reaches the limit at
+    s_s = tau ln(demand / (demand - limit)) after the dead time, then the limit held."""
+    s_s = tau * math.log(demand / (demand - limit))
+    rise = 1.0 - math.exp(-s_s / tau)
+    v1 = v - demand * (s_s - tau * rise)
+    x1 = v * s_s - demand * (s_s * s_s / 2 - tau * s_s + tau * tau * rise)
+    return v * dead + x1 + v1 * v1 / (2 * limit)
+
+
 @pytest.mark.parametrize("v, mu", [(13.9, 1.0), (22.2, 1.0), (22.2, 0.5), (30.0, 0.8)])
 @pytest.mark.parametrize("dt", [0.01, 0.05])
 def test_stopping_distance_matches_the_analytic_value(v, mu, dt):
@@ -102,15 +137,22 @@ def test_stopping_distance_matches_the_analytic_value(v, mu, dt):
     car = EgoVehicle(params, dt, v)
     steps = 0
     while not car.stopped:
-        car.step(1e3)
+        car.step(1e3)  # saturates at the brake's command range, the nominal 1 g
         steps += 1
         assert steps < 10_000
     d = mu * G_MPS2
-    expected = fopdt_stopping_distance(v, d, tau, dead)
+    if mu == 1.0:
+        expected = fopdt_stopping_distance(v, d, tau, dead)
+    else:  # full demand (1 g) reaches the road's mu g before the lag has settled
+        expected = saturated_stopping_distance(v, G_MPS2, d, tau, dead)
     assert car.position_m == pytest.approx(expected, abs=0.05)
-    # and that is the v^2 / (2 mu g) plus roughly v * (dead time + tau)
+    # and that is the v^2 / (2 mu g) plus v * (dead time + up to tau): the whole lag on a
+    # dry road, only its rise to mu g on a slippery one
     overhead = car.position_m - v * v / (2 * d)
-    assert overhead == pytest.approx(v * (dead + tau), rel=0.15)
+    if mu == 1.0:
+        assert overhead == pytest.approx(v * (dead + tau), rel=0.15)
+    else:
+        assert v * dead < overhead < v * (dead + tau)
 
 
 def test_long_dead_time_still_gives_the_right_stopping_distance():

@@ -387,7 +387,8 @@ class _EpisodeRun:
             self.truth = self.mirror.step(info)
         demand = info.get("brake_demand_mps2")
         if demand is None:
-            demand = action_to_decel(self.action, info["ego_vehicle"].params.brake_limit_mps2)
+            demand = action_to_decel(self.action,
+                                     info["ego_vehicle"].params.nominal_brake_limit_mps2)
         self.state.update(brake_demand_mps2=float(demand), warning=self.warning)
         self.rows.append(self.state)
 

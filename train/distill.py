@@ -230,10 +230,11 @@ class ComfortTeacher:
     - **Braking, on the real road:** while engaged, its demand is the smallest
       constant deceleration (bisection over rollouts of the real ego, lag, dead
       time and friction included) that keeps ``target_gap_m``, plus
-      ``headroom_mps2``, as a fraction of the real limit (1 when even full
-      braking falls short). The demand follows the threat, so a stop ends
-      ``target_gap_m`` behind a stopped object, not wherever an early full
-      brake happens to end.
+      ``headroom_mps2``, as a fraction of the nominal limit, as the env maps an
+      action (1 when even full braking falls short; on a slippery road a demand
+      above mu g saturates, and reaches the road's limit sooner). The demand
+      follows the threat, so a stop ends ``target_gap_m`` behind a stopped
+      object, not wherever an early full brake happens to end.
     - **Release** as the oracle's latch: nothing in the path closes and
       coasting ``coast_horizon_s`` is safe.
     - **With the car's own estimate of the road** (``act_with_truth(truth,
@@ -242,12 +243,15 @@ class ComfortTeacher:
       once the car's braking has shown a slippery road the teacher brakes
       earlier, as the student can. With ``probe_fraction`` > 0, while the
       estimate is not yet measured, a light probe brake (that fraction of the
-      limit) starts once stopping the closing on the in-path object ``target_gap_m``
-      short of it would take ``probe_onset_fraction`` of the nominal limit
-      (closing^2 / (2 (gap - target)), the observation's ``required_decel``; a
-      closed form, cheap enough for every cycle): prefill/partial braking. It
-      shows the road before the real onset is due, and ends as soon as the
-      estimate is measured.
+      nominal limit) starts once stopping the closing on the in-path object
+      ``target_gap_m`` short of it would take ``probe_onset_fraction`` of the
+      nominal limit (closing^2 / (2 (gap - target)), the observation's
+      ``required_decel``; a closed form, cheap enough for every cycle):
+      prefill/partial braking, ending once the estimate is measured. Since the
+      env maps an action to a share of the nominal limit, a probe shows the road
+      only where the road gives less than the probe asks (its demand saturates);
+      a light probe on a wet road shows nothing, and the estimate is measured
+      only once the real braking saturates.
 
     Reads ground truth: a teacher, never a deployable controller.
     """
@@ -277,7 +281,7 @@ class ComfortTeacher:
     def _needed(self, truth: GroundTruth) -> float:
         """The smallest held demand (m/s^2) keeping the target gap; inf if full falls short."""
         ego = truth.ego
-        limit = float(ego.params.brake_limit_mps2)
+        limit = float(ego.params.nominal_brake_limit_mps2)  # full demand; the road caps it
         horizon = self.oracle.max_rollout_s
         now = truth.gap_m()
         need = min(self.target_gap_m, now) if math.isfinite(now) else self.target_gap_m
@@ -323,7 +327,7 @@ class ComfortTeacher:
         """The teacher's action in this state of the world (a brake fraction in [0, 1]);
         ``estimate`` is the car's own estimate of its brake limit (class docstring)."""
         ego, cfg = truth.ego, self.oracle
-        limit = float(ego.params.brake_limit_mps2)
+        limit = float(ego.params.nominal_brake_limit_mps2)  # an action of 1, as the env maps it
         if ego.speed_mps <= 0.0:
             self.engaged = False
         elif self.engaged and not truth.closing() and rollout_min_gap(

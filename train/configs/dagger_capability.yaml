@@ -10,16 +10,16 @@ teacher_target_gap_m: 1.5    # stops 1.5 m behind a stopped object (success: 0.5
 teacher_onset_fraction: 0.5  # onset, blind to the road: when half the dry-road limit is needed
 teacher_headroom_mps2: 0.2   # braking: the least deceleration keeping the gap, plus this
 # The student reads the brake limit its own braking has shown (controller/capability.py
-# BrakeResponseEstimate: measured deceleration against the commands' response); the
-# teacher plans its onset on that estimate (earlier on a road that gives less), and while
-# nothing is measured it probes: 0.05 of the limit once stopping short of the in-path object
-# would take 0.12 of the nominal limit (prefill/partial braking, under 0.5 m/s^2 on a dry road).
+# BrakeResponseEstimate: the measured deceleration saturating below the nominal actuator's
+# response to the commanded demand); the teacher plans its onset on that estimate (earlier
+# once a road that gives less has shown). No probe: the env maps an action to a share of the
+# nominal limit, so a light probe asks for what any road gives and shows nothing (a probe
+# shows the road only where the road gives less than it asks, i.e. a hard brake).
 capability_input: true
 # Like the rules, the student sees confirmed tracks only: a tentative track (clutter, an
 # interference ghost of one or two cycles) never reaches its input.
 confirmed_tracks_only: true
-teacher_probe_fraction: 0.05
-teacher_probe_onset_fraction: 0.12
+teacher_probe_fraction: 0.0
 radar: fmcw_dbf
 # Sampled by env.scenarios.random_scenario: both overlap sides, mu 0.3-1.0, and a radar
 # fault preset in a quarter of the episodes. The FMVSS 127 trench plate and the gantry are
