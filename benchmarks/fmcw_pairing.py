@@ -105,12 +105,6 @@ def run(quick: bool = False, seed: int = 0) -> dict:
 
 
 if __name__ == "__main__":
-    import argparse
+    from benchmarks._cli import run_seeded_from_command_line
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.fmcw_pairing",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="100 scenes")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="0: the recorded seed set; any other: fresh scenes and noise")
-    args = parser.parse_args()
-    run(quick=args.quick, seed=args.seed)
+    run_seeded_from_command_line("fmcw_pairing", __doc__, run, quick_help="100 scenes")

@@ -258,12 +258,6 @@ def run(quick: bool = False, seed: int = 0) -> dict:
 
 
 if __name__ == "__main__":
-    import argparse
+    from benchmarks._cli import run_seeded_from_command_line
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.radar_traffic",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="40 frames a case")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="0: the recorded seed set; any other: fresh scenes and noise")
-    args = parser.parse_args()
-    run(quick=args.quick, seed=args.seed)
+    run_seeded_from_command_line("radar_traffic", __doc__, run, quick_help="40 frames a case")

@@ -18,7 +18,7 @@ from controller.base import (
     register_controller,
     require_capability,
 )
-from controller.capability import BrakeCapabilityEstimate
+from controller.capability import BrakeCapabilityEstimate, BrakeResponseEstimate
 from controller.latch import BrakeLatch, LatchConfig
 from controller.oracle import OracleConfig, OracleController
 from controller.persistence import Persistence, PersistenceConfig
@@ -34,6 +34,7 @@ from controller.ttc import TtcAebConfig, TtcAebController
 __all__ = [
     "NO_BRAKE",
     "BrakeCapabilityEstimate",
+    "BrakeResponseEstimate",
     "BrakeLatch",
     "Controller",
     "LatchConfig",

@@ -39,9 +39,9 @@ controller's own commands, never the road's friction. In a real car the
 plateau is the ABS control point (the wheels held near their peak slip), the
 same signal.
 
-``BrakeCapabilityEstimate`` is the same estimator under the rules' name
-(``controller.stopping_distance``, ``controller.ttc``): they cap their stage
-decelerations and compute their stopping distances and times with it.
+The rules (``controller.stopping_distance``, ``controller.ttc``) compute their
+stopping distances and times with the same estimator; ``BrakeCapabilityEstimate``
+is its name from the previous release, kept for callers of that name.
 """
 
 from __future__ import annotations
@@ -134,5 +134,5 @@ class BrakeResponseEstimate:
         self._response = float(self._out[-1])
 
 
-#: The rules' name for the same estimator (module docstring).
+#: The previous release's name of the estimator (module docstring).
 BrakeCapabilityEstimate = BrakeResponseEstimate

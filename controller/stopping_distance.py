@@ -74,7 +74,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.base import Controller, decel_to_action, register_controller
-from controller.capability import BrakeCapabilityEstimate
+from controller.capability import BrakeResponseEstimate
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
@@ -211,7 +211,7 @@ class StoppingDistanceController(Controller):
         self.config = StoppingDistanceConfig() if config is None else config
         self._latch = BrakeLatch(self.config.latch)
         self._persistence = Persistence(self.config.persistence)
-        self.brake_estimate = BrakeCapabilityEstimate(self.capability, self.config.cycle_time_s)
+        self.brake_estimate = BrakeResponseEstimate(self.capability, self.config.cycle_time_s)
         self.danger = False
 
     def reset(self, capability: VehicleCapability | None = None) -> None:

@@ -73,7 +73,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.base import Controller, decel_to_action, register_controller
-from controller.capability import BrakeCapabilityEstimate
+from controller.capability import BrakeResponseEstimate
 from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
@@ -238,7 +238,7 @@ class TtcAebController(Controller):
         self._closing_accel = ClosingAcceleration(
             self.config.cycle_time_s, self.config.accel_smoothing
         )
-        self.brake_estimate = BrakeCapabilityEstimate(self.capability, self.config.cycle_time_s)
+        self.brake_estimate = BrakeResponseEstimate(self.capability, self.config.cycle_time_s)
         self.stage = NONE
         self.min_ttc_s = np.inf
 

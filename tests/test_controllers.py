@@ -718,14 +718,14 @@ def test_deployable_controllers_act_on_the_observation_alone_and_the_oracle_on_t
 
 
 def test_brake_estimate_learns_a_wet_road_only_once_the_brake_saturates():
-    from controller import BrakeCapabilityEstimate
+    from controller import BrakeResponseEstimate
     from env.vehicle import EgoVehicle, VehicleCapability, VehicleParams
 
     cap = VehicleCapability()  # 9.81 m/s^2, 0.1 s + 0.3 s
     wet = VehicleParams(mu=0.5)  # gives 4.905 m/s^2
 
-    def run(fraction: float, cycles: int = 30) -> BrakeCapabilityEstimate:
-        est, car = BrakeCapabilityEstimate(cap, 0.05), EgoVehicle(wet, 0.05, 25.0)
+    def run(fraction: float, cycles: int = 30) -> BrakeResponseEstimate:
+        est, car = BrakeResponseEstimate(cap, 0.05), EgoVehicle(wet, 0.05, 25.0)
         for _ in range(cycles):
             est.observe(car.decel_mps2, car.speed_mps)
             est.commanded(fraction)
@@ -744,7 +744,7 @@ def test_brake_estimate_learns_a_wet_road_only_once_the_brake_saturates():
     est = run(1.0, cycles=8)
     assert est.measured and est.limit_mps2 == pytest.approx(4.905, rel=0.01)
     # A stopping car teaches nothing.
-    est = BrakeCapabilityEstimate(cap, 0.05)
+    est = BrakeResponseEstimate(cap, 0.05)
     for _ in range(20):
         est.commanded(1.0)
     assert est.observe(0.0, 0.5) == 9.81 and not est.measured
