@@ -85,10 +85,10 @@ from scipy.signal import windows
 from radar.angle_spread import AngleSpreadMonitor, SpreadSettings
 from radar.base import MeasurementNoise, RadarFrontEnd
 from radar.constants import C_MPS
+from radar.cw_config import CwRadarConfig
 from radar.cw_doppler import (
     ChannelPlan,
     DopplerProcessor,
-    LinkBudget,
     ScattererBatch,
     cw_interference,
     cw_mitigation,
@@ -97,86 +97,48 @@ from radar.cw_doppler import (
 )
 from radar.detections import Detections
 from radar.faults import RadarFaults
-from radar.interference import MITIGATIONS
 from radar.registry import register_radar
 from radar.same_speed import amplitudes_given_poles, max_targets, separate
 from radar.scene import Scene
-from radar.validation import require_choice, require_int, require_positive, require_range
+from radar.validation import bounded, integer, one_of, positive, require_range, validate_fields
 
 _OWNER = "DualAntennaConfig"
 
 
-@dataclass(frozen=True)
-class DualAntennaConfig:
-    """Settings of the dual-antenna azimuth radar (validated; see the module docstring)."""
+@dataclass(frozen=True, kw_only=True)
+class DualAntennaConfig(CwRadarConfig):
+    """Settings of the dual-antenna azimuth radar (validated; see the module docstring).
 
-    carrier_hz: float = 76.1e9
+    The sampling, link-budget and detection fields are ``CwRadarConfig``'s.
+    """
+
+    carrier_hz: float = bounded(76.1e9, 1e9, 300e9)
+    dwell_s: float = positive(1.2e-6)
     azimuth_step_hz: float = 0.8e9
-    range_step_hz: float = 750e3
-    n_range_frequencies: int = 3
-    antenna_half_spacing_m: float = 0.15
-    fov_deg: float = 15.0
-    rcs_fluctuation_db: float = 1.0
-    scatterer_jitter_m: float = 1e-3
-    dwell_s: float = 1.2e-6
-    n_samples: int = 512
-    max_range_m: float = 150.0
-    max_speed_mps: float = 60.0
-    tx_power_dbm: float = 10.0
-    antenna_gain_dbi: float = 20.0
-    noise_figure_db: float = 12.0
-    system_loss_db: float = 7.0
-    false_alarm_probability: float = 1e-6
-    model_order_false_alarm: float = 1e-3
-    min_component_snr_db: float = 12.0
-    interference_mitigation: str = "interpolate"
-    phase_detector: str = "fft"
-    counter_clock_hz: float = 1e6
-    angle_spread_check: bool = True
-    angle_window_cycles: int = 8
-    angle_reference_spread_m: float = 0.5
+    range_step_hz: float = bounded(750e3, 1e3, 1e8)
+    n_range_frequencies: int = integer(3, 2, 6)
+    antenna_half_spacing_m: float = bounded(0.15, 0.0, 2.0, lo_open=True)
+    fov_deg: float = bounded(15.0, 0.0, 90.0, lo_open=True, hi_open=True)
+    phase_detector: str = one_of("fft", ("fft", "counter"))
+    counter_clock_hz: float = bounded(1e6, 1e3, 1e11)
+    angle_spread_check: bool = one_of(True, (True, False))
+    angle_window_cycles: int = integer(8, 2, 100)
+    angle_reference_spread_m: float = bounded(0.5, 0.0, 10.0, lo_open=True)
     angle_deviation_edges_m: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0)
     angle_deviation_llr: tuple[float, ...] = (-1.3, -0.85, -0.05, 0.35, 1.3, 2.0)
     angle_llr_start: float = 3.0
-    angle_llr_report: float = -1.5
+    angle_llr_report: float = bounded(-1.5, -100.0, 100.0)
     angle_llr_floor: float = -3.0
     angle_llr_max: float = 8.0
-    cycle_interval_s: float = 0.05
-    angle_range_gate_m: float = 2.0
-    angle_rate_gate_mps: float = 1.5
+    cycle_interval_s: float = bounded(0.05, 0.0, 10.0, lo_open=True)
+    angle_range_gate_m: float = positive(2.0)
+    angle_rate_gate_mps: float = positive(1.5)
 
     def __post_init__(self) -> None:
         o = _OWNER
-        require_range(o, "carrier_hz", self.carrier_hz, 1e9, 300e9)
-        require_range(o, "range_step_hz", self.range_step_hz, 1e3, 1e8)
-        require_int(o, "n_range_frequencies", self.n_range_frequencies, 2, 6)
+        validate_fields(self)
+        # Bounds that depend on other fields.
         require_range(o, "azimuth_step_hz", self.azimuth_step_hz, 0.0, 0.1 * self.carrier_hz,
-                      lo_open=True)
-        require_range(o, "antenna_half_spacing_m", self.antenna_half_spacing_m, 0.0, 2.0,
-                      lo_open=True)
-        require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True, hi_open=True)
-        require_range(o, "rcs_fluctuation_db", self.rcs_fluctuation_db, 0.0, 20.0)
-        require_range(o, "scatterer_jitter_m", self.scatterer_jitter_m, 0.0, 0.1)
-        require_positive(o, "dwell_s", self.dwell_s)
-        require_int(o, "n_samples", self.n_samples, 16, 65536)
-        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
-        require_range(o, "max_speed_mps", self.max_speed_mps, 0.0, 300.0, lo_open=True)
-        require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 40.0)
-        require_range(o, "antenna_gain_dbi", self.antenna_gain_dbi, 0.0, 50.0)
-        require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
-        require_range(o, "system_loss_db", self.system_loss_db, 0.0, 60.0)
-        require_range(o, "false_alarm_probability", self.false_alarm_probability, 0.0, 0.1,
-                      lo_open=True)
-        require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
-                      lo_open=True)
-        require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
-        require_choice(o, "interference_mitigation", self.interference_mitigation,
-                       MITIGATIONS)
-        require_choice(o, "phase_detector", self.phase_detector, ("fft", "counter"))
-        require_range(o, "counter_clock_hz", self.counter_clock_hz, 1e3, 1e11)
-        require_choice(o, "angle_spread_check", self.angle_spread_check, (True, False))
-        require_int(o, "angle_window_cycles", self.angle_window_cycles, 2, 100)
-        require_range(o, "angle_reference_spread_m", self.angle_reference_spread_m, 0.0, 10.0,
                       lo_open=True)
         edges = tuple(self.angle_deviation_edges_m)
         llrs = tuple(self.angle_deviation_llr)
@@ -187,13 +149,9 @@ class DualAntennaConfig:
                 f"{o}.angle_deviation_edges_m = {edges!r} must be increasing positive finite "
                 f"metres and angle_deviation_llr = {llrs!r} finite, one value more than edges"
             )
-        require_range(o, "angle_llr_report", self.angle_llr_report, -100.0, 100.0)
         require_range(o, "angle_llr_floor", self.angle_llr_floor, -100.0, self.angle_llr_report)
         require_range(o, "angle_llr_start", self.angle_llr_start, self.angle_llr_floor, 100.0)
         require_range(o, "angle_llr_max", self.angle_llr_max, self.angle_llr_start, 100.0)
-        require_range(o, "cycle_interval_s", self.cycle_interval_s, 0.0, 10.0, lo_open=True)
-        require_positive(o, "angle_range_gate_m", self.angle_range_gate_m)
-        require_positive(o, "angle_rate_gate_mps", self.angle_rate_gate_mps)
         group_span = (self.n_range_frequencies - 1) * self.range_step_hz
         if self.azimuth_step_hz <= 2.0 * group_span:
             raise ValueError(
@@ -277,15 +235,6 @@ class DualAntennaConfig:
     @property
     def cycle_time_s(self) -> float:
         return self.n_channels * self.n_samples * self.dwell_s
-
-    @property
-    def link(self) -> LinkBudget:
-        return LinkBudget(self.tx_power_dbm, self.antenna_gain_dbi, self.noise_figure_db,
-                          self.system_loss_db, 1.0 / self.dwell_s)
-
-    @property
-    def noise_floor_dbm(self) -> float:
-        return self.link.noise_floor_dbm
 
 
 class DualAntennaRadar(RadarFrontEnd):

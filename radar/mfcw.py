@@ -59,10 +59,10 @@ import numpy as np
 
 from radar.base import MeasurementNoise, RadarFrontEnd
 from radar.constants import C_MPS
+from radar.cw_config import CwRadarConfig
 from radar.cw_doppler import (
     ChannelPlan,
     DopplerProcessor,
-    LinkBudget,
     ScattererBatch,
     cw_interference,
     cw_mitigation,
@@ -71,79 +71,35 @@ from radar.cw_doppler import (
 )
 from radar.detections import Detections
 from radar.faults import RadarFaults
-from radar.interference import MITIGATIONS
 from radar.registry import register_radar
 from radar.same_speed import max_targets, separate
 from radar.scene import Scene
-from radar.validation import (
-    require_choice,
-    require_int,
-    require_positive,
-    require_range,
-)
+from radar.validation import bounded, integer, one_of, positive, require_int, validate_fields
 
 _OWNER = "MfcwConfig"
 
 
-@dataclass(frozen=True)
-class MfcwConfig:
-    """Settings of the multi-frequency CW radar (validated; see the module docstring)."""
+@dataclass(frozen=True, kw_only=True)
+class MfcwConfig(CwRadarConfig):
+    """Settings of the multi-frequency CW radar (validated; see the module docstring).
 
-    n_frequencies: int = 3
-    carrier_hz: float = 76.5e9
-    frequency_step_hz: float = 750e3
-    dwell_s: float = 2e-6
-    n_samples: int = 512
-    max_range_m: float = 150.0
-    max_speed_mps: float = 60.0
-    fov_deg: float = 10.0
-    rcs_fluctuation_db: float = 1.0
-    scatterer_jitter_m: float = 1e-3
-    tx_power_dbm: float = 10.0
-    antenna_gain_dbi: float = 20.0
-    noise_figure_db: float = 12.0
-    system_loss_db: float = 7.0
-    false_alarm_probability: float = 1e-6
-    model_order_false_alarm: float = 1e-3
-    min_component_snr_db: float = 12.0
-    interference_mitigation: str = "interpolate"
+    The sampling, link-budget and detection fields are ``CwRadarConfig``'s.
+    """
+
+    n_frequencies: int = integer(3, 2, 8)
+    frequency_step_hz: float = bounded(750e3, 1e3, 1e8)
+    fov_deg: float = bounded(10.0, 0.0, 90.0, lo_open=True)
     max_targets_per_peak: int | None = None
-    mode: str = "fixed"
-    variation_fraction: float = 0.3
-    variation_rule: str = "or"
-    variation_window_cycles: int = 3
-    release_cycles: int = 2
-    doppler_gate_mps: float = 1.5
+    mode: str = one_of("fixed", ("fixed", "adaptive"))
+    variation_fraction: float = bounded(0.3, 0.0, 1.0, lo_open=True)
+    variation_rule: str = one_of("or", ("and", "or"))
+    variation_window_cycles: int = integer(3, 2, 50)
+    release_cycles: int = integer(2, 1, 1000)
+    doppler_gate_mps: float = positive(1.5)
 
     def __post_init__(self) -> None:
         o = _OWNER
-        require_int(o, "n_frequencies", self.n_frequencies, 2, 8)
-        require_range(o, "carrier_hz", self.carrier_hz, 1e9, 300e9)
-        require_range(o, "frequency_step_hz", self.frequency_step_hz, 1e3, 1e8)
-        require_positive(o, "dwell_s", self.dwell_s)
-        require_int(o, "n_samples", self.n_samples, 16, 65536)
-        require_range(o, "max_range_m", self.max_range_m, 1.0, 1000.0)
-        require_range(o, "max_speed_mps", self.max_speed_mps, 0.0, 300.0, lo_open=True)
-        require_range(o, "fov_deg", self.fov_deg, 0.0, 90.0, lo_open=True)
-        require_range(o, "rcs_fluctuation_db", self.rcs_fluctuation_db, 0.0, 20.0)
-        require_range(o, "scatterer_jitter_m", self.scatterer_jitter_m, 0.0, 0.1)
-        require_range(o, "tx_power_dbm", self.tx_power_dbm, -30.0, 40.0)
-        require_range(o, "antenna_gain_dbi", self.antenna_gain_dbi, 0.0, 50.0)
-        require_range(o, "noise_figure_db", self.noise_figure_db, 0.0, 60.0)
-        require_range(o, "system_loss_db", self.system_loss_db, 0.0, 60.0)
-        require_range(o, "false_alarm_probability", self.false_alarm_probability, 0.0, 0.1,
-                      lo_open=True)
-        require_range(o, "model_order_false_alarm", self.model_order_false_alarm, 0.0, 0.5,
-                      lo_open=True)
-        require_range(o, "min_component_snr_db", self.min_component_snr_db, -10.0, 60.0)
-        require_choice(o, "interference_mitigation", self.interference_mitigation,
-                       MITIGATIONS)
-        require_choice(o, "mode", self.mode, ("fixed", "adaptive"))
-        require_range(o, "variation_fraction", self.variation_fraction, 0.0, 1.0, lo_open=True)
-        require_choice(o, "variation_rule", self.variation_rule, ("and", "or"))
-        require_int(o, "variation_window_cycles", self.variation_window_cycles, 2, 50)
-        require_int(o, "release_cycles", self.release_cycles, 1, 1000)
-        require_positive(o, "doppler_gate_mps", self.doppler_gate_mps)
+        validate_fields(self)
         limit = max_targets(self.n_frequencies)
         k = limit if self.max_targets_per_peak is None else self.max_targets_per_peak
         require_int(o, "max_targets_per_peak", k, 1, limit)
@@ -192,20 +148,6 @@ class MfcwConfig:
     def cycle_time_s(self, n_active: int | None = None) -> float:
         m = self.n_frequencies if n_active is None else n_active
         return m * self.n_samples * self.dwell_s
-
-    @property
-    def link(self) -> LinkBudget:
-        return LinkBudget(
-            self.tx_power_dbm,
-            self.antenna_gain_dbi,
-            self.noise_figure_db,
-            self.system_loss_db,
-            1.0 / self.dwell_s,
-        )
-
-    @property
-    def noise_floor_dbm(self) -> float:
-        return self.link.noise_floor_dbm
 
     @property
     def max_targets_per_peak_used(self) -> int:

@@ -3,13 +3,23 @@
 Each helper raises a ValueError that names the owner, the field, the value and
 the allowed range, so a bad setting is reported at the edge instead of as a
 crash deep in numpy or a silent NaN.
+
+Two ways to use them. A ``__post_init__`` can call ``require_*`` directly (for
+checks that relate several fields). Or a dataclass field declares its own bound
+where it is defined, ``dataclasses.field`` metadata made by ``bounded``,
+``integer``, ``positive`` or ``one_of``, and ``__post_init__`` calls
+``validate_fields(self)`` once: the bound then sits beside the default and the
+field's name is not written twice.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from numbers import Integral, Real
+from typing import Any
 
 import numpy as np
 
@@ -89,3 +99,47 @@ def require_generator(rng: object, field: str = "rng") -> np.random.Generator:
             f"got {type(rng).__name__}"
         )
     return rng
+
+
+#: The ``dataclasses.field`` metadata key that holds a field's check.
+CHECK = "check"
+
+
+def _field(default: Any, check: Callable[[str, str, Any], Any]) -> Any:
+    return dataclasses.field(default=default, metadata={CHECK: check})
+
+
+def bounded(default: float, lo: float = -math.inf, hi: float = math.inf, *,
+            lo_open: bool = False, hi_open: bool = False) -> Any:
+    """A real field in [lo, hi] (open ends on request), checked by ``validate_fields``."""
+    return _field(default, functools.partial(require_range, lo=lo, hi=hi, lo_open=lo_open,
+                                             hi_open=hi_open))
+
+
+def positive(default: float) -> Any:
+    """A finite real field strictly above zero."""
+    return _field(default, require_positive)
+
+
+def integer(default: int, lo: int | None = None, hi: int | None = None) -> Any:
+    """An integer field (not a bool) in [lo, hi]."""
+    return _field(default, functools.partial(require_int, lo=lo, hi=hi))
+
+
+def one_of(default: object, choices: Iterable[object]) -> Any:
+    """A field that takes one of ``choices``."""
+    return _field(default, functools.partial(require_choice, choices=tuple(choices)))
+
+
+def validate_fields(obj: Any) -> None:
+    """Check every field of the dataclass instance ``obj`` that declares a bound, in
+    declaration order, and store the checked value (a float for a real, an int for an
+    integer), so a numpy scalar or an int given for a real is normalised once.
+
+    Raises the ``require_*`` helpers' ValueError, owned by the class's name.
+    """
+    owner = type(obj).__name__
+    for f in dataclasses.fields(obj):
+        check = f.metadata.get(CHECK)
+        if check is not None:
+            object.__setattr__(obj, f.name, check(owner, f.name, getattr(obj, f.name)))
