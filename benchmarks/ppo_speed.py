@@ -28,6 +28,7 @@ TARGET = 3000.0
 
 def run(quick: bool = False) -> dict[str, float]:
     import torch
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecNormalize
 
     from train.train import _algo_class, load_config, make_vec_env
@@ -52,6 +53,7 @@ def run(quick: bool = False) -> dict[str, float]:
             env_time[0] += time.process_time() - start
 
     inner.step_wait = timed_step_wait
+    model.set_logger(Logger(None, []))  # SB3 default: an empty /tmp/SB3-<time> dir per learn()
     model.learn(2048)  # warm-up: first rollout and update, compiled kernels loaded
     env_time[0] = 0.0
     start = time.process_time()

@@ -498,6 +498,7 @@ class _ToyBrakeEnv:
 def _train_tiny(tmp_path, algo):
     import torch
     from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(1)  # a tiny MLP: extra threads only fight the other processes
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -505,9 +506,11 @@ def _train_tiny(tmp_path, algo):
     venv = VecNormalize(DummyVecEnv([_ToyBrakeEnv.make]), clip_obs=5.0)
     if algo == "ppo":
         model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+        model.set_logger(Logger(None, []))  # no empty /tmp/SB3-<time> dir per learn()
         model.learn(256)
     else:
         model = SAC("MlpPolicy", venv, learning_starts=32, batch_size=16, seed=0, device="cpu")
+        model.set_logger(Logger(None, []))
         model.learn(48)
     model.save(tmp_path / "model.zip")
     venv.save(str(tmp_path / "vecnormalize.pkl"))

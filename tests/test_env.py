@@ -396,6 +396,7 @@ def test_batched_env_is_deterministic_autoresets_and_calls_the_radar_once_per_st
 
 def test_sb3_trains_on_the_batched_env():
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecMonitor
 
     from env.sb3_vec import SB3BatchedVecEnv
@@ -404,6 +405,7 @@ def test_sb3_trains_on_the_batched_env():
                                        radar=BlindRadar()))
     venv.seed(0)
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.set_logger(Logger(None, []))  # SB3 default: an empty /tmp/SB3-<time> dir per learn()
     model.learn(128)
     obs = venv.reset()
     acts, _ = model.predict(obs, deterministic=True)

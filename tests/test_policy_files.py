@@ -164,6 +164,7 @@ def test_a_garbage_model_file_is_a_clear_error_even_when_trusted(tmp_path):
 def test_a_saved_plain_policy_rebuilds_the_same_network_for_ppo_and_sac(tmp_path, algo):
     import gymnasium as gym
     from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import env  # noqa: F401
@@ -174,10 +175,12 @@ def test_a_saved_plain_policy_rebuilds_the_same_network_for_ppo_and_sac(tmp_path
     if algo == "ppo":
         model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0,
                     policy_kwargs=kwargs)
+        model.set_logger(Logger(None, []))  # no empty /tmp/SB3-<time> dir per learn()
         model.learn(64)
     else:
         model = SAC("MlpPolicy", venv, learning_starts=16, batch_size=16, seed=0,
                     policy_kwargs=kwargs)
+        model.set_logger(Logger(None, []))
         model.learn(32)
     save_policy_dir(tmp_path, model, policy_io.stats_to_json(venv), algo, {"note": "test"})
     ctrl = LearnedController.load(tmp_path)
