@@ -13,12 +13,17 @@ too, so it can fall below 0 dB). Sweeps:
 - interferer count 0-3 and interferer range 5-150 m (its power, one-way Friis),
   each with mitigation off, "zero", "taper" and "interpolate" (the default).
 
+Then the repair's cost (``repair_cost``): milliseconds per interfered frame of
+``mitigate`` alone, on the adjacent-stopped scene behind one interferer, for
+the repair's settings in the same run.
+
 Writes ``radar_faults.png`` (Pd and ghosts per sweep) into the output
 directory (``bench_out`` by default).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -70,6 +75,46 @@ def measure(faults: RadarFaults, mitigation: str, range_m: float, frames: int,
     floor = 10.0 * np.log10(np.mean(power)) if power else 0.0
     return {"pd": hits / frames, "ghosts_per_frame": ghosts / frames,
             "floor_over_thermal_db": float(floor)}
+
+
+#: The repair-cost scene: a stopped 10 dBsm car in the next lane 20 m ahead (FMVSS 127's
+#: adjacent-stopped scene at 60 km/h) behind one interferer 30 m ahead, which crosses the
+#: victim every 10 samples (about half of every row repaired).
+COST_TARGET = Target(19.17, 3.5, -16.67, 0.0, rcs_dbsm=10.0, width_m=1.8)
+#: The repair settings timed: one detection pass and the AR fill (the first release), the
+#: repeated detection with the AR fill, and the default (repeated detection, tone fill).
+COST_SETTINGS = {"one pass, AR fill": {"detection_passes": 1, "max_tones": 0},
+                 "repeated, AR fill": {"max_tones": 0},
+                 "repeated, tone fill (default)": {}}
+
+
+def repair_cost(frames: int = 8, repeats: int = 7) -> dict[str, float]:
+    """Milliseconds per interfered frame of the repair alone (``mitigate``), per setting:
+    ``frames`` seeded frames of ``COST_TARGET`` behind ``Interferer()``, the best of
+    ``repeats`` timings of the whole batch (the machine's load shows in every figure; the
+    settings are timed in the same run, so their ratios are the comparable numbers)."""
+    import time
+
+    synth = FmcwDbfRadar(FmcwDbfConfig(interference_mitigation="off"),
+                         faults=RadarFaults(interferers=(Interferer(),)))
+    sig = np.stack([synth.synthesize(Scene([COST_TARGET]), np.random.default_rng(s))
+                    for s in range(frames)])
+    cfg = synth.config
+    base = MitigationConfig(method="interpolate", max_tones=MITIGATION_TONES,
+                            pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz)
+    out = {}
+    for name, change in COST_SETTINGS.items():
+        mc = replace(base, **change)
+        mitigate(sig[:1], mc)  # compile
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for f in range(frames):
+                mitigate(sig[f:f + 1], mc)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = 1e3 * best / frames
+        print(f"repair cost {name:>30}: {out[name]:.1f} ms per interfered frame", flush=True)
+    return out
 
 
 def _sweep(name: str, values, make, mitigations, ranges, frames) -> list[dict]:
@@ -131,11 +176,12 @@ def run(quick: bool = False, out_dir: Path = OUT_DIR) -> dict:
     rows += _sweep("interferer_range_m", (5.0, 15.0, 40.0, 100.0, 150.0),
                    lambda v: RadarFaults(interferers=(replace(INTERFERERS[0], range_m=v),)),
                    MITIGATION, (40.0,), frames)
+    cost = repair_cost()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _plot(rows, out_dir / "radar_faults.png")
     print(f"wrote {out_dir / 'radar_faults.png'}")
-    return {"rows": rows}
+    return {"rows": rows, "repair_ms_per_frame": cost}
 
 
 if __name__ == "__main__":

@@ -70,11 +70,14 @@ channel. Three repairs:
   the echo, and a gap every 10 samples then leaves the zeroing's replicas
   (+-fs / 10) at a lower level and costs the echo 2-4 dB of its peak; the
   least-squares tone is unbiased at any SNR once its frequency is right.
-  Limit: with some 60 % of a row gapped in a regular pattern, a tone's replica
-  at +-fs / 10 is nearly as consistent with the clean samples as the tone
-  (2.3 dB below it for a single ideal tone, 6 of every 10 samples gapped), and
-  an extended echo's replica can win the selection (seen once in the
-  robustness benchmark's 3-seed run, README "Radar faults").
+  With some 60 % of a row gapped in a regular pattern, a tone's replica at
+  +-fs / 10 is nearly as consistent with the clean samples as the tone (2.3 dB
+  below it for a single ideal tone, 6 of every 10 samples gapped), and where a
+  weaker echo's replica falls on a stronger echo's bin the greedy fit took the
+  other replica (a ghost 16.7 m nearer in the FMVSS 127 abreast scene); each
+  tone is therefore chosen between the periodogram's peak and the frequencies
+  it may be a replica of by how well each predicts clean samples held out of
+  the fit (``tone_model``).
 
 Detection: the amplitude test (``|x|^2`` above ``threshold`` times the row's
 median ``|x|^2`` on a channel) is blind under a strong echo, whose power sets
@@ -721,6 +724,14 @@ def _tone_threshold(n_channels: int, n_samples: int) -> float:
     return float(gammainccinv(n_channels, TONE_PFA / n_samples))
 
 
+#: A mask line (a spectral line of the row's clean-sample indicator away from 0) that can
+#: put a tone's replica within this power ratio of the tone makes the replica a candidate
+#: (a gap of 6 samples in every 10: the line at +-fs / 10 is 0.59, -2.3 dB).
+REPLICA_LINE_RATIO = 0.25
+#: The most mask lines, i.e. replica candidates, tried per tone.
+REPLICA_CANDIDATES = 4
+
+
 def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
     """The strong tones of one row (channels, N), fitted to its clean samples (``~miss``).
 
@@ -728,11 +739,31 @@ def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
     sweep, Li and Stoica 1996): its frequency, shared by the channels, is the
     peak of the clean residual's periodogram summed over the channels
     (``TONE_OVERSAMPLING`` x zero-padded), refined by three Newton steps on
-    that sum; it is kept if its power stands above ``_tone_threshold`` x the
-    residual's noise (the median of the clean residual's power / ln 2, which
-    an unmodelled echo only raises), and then all the kept tones' complex
+    that sum, or one of that peak's mask replicas (``_pick_tone``, below); it
+    is kept if its power stands above ``_tone_threshold`` x the residual's
+    noise (the median of the clean residual's power / ln 2, which an
+    unmodelled echo only raises), and then all the kept tones' complex
     amplitudes, one per tone and channel, are one least-squares fit to the
     clean samples. Returns the model on every sample (complex128, like ``x``).
+
+    The replica ambiguity: the clean samples are the row times the mask w_t
+    (1 where clean), so their periodogram is every tone convolved with the
+    mask's spectrum. A regular gap pattern (an interferer crossing every P
+    samples) has lines at multiples of 1 / P besides the one at 0, and each
+    puts a replica of every tone beside it, 2.3 dB below it for a gap of 6
+    samples in every 10 (``REPLICA_LINE_RATIO``); with several echoes, one's
+    replica landing on another's bin, the periodogram's peak can be a replica,
+    and a replica put into the gaps moves the echo 1 / P away (a ghost). So
+    each peak is weighed against the frequencies it would be a replica of (the
+    peak less each strong mask line) by a held-out prediction test
+    (``_held_out_errors``): the candidates, each with the tones kept so far,
+    are fitted to the first half of every clean stretch and scored on how well
+    they predict the second half, and the other way round. A replica is the
+    tone times the mask line's e^(j 2 pi t / P), which on samples at the same
+    places in the gap period looks like the tone, but its phase runs 2 pi / P
+    per sample off the tone's within a clean stretch, so it cannot predict
+    across one; the true tone does (the reason the AR fill, which predicts
+    sample to sample, keeps an echo at its bin).
     """
     k, n = x.shape
     keep = ~miss
@@ -745,20 +776,13 @@ def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
     xc = x[:, keep]
     threshold = _tone_threshold(k, n)
     grid = TONE_OVERSAMPLING * n
+    lines = _mask_lines(w, grid)
+    folds = _stretch_halves(keep)
     basis = np.empty((n, 0), np.complex128)
     resid = x * w
     for _ in range(max_tones):
         power = np.sum(np.abs(np.fft.fft(resid, grid, axis=-1)) ** 2, axis=0)
-        nu = float(np.argmax(power)) / grid
-        for _ in range(3):  # Newton on f(nu) = sum_c |sum_t w_t r_ct e^(-j 2 pi nu t)|^2
-            e = np.exp(-2j * np.pi * nu * t) * w
-            s0, s1, s2 = resid @ e, resid @ (e * (-2j * np.pi * t)), resid @ (
-                e * -(2 * np.pi * t) ** 2)
-            d1 = 2.0 * np.real(np.vdot(s0, s1))
-            d2 = 2.0 * np.real(np.vdot(s1, s1) + np.vdot(s0, s2))
-            if d2 >= 0.0:
-                break
-            nu += float(np.clip(-d1 / d2, -0.5 / grid, 0.5 / grid))
+        nu = _pick_tone(x, resid, power, basis, lines, folds, t, w)
         s0 = resid @ (np.exp(-2j * np.pi * nu * t) * w)
         noise = np.median(np.abs(resid[:, keep]) ** 2) / math.log(2.0)
         if np.sum(np.abs(s0) ** 2) / n_clean <= threshold * noise:
@@ -768,6 +792,127 @@ def tone_model(x: np.ndarray, miss: np.ndarray, max_tones: int) -> np.ndarray:
         model = (basis @ amp).T
         resid = (x - model) * w
     return model
+
+
+def _refined_frequency(resid: np.ndarray, nu: float, t: np.ndarray, w: np.ndarray,
+                       grid: int) -> float:
+    """``nu`` (a grid frequency) refined by three Newton steps on the periodogram
+    f(nu) = sum_c |sum_t w_t r_ct e^(-j 2 pi nu t)|^2, each within half a grid step."""
+    for _ in range(3):
+        e = np.exp(-2j * np.pi * nu * t) * w
+        s0, s1, s2 = resid @ e, resid @ (e * (-2j * np.pi * t)), resid @ (
+            e * -(2 * np.pi * t) ** 2)
+        d1 = 2.0 * np.real(np.vdot(s0, s1))
+        d2 = 2.0 * np.real(np.vdot(s1, s1) + np.vdot(s0, s2))
+        if d2 >= 0.0:
+            break
+        nu += float(np.clip(-d1 / d2, -0.5 / grid, 0.5 / grid))
+    return nu
+
+
+def _pick_tone(x: np.ndarray, resid: np.ndarray, power: np.ndarray, basis: np.ndarray,
+               lines: np.ndarray, folds: tuple[np.ndarray, np.ndarray] | None,
+               t: np.ndarray, w: np.ndarray) -> float:
+    """The next tone's frequency: the residual periodogram's peak, or a frequency it may be
+    a mask replica of (the periodogram's largest value within half a bin of the peak less
+    a mask line), whichever predicts held-out clean samples best together with the tones
+    already kept (``tone_model``); then refined (``_refined_frequency``)."""
+    grid = power.size
+    peak = int(np.argmax(power))
+    if folds is not None and lines.size:
+        half = TONE_OVERSAMPLING // 2
+        near = (np.round(peak - lines * grid).astype(np.int64)[:, None]
+                + np.arange(-half, half + 1)) % grid
+        cands = np.concatenate(([peak], near[np.arange(near.shape[0]),
+                                             np.argmax(power[near], axis=1)]))
+        peak = int(cands[np.argmin(_held_out_errors(x, basis, cands / grid, folds, t))])
+    return _refined_frequency(resid, peak / grid, t, w, grid)
+
+
+def _mask_lines(w: np.ndarray, grid: int) -> np.ndarray:
+    """The shifts (cycles per sample, in (0, 1)) of the mask's strongest spectral lines
+    outside its main lobe: local maxima of |W(f)|^2 at least ``REPLICA_LINE_RATIO`` x
+    |W(0)|^2, the ``REPLICA_CANDIDATES`` strongest. A tone's replica by a line at f sits
+    at the tone's frequency + f."""
+    spec = np.abs(np.fft.rfft(w, grid)) ** 2  # the mask is real: |W(-f)| = |W(f)|
+    lobe = int(math.ceil(1.5 * grid / w.size))  # past the main lobe's first nulls (+-1 / N)
+    idx = np.arange(lobe, spec.size - 1)
+    peak = (spec[idx] >= spec[idx - 1]) & (spec[idx] >= spec[idx + 1]) & (
+        spec[idx] >= REPLICA_LINE_RATIO * spec[0])
+    found = idx[peak]
+    found = found[np.argsort(-spec[found], kind="stable")][:(REPLICA_CANDIDATES + 1) // 2]
+    return np.concatenate([found, grid - found]) / grid
+
+
+def _stretch_halves(keep: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The clean samples split into the first and the second half of each clean stretch
+    (a stretch of one sample counts as a first half); None when either half has too
+    few samples to fit the most tones."""
+    idx = np.arange(keep.size)
+    start = keep & ~np.concatenate(([False], keep[:-1]))
+    stretch = np.cumsum(start) - 1
+    first_at = idx[start]
+    pos = idx - first_at[np.maximum(stretch, 0)]
+    length = np.bincount(stretch[keep], minlength=first_at.size)
+    first = keep & (2 * pos < length[np.maximum(stretch, 0)])
+    second = keep & ~first
+    if min(np.count_nonzero(first), np.count_nonzero(second)) < 16:
+        return None
+    return first, second
+
+
+def _held_out_errors(x: np.ndarray, basis: np.ndarray, nus: np.ndarray,
+                     folds: tuple[np.ndarray, np.ndarray], t: np.ndarray) -> np.ndarray:
+    """Per trial frequency in ``nus``: the two-fold held-out error of the kept tones
+    (``basis``, N x tones) plus one at it, i.e. the amplitudes fitted (least squares, all
+    channels) to one half of the clean stretches and the other half's residual energy,
+    summed over both ways (compiled: ``_held_out_kernel``)."""
+    trial = np.exp(2j * np.pi * t[:, None] * nus[None, :])  # (N, trials)
+    first, second = (np.flatnonzero(f) for f in folds)
+    return _held_out_kernel(np.ascontiguousarray(x), np.ascontiguousarray(basis), trial,
+                            first, second)
+
+
+@njit(cache=True)
+def _held_out_kernel(x: np.ndarray, basis: np.ndarray, trial: np.ndarray,
+                     first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``_held_out_errors``: x (K, N), basis (N, p), trial (N, trials), complex128; the
+    folds' sample indices. Normal equations with a 1e-9 ridge (as ``_burst_model``)."""
+    k = x.shape[0]
+    p = basis.shape[1]
+    m = p + 1
+    err = np.zeros(trial.shape[1])
+    b = np.empty((x.shape[1], m), np.complex128)
+    b[:, :p] = basis
+    for c in range(trial.shape[1]):
+        b[:, p] = trial[:, c]
+        for fold in range(2):
+            fit = first if fold == 0 else second
+            test = second if fold == 0 else first
+            gram = np.zeros((m, m), np.complex128)
+            rhs = np.zeros((m, k), np.complex128)
+            for t in fit:
+                for u in range(m):
+                    bu = np.conj(b[t, u])
+                    for v in range(m):
+                        gram[u, v] += bu * b[t, v]
+                    for q in range(k):
+                        rhs[u, q] += bu * x[q, t]
+            ridge = 0.0
+            for u in range(m):
+                ridge += gram[u, u].real
+            for u in range(m):
+                gram[u, u] += 1e-9 * ridge + 1e-30
+            amp = np.linalg.solve(gram, rhs)  # (p + 1, K)
+            tot = 0.0
+            for t in test:
+                for q in range(k):
+                    v = x[q, t]
+                    for u in range(m):
+                        v -= b[t, u] * amp[u, q]
+                    tot += v.real * v.real + v.imag * v.imag
+            err[c] += tot
+    return err
 
 
 def ar_interpolate(signal: np.ndarray, hit: np.ndarray, max_order: int) -> np.ndarray:

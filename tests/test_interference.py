@@ -182,3 +182,62 @@ def test_tone_model_fills_a_noisy_echo_undamped_where_the_ar_fill_damps_it():
     assert tone_db < -13.0, tone_db  # the noise of a least-squares fit on 64 x 8 samples
     assert 10 * np.log10(np.mean(peak_loss[0])) > 0.6  # the AR fill costs the peak
     assert abs(10 * np.log10(np.mean(peak_loss[4]))) < 0.3
+
+
+# ------------------------------------------------- mask replicas in the tone fill
+# An interferer crossing every 10 samples gaps 6 of every 10 (the FMVSS 127 abreast scene
+# at 60 km/h, seed 2, README "Radar faults"): the clean samples' periodogram holds every
+# echo's replicas +-12.8 bins (fs / 10) away, 2.3 dB below it. A car in the next lane
+# whose replica lands on a stronger echo's bin (a car 40 m ahead): the greedy fit takes the
+# strong echo first, its amplitude soaks up the weak car's replica, and the residual's
+# periodogram then peaks at the car's other replica, which the fill put into the gaps (the
+# car's echo moved 12.8 bins: in the radar a ghost 16.7 m nearer, 19.6 m/s faster).
+
+
+def _two_echo_row(rng, k=8, n=128):
+    t, ch = np.arange(n), np.arange(k)[:, None]
+    lead = 16.0 * np.exp(2j * np.pi * (15.4 / n * t + rng.random())) * np.ones((k, 1))
+    car = 10.0 * np.exp(2j * np.pi * (2.6 / n * t + 0.3 * ch + rng.random()))
+    noise = (rng.standard_normal((k, n)) + 1j * rng.standard_normal((k, n))) * math.sqrt(0.5)
+    return lead + car, noise
+
+
+def _bin_power(x, b):
+    t = np.arange(x.shape[-1])
+    return float(np.sum(np.abs(x @ np.exp(-2j * np.pi * b / x.shape[-1] * t)) ** 2))
+
+
+@pytest.mark.parametrize("offset", [0, 3, 6])
+def test_tone_fill_keeps_a_weak_echo_at_its_bin_when_its_replica_lands_on_a_strong_one(offset):
+    rng = np.random.default_rng(40 + offset)
+    n = 128
+    miss = ((np.arange(n) + offset) % 10) >= 4  # 6 of every 10 samples gapped
+    cfg = MitigationConfig(method="interpolate", max_tones=4)
+    for _ in range(4):
+        echoes, noise = _two_echo_row(rng)
+        filled = reconstruct((echoes + noise)[None], miss[None], cfg)[0]
+        # The repaired row at the car's replica 12.8 bins lower, over the car (the ghost's
+        # level); in a healthy row it is the car's range sidelobe and the noise.
+        ghost = 10 * np.log10(_bin_power(filled, 2.6 - 12.8) / _bin_power(filled, 2.6))
+        assert ghost < -20.0, ghost
+        # and the gaps hold the echoes to within the fit's noise
+        err = np.mean(np.abs(filled[:, miss] - echoes[:, miss]) ** 2) / np.mean(
+            np.abs(echoes[:, miss]) ** 2)
+        assert 10 * np.log10(err) < -20.0, 10 * np.log10(err)
+
+
+def test_tone_fill_keeps_a_lone_echo_at_its_bin_under_a_regular_mask():
+    # The held-out test must not move a lone tone to a replica (its periodogram's peak is
+    # right): a single echo, every phase of the gap pattern, fills within the noise.
+    rng = np.random.default_rng(5)
+    k, n = 8, 128
+    t = np.arange(n)
+    cfg = MitigationConfig(method="interpolate", max_tones=4)
+    for offset in range(10):
+        miss = ((t + offset) % 10) >= 4
+        tone = 10.0 * np.exp(2j * np.pi * (rng.uniform(2, 60) / n * t
+                                           + 0.2 * np.arange(k)[:, None] + rng.random()))
+        noise = (rng.standard_normal((k, n)) + 1j * rng.standard_normal((k, n))) * math.sqrt(0.5)
+        filled = reconstruct((tone + noise)[None], miss[None], cfg)[0]
+        err = np.mean(np.abs(filled[:, miss] - tone[:, miss]) ** 2) / 100.0
+        assert 10 * np.log10(err) < -20.0, (offset, 10 * np.log10(err))
