@@ -217,10 +217,12 @@ def test_tone_fill_keeps_a_weak_echo_at_its_bin_when_its_replica_lands_on_a_stro
         echoes, noise = _two_echo_row(rng)
         filled = reconstruct((echoes + noise)[None], miss[None], cfg)[0]
         # The repaired row at the car's replica 12.8 bins lower, over the car (the ghost's
-        # level); in a healthy row it is the car's range sidelobe and the noise.
+        # level; in a healthy row the car's range sidelobe and the noise). Measured: +25 to
+        # +29 dB before the held-out replica test (the defect), -31 to -33 dB with it.
         ghost = 10 * np.log10(_bin_power(filled, 2.6 - 12.8) / _bin_power(filled, 2.6))
         assert ghost < -20.0, ghost
-        # and the gaps hold the echoes to within the fit's noise
+        # and the gaps hold the echoes to within the fit's noise (before: -0.4 to -1.0 dB,
+        # the car's gaps filled with its replica; now -29 to -34 dB)
         err = np.mean(np.abs(filled[:, miss] - echoes[:, miss]) ** 2) / np.mean(
             np.abs(echoes[:, miss]) ** 2)
         assert 10 * np.log10(err) < -20.0, 10 * np.log10(err)
