@@ -10,12 +10,15 @@ correctly reported when a detection matches it within 0.5 m, 0.5 m/s and
 The table also gives the rates over the scenes where no two targets share a
 beat (within two bins) in either interval: Doppler makes such collisions
 common, and an echo hidden in another's bin at another angle is a limit of
-the method, not of the pairing.
+the method, not of the pairing. Last, the wall time of the pairing stage
+(``FmcwDbfRadar._pair_and_measure``: echo selection, candidates, stationary
+world, assignment, measurements) per frame, for the angle pairing.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -75,8 +78,21 @@ def run(quick: bool = False, seed: int = 0) -> dict:
           f"({n_clean_targets} targets) without beat collisions")
     print(f"{'pairing':>16} {'missed':>7} {'ghosts':>7} {'error rate':>10} {'scenes all right':>17}"
           f" | {'error rate, no collisions':>25} {'scenes all right':>17}")
+    stage_s = 0.0
     for pairing in ("angle", "frequency_order"):
         radar = FmcwDbfRadar(FmcwDbfConfig(pairing=pairing))
+        if pairing == "angle":
+            radar.observe_batch(scenes[:1], np.random.default_rng(0))  # compile outside
+            stage = radar._pair_and_measure
+
+            def timed(*args, _stage=stage, **kw):
+                nonlocal stage_s
+                t0 = time.perf_counter()
+                out = _stage(*args, **kw)
+                stage_s += time.perf_counter() - t0
+                return out
+
+            radar._pair_and_measure = timed
         noise = np.random.default_rng(11 + 1000 * seed)  # the same noise for both methods
         missed = ghosts = perfect = 0
         c_bad = c_perfect = 0
@@ -101,6 +117,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
                         "error_rate": rate, "scenes_all_right": perfect / n_scenes,
                         "error_rate_no_collisions": c_rate,
                         "scenes_all_right_no_collisions": c_all}
+    out["pairing_stage_us_per_frame"] = 1e6 * stage_s / n_scenes
+    print(f"pairing stage (angle): {out['pairing_stage_us_per_frame']:.0f} us per frame")
     return out
 
 

@@ -54,11 +54,14 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    explain (the lobes of a split pair), except a split echo that the other
    group's own split resolved as well (one run cut in two by a valley).
 8. Pairing of up and down echoes by angle (level, then width, break ties;
-   one assignment per frame, preferring pairs that fit the frame's stationary
-   world; an echo of that world whose partner the other map holds below the
-   detection threshold pairs with nothing else), or by beat-frequency rank
-   for comparison; leftovers are dropped as
-   noise, and pairs nearer than ``min_range_m`` are not reported. Range and
+   squared mismatches): one least-cost assignment per frame over all its up
+   and down echoes, each free to stay unpaired at a cost (not forced to pair
+   as many as it can), preferring pairs that fit the frame's stationary world
+   within their own rate noise and penalising pairs that take an echo from
+   such a pair (a mispair of neighbouring posts); an echo of that world whose
+   partner the other map holds below the detection threshold pairs with
+   nothing else. Or by beat-frequency rank for comparison. Leftovers are
+   dropped as noise, and pairs nearer than ``min_range_m`` are not reported. Range and
    speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
    R = c fr / (4 df fm), v = c fd / (2 f0).
 
@@ -84,7 +87,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
-from scipy.optimize import linear_sum_assignment
 from scipy.signal import windows
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -115,8 +117,8 @@ from radar.validation import (
 )
 
 INTERVALS = ("up", "down")
-# Pairing cost: angle mismatch (in units of the tolerance) and level mismatch
-# (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
+# Pairing cost: the squares of the angle mismatch (in units of the tolerance) and the
+# level mismatch (per 6 dB) decide; the width (per 10 deg) only breaks remaining ties.
 _PAIR_LEVEL_SCALE_DB = 6.0
 _PAIR_WIDTH_SCALE_DEG = 10.0
 # Pairing gates: the angle tolerance is at least this many standard deviations of the
@@ -137,7 +139,6 @@ _SPLIT_WINDOW_DROP_DB = 12.0
 _SPLIT_MAX_SNAPSHOTS = 2
 # Misfit groups narrower than this (in -3 dB beam widths) are fragments, not split.
 _MIN_SPLIT_WIDTH_BEAMS = 0.5
-_INFEASIBLE = 1e9
 # Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
 # range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
 # (in units of the angle tolerance) of a consistent candidate.
@@ -146,6 +147,16 @@ _STATIONARY_MAX_MPS = 70.0
 _STATIONARY_MIN_VOTES = 3
 _STATIONARY_TOL_MPS = 0.3
 _STATIONARY_BONUS = 1.0
+# ... and the extra cost of an inconsistent candidate that shares an echo with a
+# consistent one (FmcwDbfRadar._pair_and_measure).
+_STATIONARY_RIVAL_PENALTY = 1.5
+# ... a candidate's own rate noise, in standard deviations of its rate at this many times
+# the Cramer-Rao bound (as _ANGLE_NOISE_DEG: the neighbours' leakage), added in quadrature.
+_STATIONARY_SIGMAS = 3.0
+_RATE_NOISE_FACTOR = 2.0
+# Pairing assignment: an echo left unpaired costs this (in the cost's units: a squared
+# angle mismatch in tolerances), so a pair is made only below twice this.
+_PAIR_NO_PAIR_COST = 2.0
 # A stationary echo's partner is confirmed in the other map at this per-cell false-alarm
 # probability, unless an echo within this many bins (and a beam width) explains it.
 _CONFIRM_PFA = 1e-2
@@ -499,6 +510,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         # A split echo's SNR per |sum of the Hann-weighted snapshot|^2 (fmcw_split).
         self._split_snr_scale = self.processing_gain / self.noise_power / np.sum(self._window) ** 2
         self.threshold = -math.log(cfg.pfa)  # in units of the cell noise power
+        # Cramer-Rao variance (Hz^2) of one interval's beat times its detection SNR
+        # (benchmarks.fmcw_accuracy.crb): 6 fs^2 G / ((2 pi)^2 K N (N^2 - 1)).
+        self._beat_var_snr = (6.0 * cfg.sample_rate_hz**2 * self.processing_gain
+                              / ((2.0 * math.pi) ** 2 * k * n * (n * n - 1.0)))
         # Echoes that repeat a stronger one within these are dropped before pairing.
         self._unique_tol_hz = (cfg.group_tolerance_bins + 0.75) * cfg.bin_hz
         self._unique_tol_deg = 0.5 * max(cfg.min_split_separation_deg, cfg.beam_step_deg)
@@ -914,31 +929,28 @@ class FmcwDbfRadar(RadarFrontEnd):
             by_angle, cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS, _ANGLE_NOISE_DEG**2,
             _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG, 2.0 * cfg.f0_hz)
         if by_angle:
-            stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb)
-            cost = cost - _STATIONARY_BONUS * stat
+            stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb,
+                                                        e.snr[a], e.snr[b])
+            # A pair that takes an echo from a stationary-consistent rival costs more:
+            # among competing pairings of posts, the one whose pairs each fit the
+            # stationary world wins, even against two pairs of lower angle and level
+            # cost (a mispair of neighbouring posts' halves), while a moving target's
+            # pair without such a rival is unaffected.
+            rival = np.zeros(ci.size, bool)
+            if stat.any():
+                rival_u = np.bincount(ci[stat], minlength=up.size) > 0
+                rival_d = np.bincount(cj[stat], minlength=dn.size) > 0
+                rival = ~stat & (rival_u[ci] | rival_d[cj])
+            cost = cost - _STATIONARY_BONUS * stat + _STATIONARY_RIVAL_PENALTY * rival
             # A stationary object's echo whose partner the other map holds below the
             # detection threshold is no mover's: it pairs with nothing else.
             if np.isfinite(s_frame).any():
                 lone = self._lone_stationary_halves(e, up, dn, beat, ang, s_frame, power)
                 keep = stat | ~(lone[a] | lone[b])
                 ci, cj, a, b, cost = ci[keep], cj[keep], a[keep], b[keep], cost[keep]
-            # Unambiguous candidates (their up and their down echo have no other) pair at once.
-            nu_c = np.bincount(ci, minlength=up.size)
-            nd_c = np.bincount(cj, minlength=dn.size)
-            sure = (nu_c[ci] == 1) & (nd_c[cj] == 1)
-            chosen = [np.nonzero(sure)[0]]
-            amb = ~sure
-            for f in np.unique(fu[ci[amb]]):
-                sel = np.nonzero(amb & (fu[ci] == f))[0]
-                ri, rj = ci[sel] - su[f], cj[sel] - sd[f]
-                mat = np.full((cu[f], cd[f]), _INFEASIBLE)
-                mat[ri, rj] = cost[sel]
-                which = np.zeros(mat.shape, int)
-                which[ri, rj] = sel
-                rows, cols = linear_sum_assignment(mat)
-                good = mat[rows, cols] < _INFEASIBLE
-                chosen.append(which[rows[good], cols[good]])
-            pick = np.concatenate(chosen)
+            # One least-cost assignment per frame over its up and down echoes, each
+            # free to stay unpaired (radar.fmcw_pairing.assign_pairs).
+            pick = fmcw_pairing.assign_pairs(ci, cj, cost, fu, su, sd, cu, cd, _PAIR_NO_PAIR_COST)
         else:
             # Beat-frequency rank within the frame, up against down.
             ru = np.empty(up.size, int)
@@ -963,8 +975,9 @@ class FmcwDbfRadar(RadarFrontEnd):
                  for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
         return dets, pairs
 
-    def _stationary_consistent(self, frame: np.ndarray, speed: np.ndarray,
-                               nb: int) -> tuple[np.ndarray, np.ndarray]:
+    def _stationary_consistent(self, frame: np.ndarray, speed: np.ndarray, nb: int,
+                               snr_up: np.ndarray, snr_down: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray]:
         """Candidate pairs consistent with the frame's stationary world (radar-internal).
 
         A stationary object seen at azimuth theta closes at v_ego cos(theta), so
@@ -973,16 +986,28 @@ class FmcwDbfRadar(RadarFrontEnd):
         mispairing of two neighbouring posts is off by the range difference's
         beat (a 10 m gap: about 6 m/s). s is histogrammed over the frame's
         candidates (0.25 m/s bins, summed over three); a peak of at least
-        ``_STATIONARY_MIN_VOTES`` is the stationary world, and candidates within
-        ``_STATIONARY_TOL_MPS`` of its mean are marked, to be preferred in the
-        assignment. The radar needs no ego speed for this; moving targets are
-        not affected, as their pairs do not fall into the peak. ``speed`` is
-        each candidate's s (fmcw_pairing.pair_candidates). Returns the flags per
-        candidate and each frame's stationary speed (NaN: none).
+        ``_STATIONARY_MIN_VOTES`` is the stationary world (its mean s is the
+        frame's estimate of the ego speed, from the radar's own echoes: the radar
+        is not told the ego speed), and candidates whose s lies within their
+        own noise of it are marked, to be preferred in the assignment: the
+        tolerance is ``_STATIONARY_TOL_MPS`` (the estimate's own spread) and
+        ``_STATIONARY_SIGMAS`` standard deviations of the candidate's rate (the
+        Cramer-Rao bound of its two beats at their SNRs, ``snr_up`` and
+        ``snr_down``, times ``_RATE_NOISE_FACTOR`` for the neighbours' leakage)
+        added in quadrature, so a weak post's correct pair is recognised while
+        a mispair of neighbouring posts (several m/s off) is not. Moving targets
+        are not affected, as their pairs do not fall into the peak. ``speed``
+        is each candidate's s (fmcw_pairing.pair_candidates). Returns the flags
+        per candidate and each frame's stationary speed (NaN: none).
         """
+        cfg = self.config
+        sigma_fd = 0.5 * np.sqrt(self._beat_var_snr / np.maximum(snr_up, 1.0)
+                                 + self._beat_var_snr / np.maximum(snr_down, 1.0))
+        sigma_rate = _RATE_NOISE_FACTOR * cfg.doppler_to_speed_mps(sigma_fd)
+        tol = np.sqrt(_STATIONARY_TOL_MPS**2 + (_STATIONARY_SIGMAS * sigma_rate) ** 2)
         return fmcw_pairing.stationary_consistent(
             frame, speed, nb, _STATIONARY_BIN_MPS, _STATIONARY_MAX_MPS, _STATIONARY_MIN_VOTES,
-            _STATIONARY_TOL_MPS)
+            np.ascontiguousarray(tol, np.float64))
 
     def _lone_stationary_halves(self, e: EchoTable, up: np.ndarray, dn: np.ndarray,
                                 beat: np.ndarray, ang: np.ndarray, s_frame: np.ndarray,

@@ -10,12 +10,160 @@ visiting the echoes of one (frame, interval) or one frame together:
   that speed per frame;
 - ``lone_stationary_halves``: echoes of that world whose partner lies below
   the detection threshold in the other interval's map (confirmed there).
+
+and the assignment itself (``assign_pairs``: one least-cost assignment per
+frame over its up and down echoes, each free to stay unpaired, solved by a
+compiled Hungarian method, ``min_cost_assignment``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+#: Cost of a gated-out (up, down) cell in the assignment matrix: never chosen.
+INFEASIBLE = 1e9
+
+
+@njit(cache=True)
+def min_cost_assignment(cost: np.ndarray) -> np.ndarray:
+    """Column of each row in the least-cost assignment of an (n, m) matrix, n <= m.
+
+    The Hungarian method with potentials (shortest augmenting paths, O(n^2 m)),
+    as scipy.optimize.linear_sum_assignment; the matrices here are a frame's
+    few echoes, where a compiled loop beats scipy's call overhead.
+    """
+    n, m = cost.shape
+    u = np.zeros(n + 1)
+    v = np.zeros(m + 1)
+    p = np.zeros(m + 1, np.int64)  # p[j]: row (1-based) assigned to column j, 0: none
+    way = np.zeros(m + 1, np.int64)
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv = np.full(m + 1, np.inf)
+        used = np.zeros(m + 1, np.bool_)
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            delta = np.inf
+            j1 = 0
+            for j in range(1, m + 1):
+                if not used[j]:
+                    cur = cost[i0 - 1, j - 1] - u[i0] - v[j]
+                    if cur < minv[j]:
+                        minv[j] = cur
+                        way[j] = j0
+                    if minv[j] < delta:
+                        delta = minv[j]
+                        j1 = j
+            for j in range(m + 1):
+                if used[j]:
+                    u[p[j]] += delta
+                    v[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while j0 != 0:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+    col = np.full(n, -1, np.int64)
+    for j in range(1, m + 1):
+        if p[j] != 0:
+            col[p[j] - 1] = j - 1
+    return col
+
+
+@njit(cache=True)
+def _solve_frame(ci: np.ndarray, cj: np.ndarray, cost: np.ndarray, sel: np.ndarray,
+                 no_pair_cost: float, row_of: np.ndarray, col_of: np.ndarray) -> np.ndarray:
+    """The candidates (of ``sel``) that one frame's least-cost assignment makes.
+
+    Rows are the candidates' up echoes, columns their down echoes (each in
+    position order); ``row_of``, ``col_of`` are scratch (-1 on entry and exit).
+    """
+    ups = np.unique(ci[sel])
+    dns = np.unique(cj[sel])
+    n_u, n_d = ups.size, dns.size
+    for r in range(n_u):
+        row_of[ups[r]] = r
+    for c in range(n_d):
+        col_of[dns[c]] = c
+    size = n_u + n_d
+    mat = np.full((size, size), INFEASIBLE)
+    which = np.full((n_u, n_d), -1, np.int64)
+    for m in sel:
+        mat[row_of[ci[m]], col_of[cj[m]]] = cost[m]
+        which[row_of[ci[m]], col_of[cj[m]]] = m
+    for r in range(n_u):
+        mat[r, n_d + r] = no_pair_cost
+    for c in range(n_d):
+        mat[n_u + c, c] = no_pair_cost
+    mat[n_u:, n_d:] = 0.0
+    col = min_cost_assignment(mat)
+    out = np.empty(n_u, np.int64)
+    k = 0
+    for r in range(n_u):
+        if col[r] < n_d and which[r, col[r]] >= 0:
+            out[k] = which[r, col[r]]
+            k += 1
+    row_of[ups] = -1
+    col_of[dns] = -1
+    return out[:k]
+
+
+@njit(cache=True)
+def assign_pairs(ci: np.ndarray, cj: np.ndarray, cost: np.ndarray, frame_of_up: np.ndarray,
+                 su: np.ndarray, sd: np.ndarray, cu: np.ndarray, cd: np.ndarray,
+                 no_pair_cost: float) -> np.ndarray:
+    """The candidates (indices into ``ci``, ``cj``, ``cost``) of each frame's least-cost pairing.
+
+    Candidate m pairs up echo ``ci[m]`` with down echo ``cj[m]`` (positions in
+    the frame-sorted up and down lists, candidates in up order; frame f's up
+    echoes are su[f]:su[f] + cu[f], its down echoes sd[f]:sd[f] + cd[f]) at
+    ``cost[m]``. Each echo may also stay unpaired at ``no_pair_cost``, so the
+    assignment is not forced to pair as many echoes as it can: two mediocre
+    pairs (a mispair of two objects' halves) lose to one good pair and two
+    leftovers when they cost more, and a pair is made only when its cost is
+    below twice ``no_pair_cost``. A candidate whose up and down echoes have
+    no other candidate needs no solver; the others of a frame go to
+    ``min_cost_assignment`` on the (up + down) x (down + up) matrix of their
+    echoes: the candidates' costs, the up and down echoes' no-pair costs on
+    two diagonal blocks and zeros (leftover against leftover) in the last.
+    Returns the lone candidates taken (in candidate order), then each frame's
+    solved ones (frames in order, by up echo).
+    """
+    nc = ci.size
+    nu_c = np.zeros(su[-1] + cu[-1] if su.size else 0, np.int64)
+    nd_c = np.zeros(sd[-1] + cd[-1] if sd.size else 0, np.int64)
+    for m in range(nc):
+        nu_c[ci[m]] += 1
+        nd_c[cj[m]] += 1
+    lone = (nu_c[ci] == 1) & (nd_c[cj] == 1)
+    parts = [np.nonzero(lone & (cost < 2.0 * no_pair_cost))[0]]
+    row_of = np.full(nu_c.size, -1, np.int64)
+    col_of = np.full(nd_c.size, -1, np.int64)
+    lo = 0
+    while lo < nc:  # candidates are in up order, so each frame's are contiguous
+        hi = lo
+        while hi < nc and frame_of_up[ci[hi]] == frame_of_up[ci[lo]]:
+            hi += 1
+        sel = lo + np.nonzero(~lone[lo:hi])[0]
+        if sel.size:
+            parts.append(_solve_frame(ci, cj, cost, sel, no_pair_cost, row_of, col_of))
+        lo = hi
+    total = 0
+    for q in parts:
+        total += q.size
+    out = np.empty(total, np.int64)
+    k = 0
+    for q in parts:
+        out[k:k + q.size] = q
+        k += q.size
+    return out
 
 
 @njit(cache=True)
@@ -125,12 +273,13 @@ def unique_echoes(key: np.ndarray, beat: np.ndarray, ang: np.ndarray, snr: np.nd
 
 @njit(cache=True)
 def stationary_consistent(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps: float,
-                          max_mps: float, min_votes: int, tol_mps: float) -> np.ndarray:
-    """Candidates whose s = -rate / cos(azimuth) (``speed``) lies within ``tol_mps`` of
-    their frame's stationary speed: the mean s of the candidates near the peak of
-    the frame's histogram of s (``bin_mps`` bins, summed over three), if that
-    peak has at least ``min_votes``. Returns the flags and each frame's
-    stationary speed (NaN where the peak has fewer votes)."""
+                          max_mps: float, min_votes: int, tol_mps: np.ndarray) -> np.ndarray:
+    """Candidates whose s = -rate / cos(azimuth) (``speed``) lies within their own
+    ``tol_mps`` (per candidate: its rate noise) of their frame's stationary speed:
+    the mean s of the candidates near the peak of the frame's histogram of s
+    (``bin_mps`` bins, summed over three), if that peak has at least
+    ``min_votes``. Returns the flags and each frame's stationary speed (NaN
+    where the peak has fewer votes)."""
     nc = frame.size
     out = np.zeros(nc, np.bool_)
     s_frame = np.full(nb, np.nan)
@@ -171,7 +320,7 @@ def stationary_consistent(frame: np.ndarray, speed: np.ndarray, nb: int, bin_mps
     for c in range(nc):
         f = frame[c]
         if 0 <= sb[c] < nbin and strong[f]:
-            out[c] = abs(speed[c] - total[f] / max(count[f], 1)) <= tol_mps
+            out[c] = abs(speed[c] - total[f] / max(count[f], 1)) <= tol_mps[c]
     return out, s_frame
 
 
@@ -240,10 +389,13 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
     ``range_denom`` must lie in [``min_range_m``, ``max_range_m``]; by angle
     (``by_angle``) its angles must agree within max(``tol_deg``, ``sigmas`` x
     the angle difference's standard deviation, ``angle_noise2`` / max(snr, 1)
-    per echo) and its levels within ``max_level_db``, and its cost is the
-    angle mismatch in tolerances plus the level mismatch per
-    ``level_scale_db`` plus the width mismatch per ``width_scale_deg``
-    (zero otherwise). Returns the up and down positions (in ``up``, ``dn``),
+    per echo) and its levels within ``max_level_db``, and its cost is the sum
+    of the squares of the angle mismatch in tolerances, the level mismatch per
+    ``level_scale_db`` and the width mismatch per ``width_scale_deg`` (zero
+    otherwise): squared, as a Gaussian log-likelihood, so that of two crossed
+    pairings of two up and two down echoes the one that pairs the closer
+    angles wins (absolute mismatches tie whenever both up angles lie on one
+    side of both down angles). Returns the up and down positions (in ``up``, ``dn``),
     the echo indices, the cost and the stationary speed s = -rate / cos(azimuth)
     of each candidate (rate = -c fd / ``speed_denom``, fd = (fb_down - fb_up) / 2,
     azimuth the mean of the two angles; FmcwDbfRadar._stationary_consistent).
@@ -277,8 +429,8 @@ def pair_candidates(up: np.ndarray, dn: np.ndarray, frame: np.ndarray, nb: int,
                 dlevel = abs(level_db[a] - level_db[b])
                 if not (dang <= tol and dlevel <= max_level_db):
                     continue
-                cost[m] = (dang / tol + dlevel / level_scale_db
-                           + abs(width_deg[a] - width_deg[b]) / width_scale_deg)
+                cost[m] = ((dang / tol) ** 2 + (dlevel / level_scale_db) ** 2
+                           + (abs(width_deg[a] - width_deg[b]) / width_scale_deg) ** 2)
             rate = -(c_mps * ((beat[b] - beat[a]) / 2.0) / speed_denom)
             speed[m] = -rate / np.cos(np.radians(0.5 * (ang_deg[a] + ang_deg[b])))
             ci[m] = p
