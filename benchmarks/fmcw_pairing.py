@@ -12,7 +12,8 @@ beat (within two bins) in either interval: Doppler makes such collisions
 common, and an echo hidden in another's bin at another angle is a limit of
 the method, not of the pairing. Last, the wall time of the pairing stage
 (``FmcwDbfRadar._pair_and_measure``: echo selection, candidates, stationary
-world, assignment, measurements) per frame, for the angle pairing.
+world, assignment, measurements) per frame, for the angle pairing (the
+fastest of five re-runs on the recorded echo tables).
 """
 
 from __future__ import annotations
@@ -78,21 +79,17 @@ def run(quick: bool = False, seed: int = 0) -> dict:
           f"({n_clean_targets} targets) without beat collisions")
     print(f"{'pairing':>16} {'missed':>7} {'ghosts':>7} {'error rate':>10} {'scenes all right':>17}"
           f" | {'error rate, no collisions':>25} {'scenes all right':>17}")
-    stage_s = 0.0
+    calls: list[tuple] = []
     for pairing in ("angle", "frequency_order"):
         radar = FmcwDbfRadar(FmcwDbfConfig(pairing=pairing))
         if pairing == "angle":
-            radar.observe_batch(scenes[:1], np.random.default_rng(0))  # compile outside
             stage = radar._pair_and_measure
 
-            def timed(*args, _stage=stage, **kw):
-                nonlocal stage_s
-                t0 = time.perf_counter()
-                out = _stage(*args, **kw)
-                stage_s += time.perf_counter() - t0
-                return out
+            def recorded(*args, _stage=stage, **kw):
+                calls.append(args)
+                return _stage(*args, **kw)
 
-            radar._pair_and_measure = timed
+            radar._pair_and_measure = recorded
         noise = np.random.default_rng(11 + 1000 * seed)  # the same noise for both methods
         missed = ghosts = perfect = 0
         c_bad = c_perfect = 0
@@ -117,7 +114,15 @@ def run(quick: bool = False, seed: int = 0) -> dict:
                         "error_rate": rate, "scenes_all_right": perfect / n_scenes,
                         "error_rate_no_collisions": c_rate,
                         "scenes_all_right_no_collisions": c_all}
-    out["pairing_stage_us_per_frame"] = 1e6 * stage_s / n_scenes
+    # The angle pairing's stage, re-run on the recorded echo tables (compiled by the run
+    # above): the fastest of five rounds, so other load on the machine counts least.
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for args in calls:
+            stage(*args)
+        best = min(best, time.perf_counter() - t0)
+    out["pairing_stage_us_per_frame"] = 1e6 * best / n_scenes
     print(f"pairing stage (angle): {out['pairing_stage_us_per_frame']:.0f} us per frame")
     return out
 

@@ -58,7 +58,7 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    and down echoes, each free to stay unpaired at a cost (not forced to pair
    as many as it can), preferring pairs that fit the frame's stationary world
    within their own rate noise and penalising pairs that take an echo from
-   such a pair (a mispair of neighbouring posts); an echo of that world whose
+   such a pair of no worse match (a mispair of neighbouring posts); an echo of that world whose
    partner the other map holds below the detection threshold pairs with
    nothing else. Or by beat-frequency rank for comparison. Leftovers are
    dropped as noise, and pairs nearer than ``min_range_m`` are not reported. Range and
@@ -148,7 +148,7 @@ _STATIONARY_MIN_VOTES = 3
 _STATIONARY_TOL_MPS = 0.3
 _STATIONARY_BONUS = 1.0
 # ... and the extra cost of an inconsistent candidate that shares an echo with a
-# consistent one (FmcwDbfRadar._pair_and_measure).
+# consistent one of no higher cost (FmcwDbfRadar._pair_and_measure).
 _STATIONARY_RIVAL_PENALTY = 1.5
 # ... a candidate's own rate noise, in standard deviations of its rate at this many times
 # the Cramer-Rao bound (as _ANGLE_NOISE_DEG: the neighbours' leakage), added in quadrature.
@@ -931,16 +931,13 @@ class FmcwDbfRadar(RadarFrontEnd):
         if by_angle:
             stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb,
                                                         e.snr[a], e.snr[b])
-            # A pair that takes an echo from a stationary-consistent rival costs more:
-            # among competing pairings of posts, the one whose pairs each fit the
-            # stationary world wins, even against two pairs of lower angle and level
-            # cost (a mispair of neighbouring posts' halves), while a moving target's
-            # pair without such a rival is unaffected.
-            rival = np.zeros(ci.size, bool)
-            if stat.any():
-                rival_u = np.bincount(ci[stat], minlength=up.size) > 0
-                rival_d = np.bincount(cj[stat], minlength=dn.size) > 0
-                rival = ~stat & (rival_u[ci] | rival_d[cj])
+            # A pair that takes an echo from a stationary-consistent rival that matches
+            # at least as well (angle, level) costs more: among competing pairings of
+            # posts, the one whose pairs each fit the stationary world wins, even
+            # against two pairs of lower total cost (a mispair of neighbouring posts'
+            # halves). A moving target's own pair matches better than a chance
+            # consistent mix of its echo with a post's, so it is not penalised.
+            rival = fmcw_pairing.stationary_rivals(ci, cj, cost, stat, up.size, dn.size)
             cost = cost - _STATIONARY_BONUS * stat + _STATIONARY_RIVAL_PENALTY * rival
             # A stationary object's echo whose partner the other map holds below the
             # detection threshold is no mover's: it pairs with nothing else.

@@ -26,6 +26,24 @@ INFEASIBLE = 1e9
 
 
 @njit(cache=True)
+def stationary_rivals(ci: np.ndarray, cj: np.ndarray, cost: np.ndarray, stat: np.ndarray,
+                      n_up: int, n_dn: int) -> np.ndarray:
+    """Candidates that are not ``stat`` (stationary-consistent) but share their up echo
+    ``ci`` or down echo ``cj`` with a consistent candidate of no higher ``cost``."""
+    nc = ci.size
+    best_u = np.full(n_up, np.inf)
+    best_d = np.full(n_dn, np.inf)
+    for m in range(nc):
+        if stat[m]:
+            best_u[ci[m]] = min(best_u[ci[m]], cost[m])
+            best_d[cj[m]] = min(best_d[cj[m]], cost[m])
+    out = np.zeros(nc, np.bool_)
+    for m in range(nc):
+        out[m] = not stat[m] and (best_u[ci[m]] <= cost[m] or best_d[cj[m]] <= cost[m])
+    return out
+
+
+@njit(cache=True)
 def min_cost_assignment(cost: np.ndarray) -> np.ndarray:
     """Column of each row in the least-cost assignment of an (n, m) matrix, n <= m.
 

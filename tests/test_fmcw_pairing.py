@@ -82,6 +82,33 @@ def test_a_moving_target_among_posts_keeps_its_own_rate():
     assert abs(dets.range_rate_mps[hit][0] + 5.0) < 0.05
 
 
+def test_a_mover_whose_echo_also_fits_a_post_keeps_its_own_pair():
+    # A post at about the mover's angle whose up echo hides under the mover's (same up
+    # beat): the mover's up echo with the post's down echo is exactly stationary. That
+    # mix matches worse (0.9 tolerances apart, 3 dB) than the mover's own pair, which is
+    # therefore not penalised as a rival of a stationary pair: the mover keeps its pair
+    # (the checkpoint's penalty on every pair that shares an echo with a consistent one
+    # paired the mix instead and lost the mover).
+    rows = _row_with_lone_halves()
+    r_m, rr_m, az_m = 57.0, -5.0, -3.0
+    rows += [(0, r_m, rr_m, az_m, 25.0), (1, r_m, rr_m, az_m, 25.0)]
+    echoes = _echo_table(rows)
+    az_p = az_m + 0.9
+    fb_up_m = CFG.range_to_beat_hz(r_m) - CFG.speed_to_doppler_hz(-rr_m)
+    fd_p = CFG.speed_to_doppler_hz(EGO * math.cos(math.radians(az_p)))
+    post_down = EchoTable(group=np.array([len(rows)]), frame=np.zeros(1, np.int64),
+                          interval=np.ones(1, np.int64),
+                          nu=np.array([fb_up_m + 2.0 * fd_p]) / CFG.sample_rate_hz,
+                          u=np.sin(np.radians([az_p])), snr=np.array([10.0 ** 2.2]),
+                          width_deg=np.full(1, 3.8), split=np.zeros(1, bool))
+    both = EchoTable(**{k: np.concatenate([getattr(echoes, k), getattr(post_down, k)])
+                        for k in echoes.__dataclass_fields__})
+    dets = _pair(both)
+    hit = np.abs(dets.range_m - r_m) < 0.1
+    assert hit.sum() == 1
+    assert abs(dets.range_rate_mps[hit][0] - rr_m) < 0.05
+
+
 def test_weak_post_pairs_are_consistent_within_their_rate_noise():
     # A post pair at 12 dB is off the stationary speed by about 0.5 m/s from noise alone
     # (twice the Cramer-Rao bound of its rate); main's fixed 0.3 m/s tolerance did not
