@@ -58,11 +58,11 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    and down echoes, each free to stay unpaired at a cost (not forced to pair
    as many as it can), preferring pairs that fit the frame's stationary world
    within their own rate noise and penalising pairs that take an echo from
-   such a pair of no worse match (a mispair of neighbouring posts); an echo of that world whose
-   partner the other map holds below the detection threshold pairs with
-   nothing else. Or by beat-frequency rank for comparison. Leftovers are
-   dropped as noise, and pairs nearer than ``min_range_m`` are not reported. Range and
-   speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
+   such a pair of no worse match (a mispair of neighbouring posts); an echo
+   of that world whose partner the other map holds below the detection
+   threshold pairs with nothing else. Or by beat-frequency rank for
+   comparison. Leftovers are dropped as noise, and pairs nearer than
+   ``min_range_m`` are not reported. Range and speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
    R = c fr / (4 df fm), v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
@@ -141,7 +141,7 @@ _SPLIT_MAX_SNAPSHOTS = 2
 _MIN_SPLIT_WIDTH_BEAMS = 0.5
 # Stationary-world pairing (FmcwDbfRadar._stationary_consistent): histogram bin and
 # range of s = -rate / cos(azimuth), votes a peak needs, tolerance, and the cost bonus
-# (in units of the angle tolerance) of a consistent candidate.
+# (in the pairing cost's units) of a consistent candidate.
 _STATIONARY_BIN_MPS = 0.25
 _STATIONARY_MAX_MPS = 70.0
 _STATIONARY_MIN_VOTES = 3
