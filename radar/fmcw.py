@@ -62,8 +62,9 @@ Signal chain (PATENT_NOTES.md section 3), one path for a batch of frames:
    of that world whose partner the other map holds below the detection
    threshold pairs with nothing else. Or by beat-frequency rank for
    comparison. Leftovers are dropped as noise, and pairs nearer than
-   ``min_range_m`` are not reported. Range and speed from the paired beats: fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2,
-   R = c fr / (4 df fm), v = c fd / (2 f0).
+   ``min_range_m`` are not reported. Range and speed from the paired beats:
+   fr = (fb1 + fb2) / 2, fd = (fb2 - fb1) / 2, R = c fr / (4 df fm),
+   v = c fd / (2 f0).
 
 Speed (the radar is the observation model inside every environment step):
 stages pass typed tables (radar.fmcw_tables: peaks, groups, group fits,
