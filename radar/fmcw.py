@@ -203,6 +203,12 @@ _SPLIT_MAX_BEAT_OFFSET = 1.0
 # Two echoes 2.3 deg apart in antiphase carry 1.8x the power of their sum (more
 # with noise); a fit whose echoes carry more than this is rejected as an artefact.
 _MAX_SPLIT_CANCELLATION = 10.0
+# The widest rear face (m) a split's one-face model allows a target: a wide car's
+# (radar.fmcw_split._face_power); a pair must explain more than such a face does.
+_SPLIT_FACE_WIDTH_M = 2.0
+# ... and the share of a face's power in its glinting (random-phase) part that the model
+# assumes: a car's, half (a steady centre and a diffuse rest, Rician K = 0 dB).
+_SPLIT_FACE_DIFFUSE = 0.5
 
 
 #: A map whose measured noise floor exceeds the thermal one by this factor (1.8 dB)
@@ -875,7 +881,8 @@ class FmcwDbfRadar(RadarFrontEnd):
                 self._split_snr_scale,
                 _MAX_SPLIT_LEVEL_RATIO, _MAX_SPLIT_CANCELLATION, g.level, y_all,
                 _SPLIT_MAX_SNAPSHOTS, self._std_du, self._std_resp, self._env_du,
-                self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0))
+                self._env_resp, 10.0 ** (cfg.sidelobe_margin_db / 10.0), self.beat_hz,
+                float(cfg.beat_to_range_m(1.0)), _SPLIT_FACE_WIDTH_M, _SPLIT_FACE_DIFFUSE)
             g_split[gg] = n_src == 2
             # Each echo of a split gets its own beat (its own range and rate); echoes of
             # different beats get both beats and angles jointly (RELAX), so that neither

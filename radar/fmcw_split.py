@@ -14,7 +14,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from radar.two_echo import amplitudes, fit_kernel, steer
+from radar.two_echo import amplitudes, fit_kernel, projected_steer, steer
+
+#: Least share of a single echo's steering-vector power the far groups' projection may
+#: leave it: an angle whose steering vector the projection mostly removes lies in a far
+#: group's main lobe (that group's echo, which it reports itself), and its amplitude
+#: there, a small projected column's least-squares weight, is no measure of its level
+#: (a parked car's face, nulled at its centre, gave a 60 dB echo at boresight).
+MIN_KEPT_STEERING = 0.25
+#: The face model of a split (``_face_power``): points across the face, the most
+#: directions of their span it keeps, and the centres it tries across the middle half
+#: of the face (the strong echo, the face's glinting centroid, lies near its centre).
+FACE_POINTS = 5
+FACE_RANK = 3
+FACE_CENTRES = 5
+#: A glinting face puts into each of its span's directions beyond the first at most this
+#: many times its mean share there (the diffuse part's power, exponential in a cycle:
+#: exceeded in 1 % of cycles); more is a second target's, which the face cannot claim.
+FACE_SPREAD_TAIL = 4.6
 
 
 # The one kernel over the 15-branch gate: its stages share a dozen per-group arrays,
@@ -25,7 +42,7 @@ def split_groups(  # noqa: C901
     profile, u_all, y, elem, beam_angles, std_rows, half_bw, fov_deg, grid_deg,
     bin_tol, threshold, min_sep_deg, max_width_deg, s2, glrt_thresholds, gain,
     max_level_ratio, max_cancellation, level, y_all, max_snap, std_du, std_resp,
-    env_du, env_resp, sidelobe_margin,
+    env_du, env_resp, sidelobe_margin, beat_hz, range_per_hz, face_width_m, face_diffuse,
 ):
     """One or two echoes for each suspect group ``gg`` (Q,) from its snapshot ``y`` (Q, K).
 
@@ -54,6 +71,20 @@ def split_groups(  # noqa: C901
     by the sidelobe envelope ``env_du`` / ``env_resp``) times
     ``sidelobe_margin`` could not explain the weaker (a motorcycle 8 deg from
     a car, 13 dB weaker).
+
+    Face test: a car's rear face wider than about a beam (1.8 m at 25 m spans
+    4 deg) glints: its scatterers' random phases spread its snapshot over two or
+    three directions of the span of its steering vectors, and a point pair (the
+    centroid and a second point about a beam off, some 10 dB down in both
+    intervals, the glint being common to them) fits that as well as it fits two
+    targets. So a pair must explain significantly more (one complex amplitude's
+    threshold) than one face of ``face_width_m`` at the group's range (from its
+    beat and its other-interval partner's, ``beat_hz`` per map bin times
+    ``range_per_hz``) around the stronger echo does (``_face_power``): a model of
+    one angle less, which a second target outside the face leaves a residual. The
+    face's spread is bounded by its level: its glinting share ``face_diffuse`` of
+    the power puts only so much beyond its first direction, so two steady points
+    a face width apart (more there) stay two.
     """
     nq = gg.size
     ng = frame.size
@@ -67,6 +98,7 @@ def split_groups(  # noqa: C901
     yp = np.empty((nq, k), np.complex128)
     ys = np.zeros((nq, max_snap, k), np.complex128)
     n_snap = np.ones(nq, np.int64)
+    partner = np.full(nq, -1, np.int64)
     far_u = np.empty(ng)
     cand = np.empty(ng, np.int64)
     cand_score = np.empty(ng)
@@ -141,6 +173,7 @@ def split_groups(  # noqa: C901
                 nc += 1
         if nc > 0:
             order = np.argsort(cand_score[:nc], kind="mergesort")
+            partner[q] = cand[order[0]]
             for c in range(min(nc, max_snap - 1)):
                 o = cand[order[c]]
                 for r in range(k):
@@ -213,8 +246,21 @@ def split_groups(  # noqa: C901
         two = (has_pair[q] and (significant or width[g] > max_width_deg)
                and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
                and apart >= min_sep_deg and balanced)
+        if two and partner[q] >= 0:
+            # Range from the up and down beats (their mean is the range beat).
+            rng_m = abs(0.5 * (beat_hz[bins[g]] + beat_hz[bins[partner[q]]])) * range_per_hz
+            face_du = face_width_m / max(rng_m, 1.0)
+            strong = pair_u[q, 0] if snr_a >= snr_b else pair_u[q, 1]
+            face = _face_power(elem, proj[q], ys[q], n_snap[q], strong, face_du,
+                               total / s2, glrt_thresholds[0], face_diffuse)
+            two = (pair_power[q] - face) / s2 > glrt_thresholds[0]
         c0, _ = amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
         snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
+        # A single echo must keep a fair share of its steering vector after the far
+        # groups' projection (MIN_KEPT_STEERING): one in a far group's main lobe is
+        # that group's echo, and its amplitude there meaningless.
+        if not plain[q] and _kept(elem, proj[q], single_u[q]) < MIN_KEPT_STEERING:
+            snr1 = 0.0
         if two:
             n_src[q] = 2
             src_u[q, 0], src_u[q, 1] = pair_u[q, 0], pair_u[q, 1]
@@ -227,6 +273,65 @@ def split_groups(  # noqa: C901
         if n_grid[q] < 2:
             n_src[q] = 0  # the window is too narrow for a grid
     return n_src, src_u, src_snr, sub_deg
+
+
+@njit(cache=True)
+def _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr, threshold, diffuse):
+    """The most power one face explains in the first ``n_snap`` snapshots ``ys`` (M, K),
+    each with its own amplitudes: the span of the (projected) steering vectors of
+    FACE_POINTS points evenly across ``face_du`` (sin(angle)) about a centre, its
+    directions kept (at most FACE_RANK) where a face of the group's ``snr`` (noise
+    units) would put more than ``threshold`` (their share of the face's power, the
+    squared singular values'), best over FACE_CENTRES centres across the middle
+    half of the face about the stronger echo ``u_strong``. Beyond the first, a
+    direction explains at most FACE_SPREAD_TAIL times the mean share of each
+    snapshot's power that the face's glinting part (``diffuse`` of its power)
+    puts there: its share of the squared singular values."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    cols = np.empty((k, FACE_POINTS), np.complex128)
+    col = np.empty(k, np.complex128)
+    best = 0.0
+    for i in range(FACE_CENTRES):
+        centre = u_strong + face_du * (0.5 * i / (FACE_CENTRES - 1) - 0.25)
+        for c in range(FACE_POINTS):
+            projected_steer(elem, centre + face_du * (c / (FACE_POINTS - 1) - 0.5), proj,
+                            raw, col)
+            for r in range(k):
+                cols[r, c] = col[r]
+        left, sv, _ = np.linalg.svd(cols, full_matrices=False)
+        energy = 0.0
+        for c in range(sv.size):
+            energy += sv[c] * sv[c]
+        explained = 0.0
+        for c in range(min(sv.size, FACE_RANK)):
+            if c > 0 and not sv[c] * sv[c] / max(energy, 1e-300) * snr > threshold:
+                break
+            share = FACE_SPREAD_TAIL * diffuse * sv[c] * sv[c] / max(energy, 1e-300)
+            for t in range(n_snap):
+                acc = 0j
+                tot = 0.0
+                for r in range(k):
+                    acc += left[r, c].conjugate() * ys[t, r]
+                    tot += ys[t, r].real * ys[t, r].real + ys[t, r].imag * ys[t, r].imag
+                p = acc.real * acc.real + acc.imag * acc.imag
+                explained += p if c == 0 else min(p, share * tot)
+        best = max(best, explained)
+    return best
+
+
+@njit(cache=True)
+def _kept(elem, proj, u):
+    """|P a(u)|^2 / |a(u)|^2: the share of the steering vector at sin(angle) ``u`` that
+    the projection ``proj`` keeps."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    out = np.empty(k, np.complex128)
+    projected_steer(elem, u, proj, raw, out)
+    acc = 0.0
+    for r in range(k):
+        acc += out[r].real * out[r].real + out[r].imag * out[r].imag
+    return acc / k
 
 
 @njit(cache=True)

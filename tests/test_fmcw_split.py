@@ -40,7 +40,8 @@ def _resolved_rate(max_snap: int, snr_db: float, sep_deg: float, draws: int, see
             f._SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, r.threshold,
             cfg.min_split_separation_deg, cfg.max_group_width_deg, s2, r._glrt_thresholds, gain,
             f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION, np.ones(ng, np.float32), ys,
-            max_snap, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0)
+            max_snap, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0, r.beat_hz,
+            float(cfg.beat_to_range_m(1.0)), 0.0, 0.5)  # point echoes: no face test
         ang = np.degrees(np.arcsin(u[0]))
         ok += bool(n_src[0] == 2 and np.all(np.abs(ang - np.degrees(np.arcsin(us))) < 0.5))
     return ok / draws
@@ -116,7 +117,8 @@ def test_a_weak_echo_two_beams_from_a_strong_one_is_its_own():
             cfg.fov_half_angle_deg, f._SPLIT_GRID_DEG, cfg.group_tolerance_bins + 2, r.threshold,
             cfg.min_split_separation_deg, cfg.max_group_width_deg, s2, r._glrt_thresholds, gain,
             f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION, np.ones(1, np.float32),
-            y[None], 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0)
+            y[None], 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0, r.beat_hz,
+            float(cfg.beat_to_range_m(1.0)), f._SPLIT_FACE_WIDTH_M, f._SPLIT_FACE_DIFFUSE)
         ang = np.degrees(np.arcsin(u[0]))
         found += bool(n_src[0] == 2 and np.all(np.abs(ang - angs) < 0.3))
     assert found >= 19

@@ -260,7 +260,8 @@ def test_split_window_crowded_by_other_groups_is_fitted_unprojected():
         cfg.group_tolerance_bins + 2, r.threshold, cfg.min_split_separation_deg,
         cfg.max_group_width_deg, r.noise_power * np.sum(r._window**2), r._glrt_thresholds, gain,
         f._MAX_SPLIT_LEVEL_RATIO, f._MAX_SPLIT_CANCELLATION, np.ones(ng, np.float32),
-        np.zeros((ng, 8), complex), 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0)
+        np.zeros((ng, 8), complex), 1, r._std_du, r._std_resp, r._env_du, r._env_resp, 2.0,
+        r.beat_hz, float(cfg.beat_to_range_m(1.0)), f._SPLIT_FACE_WIDTH_M, f._SPLIT_FACE_DIFFUSE)
     assert n_src[0] == 2
     np.testing.assert_allclose(np.degrees(np.arcsin(u[0])), [-0.8, 0.9], atol=0.05)
     np.testing.assert_allclose(10.0 * np.log10(snr[0]), [30.0, 29.1], atol=0.3)
@@ -366,3 +367,36 @@ def test_echo_guard_keeps_a_split_echo_that_the_neighbour_group_resolved_too():
     # A lone weak echo of another group under the strong one's main lobe still is one.
     lone = _echoes([0, 1], [3.6, 0.6], [31.0, 22.0], [True, False])
     assert RADAR._echo_sidelobes(lone, g).tolist() == [False, True]
+
+
+def _parked_pair_in_lane_ghosts(seed: int, frames: int) -> int:
+    rng = np.random.default_rng(seed)
+    scenes = [Scene([Target(r, 3.2, -EGO, 0.0, 10.0, width_m=1.8),
+                     Target(r, -3.2, -EGO, 0.0, 10.0, width_m=1.8)])
+              for r in rng.uniform(22.0, 28.0, frames)]
+    out = 0
+    for d in RADAR.observe_batch(scenes, rng):
+        out += int(np.sum(np.abs(d.range_m * np.sin(d.azimuth_rad)) < 1.75))
+    return out
+
+
+def test_parked_pair_glinting_faces_leave_no_in_lane_ghost():
+    # Each parked car's 1.8 m face spans 4 deg at 25 m, more than a beam; its glint fitted
+    # as a point pair put a second echo a beam toward boresight, about 10 dB down in both
+    # intervals, which paired into an in-lane ghost. The split must beat one face (of its
+    # level's spread) first. Before: 4 ghosts in these 24 frames (16 in 200).
+    assert _parked_pair_in_lane_ghosts(2, 24) <= 2
+
+
+def test_a_single_echo_in_a_far_groups_lobe_is_not_reported_at_a_blown_up_level():
+    # A parked car at -7.2 deg whose face nulled at its centre (two lobes, the right one a
+    # suspect group): its single-echo fallback landed at boresight, inside a far sidelobe
+    # group's main lobe that the projection had removed, and its least-squares amplitude
+    # on the small projected column read 59 dB, 17 dB above anything the car can return
+    # (frame 12 of these). Before: that frame reported an in-lane 59 dB detection.
+    rng = np.random.default_rng(2026)
+    scenes = [Scene([Target(r, -3.2, -EGO, 0.0, 10.0, width_m=1.8)])
+              for r in 25.0 + rng.uniform(-1.0, 1.0, 128)][:64]
+    most = float(RADAR.point_target_snr_db(25.0, 10.0)) + 10.0
+    for d in RADAR.observe_batch(scenes, rng):
+        assert not np.any(d.snr_db > most)
