@@ -557,7 +557,7 @@ class RadarBrakeEnv(gym.Env):
             },
             "collision": self._collision,
             "impact_speed_kph": self._impact_kph,
-            "ego_vehicle": _as(EgoSnapshot, ego.clone()),
+            "ego_vehicle": ego.copy_as(EgoSnapshot),
             "detections": _as(InfoDetections, dets),
             "tracks": _as(InfoTracks, tracks),
             "threat_expected": self._sc.threat_expected,

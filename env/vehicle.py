@@ -186,8 +186,11 @@ class EgoVehicle:
         self._command_cap = params.nominal_brake_limit_mps2  # the brake's command range
         self._limit = params.brake_limit_mps2  # what the tyres transmit on this road
         n = self._step_matrix.shape[0]
-        self._zu = np.zeros(n)  # actuator state followed by the held input
+        # The actuator state followed by the held input, and the buffer its product
+        # goes to (the two swap every step), and the actuator's output.
+        self._zu = np.zeros(n)
         self._out = np.zeros(n)
+        self._y = 0.0
         self.reset(speed_mps)
 
     def reset(self, speed_mps: float) -> None:
@@ -199,6 +202,7 @@ class EgoVehicle:
         self.brake_demand_mps2 = 0.0
         self._zu[:] = 0.0
         self._out[:] = 0.0
+        self._y = 0.0
 
     @property
     def decel_mps2(self) -> float:
@@ -213,23 +217,26 @@ class EgoVehicle:
     def actuator_output_mps2(self) -> float:
         """The actuator's output, the deceleration the brake force would give on a road
         with grip to spare (before the friction cap and standstill)."""
-        return float(self._out[-1])
+        return self._y
 
     def step(self, brake_demand_mps2: float) -> None:
         """Advance one ``dt`` with the brake demand (m/s^2, >= 0) held over it."""
-        demand = require_real("EgoVehicle", "brake_demand_mps2", brake_demand_mps2)
-        if demand < 0.0:
-            raise ValueError(
-                "EgoVehicle.brake_demand_mps2 is a deceleration magnitude and must be >= 0, "
-                f"got {brake_demand_mps2!r}"
-            )
-        demand = min(demand, self._command_cap)
+        demand = brake_demand_mps2
+        # The common case (a finite float >= 0, as the env and the rollouts pass) is
+        # checked inline; anything else goes through the full validation.
+        if not (type(demand) is float and 0.0 <= demand < math.inf):
+            demand = self._checked_demand(brake_demand_mps2)
+        if demand > self._command_cap:
+            demand = self._command_cap
         self.brake_demand_mps2 = demand
-        zu = self._zu
+        # [z; u] -> [z_next; y_next] into the other buffer, and the buffers swap: the
+        # next step overwrites the held input (the last entry) before its product.
+        zu, out = self._zu, self._out
         zu[-1] = demand
-        np.dot(self._step_matrix, zu, out=self._out)
-        zu[:-1] = self._out[:-1]
-        decel_end = min(max(self._out[-1], 0.0), self._limit)
+        np.dot(self._step_matrix, zu, out=out)
+        self._zu, self._out = out, zu
+        y = self._y = float(out[-1])
+        decel_end = 0.0 if y < 0.0 else (self._limit if y > self._limit else y)
 
         dt = self.dt
         self.time_s += dt
@@ -249,21 +256,28 @@ class EgoVehicle:
         self.speed_mps = v_next
         self.accel_mps2 = -decel_end
 
+    @staticmethod
+    def _checked_demand(brake_demand_mps2: object) -> float:
+        """``brake_demand_mps2`` as a finite float >= 0, or an error naming it."""
+        demand = require_real("EgoVehicle", "brake_demand_mps2", brake_demand_mps2)
+        if demand < 0.0:
+            raise ValueError(
+                "EgoVehicle.brake_demand_mps2 is a deceleration magnitude and must be >= 0, "
+                f"got {brake_demand_mps2!r}"
+            )
+        return demand
+
     def clone(self) -> EgoVehicle:
         """An independent copy, actuator state included (for "what if" rollouts)."""
-        other = EgoVehicle.__new__(EgoVehicle)
-        other.params = self.params
-        other.dt = self.dt
-        other._step_matrix = self._step_matrix
-        other._command_cap = self._command_cap
-        other._limit = self._limit
+        return self.copy_as(EgoVehicle)
+
+    def copy_as(self, cls: type[EgoVehicle]) -> EgoVehicle:
+        """An independent copy as an instance of ``cls`` (EgoVehicle or a subclass that
+        adds no state, such as the env's value-comparing snapshot)."""
+        other = object.__new__(cls)
+        other.__dict__.update(self.__dict__)
         other._zu = self._zu.copy()
         other._out = self._out.copy()
-        other.speed_mps = self.speed_mps
-        other.position_m = self.position_m
-        other.accel_mps2 = self.accel_mps2
-        other.time_s = self.time_s
-        other.brake_demand_mps2 = self.brake_demand_mps2
         return other
 
     def stopping_distance_m(self, brake_demand_mps2: float, max_time_s: float = 60.0) -> float:

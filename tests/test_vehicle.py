@@ -272,3 +272,62 @@ def test_bad_brake_demand_is_rejected(demand):
 def test_params_must_be_vehicle_params():
     with pytest.raises(ValueError, match="VehicleParams"):
         EgoVehicle({"mu": 1.0}, 0.05, 10.0)
+
+
+def _reference_trajectory(params: VehicleParams, dt: float, v0: float, demands) -> list:
+    """The ego's step written out plainly: [z; u] -> M [z; u], the demand capped at the
+    command range, the output clipped to [0, road limit], mean-deceleration integration."""
+    m = actuator_step_matrix(params, dt)
+    z = np.zeros(m.shape[0] - 1)
+    v, x, accel, out = v0, 0.0, 0.0, []
+    for d in demands:
+        u = min(float(d), params.nominal_brake_limit_mps2)
+        nxt = np.dot(m, np.concatenate([z, [u]]))
+        z, y = nxt[:-1], float(nxt[-1])
+        decel_end = min(max(y, 0.0), params.brake_limit_mps2)
+        if v > 0.0:
+            mean = 0.5 * (-accel + decel_end)
+            v_next = v - mean * dt
+            if v_next <= 0.0:
+                x, v, accel = x + 0.5 * v * v / mean, 0.0, 0.0
+            else:
+                x, v, accel = x + 0.5 * (v + v_next) * dt, v_next, -decel_end
+        else:
+            accel = 0.0
+        out.append((v, x, accel, y))
+    return out
+
+
+@pytest.mark.parametrize("mu, v0", [(1.0, 25.0), (0.3, 12.0)])
+def test_step_is_the_plain_matrix_recursion_bit_for_bit(mu, v0):
+    # The step's fast path (Python floats, swapped buffers, inline checks) must give the
+    # numbers of the plain recursion exactly, whatever numeric type the demand comes in.
+    params = VehicleParams(mu=mu)
+    demands = [0.0] * 3 + [4.0, np.float64(9.5), 12, 30.0, 0.0, 2.5] + [9.0] * 120
+    car = EgoVehicle(params, 0.05, v0)
+    got = []
+    for d in demands:
+        car.step(d)
+        got.append((car.speed_mps, car.position_m, car.accel_mps2, car.actuator_output_mps2))
+        assert type(car.speed_mps) is float and type(car.accel_mps2) is float
+    assert got == _reference_trajectory(params, 0.05, v0, demands)
+    assert car.stopped
+
+
+def test_copy_as_gives_an_independent_copy_of_the_given_type():
+    class Snapshot(EgoVehicle):
+        pass
+
+    car = EgoVehicle(VehicleParams(), 0.05, 20.0)
+    for _ in range(6):
+        car.step(7.0)
+    snap = car.copy_as(Snapshot)
+    assert type(snap) is Snapshot and vars(snap).keys() == vars(car).keys()
+    assert type(car.clone()) is EgoVehicle
+    for _ in range(3):
+        car.step(7.0)
+        snap.step(7.0)
+    assert (snap.speed_mps, snap.actuator_output_mps2) == (car.speed_mps,
+                                                            car.actuator_output_mps2)
+    snap.step(0.0)
+    assert snap.speed_mps != car.speed_mps or snap.position_m != car.position_m
