@@ -35,25 +35,47 @@ def _tone(nu: float, pos: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _tone_start(nu: float, pos: np.ndarray) -> tuple[float, float, float, float]:
+    """The first value exp(-j 2 pi nu pos_0) and the step exp(-j 2 pi nu dp) of a tone's
+    recurrence, as (real, imaginary, real, imaginary) parts."""
+    ph = -_TWO_PI * nu * pos[0]
+    if pos.size > 1:
+        dph = -_TWO_PI * nu * (pos[1] - pos[0])
+        return np.cos(ph), np.sin(ph), np.cos(dph), np.sin(dph)
+    return np.cos(ph), np.sin(ph), 1.0, 0.0
+
+
+@njit(cache=True)
 def _tones(nus: np.ndarray, pos: np.ndarray, out: np.ndarray) -> None:
     """out[g] = ``_tone(nus[g], pos)`` for every g, the same numbers: the recurrences
-    of all tones run side by side (independent products in flight, not one chain)."""
+    of four tones at a time run side by side in registers (independent products in
+    flight, not one chain), each product the one ``cur *= rot`` forms."""
     ng = nus.size
-    cur = np.empty(ng, np.complex128)
-    rot = np.empty(ng, np.complex128)
-    for g in range(ng):
-        ph = -_TWO_PI * nus[g] * pos[0]
-        cur[g] = complex(np.cos(ph), np.sin(ph))
-        if pos.size > 1:
-            dph = -_TWO_PI * nus[g] * (pos[1] - pos[0])
-            rot[g] = complex(np.cos(dph), np.sin(dph))
-        else:
-            rot[g] = 1.0 + 0j
-    for i in range(pos.size):
-        for g in range(ng):
-            c = cur[g]
-            out[g, i] = c
-            cur[g] = c * rot[g]
+    n = pos.size
+    g = 0
+    while g + 4 <= ng:
+        ar, ai, a_r, a_i = _tone_start(nus[g], pos)
+        br, bi, b_r, b_i = _tone_start(nus[g + 1], pos)
+        cr, ci, c_r, c_i = _tone_start(nus[g + 2], pos)
+        dr, di, d_r, d_i = _tone_start(nus[g + 3], pos)
+        oa, ob, oc, od = out[g], out[g + 1], out[g + 2], out[g + 3]
+        for i in range(n):
+            oa[i] = complex(ar, ai)
+            ob[i] = complex(br, bi)
+            oc[i] = complex(cr, ci)
+            od[i] = complex(dr, di)
+            ar, ai = ar * a_r - ai * a_i, ar * a_i + ai * a_r
+            br, bi = br * b_r - bi * b_i, br * b_i + bi * b_r
+            cr, ci = cr * c_r - ci * c_i, cr * c_i + ci * c_r
+            dr, di = dr * d_r - di * d_i, dr * d_i + di * d_r
+        g += 4
+    while g < ng:
+        ar, ai, a_r, a_i = _tone_start(nus[g], pos)
+        oa = out[g]
+        for i in range(n):
+            oa[i] = complex(ar, ai)
+            ar, ai = ar * a_r - ai * a_i, ar * a_i + ai * a_r
+        g += 1
 
 
 @njit(cache=True)

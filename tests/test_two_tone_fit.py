@@ -1,6 +1,7 @@
 """The two-beat fit's pruned pair scan picks what the exhaustive scan picks, bit for bit."""
 
 import numpy as np
+import pytest
 
 from radar.fmcw_kernels import _grid_pair, _tone, _tone_columns, _tones, _two_tone_power
 
@@ -64,11 +65,14 @@ def test_a_non_uniform_grid_falls_back_to_the_full_scan():
     assert _grid_pair(z, p, nus, grid, 0.15, N, 2.0) == _exhaustive(z, p, nus, grid, 0.15, 2.0)
 
 
-def test_side_by_side_tones_equal_one_tone_at_a_time():
-    nus = np.array([0.013, -0.2, 0.37, 0.0, 0.4999])
+@pytest.mark.parametrize("count", [1, 4, 5, 7, 61])
+def test_side_by_side_tones_equal_one_tone_at_a_time(count):
+    # Blocks of four tones and the remainder: every tone the bits of one alone.
+    nus = np.resize(np.array([0.013, -0.2, 0.37, 0.0, 0.4999, -0.123456789]), count)
+    nus = nus + 1e-3 * np.arange(count)
     many = np.empty((nus.size, N), np.complex64)
     _tones(nus, TIME, many)
     one = np.empty(N, np.complex64)
     for g, nu in enumerate(nus):
         _tone(nu, TIME, one)
-        np.testing.assert_array_equal(many[g], one)
+        assert np.array_equal(many[g].view(np.uint32), one.view(np.uint32))
