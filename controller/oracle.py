@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from controller.base import Controller, decel_to_action, register_controller
+from env import traffic_kernels
 from env.traffic import Traffic
 from env.vehicle import EgoVehicle, VehicleCapability
 from radar.validation import require_range
@@ -101,9 +102,32 @@ def rollout_gap(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
     """Closest in-path gap (m) if the ego coasts ``wait_steps`` cycles, then holds a brake
     demand of ``demand_mps2`` (saturating at its limit) to standstill or the horizon.
 
-    ``ego`` replaces the truth's ego (a nominal twin); the traffic is cloned and
-    stepped exactly as the env steps it (cut-ins react to the ego).
+    ``ego`` replaces the truth's ego (a nominal twin); the traffic is stepped
+    exactly as the env steps it (cut-ins react to the ego). One compiled call
+    (``env.traffic_kernels``) where every behaviour has a kernel code, else the
+    cycle-by-cycle Python rollout (``rollout_gap_python``); the same bits.
     """
+    car = truth.ego if ego is None else ego
+    tr = truth.traffic
+    fixed = tr.kernel_fixed(truth.ego_width_m)
+    if fixed is None:
+        return rollout_gap_python(truth, demand_mps2, wait_steps, ego, horizon_s)
+    demand = demand_mps2
+    if not (type(demand) is float and 0.0 <= demand < math.inf):
+        demand = EgoVehicle._checked_demand(demand_mps2)
+    demand = min(demand, car._command_cap)
+    dt = car.dt
+    return traffic_kernels.rollout_gap(
+        tr.kernel_state(truth.ego_width_m), fixed, tr.time_s, car._step_matrix, car._zu,
+        car.speed_mps, car.position_m, car.accel_mps2, car._limit, dt, demand, wait_steps,
+        int(math.ceil(horizon_s / dt)), truth.ego_length_m, truth.ego_width_m)
+
+
+def rollout_gap_python(truth: GroundTruth, demand_mps2: float, wait_steps: int = 0,
+                       ego: EgoVehicle | None = None, horizon_s: float = 20.0) -> float:
+    """``rollout_gap`` stepping clones of the ego and the traffic in Python: the reference
+    the compiled rollout is tested against, and the rollout of behaviours without a
+    kernel code."""
     car = (truth.ego if ego is None else ego).clone()
     tr = truth.traffic.clone()
     length, width = truth.ego_length_m, truth.ego_width_m

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from env.traffic_kernels import BEHAVIOUR_CODES, N_PARAMS, brake_accel, integrate, lane_change
 from radar.constants import G_MPS2
 from radar.scene import Scene, Target
 from radar.validation import require_choice, require_range
@@ -36,7 +37,6 @@ CAR_RCS_DBSM = 10.0
 POST_RCS_DBSM = -5.0
 #: Objects nearer than this to the radar are not put in the scene (Target needs 0.1 m).
 MIN_SCENE_RANGE_M = 0.2
-_STOPPED_MPS = 1e-9
 
 
 # --------------------------------------------------------------------------- behaviours
@@ -229,42 +229,21 @@ def behaviour_from_dict(d: dict[str, Any]) -> Behaviour:
 
 
 def _brake_accel(v: float, tau: float, decel: float, ramp: float, floor: float) -> float:
-    """Acceleration of a brake applied tau seconds ago (ramped), zero at or below ``floor``."""
-    if tau <= 0.0 or v <= floor + _STOPPED_MPS:
-        return 0.0
-    scale = 1.0 if ramp <= 0.0 else min(1.0, tau / ramp)
-    return -decel * scale
+    """Acceleration of a brake applied tau seconds ago (ramped), zero at or below ``floor``
+    (``env.traffic_kernels.brake_accel``, shared with the compiled rollout)."""
+    return brake_accel(v, tau, decel, ramp, floor)
 
 
 def _integrate(s: _AgentState, accel: float, dt: float, floor: float | None = None) -> None:
-    """Constant acceleration over dt, stopping exactly at ``floor`` speed when braking.
-
-    A speed that would end within ``_STOPPED_MPS`` of the floor snaps to it, so
-    rounding never leaves a braking agent creeping a hair above its floor.
-    """
-    v0 = s.vx
-    v1 = v0 + accel * dt
-    if floor is not None and v1 < floor + _STOPPED_MPS:
-        t_stop = min(max((v0 - floor) / -accel, 0.0), dt)
-        s.x += v0 * t_stop + 0.5 * accel * t_stop * t_stop + floor * (dt - t_stop)
-        s.vx = floor
-        s.ax = 0.0
-        return
-    s.x += v0 * dt + 0.5 * accel * dt * dt
-    s.vx = v1
-    s.ax = accel
+    """Constant acceleration over dt, stopping exactly at ``floor`` speed when braking
+    (``env.traffic_kernels.integrate``, shared with the compiled rollout)."""
+    s.x, s.vx, s.ax = integrate(s.x, s.vx, accel, dt, math.nan if floor is None else floor)
 
 
 def _lane_change(s: _AgentState, tau: float, duration: float, target_y: float) -> None:
-    """Half-cosine lateral move from s.y_start to target_y, tau seconds into it."""
-    if tau >= duration - 1e-9:  # (tolerates the rounding of accumulated time)
-        s.y = target_y
-        s.vy = 0.0
-        return
-    phase = math.pi * tau / duration
-    dy = target_y - s.y_start
-    s.y = s.y_start + dy * 0.5 * (1.0 - math.cos(phase))
-    s.vy = dy * 0.5 * math.pi / duration * math.sin(phase)
+    """Half-cosine lateral move from s.y_start to target_y, tau seconds into it
+    (``env.traffic_kernels.lane_change``, shared with the compiled rollout)."""
+    s.y, s.vy = lane_change(tau, duration, target_y, s.y_start)
 
 
 class _AgentState:
@@ -463,19 +442,15 @@ class LeadTruth:
         return self.index >= 0
 
 
-def _trusted_target(x: float, y: float, vx: float, vy: float, rcs_dbsm: float,
-                    width_m: float, height: tuple[float, float] | None = None) -> Target:
-    """A Target built without re-running its validation (about 8 us a target, per step).
-
-    Everything here derives from validated Agents: finite floats, RCS within
-    Agent's [-40, 50] dBsm (inside Target's [-60, 60]), width <= 5 m (Target
-    allows 30), and ``scene`` only passes targets at least ``MIN_SCENE_RANGE_M``
-    (> Target's 0.1 m) ahead, so the result is a valid Target.
-    """
-    t = object.__new__(Target)
-    t.__dict__.update(x=x, y=y, vx=vx, vy=vy, rcs_dbsm=rcs_dbsm, width_m=width_m)
-    if height is not None:  # otherwise the Target's car defaults
-        t.__dict__.update(z_m=height[0], height_m=height[1])
+def _lead_truth(index: int, gap_m: float, closing_speed_mps: float, ttc_s: float,
+                lead_speed_mps: float, lead_accel_mps2: float) -> LeadTruth:
+    """``LeadTruth(...)`` without the frozen dataclass's six ``object.__setattr__`` calls
+    (the env builds one a step; the fields are ``Traffic.lead``'s own floats)."""
+    t = object.__new__(LeadTruth)
+    d = t.__dict__
+    d["index"], d["gap_m"], d["closing_speed_mps"] = index, gap_m, closing_speed_mps
+    d["ttc_s"], d["lead_speed_mps"], d["lead_accel_mps2"] = (ttc_s, lead_speed_mps,
+                                                             lead_accel_mps2)
     return t
 
 
@@ -506,6 +481,7 @@ class Traffic:
         self._static_x = [x for x, _ in static]
         self._static_i = [i for _, i in static]
         self._in_lane: dict[float, list[int]] = {}
+        self._kernel_fixed: dict[float, np.ndarray | None] = {}
         self.reset()
 
     def __len__(self) -> int:
@@ -532,7 +508,8 @@ class Traffic:
         other.return_height, other.drivable = self.return_height, self.drivable
         other._moving, other._static_x, other._static_i = (
             self._moving, self._static_x, self._static_i)
-        other._in_lane = self._in_lane  # a cache of facts about the (shared) agents
+        other._in_lane = self._in_lane  # caches of facts about the (shared) agents
+        other._kernel_fixed = self._kernel_fixed
         other.time_s = self.time_s
         other.x, other.y, other.vx = list(self.x), list(self.y), list(self.vx)
         other.vy, other.ax = list(self.vy), list(self.ax)
@@ -572,17 +549,31 @@ class Traffic:
         lo = bisect.bisect_right(self._static_x, ego_front_x + MIN_SCENE_RANGE_M)
         hi = bisect.bisect_right(self._static_x, ego_front_x + max_range_m)
         targets = []
+        append, new, hypot = targets.append, object.__new__, math.hypot
+        xs, ys, vxs, vys = self.x, self.y, self.vx, self.vy
+        radar_width, rcs, height = self.radar_width, self.rcs_dbsm, self.return_height
         for i in (*self._moving, *self._static_i[lo:hi]):
-            rel_x = self.x[i] - ego_front_x
+            rel_x = xs[i] - ego_front_x
             if rel_x <= MIN_SCENE_RANGE_M or rel_x > max_range_m:
                 continue
-            y = self.y[i]
-            half = 0.5 * self.radar_width[i]
-            if max(abs(y) - half, 0.0) > rel_x * tan_fov or math.hypot(rel_x, y) > max_range_m:
+            y = ys[i]
+            half = 0.5 * radar_width[i]
+            if max(abs(y) - half, 0.0) > rel_x * tan_fov or hypot(rel_x, y) > max_range_m:
                 continue
-            targets.append(_trusted_target(rel_x, y, self.vx[i] - ego_speed_mps, self.vy[i],
-                                           self.rcs_dbsm[i], 2.0 * half,
-                                           self.return_height[i]))
+            # A Target built without re-running its validation (about 8 us a target):
+            # everything here derives from validated Agents (finite floats, RCS within
+            # Agent's [-40, 50] dBsm, inside Target's [-60, 60]; width <= 30 m, Target's
+            # bound) and only targets at least MIN_SCENE_RANGE_M (> Target's 0.1 m) ahead
+            # get here, so it is a valid Target (tests/test_traffic.py rebuilds each one
+            # through Target's validation and compares).
+            t = new(Target)
+            d = t.__dict__
+            d["x"], d["y"], d["vx"], d["vy"] = rel_x, y, vxs[i] - ego_speed_mps, vys[i]
+            d["rcs_dbsm"], d["width_m"] = rcs[i], 2.0 * half
+            h = height[i]
+            if h is not None:  # otherwise the Target's car defaults
+                d["z_m"], d["height_m"] = h
+            append(t)
         return Scene(targets)
 
     # ----------------------------------------------------------------- ground truth
@@ -606,10 +597,12 @@ class Traffic:
         """(index, gap) of the nearest agent ahead overlapping the ego's width; (-1, inf)."""
         rear = ego_front_x - ego_length_m
         best, gap = -1, math.inf
-        x, length = self.x, self.length
+        x, y, length, width, drivable = self.x, self.y, self.length, self.width, self.drivable
         for i in self.may_overlap(ego_width_m):
             g = x[i] - ego_front_x
-            if g < gap and x[i] + length[i] > rear and self.overlaps_laterally(i, ego_width_m):
+            # (overlaps_laterally, inlined)
+            if (g < gap and x[i] + length[i] > rear and not drivable[i]
+                    and abs(y[i]) < 0.5 * (width[i] + ego_width_m)):
                 best, gap = i, g
         return best, gap
 
@@ -617,27 +610,62 @@ class Traffic:
         """``lead(...).gap_m`` alone (inf without a lead): what a rollout needs per step."""
         return self._nearest_ahead(ego_front_x, ego_length_m, ego_width_m)[1]
 
+    def kernel_fixed(self, ego_width_m: float) -> np.ndarray | None:
+        """The fixed table of the compiled rollout (``env.traffic_kernels.FIXED_COLUMNS``),
+        one row per ``may_overlap(ego_width_m)`` agent; None when a behaviour has no
+        kernel code (a user's subclass: the Python rollout)."""
+        if ego_width_m not in self._kernel_fixed:
+            rows = []
+            for i in self.may_overlap(ego_width_m):
+                b = self.agents[i].behaviour
+                code = BEHAVIOUR_CODES.get(b.type, -1)
+                if code < 0 or type(b) is not BEHAVIOURS[b.type]:
+                    rows = None
+                    break
+                values = [float(getattr(b, f.name)) for f in fields(b)]
+                rows.append([self.length[i], self.width[i], float(self.drivable[i]), code,
+                             *values, *[0.0] * (N_PARAMS - len(values))])
+            self._kernel_fixed[ego_width_m] = (
+                None if rows is None else np.array(rows, float).reshape(-1, 4 + N_PARAMS))
+        return self._kernel_fixed[ego_width_m]
+
+    def kernel_state(self, ego_width_m: float) -> np.ndarray:
+        """The current state table of the compiled rollout
+        (``env.traffic_kernels.STATE_COLUMNS``, t_trigger NaN until triggered), rows as
+        ``kernel_fixed``'s."""
+        states, nan = self._states, math.nan
+        rows = []
+        for i in self.may_overlap(ego_width_m):
+            s = states.get(i)
+            if s is None:
+                rows.append((self.x[i], self.y[i], self.vx[i], self.vy[i], self.ax[i], nan,
+                             self.y[i]))
+            else:
+                rows.append((s.x, s.y, s.vx, s.vy, s.ax,
+                             nan if s.t_trigger is None else s.t_trigger, s.y_start))
+        return np.array(rows, float).reshape(-1, 7)
+
     def lead(self, ego_front_x: float, ego_speed_mps: float, ego_length_m: float,
              ego_width_m: float) -> LeadTruth:
         """The nearest agent ahead overlapping the ego's width, with gap, closing speed, TTC."""
         best, gap = self._nearest_ahead(ego_front_x, ego_length_m, ego_width_m)
         if best < 0:
-            return LeadTruth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
+            return _lead_truth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
         closing = ego_speed_mps - self.vx[best]
         if gap <= 0.0:
             ttc = 0.0
         else:
             ttc = gap / closing if closing > 0.0 else math.inf
-        return LeadTruth(best, gap, closing, ttc, self.vx[best], self.ax[best])
+        return _lead_truth(best, gap, closing, ttc, self.vx[best], self.ax[best])
 
     def contacts(self, ego_front_x: float, ego_length_m: float, ego_width_m: float) -> list[int]:
         """Indices of agents whose footprint overlaps the ego's (a collision)."""
         rear = ego_front_x - ego_length_m
-        x, length = self.x, self.length
-        return [
+        x, y, length, width, drivable = self.x, self.y, self.length, self.width, self.drivable
+        return [  # (overlaps_laterally, inlined)
             i for i in self.may_overlap(ego_width_m)
-            if x[i] <= ego_front_x and x[i] + length[i] >= rear
-            and self.overlaps_laterally(i, ego_width_m)
+            if x[i] <= ego_front_x and x[i] + length[i] >= rear and not drivable[i]
+            and abs(y[i]) < 0.5 * (width[i] + ego_width_m)
         ]
 
 

@@ -9,11 +9,13 @@ from hypothesis import strategies as st
 
 from env.traffic import (
     LANE_WIDTH_M,
+    RETURN_HEIGHT_M,
     Agent,
     Braking,
     ConstantSpeed,
     CutIn,
     CutOut,
+    LeadTruth,
     Stationary,
     Traffic,
     behaviour_from_dict,
@@ -214,7 +216,7 @@ def test_bad_behaviours_name_the_field_and_dicts_round_trip():
     y=st.floats(-10.0, 10.0),
     v=st.floats(-40.0, 40.0),
     rcs=st.floats(-40.0, 50.0),
-    kind=st.sampled_from(["vehicle", "post"]),
+    kind=st.sampled_from(["vehicle", "post", "plate", "gantry"]),
     ego_x=st.floats(0.0, 50.0),
 )
 def test_scene_targets_equal_validated_targets(x, y, v, rcs, kind, ego_x):
@@ -222,8 +224,21 @@ def test_scene_targets_equal_validated_targets(x, y, v, rcs, kind, ego_x):
     that Target's own constructor accepts and builds identically."""
     tr = Traffic([Agent(x, y, v, 4.5, 1.8, rcs, kind, ConstantSpeed())])
     for t in tr.scene(ego_x, 10.0, 150.0, math.radians(25)).targets:
-        assert Target(t.x, t.y, t.vx, t.vy, t.rcs_dbsm, t.width_m) == t
+        z, height = RETURN_HEIGHT_M.get(kind, (Target.z_m, Target.height_m))
+        assert (t.z_m, t.height_m) == (z, height)
+        assert Target(x - ego_x, y, v - 10.0, 0.0, rcs, t.width_m, z, height) == t
         assert all(isinstance(getattr(t, f), float) for f in ("x", "y", "vx", "vy", "rcs_dbsm"))
+
+
+def test_lead_truth_is_the_dataclass_built_by_its_constructor():
+    """``Traffic.lead`` builds its LeadTruth without the frozen dataclass's __init__."""
+    tr = Traffic([car(30.0, 0.2, 20.0, Braking(0.0, 4.0)), car(60.0, 0.0, 0.0)])
+    tr.step(DT, 0.0, 25.0)
+    lead = tr.lead(1.0, 25.0, 4.5, 1.8)
+    built = LeadTruth(0, tr.x[0] - 1.0, 25.0 - tr.vx[0], (tr.x[0] - 1.0) / (25.0 - tr.vx[0]),
+                      tr.vx[0], tr.ax[0])
+    assert lead == built and hash(lead) == hash(built) and repr(lead) == repr(built)
+    assert tr.lead(100.0, 25.0, 4.5, 1.8) == LeadTruth(-1, math.inf, 0.0, math.inf, 0.0, 0.0)
 
 
 def test_indexed_lookups_match_a_brute_force_search():
