@@ -13,7 +13,11 @@ Figures (targets from issue 8):
   and radar instance (``BatchedRadarBrakeEnv``; the training distribution's
   four noise levels are four radar instances): steps/s over all environments
   (target 5,000), split into synthesis, processing, tracker and the rest;
-- one environment with the CW radars (``mfcw``, ``dual2f``) and the tracker.
+- one environment with the CW radars (``mfcw``, ``dual2f``) and the tracker;
+- the reward's truth rollout (``controller.oracle.rollout_min_gap``: coast
+  0.5 s, then brake fully) on states recorded from the env without radar:
+  microseconds a call, compiled (``env.traffic_kernels``) and its Python
+  reference (``rollout_gap_python``) in the same run.
 
 For comparison: highway-env's ``highway-fast-v0`` ran at 43 simulated s per
 wall s under PPO on this machine (measured in the session that filed issue 8;
@@ -36,6 +40,7 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import math  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -121,6 +126,38 @@ def env_only(steps: int) -> dict[str, float]:
             "sim_s_per_wall_s": steps * e.dt / wall}
 
 
+def truth_rollout(steps: int, repeats: int = 3) -> dict[str, float]:
+    """The truth rollout on every third state of ``steps`` env steps: the compiled call and
+    the Python reference, best of ``repeats`` each (the same closest gaps)."""
+    from controller.oracle import GroundTruth, rollout_gap, rollout_gap_python
+
+    e = RadarBrakeEnv(scenario="random", radar=_NullRadar(), with_reward=False)
+    e.reset(seed=0)
+    states = []
+    for k in range(steps):
+        _, _, term, trunc, _ = e.step(_action(k))
+        if k % 3 == 0:
+            sc = e._sc
+            states.append(GroundTruth(e._ego.clone(), e._traffic.clone(), sc.ego_length_m,
+                                      sc.ego_width_m))
+        if term or trunc:
+            e.reset()
+    out: dict[str, float] = {"states": len(states)}
+    gaps = {}
+    for name, fn in (("compiled", rollout_gap), ("python", rollout_gap_python)):
+        fn(states[0], 9.0, 10)  # compiled: load the kernel
+        best = math.inf
+        for _ in range(repeats):
+            start = _clock()
+            gaps[name] = [fn(s, float(s.ego.params.nominal_brake_limit_mps2), 10)
+                          for s in states]
+            best = min(best, _clock() - start)
+        out[f"{name}_us_per_call"] = 1e6 * best / len(states)
+    if gaps["compiled"] != gaps["python"]:
+        raise AssertionError("the compiled truth rollout differs from the Python reference")
+    return out
+
+
 def single_env(steps: int, radar: str = "fmcw_dbf") -> dict[str, float]:
     e = RadarBrakeEnv(scenario="random", radar=radar)
     _warm(e)
@@ -190,6 +227,7 @@ def run(quick: bool = False) -> dict:
     one = single_env(single_steps)
     cw = {name: single_env(single_steps, name) for name in ("mfcw", "dual2f")}
     bare = env_only(2000 if quick else 10000)
+    rollout = truth_rollout(600 if quick else 3000)
     many = [batched(n, batch_steps) for n in batch_sizes]
     print("RadarBrake-v0 speed (fmcw_dbf radar + Kalman tracker, scenario='random')")
     print(f"  one env: {one['steps_per_s']:8.1f} steps/s  "
@@ -201,6 +239,9 @@ def run(quick: bool = False) -> dict:
     print(f"  the env itself (no radar work, tracker idle): {bare['steps_per_s']:8.0f} steps/s "
           f"({bare['us_per_step']:.0f} us/step, resets included; "
           f"{bare['sim_s_per_wall_s']:.0f} simulated s per wall s)")
+    print(f"  the reward's truth rollout: {rollout['compiled_us_per_call']:.1f} us/call compiled, "
+          f"{rollout['python_us_per_call']:.1f} us/call in Python "
+          f"({rollout['states']:.0f} recorded states, the same gaps)")
     for name, r in cw.items():
         print(f"  one env, {name} + tracker: {r['steps_per_s']:8.1f} steps/s, radar "
               f"{r['radar_ms_per_cycle']:.2f} ms/cycle, tracker "
@@ -219,6 +260,7 @@ def run(quick: bool = False) -> dict:
         "single": one,
         "single_vs_target": one["steps_per_s"] / SINGLE_TARGET,
         "env_without_radar": bare,
+        "truth_rollout": rollout,
         "cw_single": cw,
         "highway_fast_v0_sim_s_per_wall_s": HIGHWAY_FAST_SIM_S_PER_WALL_S,
         "batched": many,
