@@ -62,6 +62,14 @@ in path unless the whole beam is inside the path at its range, so it does
 not brake for the adjacent-lane or oncoming objects that a range-only radar
 cannot tell from its own lane's.
 
+A structure the ego drives under (a sign gantry: a stationary track the tracker
+flags overhead from its echo level against range) never reaches the rule: the
+observation leaves it out of its slots (``env.observation.drivable_overhead``,
+the one predicate every controller shares). The flag needs its level to have
+fallen along the elevation beam, which takes the ego to about 45 m of a gantry
+5.5 m up; the rule's own braking range at higher speeds (92 m at 100 km/h)
+comes before that, and it brakes until the flag arrives.
+
 Objects closing faster than own speed (oncoming, Vr > Va) use the stationary
 form Va^2 / (2 alpha), the own braking distance; the patent does not cover
 them. Objects that are not closing (Vr <= 0) are never a danger.

@@ -57,6 +57,12 @@ path only where the whole beam is. ``half_width_m`` = 1.2 m: Euro NCAP's least o
 ego's, plus 0.3 m for the track's lateral error (0.1-0.3 m RMS, fmcw_dbf); a
 car in the next lane (3.5 m) keeps its track beyond 1.8 m.
 
+A structure the ego drives under (a stationary track the tracker flags
+overhead) is left out of the observation (``env.observation.drivable_overhead``),
+so it is never a candidate. The flag comes at about 45 m of a gantry 5.5 m up;
+PB1's threshold (L + v / a_PB1 + margin: 4.9 s, 81 m at 60 km/h) comes before
+it, so the AEB still brakes under a gantry until the flag releases it.
+
 A stage counts once it held in 2 of the last 3 cycles (``persistence``,
 ``controller.persistence``): the highest stage reached in at least M of the
 last N cycles. A threat that holds is acted on one cycle (50 ms) later; a

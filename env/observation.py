@@ -15,6 +15,12 @@ d(theta)/dR 0. An in-path test on these fields holds only where the whole beam
 lies inside the path (R sin(b) within the path's half-width), never by
 default: a range-only radar cannot tell its lane from the next one.
 
+A structure the ego drives under is no threat and fills no slot: a track the
+tracker flags overhead (``Tracks.overhead``, from its echo level against range,
+``radar.elevation_evidence``) that is stationary (``drivable_overhead``, the
+one predicate for every consumer: the learned policy, the patent rule and the
+TTC AEB see only this vector). The layout does not change.
+
 The encoding lives here beside the layout: ``threat_order`` ranks tracks,
 ``tracks_to_observation`` fills the slots, ``observation_bounds`` gives the
 space's limits, ``decode`` names the parts of a vector.
@@ -61,6 +67,9 @@ DEFAULT_K = 4
 IN_PATH_HALF_WIDTH_M = 1.75
 #: How far ahead a track's lateral motion is extrapolated when ranking, s.
 RANK_HORIZON_S = 2.0
+#: A track is stationary when its range rate is within this of what a stationary
+#: object at its azimuth and estimated height shows, m/s (``drivable_overhead``).
+STATIONARY_RATE_TOLERANCE_MPS = 1.0
 
 #: Observation bounds: the ego's (speed, deceleration) and each track field's.
 EGO_BOUNDS = ((0.0, 100.0), (0.0, 30.0))
@@ -110,10 +119,33 @@ def observation_bounds(k: int = DEFAULT_K) -> tuple[np.ndarray, np.ndarray]:
 _BOUNDS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def threat_order(tracks: Tracks) -> list[int]:
+def drivable_overhead(tracks: Tracks, ego_speed_mps: float) -> np.ndarray:
+    """Per track: a structure the ego drives under, i.e. flagged overhead by the
+    tracker and stationary.
+
+    Stationary: the range rate lies within ``STATIONARY_RATE_TOLERANCE_MPS`` of
+    the span a stationary object shows, from -v cos(az) (on the road) to
+    -v cos(az) sqrt(1 - (h / R)^2) (at its estimated height h above the road,
+    whose slant range closes more slowly up close). A moving object is never
+    drivable, whatever its level did.
+    """
+    flagged = np.asarray(tracks.overhead, dtype=bool)
+    if not flagged.any():
+        return flagged
+    r = np.maximum(tracks.range_m, 1e-9)
+    h = np.nan_to_num(tracks.height_m, nan=0.0)
+    on_road = -max(float(ego_speed_mps), 0.0) * np.cos(tracks.azimuth_rad)
+    overhead = on_road * np.sqrt(np.clip(1.0 - (h / r) ** 2, 0.0, 1.0))
+    rate = tracks.range_rate_mps
+    tol = STATIONARY_RATE_TOLERANCE_MPS
+    return flagged & (rate >= on_road - tol) & (rate <= overhead + tol)
+
+
+def threat_order(tracks: Tracks, ego_speed_mps: float | None = None) -> list[int]:
     """Track indices, most threatening first.
 
-    In-path first (|y| within ``IN_PATH_HALF_WIDTH_M`` now or after
+    With ``ego_speed_mps``, tracks the ego drives under (``drivable_overhead``)
+    are no threat and are left out. In-path first (|y| within ``IN_PATH_HALF_WIDTH_M`` now or after
     ``RANK_HORIZON_S`` of lateral motion, capped at the TTC; a track without
     azimuth counts as in path, its side being unknown), then confirmed before
     tentative, then by time to collision (range / closing speed), then by range.
@@ -124,8 +156,12 @@ def threat_order(tracks: Tracks) -> list[int]:
     vy = tracks.vy.tolist()
     conf = tracks.confirmed.tolist()
     has_az = tracks.has_azimuth.tolist()
+    skip = ([False] * len(rng) if ego_speed_mps is None
+            else drivable_overhead(tracks, ego_speed_mps).tolist())
     keys = []
     for i in range(len(rng)):
+        if skip[i]:
+            continue
         closing = -rate[i]
         ttc = rng[i] / closing if closing > 0.1 else math.inf
         if has_az[i]:
@@ -144,7 +180,8 @@ def tracks_to_observation(
 ) -> np.ndarray:
     """The observation vector from tracks and the ego's own sensors.
 
-    Slots hold the K most threatening tracks (``threat_order``); a track
+    Slots hold the K most threatening tracks (``threat_order``; structures the
+    ego drives under, ``drivable_overhead``, are left out); a track
     without azimuth has ``angle_valid`` 0 and, in its angle fields, the bounds
     its radar's beam sets (module docstring): ``no_angle_bound_rad`` is that
     beam's half-angle (default 90 deg: nothing known). The beam bounds only a
@@ -156,7 +193,7 @@ def tracks_to_observation(
         raise ValueError(f"no_angle_bound_rad must be in (0, pi/2], got {no_angle_bound_rad!r}")
     sin_bound = math.sin(no_angle_bound_rad)
     values = [_clamp(ego_speed_mps, *EGO_BOUNDS[0]), _clamp(ego_decel_mps2, *EGO_BOUNDS[1])]
-    order = threat_order(tracks)[:k] if len(tracks) else []
+    order = threat_order(tracks, ego_speed_mps)[:k] if len(tracks) else []
     if order:
         cols = (tracks.confirmed, tracks.range_m, tracks.range_rate_mps, tracks.y, tracks.vy,
                 tracks.azimuth_rad, tracks.dtheta_dr, tracks.has_azimuth)

@@ -64,6 +64,7 @@ from numba import njit
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
+from radar import elevation_evidence as elev
 from radar.base import MeasurementNoise
 from radar.detections import Detections
 from radar.ekf import (
@@ -126,6 +127,21 @@ class TrackerConfig:
     one object (a car's two halves, tracked from the cycle both were first
     seen); they become one track, the older, with the moment-preserving merge
     of the two estimates. Zero disables merging.
+
+    Overhead evidence (``radar.elevation_evidence``): the radar's elevation
+    pattern as the radar declares it (``elevation_beamwidth_deg`` -3 dB one
+    way, Gaussian, floor ``elevation_sidelobe_db`` one way, ``mount_height_m``;
+    the defaults are the FMCW-DBF radar's, ``radar.fmcw.FmcwDbfConfig``), the
+    level's per-cycle fluctuation ``level_sigma_db``, the height classes
+    (road up to ``road_max_height_m``, overhead from ``overhead_min_height_m``)
+    and the decision: log-likelihood ratio >= ``overhead_evidence_threshold``,
+    at least ``overhead_min_samples`` levels and a fall of at least
+    ``overhead_min_fall_db`` along the overhead curve; a level more than
+    ``level_jump_db`` above the overhead fit restarts the evidence, one more
+    than ``level_clip_sigmas`` sigma below a fit counts as that much. A track
+    flagged overhead is expected to fade below the detection threshold as it
+    leaves the beam, and to return on the sidelobe floor: it coasts up to
+    ``overhead_max_coast_misses`` misses instead of ``max_coast_misses``.
     """
 
     range_sigma_m: float = 0.1
@@ -149,6 +165,18 @@ class TrackerConfig:
     merge_lateral_m: float = 1.5
     merge_range_m: float = 1.0
     merge_range_rate_mps: float = 0.5
+    elevation_beamwidth_deg: float = 6.0
+    elevation_sidelobe_db: float = 20.0
+    mount_height_m: float = 0.5
+    level_sigma_db: float = 4.0
+    road_max_height_m: float = 3.0
+    overhead_min_height_m: float = 4.5
+    overhead_evidence_threshold: float = 20.0
+    overhead_min_fall_db: float = 10.0
+    overhead_min_samples: int = 20
+    level_jump_db: float = 8.0
+    level_clip_sigmas: float = 2.0
+    overhead_max_coast_misses: int = 40
 
     def __post_init__(self) -> None:
         require_range(_OWNER, "range_sigma_m", self.range_sigma_m, 0.0, 50.0, lo_open=True)
@@ -196,6 +224,44 @@ class TrackerConfig:
         require_range(_OWNER, "merge_lateral_m", self.merge_lateral_m, 0.0, 10.0)
         require_range(_OWNER, "merge_range_m", self.merge_range_m, 0.0, 10.0)
         require_range(_OWNER, "merge_range_rate_mps", self.merge_range_rate_mps, 0.0, 10.0)
+        self._validate_elevation()
+
+    def _validate_elevation(self) -> None:
+        require_range(_OWNER, "elevation_beamwidth_deg", self.elevation_beamwidth_deg, 1.0, 60.0)
+        require_range(_OWNER, "elevation_sidelobe_db", self.elevation_sidelobe_db, 3.0, 80.0)
+        require_range(_OWNER, "mount_height_m", self.mount_height_m, 0.1, 3.0)
+        require_range(_OWNER, "level_sigma_db", self.level_sigma_db, 0.1, 20.0)
+        require_range(_OWNER, "road_max_height_m", self.road_max_height_m, 0.0, 10.0)
+        require_range(_OWNER, "overhead_min_height_m", self.overhead_min_height_m,
+                      float(self.road_max_height_m), 20.0, lo_open=True)
+        require_range(_OWNER, "overhead_evidence_threshold", self.overhead_evidence_threshold,
+                      0.0, math.inf, lo_open=True)
+        require_range(_OWNER, "overhead_min_fall_db", self.overhead_min_fall_db, 0.0, 80.0)
+        require_int(_OWNER, "overhead_min_samples", self.overhead_min_samples, 2, 10_000)
+        require_range(_OWNER, "level_jump_db", self.level_jump_db, 0.0, 80.0, lo_open=True)
+        require_range(_OWNER, "level_clip_sigmas", self.level_clip_sigmas, 0.0, 10.0,
+                      lo_open=True)
+        require_int(_OWNER, "overhead_max_coast_misses", self.overhead_max_coast_misses,
+                    int(self.max_coast_misses), 1000)
+
+    def height_grid(self) -> np.ndarray:
+        """The return heights above the road (m) the overhead evidence weighs: the road
+        (0 to ``road_max_height_m``), in between, and up to twice the overhead minimum."""
+        return np.arange(0.0, 2.0 * self.overhead_min_height_m + 0.25, 0.5)
+
+    def evidence_parameters(self) -> np.ndarray:
+        """The compiled evidence's parameter vector (``radar.elevation_evidence``)."""
+        par = np.zeros(elev.N_PAR)
+        par[elev.P_HALF] = math.radians(self.elevation_beamwidth_deg) / 2.0
+        par[elev.P_FLOOR] = -2.0 * self.elevation_sidelobe_db
+        par[elev.P_SIGMA] = self.level_sigma_db
+        par[elev.P_THRESHOLD] = self.overhead_evidence_threshold
+        par[elev.P_MIN_FALL] = self.overhead_min_fall_db
+        par[elev.P_JUMP] = self.level_jump_db
+        par[elev.P_CLIP] = self.level_clip_sigmas
+        par[elev.P_MIN_SAMPLES] = self.overhead_min_samples
+        par[elev.P_MOUNT] = self.mount_height_m
+        return par
 
     @classmethod
     def for_radar(cls, noise: MeasurementNoise, **overrides: Any) -> TrackerConfig:
@@ -280,9 +346,16 @@ class Tracks:
     confirmed: np.ndarray
     has_azimuth: np.ndarray
     covariance: np.ndarray
+    height_m: np.ndarray | None = None
+    overhead_evidence: np.ndarray | None = None
+    overhead: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.id)
+        for name, fill in (("height_m", np.full(n, np.nan)), ("overhead_evidence", np.zeros(n)),
+                           ("overhead", np.zeros(n, bool))):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, fill)
         for name in _TRACK_FIELDS:
             if len(getattr(self, name)) != n:
                 raise ValueError(
@@ -340,7 +413,7 @@ def _empty_tracks() -> Tracks:
     c = np.zeros((0, 4, 4))
     for arr in (f, i, b, c):
         arr.setflags(write=False)
-    return Tracks(i, f, f, f, f, f, f, f, f, i, i, i, b, b, c)
+    return Tracks(i, f, f, f, f, f, f, f, f, i, i, i, b, b, c, f, f, b)
 
 
 _EMPTY_TRACKS = _empty_tracks()
@@ -353,7 +426,8 @@ class _TrackTable:
     ``x`` (x, y, vx, vy), ``p`` the 4 x 4 covariance, ``lat`` 1 with a lateral
     state and 0 for a range-only track, ``nis`` the averaged NIS per
     measurement dimension; ``born`` the cycle of birth, ``hits`` / ``misses``
-    counts, ``confirmed`` and ``has_az`` flags.
+    counts, ``confirmed`` and ``has_az`` flags; ``ev`` the overhead evidence
+    (``radar.elevation_evidence``, one row per track).
     """
 
     x: np.ndarray
@@ -366,24 +440,27 @@ class _TrackTable:
     misses: np.ndarray
     confirmed: np.ndarray
     has_az: np.ndarray
+    ev: np.ndarray
     n: int = 0
 
     @classmethod
-    def with_capacity(cls, cap: int) -> _TrackTable:
+    def with_capacity(cls, cap: int, n_hypotheses: int) -> _TrackTable:
         f, i, b = np.zeros(cap), np.zeros(cap, np.int64), np.zeros(cap, bool)
         return cls(np.zeros((cap, 4)), np.zeros((cap, 4, 4)), f.copy(), f.copy(), i.copy(),
-                   i.copy(), i.copy(), i.copy(), b.copy(), b.copy())
+                   i.copy(), i.copy(), i.copy(), b.copy(), b.copy(),
+                   np.zeros((cap, elev.n_columns(n_hypotheses))))
 
 
 # ------------------------------------------------------------------ compiled kernels
 
 
 @njit(cache=True)
-def _check_measurements(rng: np.ndarray, rate: np.ndarray, az: np.ndarray) -> tuple:
+def _check_measurements(rng: np.ndarray, rate: np.ndarray, az: np.ndarray,
+                        snr: np.ndarray) -> tuple:
     """(z (m, 3) with azimuth 0 where NaN, has-azimuth flags, error code).
 
     Error code 0: valid; 1: a range not finite or <= 0, or a range rate not
-    finite; 2: an azimuth infinite or outside [-pi, pi].
+    finite; 2: an azimuth infinite or outside [-pi, pi]; 4: an SNR not finite.
     """
     m = rng.shape[0]
     z = np.empty((m, 3))
@@ -395,6 +472,8 @@ def _check_measurements(rng: np.ndarray, rate: np.ndarray, az: np.ndarray) -> tu
         has[j] = not math.isnan(a)
         if has[j] and not -math.pi <= a <= math.pi:
             return z, has, 2
+        if not math.isfinite(snr[j]):
+            return z, has, 4
         z[j, 0], z[j, 1], z[j, 2] = rng[j], rate[j], a if has[j] else 0.0
     return z, has, 0
 
@@ -547,7 +626,7 @@ def _assign_stars(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> 
 @njit(cache=True)
 def _join(
     assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
-    det_has: np.ndarray, has_az: np.ndarray,
+    det_has: np.ndarray, has_az: np.ndarray, snr: np.ndarray,
 ) -> tuple:
     """Each track's measurement: its assigned detection and the joining ones, averaged.
 
@@ -556,7 +635,8 @@ def _join(
     its assigned detection both with azimuth, or both without); the track is
     updated with the mean (the face's centroid; azimuths averaged as
     differences from the assigned one). Returns (zt (n, 3), births (bool, m):
-    detections outside every gate).
+    detections outside every gate, level (n, 2): range and SNR of the track's
+    strongest detection, its assigned or a joining one).
     """
     n, m = gated.shape
     taken = np.zeros(m, np.bool_)
@@ -580,15 +660,19 @@ def _join(
                 owner[j] = i
     zt = np.zeros((n, 3))
     count = np.zeros(n)
+    level = np.zeros((n, 2))
     for i in range(n):
         a = assigned[i]
         if a >= 0:
             zt[i, 0], zt[i, 1], zt[i, 2] = z[a, 0], z[a, 1], z[a, 2]
             count[i] = 1.0
+            level[i, 0], level[i, 1] = z[a, 0], snr[a]
     for j in range(m):
         i = owner[j]
         if i >= 0:
             a = assigned[i]
+            if snr[j] > level[i, 1]:
+                level[i, 0], level[i, 1] = z[j, 0], snr[j]
             zt[i, 0] += z[j, 0]
             zt[i, 1] += z[j, 1]
             zt[i, 2] += wrap_angle(z[j, 2] - z[a, 2])
@@ -599,7 +683,7 @@ def _join(
             zt[i, 0] /= count[i]
             zt[i, 1] /= count[i]
             zt[i, 2] = wrap_angle(z[a, 2] + (zt[i, 2] - z[a, 2]) / count[i])
-    return zt, births
+    return zt, births, level
 
 
 @njit(cache=True)
@@ -637,24 +721,36 @@ def _init_state(
 
 
 @njit(cache=True)
+def _hypotheses(epar: np.ndarray) -> tuple:
+    """(heights, classes) of the overhead evidence from its packed parameters: the
+    ``elev.N_PAR`` settings, then the heights, then their classes."""
+    k = (epar.size - elev.N_PAR) // 2
+    return epar[elev.N_PAR:elev.N_PAR + k], epar[elev.N_PAR + k:]
+
+
+@njit(cache=True)
 def _correct(
     n: int, assigned: np.ndarray, zt: np.ndarray, det_has: np.ndarray,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, hits: np.ndarray,
     misses: np.ndarray, has_az: np.ndarray, dq: np.ndarray, r_model: np.ndarray, extent2: float,
     lateral_speed_var: float, nis_smoothing: float, nis_threshold: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+    level: np.ndarray, epar: np.ndarray, ev: np.ndarray,
 ) -> None:
-    """Update every assigned track with its measurement ``zt[i]``.
+    """Update every assigned track with its measurement ``zt[i]``, and its overhead
+    evidence with its strongest detection's level (``level[i]``: range, SNR).
 
     A range-only track that meets an angle measurement restarts its state from
     it (keeping its id); a full track met by a detection without azimuth is
     updated in range and range rate only.
     """
     scratch = new_update_scratch()
+    zg, cls = _hypotheses(epar)
     for i in range(n):
         a = assigned[i]
         if a < 0:
             continue
+        elev.add(ev[i], level[i, 0], level[i, 1], zg, cls, epar[:elev.N_PAR])
         hits[i] += 1
         misses[i] = 0
         if not has_az[i] and det_has[a]:
@@ -672,7 +768,7 @@ def _correct(
 def _compact(
     n: int, gone: np.ndarray, x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray,
     ids: np.ndarray, born: np.ndarray, hits: np.ndarray, misses: np.ndarray,
-    confirmed: np.ndarray, has_az: np.ndarray,
+    confirmed: np.ndarray, has_az: np.ndarray, ev: np.ndarray,
 ) -> int:
     """Drop the rows where ``gone``, keeping order; returns the new n."""
     k = 0
@@ -687,6 +783,7 @@ def _compact(
             lat[k], nis[k], ids[k], born[k] = lat[i], nis[i], ids[i], born[i]
             hits[k], misses[k] = hits[i], misses[i]
             confirmed[k], has_az[k] = confirmed[i], has_az[i]
+            ev[k, :] = ev[i, :]
         k += 1
     return k
 
@@ -709,36 +806,41 @@ def _stable_order(keys: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def _manage(
     n: int, assigned: np.ndarray, cycle: int, confirm_m: int, confirm_n: int, max_miss: int,
+    max_miss_overhead: int, n_hyp: int,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray,
 ) -> int:
     """Misses, M-of-N confirmation and deletion; compacts the table, returns the new n.
 
     A confirmed track goes after more than ``max_miss`` consecutive misses; a
     tentative one as soon as it can no longer reach M hits within its first N
-    cycles (the birth cycle is the first).
+    cycles (the birth cycle is the first). A track flagged overhead fades out of
+    the elevation beam by design: it goes after ``max_miss_overhead`` misses.
     """
     gone = np.zeros(n, np.bool_)
     for i in range(n):
         if assigned[i] < 0:
             misses[i] += 1
         if confirmed[i]:
-            gone[i] = misses[i] > max_miss
+            limit = max_miss_overhead if elev.flagged(ev[i], n_hyp) else max_miss
+            gone[i] = misses[i] > limit
         elif hits[i] >= confirm_m:
             confirmed[i] = True
         else:
             gone[i] = hits[i] + (confirm_n - 1 - (cycle - born[i])) < confirm_m
-    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
+    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az,
+                    ev)
 
 
 @njit(cache=True)
 def _birth(
-    n: int, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, next_id: int, cycle: int,
-    confirmed_at_birth: bool, r_model: np.ndarray, extent2: float, lateral_speed_var: float,
+    n: int, births: np.ndarray, z: np.ndarray, det_has: np.ndarray, snr: np.ndarray,
+    next_id: int, cycle: int, confirmed_at_birth: bool, r_model: np.ndarray, extent2: float,
+    lateral_speed_var: float, epar: np.ndarray,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray,
 ) -> int:
     """Tentative tracks at rows n.. from detections ``births`` (indices); returns the new n."""
     for j in births:
@@ -754,6 +856,8 @@ def _birth(
         misses[n] = 0
         confirmed[n] = confirmed_at_birth
         has_az[n] = has
+        zg, _ = _hypotheses(epar)
+        elev.start(ev[n], z[j, 0], snr[j], zg, epar[:elev.N_PAR])
         n += 1
     return n
 
@@ -795,9 +899,13 @@ def _merge_candidates(
 
 @njit(cache=True)
 def _merge_pair(a: int, b: int, x: np.ndarray, p: np.ndarray, hits: np.ndarray,
-                misses: np.ndarray, confirmed: np.ndarray) -> None:
+                misses: np.ndarray, confirmed: np.ndarray, ev: np.ndarray, n_hyp: int) -> None:
     """Track ``b`` merged into track ``a`` in place: x = (x1 + x2) / 2,
-    P = (P1 + P2) / 2 + d d^T / 4 with d = x1 - x2 (the pair's mean and spread)."""
+    P = (P1 + P2) / 2 + d d^T / 4 with d = x1 - x2 (the pair's mean and spread). The
+    merged track keeps the overhead evidence of the two with more levels (the longer
+    history of the one object; a level that contradicts it restarts it)."""
+    if elev.samples(ev[b]) > elev.samples(ev[a]):
+        ev[a, :] = ev[b, :]
     d = np.empty(4)
     for r in range(4):
         d[r] = x[a, r] - x[b, r]
@@ -815,7 +923,7 @@ def _merge(
     n: int, lateral_m: float, range_m: float, range_rate_mps: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray, n_hyp: int,
 ) -> int:
     """Merge tracks of one object (``TrackerConfig`` docstring): the younger into the older.
 
@@ -834,9 +942,10 @@ def _merge(
         a, b = pa[u], pb[u]
         if gone[a] or gone[b]:
             continue
-        _merge_pair(a, b, x, p, hits, misses, confirmed)
+        _merge_pair(a, b, x, p, hits, misses, confirmed, ev, n_hyp)
         gone[b] = True
-    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
+    return _compact(n, gone, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az,
+                    ev)
 
 
 @njit(cache=True)
@@ -895,13 +1004,16 @@ def _correct_and_manage(
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
     has_az: np.ndarray,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
+    snr: np.ndarray, max_miss_overhead: int, epar: np.ndarray, ev: np.ndarray,
 ) -> tuple:
     """Join, correct, manage: (births: the detections outside every gate, the new n)."""
-    zt, births = _join(assigned, gated, d2, z, det_has, has_az)
+    zt, births, level = _join(assigned, gated, d2, z, det_has, has_az, snr)
     _correct(n, assigned, zt, det_has, x, p, lat, nis, hits, misses, has_az, dq, r_model,
-             extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman)
-    n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, x, p, lat, nis, ids, born,
-                hits, misses, confirmed, has_az)
+             extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman,
+             level, epar, ev)
+    n_hyp = (epar.size - elev.N_PAR) // 2
+    n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, max_miss_overhead, n_hyp,
+                x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev)
     count = 0
     for j in range(births.size):
         count += births[j]
@@ -920,20 +1032,24 @@ def _merge_and_snapshot(
     min_rate: float, cycle: int,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray, n_hyp: int,
 ) -> tuple:
     """Merge, then the snapshot's columns: (n, kinematics (8, n), counts (4, n: id, age,
-    hits, misses), flags (2, n: confirmed, has azimuth), covariance (n, 4, 4))."""
+    hits, misses), flags (3, n: confirmed, has azimuth, overhead), covariance (n, 4, 4),
+    height (2, n: height, overhead evidence))."""
     if n > 1 and merge_lateral_m > 0.0:
         n = _merge(n, merge_lateral_m, merge_range_m, merge_range_rate_mps, x, p, lat, nis,
-                   ids, born, hits, misses, confirmed, has_az)
+                   ids, born, hits, misses, confirmed, has_az, ev, n_hyp)
     counts = np.empty((4, n), np.int64)
-    flags = np.empty((2, n), np.bool_)
+    flags = np.empty((3, n), np.bool_)
+    height = np.empty((2, n))
     for i in range(n):
         counts[0, i], counts[1, i], counts[2, i], counts[3, i] = (
             ids[i], cycle - born[i], hits[i], misses[i])
         flags[0, i], flags[1, i] = confirmed[i], has_az[i]
-    return n, _kinematics(n, x, min_rate), counts, flags, p[:n].copy()
+        flags[2, i] = elev.flagged(ev[i], n_hyp)
+        height[0, i], height[1, i] = elev.height(ev[i], n_hyp), elev.evidence(ev[i], n_hyp)
+    return n, _kinematics(n, x, min_rate), counts, flags, p[:n].copy(), height
 
 
 # The fused update's parameters: one float and one int vector instead of a dozen
@@ -941,9 +1057,9 @@ def _merge_and_snapshot(
 _P_DT, _P_EXT2, _P_GATE2, _P_GATE3, _P_MAX_LAT, _P_LAT_VAR = 0, 1, 2, 3, 4, 5
 _P_NIS_SMOOTHING, _P_NIS_THRESHOLD, _P_MERGE_LAT, _P_MERGE_RANGE = 6, 7, 8, 9
 _P_MERGE_RATE, _P_MIN_RATE = 10, 11
-_I_CONFIRM_M, _I_CONFIRM_N, _I_MAX_MISS, _I_MAX_TRACKS = 0, 1, 2, 3
-#: ``_update``'s status: done, bad range or rate, bad azimuth, assignment needed.
-_DONE, _BAD_RANGE, _BAD_AZIMUTH, _AMBIGUOUS = 0, 1, 2, 3
+_I_CONFIRM_M, _I_CONFIRM_N, _I_MAX_MISS, _I_MAX_TRACKS, _I_MAX_MISS_OVERHEAD = 0, 1, 2, 3, 4
+#: ``_update``'s status: done, bad range or rate, bad azimuth, assignment needed, bad SNR.
+_DONE, _BAD_RANGE, _BAD_AZIMUTH, _AMBIGUOUS, _BAD_SNR = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
@@ -966,30 +1082,32 @@ def _finish(
     ipar: np.ndarray, dq: np.ndarray, r_model: np.ndarray,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray, epar: np.ndarray,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> tuple:
     """After the assignment: join, correct, manage, birth (the strongest first when
     the table is short of room), merge, snapshot. Returns (n, next_id, kinematics,
-    counts, flags, covariance) (``_merge_and_snapshot``)."""
+    counts, flags, covariance, height) (``_merge_and_snapshot``)."""
     if n:
         births, n = _correct_and_manage(
             n, assigned, gated, d2, z, det_has, cycle, ipar[_I_CONFIRM_M],
             ipar[_I_CONFIRM_N], ipar[_I_MAX_MISS], dq, r_model, par[_P_EXT2],
             par[_P_LAT_VAR], par[_P_NIS_SMOOTHING], par[_P_NIS_THRESHOLD],
-            x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman)
+            x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman,
+            snr, ipar[_I_MAX_MISS_OVERHEAD], epar, ev)
     else:
         births = np.arange(z.shape[0])
     births = _with_room(n, births, snr, ipar[_I_MAX_TRACKS])
     if births.size:
-        n = _birth(n, births, z, det_has, next_id, cycle, ipar[_I_CONFIRM_M] <= 1, r_model,
-                   par[_P_EXT2], par[_P_LAT_VAR], x, p, lat, nis, ids, born, hits, misses,
-                   confirmed, has_az)
+        n = _birth(n, births, z, det_has, snr, next_id, cycle, ipar[_I_CONFIRM_M] <= 1,
+                   r_model, par[_P_EXT2], par[_P_LAT_VAR], epar, x, p, lat, nis, ids, born,
+                   hits, misses, confirmed, has_az, ev)
         next_id += births.size
-    n, kin, counts, flags, cov = _merge_and_snapshot(
+    n, kin, counts, flags, cov, height = _merge_and_snapshot(
         n, par[_P_MERGE_LAT], par[_P_MERGE_RANGE], par[_P_MERGE_RATE], par[_P_MIN_RATE],
-        cycle, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az)
-    return n, next_id, kin, counts, flags, cov
+        cycle, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev,
+        (epar.size - elev.N_PAR) // 2)
+    return n, next_id, kin, counts, flags, cov, height
 
 
 @njit(cache=True)
@@ -999,18 +1117,18 @@ def _update(
     r_model: np.ndarray,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray,
+    has_az: np.ndarray, ev: np.ndarray, epar: np.ndarray,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> tuple:
     """One tracker cycle in one compiled call: check the detections, predict and gate
     every track and, unless the gates are ambiguous, the rest (``_finish``).
 
-    Returns (status, n, next_id, kinematics, counts, flags, covariance, d2, cost,
-    gated, assigned, z, det_has): status ``_DONE`` with the snapshot;
+    Returns (status, n, next_id, kinematics, counts, flags, covariance, height, d2,
+    cost, gated, assigned, z, det_has): status ``_DONE`` with the snapshot;
     ``_BAD_RANGE`` / ``_BAD_AZIMUTH`` with nothing changed; ``_AMBIGUOUS`` with
     the tracks predicted and the gates, for the caller to assign and ``_finish``.
     """
-    z, det_has, err = _check_measurements(rng, rate, az)
+    z, det_has, err = _check_measurements(rng, rate, az, snr)
     m = z.shape[0]
     d2 = np.empty((n, m))
     cost = d2
@@ -1018,21 +1136,25 @@ def _update(
     assigned = np.full(n, -1)
     kin = np.empty((8, 0))
     counts = np.empty((4, 0), np.int64)
-    flags = np.empty((2, 0), np.bool_)
+    flags = np.empty((3, 0), np.bool_)
     cov = np.empty((0, 4, 4))
+    height = np.empty((2, 0))
     if err:
-        return err, n, next_id, kin, counts, flags, cov, d2, cost, gated, assigned, z, det_has
+        return (err, n, next_id, kin, counts, flags, cov, height, d2, cost, gated, assigned, z,
+                det_has)
     if n:
         d2, cost, gated, assigned, ambiguous = _predict_and_gate(
             n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_GATE2],
             par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses, has_az, h, jac, pht, s, dman)
         if ambiguous and not _assign_stars(gated, cost, assigned):
-            return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, d2, cost, gated,
+            return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, height, d2, cost, gated,
                     assigned, z, det_has)
-    n, next_id, kin, counts, flags, cov = _finish(
+    n, next_id, kin, counts, flags, cov, height = _finish(
         n, assigned, gated, d2, z, det_has, snr, cycle, next_id, par, ipar, dq, r_model,
-        x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman)
-    return _DONE, n, next_id, kin, counts, flags, cov, d2, cost, gated, assigned, z, det_has
+        x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev, epar,
+        h, jac, pht, s, dman)
+    return (_DONE, n, next_id, kin, counts, flags, cov, height, d2, cost, gated, assigned, z,
+            det_has)
 
 
 # ------------------------------------------------------------------ the tracker
@@ -1078,8 +1200,14 @@ class KalmanTracker:
             cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
             cfg.dtheta_dr_min_range_rate_mps], np.float64)
         self._ipar = np.array(
-            [cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses, cfg.max_tracks], np.int64)
-        self._tab = _TrackTable.with_capacity(cfg.max_tracks)
+            [cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses, cfg.max_tracks,
+             cfg.overhead_max_coast_misses], np.int64)
+        heights = cfg.height_grid()
+        classes = elev.hypothesis_classes(heights, cfg.road_max_height_m,
+                                          cfg.overhead_min_height_m)
+        self._epar = np.concatenate([cfg.evidence_parameters(), heights,
+                                     classes.astype(np.float64)])
+        self._tab = _TrackTable.with_capacity(cfg.max_tracks, heights.size)
         self._cache = EkfCache.with_capacity(cfg.max_tracks)
         self.reset()
 
@@ -1127,8 +1255,8 @@ class KalmanTracker:
         cols, cache = self._columns(), self._cache
         out = _update(dets.range_m, dets.range_rate_mps, dets.azimuth_rad, dets.snr_db, tab.n,
                       cycle, self._next_id, self._par, self._ipar, self._q, self._dq, self._r,
-                      *cols, cache.h, cache.jac, cache.pht, cache.s, cache.dman)
-        status, n, next_id, kin, counts, flags, cov = out[:7]
+                      *cols, self._epar, cache.h, cache.jac, cache.pht, cache.s, cache.dman)
+        status, n, next_id, kin, counts, flags, cov, height = out[:8]
         if status == _BAD_RANGE:
             raise ValueError(
                 "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
@@ -1138,17 +1266,20 @@ class KalmanTracker:
             raise ValueError(
                 f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
             )
+        if status == _BAD_SNR:
+            raise ValueError(f"Detections.snr_db must be finite, got {dets.snr_db!r}")
         self._cycle = cycle
         if status == _AMBIGUOUS:
-            d2, cost, gated, assigned, z, det_has = out[7:]
+            d2, cost, gated, assigned, z, det_has = out[8:]
             _assign(gated, cost, assigned)
-            n, next_id, kin, counts, flags, cov = _finish(
+            n, next_id, kin, counts, flags, cov, height = _finish(
                 n, assigned, gated, d2, z, det_has, dets.snr_db, cycle, next_id, self._par,
-                self._ipar, self._dq, self._r, *cols, cache.h, cache.jac, cache.pht, cache.s,
-                cache.dman)
+                self._ipar, self._dq, self._r, *cols, self._epar, cache.h, cache.jac,
+                cache.pht, cache.s, cache.dman)
         tab.n, self._next_id = n, next_id
         self._tracks = Tracks._trusted(
-            counts[0], *kin, counts[1], counts[2], counts[3], flags[0], flags[1], cov
+            counts[0], *kin, counts[1], counts[2], counts[3], flags[0], flags[1], cov,
+            height[0], height[1], flags[2]
         ) if n else _EMPTY_TRACKS
         return self._tracks
 
@@ -1156,7 +1287,8 @@ class KalmanTracker:
 
     def _columns(self) -> tuple[np.ndarray, ...]:
         t = self._tab
-        return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az)
+        return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az,
+                t.ev)
 
 
 def _assign(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> None:
