@@ -41,6 +41,16 @@ detection alone would lock a track onto one half of the car: near the ego, a
 50 % overlap target's track then sat 0.5 m off its centre line, outside a
 1.2 m path corridor.
 
+Height. Every track also weighs its strongest detection's echo level
+against range under the radar's own elevation pattern and mount height
+(``radar.elevation_evidence``: what it can and cannot tell is stated
+there): ``Tracks.height_m`` is the best-fitting return height,
+``Tracks.overhead_evidence`` the log-likelihood ratio of a structure above
+the road (a gantry, a bridge) against a road-level object, and
+``Tracks.overhead`` that evidence where it is strong. The evidence never
+changes a track's kinematics; a flagged track is only allowed to coast
+longer, through the fade it is expected to show as it leaves the beam.
+
 Compiled. The tracks live in fixed-capacity arrays, and each stage - the
 EKF's predict and linearisation over all tracks (radar/ekf.py), the gates,
 the extent cap, the join of extra detections, the correction, management,
