@@ -24,7 +24,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from env.traffic_kernels import BEHAVIOUR_CODES, N_PARAMS, brake_accel, integrate, lane_change
+from env.traffic_kernels import BEHAVIOUR_CODES, N_PARAMS, integrate, lane_change
+from env.traffic_kernels import brake_accel as _brake_accel  # shared with the compiled rollout
 from radar.constants import G_MPS2
 from radar.scene import Scene, Target
 from radar.validation import require_choice, require_range
@@ -226,12 +227,6 @@ def behaviour_from_dict(d: dict[str, Any]) -> Behaviour:
     if unknown:
         raise ValueError(f"behaviour {kind!r} has no field(s) {unknown}; fields: {sorted(allowed)}")
     return cls(**args)
-
-
-def _brake_accel(v: float, tau: float, decel: float, ramp: float, floor: float) -> float:
-    """Acceleration of a brake applied tau seconds ago (ramped), zero at or below ``floor``
-    (``env.traffic_kernels.brake_accel``, shared with the compiled rollout)."""
-    return brake_accel(v, tau, decel, ramp, floor)
 
 
 def _integrate(s: _AgentState, accel: float, dt: float, floor: float | None = None) -> None:
@@ -560,7 +555,7 @@ class Traffic:
             half = 0.5 * radar_width[i]
             if max(abs(y) - half, 0.0) > rel_x * tan_fov or hypot(rel_x, y) > max_range_m:
                 continue
-            # A Target built without re-running its validation (about 8 us a target):
+            # A Target built without re-running its validation (a cost per target and step):
             # everything here derives from validated Agents (finite floats, RCS within
             # Agent's [-40, 50] dBsm, inside Target's [-60, 60]; width <= 30 m, Target's
             # bound) and only targets at least MIN_SCENE_RANGE_M (> Target's 0.1 m) ahead
