@@ -32,6 +32,11 @@ FACE_CENTRES = 5
 #: many times its mean share there (the diffuse part's power, exponential in a cycle:
 #: exceeded in 1 % of cycles); more is a second target's, which the face cannot claim.
 FACE_SPREAD_TAIL = 4.6
+#: Two echoes within this power ratio (3 dB) of each other skip the face test: a face's
+#: second fitted point carries its spread, on average at least 3 dB below the centre
+#: that holds its steady half, so a balanced pair is two targets (points 1 m apart at
+#: 15 m, inside one face's width there, stay two).
+FACE_MIN_RATIO = 2.0
 
 
 # The one kernel over the 15-branch gate: its stages share a dozen per-group arrays,
@@ -84,7 +89,8 @@ def split_groups(  # noqa: C901
     one angle less, which a second target outside the face leaves a residual. The
     face's spread is bounded by its level: its glinting share ``face_diffuse`` of
     the power puts only so much beyond its first direction, so two steady points
-    a face width apart (more there) stay two.
+    a face width apart (more there) stay two, and so do two echoes within
+    FACE_MIN_RATIO of each other.
     """
     nq = gg.size
     ng = frame.size
@@ -246,7 +252,7 @@ def split_groups(  # noqa: C901
         two = (has_pair[q] and (significant or width[g] > max_width_deg)
                and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
                and apart >= min_sep_deg and balanced)
-        if two and partner[q] >= 0:
+        if two and partner[q] >= 0 and max(snr_a, snr_b) > FACE_MIN_RATIO * min(snr_a, snr_b):
             # Range from the up and down beats (their mean is the range beat).
             rng_m = abs(0.5 * (beat_hz[bins[g]] + beat_hz[bins[partner[q]]])) * range_per_hz
             face_du = face_width_m / max(rng_m, 1.0)
