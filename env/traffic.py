@@ -24,8 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from env.traffic_kernels import BEHAVIOUR_CODES, N_PARAMS, integrate, lane_change
-from env.traffic_kernels import brake_accel as _brake_accel  # shared with the compiled rollout
+from env.traffic_kernels import BEHAVIOUR_CODES, N_PARAMS, brake_accel, integrate, lane_change
 from radar.constants import G_MPS2
 from radar.scene import Scene, Target
 from radar.validation import require_choice, require_range
@@ -101,7 +100,7 @@ class Braking(Behaviour):
                      "ramp_s": (0.0, 10.0, False), "until_speed_mps": (0.0, 70.0, False)})
 
     def advance(self, s: _AgentState, t: float, dt: float, ego_x: float, ego_v: float) -> None:
-        accel = _brake_accel(s.vx, t + 0.5 * dt - self.start_s, self.decel_mps2, self.ramp_s,
+        accel = brake_accel(s.vx, t + 0.5 * dt - self.start_s, self.decel_mps2, self.ramp_s,
                              self.until_speed_mps)
         _integrate(s, accel, dt, floor=self.until_speed_mps if accel < 0 else None)
 
@@ -203,7 +202,7 @@ def _merge_in(s: _AgentState, t: float, dt: float, b: CutIn | OvertakeCutIn,
     accel = 0.0
     if s.t_trigger is not None and b.brake_decel_mps2 > 0.0:
         brake_from = s.t_trigger + b.lane_change_s + b.brake_delay_s
-        accel = _brake_accel(s.vx, t + 0.5 * dt - brake_from, b.brake_decel_mps2,
+        accel = brake_accel(s.vx, t + 0.5 * dt - brake_from, b.brake_decel_mps2,
                              brake_ramp_s, 0.0)
     _integrate(s, accel, dt, floor=0.0 if accel < 0 else None)
     if s.t_trigger is not None:

@@ -59,6 +59,8 @@ import math
 import numpy as np
 from numba import njit
 
+from radar.fmcw_synthesis import elevation_power_gain
+
 #: Columns of a track's evidence row after the 3 sums per hypothesis (k = hypotheses):
 #: largest and smallest range seen, the evidence, the height estimate, the flag.
 _R_MAX, _R_MIN, _EVIDENCE, _HEIGHT, _FLAG = 0, 1, 2, 3, 4
@@ -71,8 +73,6 @@ ROAD, BETWEEN, OVERHEAD = 0, 1, 2
 (P_HALF, P_FLOOR, P_SIGMA, P_THRESHOLD, P_MIN_FALL, P_JUMP, P_CLIP, P_MIN_SAMPLES,
  P_MOUNT) = range(9)
 N_PAR = 9
-#: 10 log10(exp(-ln 2 x^2)) per x^2, two way: the Gaussian beam's loss at x half-widths.
-_TWO_WAY_DB = -2.0 * 10.0 * math.log10(2.0)
 
 
 def n_columns(n_hypotheses: int) -> int:
@@ -87,8 +87,9 @@ def two_way_gain_db(height_above_mount_m: float, range_m: float, half_rad: float
     mount at slant range ``range_m``: the Gaussian beam, not below ``floor_db``."""
     s = abs(height_above_mount_m) / range_m
     theta = math.pi / 2.0 if s >= 1.0 else math.asin(s)
-    x = theta / half_rad
-    return max(_TWO_WAY_DB * x * x, floor_db)
+    # Two way: the one-way power gain squared, i.e. 20 log10 of it; the floor likewise.
+    one_way_floor = 10.0 ** (floor_db / 20.0)
+    return 20.0 * math.log10(elevation_power_gain(theta, half_rad, one_way_floor))
 
 
 @njit(cache=True)

@@ -101,7 +101,8 @@ def _visible(frame, rng_m, rate, az, rcs, elev, fluct, max_az_rad, max_range_m, 
 def elevation_gain(elevation_rad: np.ndarray, beamwidth_deg: float,
                    sidelobe_db: float) -> np.ndarray:
     """One-way power gain of the elevation beam: Gaussian (-3 dB at half the beamwidth)
-    down to a sidelobe floor ``sidelobe_db`` below the peak (``_gain``, elementwise)."""
+    down to a sidelobe floor ``sidelobe_db`` below the peak (``elevation_power_gain``,
+    elementwise)."""
     el = np.asarray(elevation_rad, dtype=float)
     out = _gains(el.reshape(-1), math.radians(beamwidth_deg) / 2.0, 10.0 ** (-sidelobe_db / 10.0))
     return out.reshape(el.shape)
@@ -111,13 +112,16 @@ def elevation_gain(elevation_rad: np.ndarray, beamwidth_deg: float,
 def _gains(elevation_rad: np.ndarray, half_rad: float, floor: float) -> np.ndarray:
     out = np.empty(elevation_rad.size)
     for i in range(elevation_rad.size):
-        out[i] = _gain(elevation_rad[i], half_rad, floor)
+        out[i] = elevation_power_gain(elevation_rad[i], half_rad, floor)
     return out
 
 
 @njit(cache=True)
-def _gain(elevation_rad: float, half_rad: float, floor: float) -> float:
-    """``elevation_gain`` of one angle."""
+def elevation_power_gain(elevation_rad: float, half_rad: float, floor: float) -> float:
+    """``elevation_gain`` of one angle (compiled): the one-way power gain of the Gaussian
+    beam of half-width ``half_rad`` (-3 dB there), not below the linear ``floor``. The one
+    home of the elevation pattern: the synthesis weighs returns with it, and the
+    tracker's height evidence (``radar.elevation_evidence``) fits levels against it."""
     return max(math.exp(-math.log(2.0) * (elevation_rad / half_rad) ** 2), floor)
 
 
@@ -154,7 +158,8 @@ def _add_echoes(signal, frame, rng_m, rate, az, rcs, elev, phase, elem, budget, 
             s = lo + j
             r = rng_m[s]
             # Two-way elevation pattern (amplitude = one-way power gain), then the radar equation.
-            amp = math.sqrt(budget * rcs[s]) / (r * r) * _gain(elev[s], half_elev, elev_floor)
+            gain = elevation_power_gain(elev[s], half_elev, elev_floor)
+            amp = math.sqrt(budget * rcs[s]) / (r * r) * gain
             fr = beat_per_m * r
             fd = doppler_per_mps * (-rate[s])
             u = math.sin(az[s])
