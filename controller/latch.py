@@ -27,32 +27,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from env.observation import DecodedObservation
-from radar.validation import require_int, require_range
+from radar.validation import bounded, integer, validate_fields
 
 
 @dataclass(frozen=True)
 class LatchConfig:
     """When a latched brake lets go (see the module docstring)."""
 
-    stop_speed_mps: float = 0.05
-    release_closing_speed_mps: float = 0.5
-    stationary_speed_mps: float = 1.0
-    release_cycles: int = 3
-    hold_half_width_m: float = 2.5
+    stop_speed_mps: float = bounded(0.05, 0.0, 5.0)
+    release_closing_speed_mps: float = bounded(0.5, 0.0, 10.0, lo_open=True)
+    stationary_speed_mps: float = bounded(1.0, 0.0, 10.0)
+    release_cycles: int = integer(3, 1, 1000)
+    hold_half_width_m: float = bounded(2.5, 0.0, 10.0)
 
     def __post_init__(self) -> None:
-        require_range("LatchConfig", "stop_speed_mps", self.stop_speed_mps, 0.0, 5.0)
-        require_range(
-            "LatchConfig",
-            "release_closing_speed_mps",
-            self.release_closing_speed_mps,
-            0.0,
-            10.0,
-            lo_open=True,
-        )
-        require_range("LatchConfig", "stationary_speed_mps", self.stationary_speed_mps, 0.0, 10.0)
-        require_int("LatchConfig", "release_cycles", self.release_cycles, 1, 1000)
-        require_range("LatchConfig", "hold_half_width_m", self.hold_half_width_m, 0.0, 10.0)
+        validate_fields(self)
 
 
 def threat_persists(obs: DecodedObservation, config: LatchConfig) -> bool:

@@ -47,7 +47,7 @@ from controller.base import Controller, decel_to_action, register_controller
 from env import traffic_kernels
 from env.traffic import Traffic
 from env.vehicle import EgoVehicle, VehicleCapability
-from radar.validation import require_range
+from radar.validation import bounded, require_range, validate_fields
 
 #: How closely the mirror's in-path gap must follow the env's (m).
 MIRROR_TOLERANCE_M = 1e-6
@@ -62,14 +62,12 @@ class OracleConfig:
     before a latched brake is released.
     """
 
-    margin_m: float = 0.5
-    max_rollout_s: float = 20.0
-    coast_horizon_s: float = 8.0
+    margin_m: float = bounded(0.5, 0.0, 20.0)
+    max_rollout_s: float = bounded(20.0, 0.5, 120.0)
+    coast_horizon_s: float = bounded(8.0, 0.1, 120.0)
 
     def __post_init__(self) -> None:
-        require_range("OracleConfig", "margin_m", self.margin_m, 0.0, 20.0)
-        require_range("OracleConfig", "max_rollout_s", self.max_rollout_s, 0.5, 120.0)
-        require_range("OracleConfig", "coast_horizon_s", self.coast_horizon_s, 0.1, 120.0)
+        validate_fields(self)
 
 
 @dataclass(frozen=True)

@@ -19,19 +19,19 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from radar.validation import require_int
+from radar.validation import integer, require_int, validate_fields
 
 
 @dataclass(frozen=True)
 class PersistenceConfig:
     """A threat level counts once it held in ``m`` of the last ``n`` cycles."""
 
-    m: int = 2
-    n: int = 3
+    m: int = integer(2, 1)
+    n: int = integer(3, 1, 100)
 
     def __post_init__(self) -> None:
-        require_int("PersistenceConfig", "n", self.n, 1, 100)
-        require_int("PersistenceConfig", "m", self.m, 1, int(self.n))
+        validate_fields(self)
+        require_int("PersistenceConfig", "m", self.m, 1, self.n)  # m of the last n
 
 
 class Persistence:

@@ -77,7 +77,7 @@ them. Objects that are not closing (Vr <= 0) are never a danger.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -87,7 +87,7 @@ from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
 from env.vehicle import VehicleCapability
-from radar.validation import require_range
+from radar.validation import bounded, flag, nested, optional_bounded, require_range, validate_fields
 
 
 def stopping_distance(
@@ -165,44 +165,22 @@ class StoppingDistanceConfig:
     persistence: danger must hold in M of the last N cycles before braking.
     """
 
-    alpha_mps2: float | None = None
-    alpha_fraction: float = 0.5
-    include_brake_delay: bool = True
-    l_path_m: float = 1.2
-    margin_m: float = 2.0
-    stationary_tolerance_mps: float = 1.0
-    lateral_sigma_m: float = 0.2
-    lateral_speed_sigma_mps: float = 0.3
-    path_sigmas: float = 2.0
-    brake_decel_mps2: float | None = None
-    cycle_time_s: float = 0.05
-    latch: LatchConfig = field(default_factory=LatchConfig)
-    persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
+    alpha_mps2: float | None = optional_bounded(0.0, 15.0, lo_open=True)
+    alpha_fraction: float = bounded(0.5, 0.0, 1.0, lo_open=True)
+    include_brake_delay: bool = flag(True)
+    l_path_m: float = bounded(1.2, 0.0, 5.0, lo_open=True)
+    margin_m: float = bounded(2.0, 0.0, 50.0)
+    stationary_tolerance_mps: float = bounded(1.0, 0.0, 10.0)
+    lateral_sigma_m: float = bounded(0.2, 0.0, 5.0)
+    lateral_speed_sigma_mps: float = bounded(0.3, 0.0, 10.0)
+    path_sigmas: float = bounded(2.0, 0.0, 10.0)
+    brake_decel_mps2: float | None = optional_bounded(0.0, 30.0, lo_open=True)
+    cycle_time_s: float = bounded(0.05, 0.0, 1.0, lo_open=True)
+    latch: LatchConfig = nested(LatchConfig)
+    persistence: PersistenceConfig = nested(PersistenceConfig)
 
     def __post_init__(self) -> None:
-        owner = "StoppingDistanceConfig"
-        if self.alpha_mps2 is not None:
-            require_range(owner, "alpha_mps2", self.alpha_mps2, 0.0, 15.0, lo_open=True)
-        require_range(owner, "alpha_fraction", self.alpha_fraction, 0.0, 1.0, lo_open=True)
-        if not isinstance(self.include_brake_delay, bool):
-            raise ValueError(
-                f"{owner}.include_brake_delay must be a bool, got {self.include_brake_delay!r}"
-            )
-        require_range(owner, "l_path_m", self.l_path_m, 0.0, 5.0, lo_open=True)
-        require_range(owner, "margin_m", self.margin_m, 0.0, 50.0)
-        require_range(owner, "stationary_tolerance_mps", self.stationary_tolerance_mps, 0.0, 10.0)
-        require_range(owner, "lateral_sigma_m", self.lateral_sigma_m, 0.0, 5.0)
-        require_range(owner, "lateral_speed_sigma_mps", self.lateral_speed_sigma_mps, 0.0, 10.0)
-        require_range(owner, "path_sigmas", self.path_sigmas, 0.0, 10.0)
-        if self.brake_decel_mps2 is not None:
-            require_range(owner, "brake_decel_mps2", self.brake_decel_mps2, 0.0, 30.0, lo_open=True)
-        require_range(owner, "cycle_time_s", self.cycle_time_s, 0.0, 1.0, lo_open=True)
-        if not isinstance(self.latch, LatchConfig):
-            raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
-        if not isinstance(self.persistence, PersistenceConfig):
-            raise ValueError(
-                f"{owner}.persistence must be a PersistenceConfig, got {self.persistence!r}"
-            )
+        validate_fields(self)
 
 
 class StoppingDistanceController(Controller):

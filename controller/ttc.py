@@ -74,7 +74,7 @@ only escalates, and the brake holds until standstill or the threat is gone.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -84,7 +84,7 @@ from controller.latch import BrakeLatch, LatchConfig, threat_persists
 from controller.persistence import Persistence, PersistenceConfig
 from env.observation import DecodedObservation, decode
 from env.vehicle import VehicleCapability
-from radar.validation import require_range
+from radar.validation import bounded, nested, require_range, validate_fields
 
 #: Stage numbers, in escalating order.
 NONE, FCW, PB1, PB2, FB = 0, 1, 2, 3, 4
@@ -99,39 +99,25 @@ class TtcAebConfig:
     of the car's nominal limit (3.8, 5.3 and 9.8 m/s^2 of the example's 9.8).
     """
 
-    reaction_time_s: float = 1.2
-    driver_decel_mps2: float = 4.0
-    pb1_share: float = 3.8 / 9.8
-    pb2_share: float = 5.3 / 9.8
-    fb_share: float = 1.0
-    time_margin_s: float = 0.1
-    half_width_m: float = 1.2
-    min_closing_speed_mps: float = 0.1
-    min_closing_accel_mps2: float = 1.0
-    accel_smoothing: float = 0.3
-    cycle_time_s: float = 0.05
-    latch: LatchConfig = field(default_factory=LatchConfig)
-    persistence: PersistenceConfig = field(default_factory=PersistenceConfig)
+    reaction_time_s: float = bounded(1.2, 0.0, 5.0)
+    driver_decel_mps2: float = bounded(4.0, 0.0, 15.0, lo_open=True)
+    pb1_share: float = bounded(3.8 / 9.8, 0.0, 1.0, lo_open=True)
+    pb2_share: float = bounded(5.3 / 9.8, 0.0, 1.0, lo_open=True)
+    fb_share: float = bounded(1.0, 0.0, 1.0, lo_open=True)
+    time_margin_s: float = bounded(0.1, 0.0, 2.0)
+    half_width_m: float = bounded(1.2, 0.0, 5.0, lo_open=True)
+    min_closing_speed_mps: float = bounded(0.1, 0.0, 10.0)
+    min_closing_accel_mps2: float = bounded(1.0, 0.0)
+    accel_smoothing: float = bounded(0.3, 0.0, 1.0, lo_open=True)
+    cycle_time_s: float = bounded(0.05, 0.0, 1.0, lo_open=True)
+    latch: LatchConfig = nested(LatchConfig)
+    persistence: PersistenceConfig = nested(PersistenceConfig)
 
     def __post_init__(self) -> None:
-        owner = "TtcAebConfig"
-        require_range(owner, "reaction_time_s", self.reaction_time_s, 0.0, 5.0)
-        require_range(owner, "driver_decel_mps2", self.driver_decel_mps2, 0.0, 15.0, lo_open=True)
-        require_range(owner, "pb1_share", self.pb1_share, 0.0, 1.0, lo_open=True)
-        require_range(owner, "pb2_share", self.pb2_share, self.pb1_share, 1.0)
-        require_range(owner, "fb_share", self.fb_share, self.pb2_share, 1.0)
-        require_range(owner, "time_margin_s", self.time_margin_s, 0.0, 2.0)
-        require_range(owner, "half_width_m", self.half_width_m, 0.0, 5.0, lo_open=True)
-        require_range(owner, "min_closing_speed_mps", self.min_closing_speed_mps, 0.0, 10.0)
-        require_range(owner, "min_closing_accel_mps2", self.min_closing_accel_mps2, 0.0, math.inf)
-        require_range(owner, "accel_smoothing", self.accel_smoothing, 0.0, 1.0, lo_open=True)
-        require_range(owner, "cycle_time_s", self.cycle_time_s, 0.0, 1.0, lo_open=True)
-        if not isinstance(self.latch, LatchConfig):
-            raise ValueError(f"{owner}.latch must be a LatchConfig, got {self.latch!r}")
-        if not isinstance(self.persistence, PersistenceConfig):
-            raise ValueError(
-                f"{owner}.persistence must be a PersistenceConfig, got {self.persistence!r}"
-            )
+        validate_fields(self)
+        # The stages escalate: each brakes at least as hard as the one before.
+        require_range("TtcAebConfig", "pb2_share", self.pb2_share, self.pb1_share, 1.0)
+        require_range("TtcAebConfig", "fb_share", self.fb_share, self.pb2_share, 1.0)
 
     def stage_decels(self, nominal_mps2: float, limit_mps2: float | None = None) -> np.ndarray:
         """Deceleration per braking stage (PB1, PB2, FB): shares of the nominal limit,

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from radar.scene import Scene, Target
-from radar.validation import require_int, require_range, require_real
+from radar.validation import bounded, flag, integer, require_range, validate_fields
 
 
 @dataclass(frozen=True)
@@ -50,23 +50,18 @@ class Interferer:
     afresh each cycle.
     """
 
-    range_m: float = 30.0
-    azimuth_deg: float = 0.0
-    eirp_dbm: float = 40.0
-    f_start_hz: float = 76.2e9
-    sweep_width_hz: float = 600e6
-    chirp_s: float = 40e-6
-    period_s: float = 50e-6
+    range_m: float = bounded(30.0, 1.0, 1000.0)
+    azimuth_deg: float = bounded(0.0, -90.0, 90.0)
+    eirp_dbm: float = bounded(40.0, -30.0, 60.0)
+    f_start_hz: float = bounded(76.2e9, 1e9, 300e9)
+    sweep_width_hz: float = bounded(600e6, 0.0, 10e9, lo_open=True)
+    chirp_s: float = bounded(40e-6, 1e-7, 1e-1)
+    period_s: float = bounded(50e-6, 1e-7, 1.0)
 
     def __post_init__(self) -> None:
-        o = "Interferer"
-        require_range(o, "range_m", self.range_m, 1.0, 1000.0)
-        require_range(o, "azimuth_deg", self.azimuth_deg, -90.0, 90.0)
-        require_range(o, "eirp_dbm", self.eirp_dbm, -30.0, 60.0)
-        require_range(o, "f_start_hz", self.f_start_hz, 1e9, 300e9)
-        require_range(o, "sweep_width_hz", self.sweep_width_hz, 0.0, 10e9, lo_open=True)
-        require_range(o, "chirp_s", self.chirp_s, 1e-7, 1e-1)
-        require_range(o, "period_s", self.period_s, self.chirp_s, 1.0)
+        validate_fields(self)
+        # A chirp ends before the next one starts.
+        require_range("Interferer", "period_s", self.period_s, self.chirp_s, 1.0)
 
     @property
     def slope_hz_per_s(self) -> float:
@@ -95,21 +90,20 @@ def _as_blockage(value: Any) -> float | tuple[float, ...]:
 class RadarFaults:
     """What goes wrong with the radar, per cycle; the defaults are a healthy radar."""
 
-    dropout_prob: float = 0.0
-    dropout_burst_cycles: int = 1
+    dropout_prob: float = bounded(0.0, 0.0, 1.0, hi_open=True)
+    dropout_burst_cycles: int = integer(1, 1, 1000)
     blockage_db: float | tuple[float, ...] = 0.0
     interferers: tuple[Interferer, ...] = ()
-    multipath_ghost: bool = False
-    guardrail_y_m: float = -4.5
-    multipath_loss_db: float = 6.0
-    noise_burst_prob: float = 0.0
-    noise_burst_db: float = 15.0
-    frozen_frame_prob: float = 0.0
+    multipath_ghost: bool = flag(False)
+    guardrail_y_m: float = bounded(-4.5)
+    multipath_loss_db: float = bounded(6.0, 0.0, 60.0)
+    noise_burst_prob: float = bounded(0.0, 0.0, 1.0)
+    noise_burst_db: float = bounded(15.0, 0.0, 60.0)
+    frozen_frame_prob: float = bounded(0.0, 0.0, 1.0, hi_open=True)
 
     def __post_init__(self) -> None:
         o = "RadarFaults"
-        require_range(o, "dropout_prob", self.dropout_prob, 0.0, 1.0, hi_open=True)
-        require_int(o, "dropout_burst_cycles", self.dropout_burst_cycles, 1, 1000)
+        validate_fields(self)
         object.__setattr__(self, "blockage_db", _as_blockage(self.blockage_db))
         if isinstance(self.interferers, Interferer):
             object.__setattr__(self, "interferers", (self.interferers,))
@@ -120,16 +114,9 @@ class RadarFaults:
         object.__setattr__(self, "interferers", tuple(self.interferers))
         if len(self.interferers) > 16:
             raise ValueError(f"{o}.interferers must hold at most 16, got {len(self.interferers)}")
-        if not isinstance(self.multipath_ghost, bool):
-            raise ValueError(f"{o}.multipath_ghost must be a bool, got {self.multipath_ghost!r}")
-        require_real(o, "guardrail_y_m", self.guardrail_y_m)
         if abs(self.guardrail_y_m) < 1.0:
             raise ValueError(f"{o}.guardrail_y_m must be at least 1 m from the ego's axis, "
                              f"got {self.guardrail_y_m!r}")
-        require_range(o, "multipath_loss_db", self.multipath_loss_db, 0.0, 60.0)
-        require_range(o, "noise_burst_prob", self.noise_burst_prob, 0.0, 1.0)
-        require_range(o, "noise_burst_db", self.noise_burst_db, 0.0, 60.0)
-        require_range(o, "frozen_frame_prob", self.frozen_frame_prob, 0.0, 1.0, hi_open=True)
 
     @property
     def healthy(self) -> bool:

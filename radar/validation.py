@@ -7,9 +7,9 @@ crash deep in numpy or a silent NaN.
 Two ways to use them. A ``__post_init__`` can call ``require_*`` directly (for
 checks that relate several fields). Or a dataclass field declares its own bound
 where it is defined, ``dataclasses.field`` metadata made by ``bounded``,
-``integer``, ``positive`` or ``one_of``, and ``__post_init__`` calls
-``validate_fields(self)`` once: the bound then sits beside the default and the
-field's name is not written twice.
+``optional_bounded``, ``integer``, ``positive``, ``one_of``, ``flag`` or
+``nested``, and ``__post_init__`` calls ``validate_fields(self)`` once: the
+bound then sits beside the default and the field's name is not written twice.
 """
 
 from __future__ import annotations
@@ -129,6 +129,42 @@ def integer(default: int, lo: int | None = None, hi: int | None = None) -> Any:
 def one_of(default: object, choices: Iterable[object]) -> Any:
     """A field that takes one of ``choices``."""
     return _field(default, functools.partial(require_choice, choices=tuple(choices)))
+
+
+def optional_bounded(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
+                     hi_open: bool = False) -> Any:
+    """A real field that defaults to None ("not set"); when set, in [lo, hi]."""
+    check = functools.partial(require_range, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
+    return _field(None, functools.partial(_unless_none, check=check))
+
+
+def _unless_none(owner: str, field: str, value: object, *, check: Callable) -> Any:
+    return None if value is None else check(owner, field, value)
+
+
+def require_bool(owner: str, field: str, value: object) -> bool:
+    """A bool (not 0/1 or a string: a YAML "false" would read as true)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{_fmt(owner, field)} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def flag(default: bool) -> Any:
+    """A bool field."""
+    return _field(default, require_bool)
+
+
+def require_instance(owner: str, field: str, value: object, *, cls: type) -> Any:
+    """An instance of ``cls``."""
+    if not isinstance(value, cls):
+        raise ValueError(f"{_fmt(owner, field)} must be a {cls.__name__}, got {value!r}")
+    return value
+
+
+def nested(cls: type) -> Any:
+    """A field holding a settings object of type ``cls``, by default ``cls()``."""
+    return dataclasses.field(default_factory=cls,
+                             metadata={CHECK: functools.partial(require_instance, cls=cls)})
 
 
 def validate_fields(obj: Any) -> None:
