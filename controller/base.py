@@ -49,10 +49,27 @@ def require_capability(owner: str, capability: object) -> VehicleCapability:
 
 
 def decel_to_action(decel_mps2: float, max_brake_mps2: float) -> np.ndarray:
-    """The action that demands ``decel_mps2`` (>= 0; saturates at max_brake), where
-    ``max_brake_mps2`` is what the env maps an action of 1 to: the nominal limit.
+    """The action that demands ``decel_mps2``, where ``max_brake_mps2`` is what the env
+    maps an action of 1 to: the car's nominal limit.
 
-    Zero (or less) demand maps to -1, i.e. no brake.
+    Parameters
+    ----------
+    decel_mps2 : float
+        The demanded deceleration; zero or less is no brake.
+    max_brake_mps2 : float
+        The nominal brake limit (``VehicleCapability.max_brake_mps2``), > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        The action, shape (1,), float32: -1 (no brake) or demand / limit, at most 1.
+
+    Examples
+    --------
+    >>> decel_to_action(4.905, 9.81)
+    array([0.5], dtype=float32)
+    >>> decel_to_action(0.0, 9.81), decel_to_action(20.0, 9.81)
+    (array([-1.], dtype=float32), array([1.], dtype=float32))
     """
     decel = require_real("decel_to_action", "decel_mps2", decel_mps2)
     limit = require_positive("decel_to_action", "max_brake_mps2", max_brake_mps2)
@@ -97,7 +114,32 @@ class Controller(abc.ABC):
 
     @abc.abstractmethod
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Action of shape (1,), float32, in [-1, 1], from the observation alone."""
+        """This cycle's brake action, from the observation alone.
+
+        Parameters
+        ----------
+        obs : numpy.ndarray
+            The env's observation vector (layout ``env.observation``).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (1,), float32, in [-1, 1]: the env demands clip(a, 0, 1) x the
+            nominal brake limit.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from controller import make_controller
+        >>> from env.brake_env import RadarBrakeEnv
+        >>> env = RadarBrakeEnv(scenario="CCRs_50kph_100pct")
+        >>> obs, info = env.reset(seed=0)
+        >>> rule = make_controller("stopping_distance")
+        >>> rule.reset()
+        >>> action = rule.act(obs)  # 100 m out at 50 km/h: no brake yet
+        >>> action.shape, action.dtype, float(action[0])
+        ((1,), dtype('float32'), -1.0)
+        """
 
 
 _REGISTRY: dict[str, Callable[..., Controller]] = {}

@@ -7,7 +7,6 @@ one, never a second implementation.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,9 +18,13 @@ from radar.detections import Detections
 from radar.faults import FaultInjector, RadarFaults, mirrored_scene
 from radar.noise import complex_noise
 from radar.scene import Scene
-from radar.validation import require_generator, require_range
-
-_NOISE = "MeasurementNoise"
+from radar.validation import (
+    bounded,
+    optional_bounded,
+    positive,
+    require_generator,
+    validate_fields,
+)
 
 
 @dataclass(frozen=True)
@@ -38,27 +41,16 @@ class MeasurementNoise:
     its centre laterally (the tracker's bound on a lateral innovation).
     """
 
-    range_sigma_m: float = 0.1
-    range_sigma_at_100m_m: float = 0.0
-    range_rate_sigma_mps: float = 0.1
-    azimuth_sigma_deg: float | None = 0.15
-    azimuth_sigma_at_100m_deg: float = 0.0
-    extent_sigma_m: float = 0.7
-    max_lateral_innovation_m: float = 2.5
+    range_sigma_m: float = bounded(0.1, 0.0, 50.0, lo_open=True)
+    range_sigma_at_100m_m: float = bounded(0.0, 0.0, 50.0)
+    range_rate_sigma_mps: float = bounded(0.1, 0.0, 50.0, lo_open=True)
+    azimuth_sigma_deg: float | None = optional_bounded(0.0, 30.0, default=0.15, lo_open=True)
+    azimuth_sigma_at_100m_deg: float = bounded(0.0, 0.0, 30.0)
+    extent_sigma_m: float = bounded(0.7, 0.0, 10.0)
+    max_lateral_innovation_m: float = positive(2.5)
 
     def __post_init__(self) -> None:
-        require_range(_NOISE, "range_sigma_m", self.range_sigma_m, 0.0, 50.0, lo_open=True)
-        require_range(_NOISE, "range_sigma_at_100m_m", self.range_sigma_at_100m_m, 0.0, 50.0)
-        require_range(_NOISE, "range_rate_sigma_mps", self.range_rate_sigma_mps, 0.0, 50.0,
-                      lo_open=True)
-        if self.azimuth_sigma_deg is not None:
-            require_range(_NOISE, "azimuth_sigma_deg", self.azimuth_sigma_deg, 0.0, 30.0,
-                          lo_open=True)
-        require_range(_NOISE, "azimuth_sigma_at_100m_deg", self.azimuth_sigma_at_100m_deg,
-                      0.0, 30.0)
-        require_range(_NOISE, "extent_sigma_m", self.extent_sigma_m, 0.0, 10.0)
-        require_range(_NOISE, "max_lateral_innovation_m", self.max_lateral_innovation_m, 0.0,
-                      math.inf, lo_open=True)
+        validate_fields(self)
 
     @property
     def measures_azimuth(self) -> bool:
@@ -146,7 +138,32 @@ class RadarFrontEnd(ABC):
         return MeasurementNoise()
 
     def synthesize(self, scene: Scene | Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
-        """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes."""
+        """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes.
+
+        Parameters
+        ----------
+        scene : Scene or sequence of Scene
+            The targets in the ego frame; a sequence gives a batch.
+        rng : numpy.random.Generator
+            All randomness (receiver noise, scatterer phases, faults): the same
+            seed gives the same samples.
+
+        Returns
+        -------
+        numpy.ndarray
+            complex64 samples, ``(*frame_shape)`` for one scene or
+            ``(len(scene), *frame_shape)`` for a sequence, with this radar's faults.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from radar import FmcwDbfRadar, Scene, Target
+        >>> radar = FmcwDbfRadar()
+        >>> car = Target(x=40.0, y=1.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0)
+        >>> signal = radar.synthesize(Scene([car]), np.random.default_rng(0))
+        >>> signal.shape, signal.dtype  # (up/down sweep, channel, sample)
+        ((2, 8, 128), dtype('complex64'))
+        """
         require_generator(rng)
         if isinstance(scene, Scene):
             return self._synthesize_with_faults([_check_scene(scene, "scene")], rng)[0][0]
@@ -220,8 +237,36 @@ class RadarFrontEnd(ABC):
     def process(self, signal: np.ndarray, return_intermediate: bool = False):
         """Detections from a raw signal; a leading batch axis gives a list of them.
 
-        With ``return_intermediate=True`` the result is ``(detections,
-        intermediate)`` with the DSP's intermediate products (maps, peaks, ...).
+        Parameters
+        ----------
+        signal : numpy.ndarray
+            Complex samples as ``synthesize`` makes them, one frame or a batch.
+        return_intermediate : bool
+            Also return the DSP's intermediate products (maps, peaks, groups, ...).
+
+        Returns
+        -------
+        Detections or list of Detections
+            One frame's detections (range, range rate, azimuth, SNR), or one per
+            frame of a batch; with ``return_intermediate`` a pair
+            ``(detections, intermediate)``.
+
+        Raises
+        ------
+        ValueError
+            The signal has the wrong shape, is not complex or holds NaN / inf.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from radar import FmcwDbfRadar, Scene, Target
+        >>> radar = FmcwDbfRadar()
+        >>> car = Target(x=40.0, y=1.0, vx=-5.0, vy=0.0, rcs_dbsm=10.0)
+        >>> det = radar.process(radar.synthesize(Scene([car]), np.random.default_rng(0)))
+        >>> len(det), round(float(det.range_m[0]), 1), round(float(det.range_rate_mps[0]), 1)
+        (1, 40.0, -5.0)
+        >>> round(float(np.degrees(det.azimuth_rad[0])), 1)  # atan(1 / 40) = 1.43 deg
+        1.4
         """
         arr = np.asarray(signal)
         if arr.ndim not in (self.signal_ndim, self.signal_ndim + 1):
@@ -245,6 +290,29 @@ class RadarFrontEnd(ABC):
                       rng: np.random.Generator | Sequence[np.random.Generator]
                       ) -> list[Detections]:
         """Synthesize and process many scenes in one vectorised call.
+
+        Parameters
+        ----------
+        scenes : sequence of Scene
+            One scene per frame.
+        rng : numpy.random.Generator or sequence of them
+            One generator for the batch, or one per scene.
+
+        Returns
+        -------
+        list of Detections
+            One per scene, in order.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from radar import FmcwDbfRadar, Scene, Target
+        >>> radar = FmcwDbfRadar()
+        >>> near, far = (Scene([Target(x=r, y=0.0, vx=0.0, vy=0.0, rcs_dbsm=10.0)])
+        ...              for r in (20, 60))
+        >>> [round(float(d.range_m[0])) for d in radar.observe_batch([near, far],
+        ...                                                         np.random.default_rng(1))]
+        [20, 60]
 
         The same as ``process(synthesize(scenes, rng))`` (the radar's own
         complex64 signal is not re-validated on the way), except that a cycle

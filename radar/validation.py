@@ -131,11 +131,12 @@ def one_of(default: object, choices: Iterable[object]) -> Any:
     return _field(default, functools.partial(require_choice, choices=tuple(choices)))
 
 
-def optional_bounded(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
-                     hi_open: bool = False) -> Any:
-    """A real field that defaults to None ("not set"); when set, in [lo, hi]."""
+def optional_bounded(lo: float = -math.inf, hi: float = math.inf, *, default: float | None = None,
+                     lo_open: bool = False, hi_open: bool = False) -> Any:
+    """A real field that may be None ("not set", the default unless ``default`` is given);
+    when set, in [lo, hi]."""
     check = functools.partial(require_range, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
-    return _field(None, functools.partial(_unless_none, check=check))
+    return _field(default, functools.partial(_unless_none, check=check))
 
 
 def _unless_none(owner: str, field: str, value: object, *, check: Callable) -> Any:
