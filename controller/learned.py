@@ -256,6 +256,90 @@ def _metadata_flag(meta: dict, key: str, path: Path) -> bool:
     return value
 
 
+class PolicyInput:
+    """What a learned policy reads, built cycle by cycle from the env's observations.
+
+    The one home of the input a student acts on, shared by ``LearnedController``
+    and the PPO fine-tuning env (``train.finetune``), so a policy trained on one
+    acts the same in the other: with ``confirmed_only`` the tracks that passed the
+    tracker's confirmation (``confirmed_tracks``), each frame with ``action_feedback``
+    followed by the policy's previous brake share (``policy_frame``), the frames
+    stacked over ``frame_lags`` (``FrameStack``) and, with ``capability_input``, the
+    brake limit the car's own braking has shown (``capability_features``). Nothing in
+    it reads ground truth. ``push(obs)`` returns the raw (unnormalised) input of this
+    cycle; ``commanded(action)`` reports the action then taken.
+    """
+
+    def __init__(self, frame_lags: Sequence[int] = (0,), action_feedback: bool = False,
+                 capability_input: bool = False, confirmed_only: bool = False,
+                 capability: VehicleCapability | None = None,
+                 cycle_time_s: float = 0.05) -> None:
+        for name, value in (("action_feedback", action_feedback),
+                            ("capability_input", capability_input),
+                            ("confirmed_only", confirmed_only)):
+            if not isinstance(value, bool):
+                raise ValueError(f"PolicyInput.{name} must be a bool, got {value!r}")
+        self.frames = FrameStack(frame_lags)
+        self.action_feedback = action_feedback
+        self.capability_input = capability_input
+        self.confirmed_only = confirmed_only
+        self.cycle_time_s = require_positive("PolicyInput", "cycle_time_s", cycle_time_s)
+        self.capability = capability or VehicleCapability()
+        self.brake_estimate = (BrakeResponseEstimate(self.capability, cycle_time_s)
+                               if capability_input else None)
+        self._previous_action = 0.0
+
+    @property
+    def n_extra(self) -> int:
+        """Values after the stacked frames (``CAPABILITY_FEATURES`` or none)."""
+        return len(CAPABILITY_FEATURES) if self.capability_input else 0
+
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        """A new episode (a new car's nominal capability, for the brake estimate, when
+        given; else the previous one)."""
+        if capability is not None:
+            self.capability = capability
+        self.frames.reset()
+        self._previous_action = 0.0
+        if self.brake_estimate is not None:
+            self.brake_estimate.reset(self.capability)
+
+    def push(self, obs: np.ndarray) -> np.ndarray:
+        """This cycle's env observation in; the policy's raw input (float32) out."""
+        seen = confirmed_tracks(obs) if self.confirmed_only else obs
+        x = self.frames.push(policy_frame(seen, self._previous_action, self.action_feedback))
+        if self.brake_estimate is not None:
+            x = np.concatenate([x, capability_features(self.brake_estimate, obs)])
+        return x
+
+    def commanded(self, action: float) -> None:
+        """The action taken on the input ``push`` returned last."""
+        if self.brake_estimate is not None:
+            self.brake_estimate.commanded(float(action))
+        self._previous_action = float(action)
+
+    def space(self, observation_space: Any) -> Any:
+        """The Box of this input for an env ``observation_space``."""
+        return self.frames.space(observation_space, self.action_feedback, self.capability_input)
+
+    @classmethod
+    def from_metadata(cls, meta: dict, path: str | Path = "<metadata>",
+                      capability: VehicleCapability | None = None,
+                      cycle_time_s: float = 0.05) -> PolicyInput:
+        """The input a policy's ``metadata.json`` declares (absent keys: the defaults)."""
+        p = Path(path)
+        lags = meta.get(FRAME_LAGS_KEY, [0])
+        if not isinstance(lags, list) or not all(isinstance(n, int) for n in lags):
+            raise policy_io.PolicyFormatError(
+                f"{p / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
+                f"counts, got {lags!r}")
+        feedback, capability_input, confirmed_only = (
+            _metadata_flag(meta, key, p)
+            for key in (ACTION_FEEDBACK_KEY, CAPABILITY_INPUT_KEY, CONFIRMED_ONLY_KEY)
+        )
+        return cls(lags, feedback, capability_input, confirmed_only, capability, cycle_time_s)
+
+
 class LearnedController(Controller):
     """Acts with a trained SB3 policy on manually normalised observations."""
 
@@ -283,23 +367,19 @@ class LearnedController(Controller):
 
         self._torch = torch
         self._policy.set_training_mode(False)
-        self.frames = FrameStack(frame_lags)
-        if not isinstance(action_feedback, bool):
-            raise ValueError(f"LearnedController.action_feedback must be a bool, "
-                             f"got {action_feedback!r}")
+        for name, value in (("action_feedback", action_feedback),
+                            ("capability_input", capability_input),
+                            ("confirmed_only", confirmed_only)):
+            if not isinstance(value, bool):
+                raise ValueError(f"LearnedController.{name} must be a bool, got {value!r}")
+        #: The policy's input, built from the observations (``PolicyInput``).
+        self.inputs = PolicyInput(frame_lags, action_feedback, capability_input, confirmed_only,
+                                  self.capability, cycle_time_s)
+        self.frames = self.inputs.frames
         self.action_feedback = action_feedback
-        self._previous_action = 0.0
-        if not isinstance(capability_input, bool):
-            raise ValueError(f"LearnedController.capability_input must be a bool, "
-                             f"got {capability_input!r}")
-        self.brake_estimate = (BrakeResponseEstimate(self.capability, cycle_time_s)
-                               if capability_input else None)
-        if not isinstance(confirmed_only, bool):
-            raise ValueError(f"LearnedController.confirmed_only must be a bool, "
-                             f"got {confirmed_only!r}")
+        self.brake_estimate = self.inputs.brake_estimate
         self.confirmed_only = confirmed_only
-        size = int(np.prod(model.observation_space.shape))
-        size -= len(CAPABILITY_FEATURES) if capability_input else 0
+        size = int(np.prod(model.observation_space.shape)) - self.inputs.n_extra
         if size % self.frames.n_frames:
             raise ValueError(f"LearnedController: the policy's input of {size} values is not "
                              f"{self.frames.n_frames} stacked frames")
@@ -384,19 +464,11 @@ class LearnedController(Controller):
         mean = var = None
         if normalize and stats["norm_obs"]:
             mean, var = stats["mean"], stats["var"]
-        lags = meta.get(FRAME_LAGS_KEY, [0])
-        if not isinstance(lags, list) or not all(isinstance(n, int) for n in lags):
-            raise policy_io.PolicyFormatError(
-                f"{path / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
-                f"counts, got {lags!r}")
-        feedback, capability_input, confirmed_only = (
-            _metadata_flag(meta, key, path)
-            for key in (ACTION_FEEDBACK_KEY, CAPABILITY_INPUT_KEY, CONFIRMED_ONLY_KEY)
-        )
+        spec = PolicyInput.from_metadata(meta, path)
         out = cls(
             policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used,
-            frame_lags=lags, action_feedback=feedback, capability_input=capability_input,
-            confirmed_only=confirmed_only,
+            frame_lags=spec.frames.lags, action_feedback=spec.action_feedback,
+            capability_input=spec.capability_input, confirmed_only=spec.confirmed_only,
         )
         out.source = {
             "model": str(path / policy_io.WEIGHTS_FILE),
@@ -479,10 +551,7 @@ class LearnedController(Controller):
     def reset(self, capability: VehicleCapability | None = None) -> None:
         """A new episode: the frame history starts afresh."""
         super().reset(capability)
-        self.frames.reset()
-        self._previous_action = 0.0
-        if self.brake_estimate is not None:
-            self.brake_estimate.reset(self.capability)
+        self.inputs.reset(self.capability)
 
     def _deterministic_action(self, x: np.ndarray) -> np.ndarray:
         """``model.predict(x, deterministic=True)`` without its per-call checks and
@@ -502,17 +571,11 @@ class LearnedController(Controller):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action on the (normalised) observation and, for a
         frame-stacked policy, the observations of the frame lags before it (``FrameStack``)."""
-        seen = confirmed_tracks(obs) if self.confirmed_only else obs
-        frame = policy_frame(seen, self._previous_action, self.action_feedback)
-        x = self.frames.push(frame)
-        if self.brake_estimate is not None:
-            x = np.concatenate([x, capability_features(self.brake_estimate, obs)])
+        x = self.inputs.push(obs)
         a = np.clip(self._deterministic_action(self.normalize(x)), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
-        if self.brake_estimate is not None:
-            self.brake_estimate.commanded(float(a[0]))
+        self.inputs.commanded(float(a[0]))
         # A learned policy has no separate warning channel; braking is its warning.
         self.warning = bool(a[0] > 0.0)
-        self._previous_action = float(a[0])
         return a

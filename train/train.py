@@ -773,6 +773,11 @@ def add_arguments(parser) -> None:
         "--force", action="store_true", help="start a fresh run in a non-empty --out (clears it)"
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument(
+        "--init-from", metavar="DIR", default=None,
+        help="with --algo ppo: fine-tune the plain-weights student in DIR on the env's reward "
+        "(train/finetune.py, config train/configs/ppo_finetune.yaml)",
+    )
 
 
 def _config_from_args(args) -> TrainConfig:
@@ -802,12 +807,29 @@ def _config_from_args(args) -> TrainConfig:
     return config
 
 
+def _is_finetune(args) -> bool:
+    """``--init-from``, or a ``--config`` with an ``init_from`` key: a PPO fine-tuning run."""
+    from train.cli import UsageError
+
+    if getattr(args, "init_from", None) is not None:
+        if args.algo not in (None, "ppo"):
+            raise UsageError(f"--init-from fine-tunes with ppo, not --algo {args.algo}")
+        return True
+    if args.config is not None and Path(args.config).is_file():
+        return "init_from" in _read_yaml_mapping(Path(args.config), "training config")
+    return False
+
+
 def run(args) -> int:
     from train.cli import prepare_out_dir
 
     file_algo = None
     if args.algo is None and args.config is not None and Path(args.config).is_file():
         file_algo = _read_yaml_mapping(Path(args.config), "training config").get("algo")
+    if _is_finetune(args):
+        from train import finetune
+
+        return finetune.run(args)
     if "dagger" in (args.algo, file_algo):
         from train import distill
 
