@@ -4,7 +4,7 @@
 # --init-from, --timesteps, --n-envs and --seed override the values here.
 algo: ppo
 init_from: train/models      # the student: its weights, input (frame stack) and frozen statistics
-timesteps: 120000
+timesteps: 61440                # 30 rollouts; about 20 min on this shared machine
 n_envs: 16
 seed: 0
 radar: fmcw_dbf
@@ -54,10 +54,10 @@ hyperparams:
   n_steps: 128               # x 16 envs = 2048 steps a rollout
   batch_size: 512
   n_epochs: 5
-  learning_rate: 0.0001
+  learning_rate: 0.0003
   gamma: 0.99
   gae_lambda: 0.95
-  clip_range: 0.1
+  clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
