@@ -57,6 +57,7 @@ from env.observation import (
     EGO_SPEED,
     EMPTY_RANGE_M,
     FIELD,
+    IN_PATH_HALF_WIDTH_M,
     N_EGO,
     N_TRACK_FIELDS,
     TTC_CAP_S,
@@ -340,6 +341,62 @@ class PolicyInput:
         return cls(lags, feedback, capability_input, confirmed_only, capability, cycle_time_s)
 
 
+class BrakeHold:
+    """Keeps an automatic brake application on when what it brakes for vanishes at near range.
+
+    The radar cannot see an object closer than its minimum range, and its track of a
+    lead followed that close ends there (FMVSS 127's lead braking 0.3 g from 12 m at
+    80 km/h, seed 2: the track is lost at 0.9 m, the student, seeing an empty road,
+    releases and runs into the stopping lead at 2.8 km/h). A production AEB does not
+    read "no echo at 1 m" as "the path is clear" during its own intervention: it holds
+    the brake until the car stands (and, after an automatic stop, until the driver
+    acts). So: once an in-path track (lateral offset within ``IN_PATH_HALF_WIDTH_M``)
+    seen at ``near_range_m`` or closer leaves no in-path track in the next observation while the
+    policy's own commands over the last ``window_cycles`` reached ``min_share`` (so
+    the hold never starts a brake application, nor turns a light one into a false
+    activation), the command is at least that recent peak share until an in-path track
+    is seen again beyond ``near_range_m`` (the path shows again; the policy decides)
+    or ``reset``. It reads the observation and the policy's own commands only.
+    """
+
+    def __init__(self, near_range_m: float = 2.5, min_share: float = 0.3,
+                 window_cycles: int = 10) -> None:
+        self.near_range_m = require_positive("BrakeHold", "near_range_m", near_range_m)
+        self.min_share = require_positive("BrakeHold", "min_share", min_share)
+        if not isinstance(window_cycles, int) or not 1 <= window_cycles <= 1000:
+            raise ValueError(f"BrakeHold.window_cycles must be an int in [1, 1000], "
+                             f"got {window_cycles!r}")
+        self._shares: deque[float] = deque(maxlen=window_cycles)
+        self.reset()
+
+    def reset(self) -> None:
+        self._shares.clear()
+        self._near_before = False
+        #: The share held (0: no hold).
+        self.share = 0.0
+
+    def _in_path_ranges(self, obs: np.ndarray) -> np.ndarray:
+        slots = np.asarray(obs, np.float32).reshape(-1)[N_EGO:].reshape(-1, N_TRACK_FIELDS)
+        keep = (slots[:, FIELD["present"]] > 0.5) & (
+            np.abs(slots[:, FIELD["lateral_offset"]]) <= IN_PATH_HALF_WIDTH_M)
+        return slots[keep, FIELD["range"]]
+
+    def apply(self, obs: np.ndarray, action: float) -> float:
+        """The action to command this cycle: the policy's ``action``, or the hold's share
+        when that is higher (and the hold is on)."""
+        ranges = self._in_path_ranges(obs)
+        near = bool(np.any(ranges <= self.near_range_m))
+        if self.share > 0.0 and np.any(ranges > self.near_range_m):
+            self.share = 0.0  # the path shows again beyond the blind zone
+        recent = max(self._shares, default=0.0)
+        if self._near_before and ranges.size == 0 and recent >= self.min_share:
+            self.share = max(self.share, recent)
+        self._near_before = near
+        out = max(float(action), self.share) if self.share > 0.0 else float(action)
+        self._shares.append(min(max(out, 0.0), 1.0))
+        return out
+
+
 class LearnedController(Controller):
     """Acts with a trained SB3 policy on manually normalised observations."""
 
@@ -358,6 +415,7 @@ class LearnedController(Controller):
         capability_input: bool = False,
         cycle_time_s: float = 0.05,
         confirmed_only: bool = False,
+        brake_hold: bool = True,
     ) -> None:
         super().__init__()
         self.model = model
@@ -369,9 +427,11 @@ class LearnedController(Controller):
         self._policy.set_training_mode(False)
         for name, value in (("action_feedback", action_feedback),
                             ("capability_input", capability_input),
-                            ("confirmed_only", confirmed_only)):
+                            ("confirmed_only", confirmed_only), ("brake_hold", brake_hold)):
             if not isinstance(value, bool):
                 raise ValueError(f"LearnedController.{name} must be a bool, got {value!r}")
+        #: Holds an automatic application whose object vanished at near range (``BrakeHold``).
+        self.hold = BrakeHold() if brake_hold else None
         #: The policy's input, built from the observations (``PolicyInput``).
         self.inputs = PolicyInput(frame_lags, action_feedback, capability_input, confirmed_only,
                                   self.capability, cycle_time_s)
@@ -415,12 +475,14 @@ class LearnedController(Controller):
         normalize: bool = True,
         device: str = "cpu",
         trust_pickle: bool = False,
+        brake_hold: bool = True,
     ) -> LearnedController:
         """A controller from a policy directory in the plain-weights format (module docstring).
 
         An older pickled model (SB3 .zip + VecNormalize .pkl) is refused unless
         ``trust_pickle=True``, which loads it with a warning: unpickling a file
-        can run arbitrary code. ``normalize=False`` acts on raw observations.
+        can run arbitrary code. ``normalize=False`` acts on raw observations;
+        ``brake_hold=False`` acts without the ``BrakeHold``.
         """
         if not isinstance(trust_pickle, bool):
             raise ValueError(f"LearnedController.trust_pickle must be a bool, got {trust_pickle!r}")
@@ -428,7 +490,8 @@ class LearnedController(Controller):
         if p.is_dir() and (p / policy_io.METADATA_FILE).is_file() and (
             policy_io.is_plain_policy_dir(p) or not _has_pickled_files(p)
         ):
-            return cls._load_plain(p, algo, normalize, device, vecnormalize_path)
+            out = cls._load_plain(p, algo, normalize, device, vecnormalize_path)
+            return out if brake_hold else out.without_brake_hold()
         if not p.exists():
             raise ValueError(f"LearnedController.path {p} does not exist")
         if not trust_pickle:
@@ -439,7 +502,8 @@ class LearnedController(Controller):
                 f"`radarbrake convert-policy {p} --out DIR --trust-pickle`, or pass "
                 "--trust-pickle (trust_pickle=True) if you trust where it came from"
             )
-        return cls._load_pickled(p, vecnormalize_path, algo, normalize, device)
+        out = cls._load_pickled(p, vecnormalize_path, algo, normalize, device)
+        return out if brake_hold else out.without_brake_hold()
 
     @classmethod
     def _load_plain(
@@ -540,6 +604,11 @@ class LearnedController(Controller):
         }
         return out
 
+    def without_brake_hold(self) -> LearnedController:
+        """This controller acting on the policy alone (no ``BrakeHold``); returns self."""
+        self.hold = None
+        return self
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The frozen VecNormalize transform of one policy input (the stacked frames)."""
         x = np.asarray(obs, dtype=np.float64).reshape(self.model.observation_space.shape)
@@ -552,6 +621,8 @@ class LearnedController(Controller):
         """A new episode: the frame history starts afresh."""
         super().reset(capability)
         self.inputs.reset(self.capability)
+        if self.hold is not None:
+            self.hold.reset()
 
     def _deterministic_action(self, x: np.ndarray) -> np.ndarray:
         """``model.predict(x, deterministic=True)`` without its per-call checks and
@@ -575,6 +646,8 @@ class LearnedController(Controller):
         a = np.clip(self._deterministic_action(self.normalize(x)), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
+        if self.hold is not None:
+            a = np.array([self.hold.apply(obs, float(a[0]))], np.float32)
         self.inputs.commanded(float(a[0]))
         # A learned policy has no separate warning channel; braking is its warning.
         self.warning = bool(a[0] > 0.0)

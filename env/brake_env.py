@@ -36,7 +36,8 @@ in a priced outcome, and the truth used to price it never reaches the observatio
 - ``stop``: the outcome of a stop (at standstill, or at truncation still moving
   with a stopped object in the path ahead, so that never stopping is no way out):
   + stop_bonus for a gap in [stop_gap_min_m, stop_gap_max_m] to a stopped in-path
-  object; - too_close_per_m per metre under the minimum; - short_stop_per_m per
+  object (a lead still braking to a stop counts with the gap it will leave once it
+  stands); - too_close_per_m per metre under the minimum; - short_stop_per_m per
   metre beyond the maximum, capped at short_stop_cap (the cap also for a
   standstill with nothing to stop for);
 - ``creep``: - creep_weight * dt per cycle moving slower than creep_speed_mps
@@ -99,6 +100,9 @@ __all__ = [
 STOPPED_MPS = 1e-6
 #: A lead slower than this counts as a stopped obstacle (the stop outcome), m/s.
 STOPPED_LEAD_MPS = 0.5
+#: A lead braking harder than this counts as stopping: the stop outcome prices the gap
+#: it will leave once it stands, m/s^2.
+STOPPING_LEAD_MPS2 = 0.5
 _REWARD_TERMS = ("speed", "decel", "jerk", "early_brake", "collision", "stop", "creep")
 
 
@@ -474,11 +478,10 @@ class RadarBrakeEnv(gym.Env):
 
     def _reward_terms(self) -> dict[str, float]:
         """This step's reward terms (module docstring); the reward is their sum."""
-        ego, lead, cfg = self._ego, self._lead, self.reward_config
+        ego, cfg = self._ego, self.reward_config
         v = ego.speed_mps
         dt, decel_g = self.dt, ego.decel_mps2 / G_MPS2
-        stopped_gap = lead.gap_m if lead.present and abs(lead.lead_speed_mps) < STOPPED_LEAD_MPS \
-            else math.inf
+        stopped_gap = self._stopped_gap()
         terms = dict.fromkeys(_REWARD_TERMS, 0.0)
         terms["speed"] = cfg.speed_weight * v / max(self._v_start, 0.1) * dt
         terms["decel"] = -cfg.decel_weight * decel_g * decel_g * dt
@@ -498,6 +501,22 @@ class RadarBrakeEnv(gym.Env):
         elif v < cfg.creep_speed_mps and not stopped_gap <= cfg.stop_gap_max_m:
             terms["creep"] = -cfg.creep_weight * dt
         return terms
+
+    def _stopped_gap(self) -> float:
+        """The gap to the in-path object the ego stops for (inf: none): a stopped lead's
+        gap, or a braking lead's gap once it stands (gap + v^2 / (2 |a|), truth, for the
+        reward only). Without the second, a stop behind a lead still braking to its own
+        stop (FMVSS 127, CCRb) was priced as a standstill for nothing (-short_stop_cap)
+        and the reward taught rolling on close behind a braking lead until it stood."""
+        lead = self._lead
+        if not lead.present:
+            return math.inf
+        v, a = lead.lead_speed_mps, lead.lead_accel_mps2
+        if abs(v) < STOPPED_LEAD_MPS:
+            return lead.gap_m
+        if v > 0.0 and a < -STOPPING_LEAD_MPS2:
+            return lead.gap_m + v * v / (2.0 * -a)
+        return math.inf
 
     def _stop_outcome(self, gap_m: float) -> float:
         """The ``stop`` term for ending at ``gap_m`` from a stopped in-path object (inf: none)."""

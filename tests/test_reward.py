@@ -117,3 +117,23 @@ def test_any_collision_returns_less_than_any_of_the_bad_non_colliding_runs():
 def test_reward_config_rejects_an_empty_success_window():
     with pytest.raises(ValueError, match="stop_gap_max_m"):
         RewardConfig(stop_gap_min_m=3.0, stop_gap_max_m=2.0)
+
+
+def test_a_stop_behind_a_lead_still_braking_to_a_stop_is_priced_by_the_gap_it_will_leave():
+    """FMVSS 127's lead braking 0.3 g from 12 m: the ego brakes fully once 8 m behind and
+    stands before the lead does. The stop is priced by the gap once the lead stands
+    (gap + v^2 / 2|a|), not as a standstill for nothing (which taught rolling on)."""
+    e = RadarBrakeEnv(scenario="FMVSS127_braking_80kph_12m_0.3g", radar=BlindRadar())
+    obs, info = e.reset(seed=0)
+    while True:
+        action = FULL_BRAKE if info["truth"]["gap_m"] < 8.0 else NO_BRAKE
+        obs, _, terminated, truncated, info = e.step(action)
+        if terminated or truncated:
+            break
+    t = info["truth"]
+    assert not info["collision"] and t["ego_speed_mps"] == 0.0 and t["lead_speed_mps"] > 0.5
+    final_gap = t["gap_m"] + t["lead_speed_mps"] ** 2 / (2.0 * -t["lead_accel_mps2"])
+    expected = (CFG.stop_bonus if final_gap <= CFG.stop_gap_max_m
+                else -min(CFG.short_stop_cap, CFG.short_stop_per_m * (final_gap - 3.0)))
+    assert info["reward_terms"]["stop"] == pytest.approx(expected)
+    assert expected > -CFG.short_stop_cap
