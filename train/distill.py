@@ -619,6 +619,7 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
 
     torch.set_num_threads(1)
     start = time.perf_counter()
+    revision = git_revision()  # the code that runs, before anyone edits it
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
@@ -670,7 +671,7 @@ def distill(config: DistillConfig, out_dir: str | Path, *, progress_bar: bool = 
     }
     metadata = {
         "command": command or " ".join(sys.argv),
-        "git_revision": git_revision(),
+        "git_revision": revision,
         "versions": versions(),
         "machine": f"{platform.machine()}",
         "seed": config.seed,

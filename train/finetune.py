@@ -504,6 +504,7 @@ def finetune(config: FinetuneConfig, out_dir: str | Path, *, progress_bar: bool 
 
     torch.set_num_threads(1)
     start = time.perf_counter()
+    revision = git_revision()  # the code that runs, before anyone edits it
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     student = read_student(config.init_from)
@@ -532,7 +533,7 @@ def finetune(config: FinetuneConfig, out_dir: str | Path, *, progress_bar: bool 
     student_meta = student.metadata
     metadata = {
         "command": command or " ".join(sys.argv),
-        "git_revision": git_revision(),
+        "git_revision": revision,
         "versions": versions(),
         "machine": platform.machine(),
         "seed": config.seed,
