@@ -4,7 +4,7 @@
 # --init-from, --timesteps, --n-envs and --seed override the values here.
 algo: ppo
 init_from: train/models      # the student: its weights, input (frame stack) and frozen statistics
-timesteps: 61440                # 30 rollouts; about 20 min on this shared machine
+timesteps: 61440             # 30 rollouts: 16.8 min at a load average of 6-9 on this shared machine
 n_envs: 16
 seed: 0
 radar: fmcw_dbf
