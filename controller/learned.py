@@ -23,7 +23,11 @@ frames are followed by ``CAPABILITY_FEATURES``. A policy whose
 metadata sets ``confirmed_tracks_only`` sees, like the rule controllers, only
 the tracks that passed the tracker's M-of-N confirmation
 (``confirmed_tracks``): a tentative track (one or two cycles of clutter, an
-interference ghost) never reaches its input.
+interference ghost) never reaches its input. ``PolicyInput`` builds that input
+(the fine-tuning env, ``train.finetune``, uses it too). By default a
+``BrakeHold`` keeps an automatic brake application on when the in-path object
+it brakes for vanishes inside the radar's near range (``brake_hold=False``:
+the policy alone).
 
 An older pickled model (an SB3 ``.zip`` and a VecNormalize ``.pkl``) loads
 only with ``trust_pickle=True`` (``--trust-pickle`` on the command line) and a
