@@ -23,7 +23,11 @@ frames are followed by ``CAPABILITY_FEATURES``. A policy whose
 metadata sets ``confirmed_tracks_only`` sees, like the rule controllers, only
 the tracks that passed the tracker's M-of-N confirmation
 (``confirmed_tracks``): a tentative track (one or two cycles of clutter, an
-interference ghost) never reaches its input.
+interference ghost) never reaches its input. ``PolicyInput`` builds that input
+(the fine-tuning env, ``train.finetune``, uses it too). By default a
+``BrakeHold`` keeps an automatic brake application on when the in-path object
+it brakes for vanishes inside the radar's near range (``brake_hold=False``:
+the policy alone).
 
 An older pickled model (an SB3 ``.zip`` and a VecNormalize ``.pkl``) loads
 only with ``trust_pickle=True`` (``--trust-pickle`` on the command line) and a
@@ -57,6 +61,7 @@ from env.observation import (
     EGO_SPEED,
     EMPTY_RANGE_M,
     FIELD,
+    IN_PATH_HALF_WIDTH_M,
     N_EGO,
     N_TRACK_FIELDS,
     TTC_CAP_S,
@@ -256,6 +261,146 @@ def _metadata_flag(meta: dict, key: str, path: Path) -> bool:
     return value
 
 
+class PolicyInput:
+    """What a learned policy reads, built cycle by cycle from the env's observations.
+
+    The one home of the input a student acts on, shared by ``LearnedController``
+    and the PPO fine-tuning env (``train.finetune``), so a policy trained on one
+    acts the same in the other: with ``confirmed_only`` the tracks that passed the
+    tracker's confirmation (``confirmed_tracks``), each frame with ``action_feedback``
+    followed by the policy's previous brake share (``policy_frame``), the frames
+    stacked over ``frame_lags`` (``FrameStack``) and, with ``capability_input``, the
+    brake limit the car's own braking has shown (``capability_features``). Nothing in
+    it reads ground truth. ``push(obs)`` returns the raw (unnormalised) input of this
+    cycle; ``commanded(action)`` reports the action then taken.
+    """
+
+    def __init__(self, frame_lags: Sequence[int] = (0,), action_feedback: bool = False,
+                 capability_input: bool = False, confirmed_only: bool = False,
+                 capability: VehicleCapability | None = None,
+                 cycle_time_s: float = 0.05) -> None:
+        for name, value in (("action_feedback", action_feedback),
+                            ("capability_input", capability_input),
+                            ("confirmed_only", confirmed_only)):
+            if not isinstance(value, bool):
+                raise ValueError(f"PolicyInput.{name} must be a bool, got {value!r}")
+        self.frames = FrameStack(frame_lags)
+        self.action_feedback = action_feedback
+        self.capability_input = capability_input
+        self.confirmed_only = confirmed_only
+        self.cycle_time_s = require_positive("PolicyInput", "cycle_time_s", cycle_time_s)
+        self.capability = capability or VehicleCapability()
+        self.brake_estimate = (BrakeResponseEstimate(self.capability, cycle_time_s)
+                               if capability_input else None)
+        self._previous_action = 0.0
+
+    @property
+    def n_extra(self) -> int:
+        """Values after the stacked frames (``CAPABILITY_FEATURES`` or none)."""
+        return len(CAPABILITY_FEATURES) if self.capability_input else 0
+
+    def reset(self, capability: VehicleCapability | None = None) -> None:
+        """A new episode (a new car's nominal capability, for the brake estimate, when
+        given; else the previous one)."""
+        if capability is not None:
+            self.capability = capability
+        self.frames.reset()
+        self._previous_action = 0.0
+        if self.brake_estimate is not None:
+            self.brake_estimate.reset(self.capability)
+
+    def push(self, obs: np.ndarray) -> np.ndarray:
+        """This cycle's env observation in; the policy's raw input (float32) out."""
+        seen = confirmed_tracks(obs) if self.confirmed_only else obs
+        x = self.frames.push(policy_frame(seen, self._previous_action, self.action_feedback))
+        if self.brake_estimate is not None:
+            x = np.concatenate([x, capability_features(self.brake_estimate, obs)])
+        return x
+
+    def commanded(self, action: float) -> None:
+        """The action taken on the input ``push`` returned last."""
+        if self.brake_estimate is not None:
+            self.brake_estimate.commanded(float(action))
+        self._previous_action = float(action)
+
+    def space(self, observation_space: Any) -> Any:
+        """The Box of this input for an env ``observation_space``."""
+        return self.frames.space(observation_space, self.action_feedback, self.capability_input)
+
+    @classmethod
+    def from_metadata(cls, meta: dict, path: str | Path = "<metadata>",
+                      capability: VehicleCapability | None = None,
+                      cycle_time_s: float = 0.05) -> PolicyInput:
+        """The input a policy's ``metadata.json`` declares (absent keys: the defaults)."""
+        p = Path(path)
+        lags = meta.get(FRAME_LAGS_KEY, [0])
+        if not isinstance(lags, list) or not all(isinstance(n, int) for n in lags):
+            raise policy_io.PolicyFormatError(
+                f"{p / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
+                f"counts, got {lags!r}")
+        feedback, capability_input, confirmed_only = (
+            _metadata_flag(meta, key, p)
+            for key in (ACTION_FEEDBACK_KEY, CAPABILITY_INPUT_KEY, CONFIRMED_ONLY_KEY)
+        )
+        return cls(lags, feedback, capability_input, confirmed_only, capability, cycle_time_s)
+
+
+class BrakeHold:
+    """Keeps an automatic brake application on when what it brakes for vanishes at near range.
+
+    The radar cannot see an object closer than its minimum range, and its track of a
+    lead followed that close ends there (FMVSS 127's lead braking 0.3 g from 12 m at
+    80 km/h, seed 2: the track is lost at 0.9 m, the student, seeing an empty road,
+    releases and runs into the stopping lead at 2.8 km/h). A production AEB does not
+    read "no echo at 1 m" as "the path is clear" during its own intervention: it holds
+    the brake until the car stands (and, after an automatic stop, until the driver
+    acts). So: once an in-path track (lateral offset within ``IN_PATH_HALF_WIDTH_M``)
+    seen at ``near_range_m`` or closer leaves no in-path track in the next observation while the
+    policy's own commands over the last ``window_cycles`` reached ``min_share`` (so
+    the hold never starts a brake application, nor turns a light one into a false
+    activation), the command is at least that recent peak share until an in-path track
+    is seen again beyond ``near_range_m`` (the path shows again; the policy decides)
+    or ``reset``. It reads the observation and the policy's own commands only.
+    """
+
+    def __init__(self, near_range_m: float = 2.5, min_share: float = 0.3,
+                 window_cycles: int = 10) -> None:
+        self.near_range_m = require_positive("BrakeHold", "near_range_m", near_range_m)
+        self.min_share = require_positive("BrakeHold", "min_share", min_share)
+        if not isinstance(window_cycles, int) or not 1 <= window_cycles <= 1000:
+            raise ValueError(f"BrakeHold.window_cycles must be an int in [1, 1000], "
+                             f"got {window_cycles!r}")
+        self._shares: deque[float] = deque(maxlen=window_cycles)
+        self.reset()
+
+    def reset(self) -> None:
+        self._shares.clear()
+        self._near_before = False
+        #: The share held (0: no hold).
+        self.share = 0.0
+
+    def _in_path_ranges(self, obs: np.ndarray) -> np.ndarray:
+        slots = np.asarray(obs, np.float32).reshape(-1)[N_EGO:].reshape(-1, N_TRACK_FIELDS)
+        keep = (slots[:, FIELD["present"]] > 0.5) & (
+            np.abs(slots[:, FIELD["lateral_offset"]]) <= IN_PATH_HALF_WIDTH_M)
+        return slots[keep, FIELD["range"]]
+
+    def apply(self, obs: np.ndarray, action: float) -> float:
+        """The action to command this cycle: the policy's ``action``, or the hold's share
+        when that is higher (and the hold is on)."""
+        ranges = self._in_path_ranges(obs)
+        near = bool(np.any(ranges <= self.near_range_m))
+        if self.share > 0.0 and np.any(ranges > self.near_range_m):
+            self.share = 0.0  # the path shows again beyond the blind zone
+        recent = max(self._shares, default=0.0)
+        if self._near_before and ranges.size == 0 and recent >= self.min_share:
+            self.share = max(self.share, recent)
+        self._near_before = near
+        out = max(float(action), self.share) if self.share > 0.0 else float(action)
+        self._shares.append(min(max(out, 0.0), 1.0))
+        return out
+
+
 class LearnedController(Controller):
     """Acts with a trained SB3 policy on manually normalised observations."""
 
@@ -274,6 +419,7 @@ class LearnedController(Controller):
         capability_input: bool = False,
         cycle_time_s: float = 0.05,
         confirmed_only: bool = False,
+        brake_hold: bool = True,
     ) -> None:
         super().__init__()
         self.model = model
@@ -283,23 +429,21 @@ class LearnedController(Controller):
 
         self._torch = torch
         self._policy.set_training_mode(False)
-        self.frames = FrameStack(frame_lags)
-        if not isinstance(action_feedback, bool):
-            raise ValueError(f"LearnedController.action_feedback must be a bool, "
-                             f"got {action_feedback!r}")
+        for name, value in (("action_feedback", action_feedback),
+                            ("capability_input", capability_input),
+                            ("confirmed_only", confirmed_only), ("brake_hold", brake_hold)):
+            if not isinstance(value, bool):
+                raise ValueError(f"LearnedController.{name} must be a bool, got {value!r}")
+        #: Holds an automatic application whose object vanished at near range (``BrakeHold``).
+        self.hold = BrakeHold() if brake_hold else None
+        #: The policy's input, built from the observations (``PolicyInput``).
+        self.inputs = PolicyInput(frame_lags, action_feedback, capability_input, confirmed_only,
+                                  self.capability, cycle_time_s)
+        self.frames = self.inputs.frames
         self.action_feedback = action_feedback
-        self._previous_action = 0.0
-        if not isinstance(capability_input, bool):
-            raise ValueError(f"LearnedController.capability_input must be a bool, "
-                             f"got {capability_input!r}")
-        self.brake_estimate = (BrakeResponseEstimate(self.capability, cycle_time_s)
-                               if capability_input else None)
-        if not isinstance(confirmed_only, bool):
-            raise ValueError(f"LearnedController.confirmed_only must be a bool, "
-                             f"got {confirmed_only!r}")
+        self.brake_estimate = self.inputs.brake_estimate
         self.confirmed_only = confirmed_only
-        size = int(np.prod(model.observation_space.shape))
-        size -= len(CAPABILITY_FEATURES) if capability_input else 0
+        size = int(np.prod(model.observation_space.shape)) - self.inputs.n_extra
         if size % self.frames.n_frames:
             raise ValueError(f"LearnedController: the policy's input of {size} values is not "
                              f"{self.frames.n_frames} stacked frames")
@@ -335,12 +479,14 @@ class LearnedController(Controller):
         normalize: bool = True,
         device: str = "cpu",
         trust_pickle: bool = False,
+        brake_hold: bool = True,
     ) -> LearnedController:
         """A controller from a policy directory in the plain-weights format (module docstring).
 
         An older pickled model (SB3 .zip + VecNormalize .pkl) is refused unless
         ``trust_pickle=True``, which loads it with a warning: unpickling a file
-        can run arbitrary code. ``normalize=False`` acts on raw observations.
+        can run arbitrary code. ``normalize=False`` acts on raw observations;
+        ``brake_hold=False`` acts without the ``BrakeHold``.
         """
         if not isinstance(trust_pickle, bool):
             raise ValueError(f"LearnedController.trust_pickle must be a bool, got {trust_pickle!r}")
@@ -348,7 +494,8 @@ class LearnedController(Controller):
         if p.is_dir() and (p / policy_io.METADATA_FILE).is_file() and (
             policy_io.is_plain_policy_dir(p) or not _has_pickled_files(p)
         ):
-            return cls._load_plain(p, algo, normalize, device, vecnormalize_path)
+            out = cls._load_plain(p, algo, normalize, device, vecnormalize_path)
+            return out if brake_hold else out.without_brake_hold()
         if not p.exists():
             raise ValueError(f"LearnedController.path {p} does not exist")
         if not trust_pickle:
@@ -359,7 +506,8 @@ class LearnedController(Controller):
                 f"`radarbrake convert-policy {p} --out DIR --trust-pickle`, or pass "
                 "--trust-pickle (trust_pickle=True) if you trust where it came from"
             )
-        return cls._load_pickled(p, vecnormalize_path, algo, normalize, device)
+        out = cls._load_pickled(p, vecnormalize_path, algo, normalize, device)
+        return out if brake_hold else out.without_brake_hold()
 
     @classmethod
     def _load_plain(
@@ -384,19 +532,11 @@ class LearnedController(Controller):
         mean = var = None
         if normalize and stats["norm_obs"]:
             mean, var = stats["mean"], stats["var"]
-        lags = meta.get(FRAME_LAGS_KEY, [0])
-        if not isinstance(lags, list) or not all(isinstance(n, int) for n in lags):
-            raise policy_io.PolicyFormatError(
-                f"{path / policy_io.METADATA_FILE}: {FRAME_LAGS_KEY} must be a list of cycle "
-                f"counts, got {lags!r}")
-        feedback, capability_input, confirmed_only = (
-            _metadata_flag(meta, key, path)
-            for key in (ACTION_FEEDBACK_KEY, CAPABILITY_INPUT_KEY, CONFIRMED_ONLY_KEY)
-        )
+        spec = PolicyInput.from_metadata(meta, path)
         out = cls(
             policy, mean, var, clip_obs=stats["clip_obs"], epsilon=stats["epsilon"], algo=used,
-            frame_lags=lags, action_feedback=feedback, capability_input=capability_input,
-            confirmed_only=confirmed_only,
+            frame_lags=spec.frames.lags, action_feedback=spec.action_feedback,
+            capability_input=spec.capability_input, confirmed_only=spec.confirmed_only,
         )
         out.source = {
             "model": str(path / policy_io.WEIGHTS_FILE),
@@ -468,6 +608,11 @@ class LearnedController(Controller):
         }
         return out
 
+    def without_brake_hold(self) -> LearnedController:
+        """This controller acting on the policy alone (no ``BrakeHold``); returns self."""
+        self.hold = None
+        return self
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The frozen VecNormalize transform of one policy input (the stacked frames)."""
         x = np.asarray(obs, dtype=np.float64).reshape(self.model.observation_space.shape)
@@ -479,10 +624,9 @@ class LearnedController(Controller):
     def reset(self, capability: VehicleCapability | None = None) -> None:
         """A new episode: the frame history starts afresh."""
         super().reset(capability)
-        self.frames.reset()
-        self._previous_action = 0.0
-        if self.brake_estimate is not None:
-            self.brake_estimate.reset(self.capability)
+        self.inputs.reset(self.capability)
+        if self.hold is not None:
+            self.hold.reset()
 
     def _deterministic_action(self, x: np.ndarray) -> np.ndarray:
         """``model.predict(x, deterministic=True)`` without its per-call checks and
@@ -502,17 +646,13 @@ class LearnedController(Controller):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action on the (normalised) observation and, for a
         frame-stacked policy, the observations of the frame lags before it (``FrameStack``)."""
-        seen = confirmed_tracks(obs) if self.confirmed_only else obs
-        frame = policy_frame(seen, self._previous_action, self.action_feedback)
-        x = self.frames.push(frame)
-        if self.brake_estimate is not None:
-            x = np.concatenate([x, capability_features(self.brake_estimate, obs)])
+        x = self.inputs.push(obs)
         a = np.clip(self._deterministic_action(self.normalize(x)), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"LearnedController: the policy returned a non-finite action {a}")
-        if self.brake_estimate is not None:
-            self.brake_estimate.commanded(float(a[0]))
+        if self.hold is not None:
+            a = np.array([self.hold.apply(obs, float(a[0]))], np.float32)
+        self.inputs.commanded(float(a[0]))
         # A learned policy has no separate warning channel; braking is its warning.
         self.warning = bool(a[0] > 0.0)
-        self._previous_action = float(a[0])
         return a
