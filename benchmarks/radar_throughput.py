@@ -17,7 +17,10 @@ single-frame latency): batch of 64 >= 5,000 frames/s for point targets,
 (``time.process_time``), the best of three blocks, so that other processes on
 a shared machine disturb them less; ratios to the targets are printed. A
 profile of the env scene (own time per function, cProfile) says what
-dominates now.
+dominates now, and ``fmcw_stage_times`` splits the FMCW-DBF radar's CPU time
+per frame of the env scene into its stages (synthesis, maps, level peaks,
+grouping, the single-echo fit, the split decision, the split's echoes,
+pairing) at batch 1 and batch 64.
 
 Threads: BLAS and OpenMP pools are asked for one thread through the
 environment (effective when this module is imported before numpy, as with
@@ -114,6 +117,69 @@ def profile_note(rdr, scene: Scene, batch: int, calls: int) -> list[tuple[str, f
     return [(name, t / total) for t, name in own[:PROFILE_TOP]]
 
 
+#: The FMCW-DBF radar's stages that ``fmcw_stage_times`` times: (label, owner, attribute);
+#: owner "radar" is the radar instance's method, else the module ``radar.<owner>``'s
+#: function (looked up at call time by radar.fmcw, so a wrapper sees every call).
+FMCW_STAGES = (
+    ("synthesis", "radar", "_synthesize_batch"),
+    ("maps", "radar", "_maps"),
+    ("level peaks", "radar", "_level_peaks"),
+    ("grouping", "radar", "_group"),
+    ("single-echo fit", "fmcw_kernels", "fit_groups"),
+    ("split decision", "fmcw_split", "split_groups"),
+    ("split echoes", "fmcw_kernels", "split_echoes"),
+    ("pairing", "radar", "_pair_and_measure"),
+)
+
+
+def fmcw_stage_times(rdr, scene: Scene, batch: int, calls: int) -> dict[str, float]:
+    """CPU microseconds per frame of each FMCW-DBF stage (``FMCW_STAGES``) and of the
+    whole ``observe_batch`` ("total"), over ``calls`` batches of ``batch`` copies of
+    ``scene`` after one warm-up batch. The stages are wrapped for the measurement and
+    restored after it; the remainder of "total" is the Python that orders them."""
+    import importlib
+
+    scenes = [scene] * batch
+    rng = np.random.default_rng(2)
+    rdr.observe_batch(scenes, rng)  # warm up (and compile)
+    spent = {label: 0.0 for label, _, _ in FMCW_STAGES}
+    restore = []
+
+    def timed(label, fn):
+        def wrapper(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[label] += time.process_time() - start
+        return wrapper
+
+    for label, owner, name in FMCW_STAGES:
+        if owner == "radar":
+            setattr(rdr, name, timed(label, getattr(rdr, name)))
+            restore.append((rdr, name, None))
+        else:
+            mod = importlib.import_module(f"radar.{owner}")
+            fn = getattr(mod, name)
+            setattr(mod, name, timed(label, fn))
+            restore.append((mod, name, fn))
+    try:
+        start = time.process_time()
+        for _ in range(calls):
+            rdr.observe_batch(scenes, rng)
+        total = time.process_time() - start
+    finally:
+        for obj, name, fn in restore:
+            if fn is None:
+                delattr(obj, name)
+            else:
+                setattr(obj, name, fn)
+    frames = batch * calls
+    out = {label: 1e6 * t / frames for label, t in spent.items()}
+    out["total"] = 1e6 * total / frames
+    return out
+
+
 def run(quick: bool = False) -> dict:
     seconds = 1.0 if quick else 4.0
     names = RADARS if RADARS is not None else radar.radar_names()
@@ -161,6 +227,17 @@ def run(quick: bool = False) -> dict:
     print("profile (own time per function, cProfile; numpy work counts to its caller):")
     for note in notes:
         print("  " + note)
+    if "fmcw_dbf" in names:
+        rdr = radar.make_radar("fmcw_dbf")
+        print("fmcw_dbf, env scene: CPU us per frame by stage")
+        stages = {}
+        for batch_size, calls in ((1, 200 if quick else 600), (BATCH, 4 if quick else 12)):
+            with _one_thread():
+                stages[batch_size] = fmcw_stage_times(rdr, env_scene(), batch_size, calls)
+            out[f"fmcw_dbf/stages_env_batch{batch_size}"] = stages[batch_size]
+        print(f"  {'stage':>16} {'batch 1':>9} {'batch ' + str(BATCH):>9}")
+        for label in [lab for lab, _, _ in FMCW_STAGES] + ["total"]:
+            print(f"  {label:>16} {stages[1][label]:9.1f} {stages[BATCH][label]:9.1f}")
     return out
 
 
