@@ -102,7 +102,11 @@ class _NullRadar(RadarFrontEnd):
 
 def _warm(e: RadarBrakeEnv, n: int = 100, steps: int = 50) -> None:
     """Draw n scenarios first so the discretised actuators and radars are cached, then
-    step a while so every compiled kernel is loaded (numba's cache loads on first call)."""
+    step a while so every compiled kernel is loaded (numba's cache loads on first call).
+    The tracker's second update path (conflicting gates, about 1 cycle in 70) is loaded
+    explicitly (``KalmanTracker.load_kernels``): stepping may not reach it, and its
+    load (20-70 ms) would otherwise fall inside the timed window."""
+    e.tracker.load_kernels()
     for seed in range(1000, 1000 + n):
         e.reset(seed=seed)
     for k in range(steps):

@@ -1219,6 +1219,7 @@ class KalmanTracker:
                                      classes.astype(np.float64)])
         self._tab = _TrackTable.with_capacity(cfg.max_tracks, heights.size)
         self._cache = EkfCache.with_capacity(cfg.max_tracks)
+        self._ambiguous_cycles = 0  # updates that needed scipy's assignment
         self.reset()
 
     # ------------------------------------------------------------------ API
@@ -1229,6 +1230,24 @@ class KalmanTracker:
         self._next_id = 1
         self._cycle = 0
         self._tracks = Tracks.empty()
+
+    def load_kernels(self) -> bool:
+        """Load (or compile) the compiled code of both update paths now, on a scratch
+        tracker of the same settings; this tracker is left as it is.
+
+        An update whose gates conflict beyond stars (two tracks, each with both of two
+        detections in its gate) needs scipy's assignment and a second compiled call
+        (``_finish``), which numba then loads from its cache, tens of ms, on the
+        first such cycle (about 1 in 70 env cycles). A benchmark calls this before
+        its timed window. Returns whether the scratch cycles reached that path
+        (they do with the default gates).
+        """
+        scratch = KalmanTracker(self.dt, self.config)
+        for lateral_m in (1.5, 1.5, 0.3):  # two tracks, then both detections in both gates
+            az = np.arctan2(np.array([lateral_m, -lateral_m]), 40.0)
+            scratch.update(Detections(np.array([40.0, 40.0]), np.array([-5.0, -5.0]), az,
+                                      np.array([20.0, 20.0])))
+        return scratch._ambiguous_cycles > 0
 
     @property
     def tracks(self) -> Tracks:
@@ -1280,6 +1299,7 @@ class KalmanTracker:
             raise ValueError(f"Detections.snr_db must be finite, got {dets.snr_db!r}")
         self._cycle = cycle
         if status == _AMBIGUOUS:
+            self._ambiguous_cycles += 1
             d2, cost, gated, assigned, z, det_has = out[8:]
             _assign(gated, cost, assigned)
             n, next_id, kin, counts, flags, cov, height = _finish(

@@ -631,3 +631,14 @@ def test_star_assignment_equals_scipy_or_defers_to_it():
     assert not _assign_stars(gated, np.array([[1.0, 1.0 + 1e-6]]), np.empty(1, np.int64))
     assert _assign_stars(gated, np.array([[1.0, 1.5]]), out := np.empty(1, np.int64))
     assert out[0] == 0
+
+
+def test_load_kernels_reaches_the_assignment_path_and_leaves_the_tracker_alone():
+    tracker = KalmanTracker(dt=0.05)
+    before = tracker.update(Detections([40.0], [-5.0], [0.01], [20.0]))
+    assert tracker.load_kernels()
+    # The scratch cycles ran on another tracker: this one's tracks, ids and clock stay.
+    assert tracker._ambiguous_cycles == 0
+    after = tracker.update(Detections([40.0], [-5.0], [0.01], [20.0]))
+    assert len(before) == len(after) == 1
+    assert after.id[0] == before.id[0] and after.hits[0] == before.hits[0] + 1
