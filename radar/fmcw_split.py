@@ -252,13 +252,16 @@ def split_groups(  # noqa: C901
         two = (has_pair[q] and (significant or width[g] > max_width_deg)
                and snr_a > threshold and snr_b > threshold and cancel <= max_cancellation
                and apart >= min_sep_deg and balanced)
+        face_u = 2  # the pair's echo that a face model stands for (2: none)
+        face_centre = face_du = 0.0
         if two and partner[q] >= 0 and max(snr_a, snr_b) > FACE_MIN_RATIO * min(snr_a, snr_b):
             # Range from the up and down beats (their mean is the range beat).
             rng_m = abs(0.5 * (beat_hz[bins[g]] + beat_hz[bins[partner[q]]])) * range_per_hz
             face_du = face_width_m / max(rng_m, 1.0)
-            strong = pair_u[q, 0] if snr_a >= snr_b else pair_u[q, 1]
-            face = _face_power(elem, proj[q], ys[q], n_snap[q], strong, face_du,
-                               total / s2, glrt_thresholds[0], face_diffuse)
+            face_u = 0 if snr_a >= snr_b else 1
+            face, face_centre = _face_power(elem, proj[q], ys[q], n_snap[q], pair_u[q, face_u],
+                                            face_du, total / s2, glrt_thresholds[0],
+                                            face_diffuse)
             two = (pair_power[q] - face) / s2 > glrt_thresholds[0]
         c0, _ = amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
         snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
@@ -267,10 +270,20 @@ def split_groups(  # noqa: C901
         # that group's echo, and its amplitude there meaningless.
         if not plain[q] and _kept(elem, proj[q], single_u[q]) < MIN_KEPT_STEERING:
             snr1 = 0.0
+        weak_u = pair_u[q, 1 - face_u] if face_u < 2 else 0.0
+        if two and face_u < 2 and n_grid[q] >= 2:
+            # The weaker echo beside a face: its angle from the face's complement (the
+            # face test above has shown it significant there).
+            weak_u, _ = _beside_face(
+                elem, proj[q], ys[q], n_snap[q], face_centre, face_du, total / s2,
+                glrt_thresholds[0], grid_u[q, :n_grid[q]], weak_u,
+                np.sin(np.radians(half_bw)))
         if two:
             n_src[q] = 2
             src_u[q, 0], src_u[q, 1] = pair_u[q, 0], pair_u[q, 1]
             src_snr[q, 0], src_snr[q, 1] = snr_a, snr_b
+            if face_u < 2:
+                src_u[q, 1 - face_u] = weak_u
         else:
             # No echo of its own when the single fit is at the noise (a sidelobe or a leak).
             n_src[q] = 1 if snr1 > threshold else 0
@@ -298,13 +311,10 @@ def _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr, threshold, diffu
     cols = np.empty((k, FACE_POINTS), np.complex128)
     col = np.empty(k, np.complex128)
     best = 0.0
+    best_centre = u_strong
     for i in range(FACE_CENTRES):
         centre = u_strong + face_du * (0.5 * i / (FACE_CENTRES - 1) - 0.25)
-        for c in range(FACE_POINTS):
-            projected_steer(elem, centre + face_du * (c / (FACE_POINTS - 1) - 0.5), proj,
-                            raw, col)
-            for r in range(k):
-                cols[r, c] = col[r]
+        _face_columns(elem, proj, centre, face_du, raw, col, cols)
         left, sv, _ = np.linalg.svd(cols, full_matrices=False)
         energy = 0.0
         for c in range(sv.size):
@@ -322,8 +332,103 @@ def _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr, threshold, diffu
                     tot += ys[t, r].real * ys[t, r].real + ys[t, r].imag * ys[t, r].imag
                 p = acc.real * acc.real + acc.imag * acc.imag
                 explained += p if c == 0 else min(p, share * tot)
-        best = max(best, explained)
-    return best
+        if explained > best:
+            best, best_centre = explained, centre
+    return best, best_centre
+
+
+@njit(cache=True)
+def _face_columns(elem, proj, centre, face_du, raw, col, cols):
+    """The (projected) steering vectors of FACE_POINTS points evenly across a face of
+    ``face_du`` (sin(angle)) about ``centre``, into the columns of ``cols`` (K, P)."""
+    for c in range(FACE_POINTS):
+        projected_steer(elem, centre + face_du * (c / (FACE_POINTS - 1) - 0.5), proj, raw, col)
+        for r in range(elem.size):
+            cols[r, c] = col[r]
+
+
+@njit(cache=True)
+def _face_complement(elem, proj, centre, face_du, snr, threshold):
+    """``proj`` less the face's kept directions (``_face_power``'s rule: the first, and
+    up to FACE_RANK whose share of a face of ``snr`` exceeds ``threshold``) about
+    ``centre``: the projection onto what that face cannot explain."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    cols = np.empty((k, FACE_POINTS), np.complex128)
+    _face_columns(elem, proj, centre, face_du, raw, col, cols)
+    left, sv, _ = np.linalg.svd(cols, full_matrices=False)
+    energy = 0.0
+    for c in range(sv.size):
+        energy += sv[c] * sv[c]
+    comp = proj.copy()
+    for c in range(min(sv.size, FACE_RANK)):
+        if c > 0 and not sv[c] * sv[c] / max(energy, 1e-300) * snr > threshold:
+            break
+        for r in range(k):
+            for m in range(k):
+                comp[r, m] -= left[r, c] * left[m, c].conjugate()
+    return comp
+
+
+@njit(cache=True)
+def _beside_face(elem, proj, ys, n_snap, centre, face_du, snr, threshold, grid, u_weak,
+                 reach):
+    """The angle (sin) of a point echo beside a face: the best single echo within
+    ``reach`` (sin) of the point pair's ``u_weak``, over the window's ``grid`` and then
+    in steps of a tenth of it about the best, in the first
+    ``n_snap`` snapshots ``ys`` less the face's span (its directions that a face of
+    the group's ``snr`` fills above ``threshold``, at most FACE_RANK, about ``centre``:
+    ``_face_power``'s best), and the power it explains there summed over the snapshots;
+    ``u_weak`` (the point pair's) and 0 if no angle keeps a fair share
+    (MIN_KEPT_STEERING) of its steering vector.
+
+    The point pair's weaker echo beside a car's face is biased: the face glints (its
+    snapshot spreads over two or three directions of its span), and the pair's second
+    point takes up part of that spread, so the weaker echo is fitted between the car
+    and the motorcycle (half a metre to a metre off at 60 m). Fitting the point with
+    the face's whole span as the other source (least squares: the point on the
+    snapshots with that span projected out) takes the spread out of its estimate. The
+    search stays near the pair's estimate (``reach``, half a beam: that bias is under
+    a beam): far from it, at 40 dB, the face model's own misfit would be found.
+    """
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    comp = _face_complement(elem, proj, centre, face_du, snr, threshold)
+    yc = np.empty((n_snap, k), np.complex128)
+    for t in range(n_snap):
+        for r in range(k):
+            acc = 0j
+            for m in range(k):
+                acc += comp[r, m] * ys[t, m]
+            yc[t, r] = acc
+    best = 0.0
+    best_u = u_weak
+    step = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
+    for stage in range(2):
+        lo = 0 if stage == 0 else -10
+        hi = grid.size if stage == 0 else 11
+        base = best_u
+        for i in range(lo, hi):
+            u = grid[i] if stage == 0 else base + 0.1 * step * i
+            if abs(u - u_weak) > reach:
+                continue
+            projected_steer(elem, u, comp, raw, col)
+            norm = 0.0
+            for r in range(k):
+                norm += col[r].real * col[r].real + col[r].imag * col[r].imag
+            if norm < MIN_KEPT_STEERING * k:
+                continue
+            p = 0.0
+            for t in range(n_snap):
+                acc = 0j
+                for r in range(k):
+                    acc += col[r].conjugate() * yc[t, r]
+                p += (acc.real * acc.real + acc.imag * acc.imag) / norm
+            if p > best:
+                best, best_u = p, u
+    return best_u, best
 
 
 @njit(cache=True)

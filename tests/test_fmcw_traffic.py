@@ -400,3 +400,33 @@ def test_a_single_echo_in_a_far_groups_lobe_is_not_reported_at_a_blown_up_level(
     most = float(RADAR.point_target_snr_db(25.0, 10.0)) + 10.0
     for d in RADAR.observe_batch(scenes, rng):
         assert not np.any(d.snr_db > most)
+
+
+def _motorcycle_scenes(rng, r: float, frames: int) -> list[Scene]:
+    # A 0.5 m, 5 dBsm motorcycle in lane beside a car in the next lane, same range and speed.
+    return [Scene([Target(x, 0.0, -5.0, 0.0, 5.0, width_m=0.5),
+                   Target(x, 3.5, -5.0, 0.0, 10.0, width_m=1.8)])
+            for x in r + rng.uniform(-1.0, 1.0, frames)]
+
+
+def test_motorcycle_beside_a_car_is_fitted_against_the_cars_whole_face():
+    # The split's point pair gave the motorcycle's echo part of the car face's glint: it
+    # was fitted between the two, 1-1.4 m into the lane at 60 m (an in-path ghost and a
+    # miss). Main: 0.09-0.12 in-path ghosts per frame at 40-60 m and Pd 0.72-0.78; the
+    # motorcycle fitted against the face's span: 0.02-0.03 and 0.81-0.85 (benchmark).
+    rng = np.random.default_rng(3)
+    found = ghosts = frames = 0
+    for r in (40.0, 60.0):
+        scenes = _motorcycle_scenes(rng, r, 64)
+        for scene, dets in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+            found += _found(dets, scene.targets[0], range_tol=1.5, rate_tol=0.5)
+            y = dets.range_m * np.sin(dets.azimuth_rad)
+            ours = np.zeros(len(dets), bool)
+            for t in scene:
+                ours |= ((np.abs(dets.range_m - t.range_m) <= 1.5)
+                         & (np.abs(dets.range_rate_mps - t.range_rate_mps) <= 0.5)
+                         & (np.abs(y - t.y) <= t.width_m / 2.0 + 0.75))
+            ghosts += int(np.sum(~ours & (np.abs(y) < 1.75)))
+            frames += 1
+    assert ghosts / frames <= 0.035  # main: 0.055 on these frames
+    assert found / frames >= 0.82  # main: 0.79
