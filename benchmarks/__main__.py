@@ -7,6 +7,7 @@ The collected figures go to ``bench_out/results.json``.
     python -m benchmarks                 # all, full size
     python -m benchmarks --quick         # all, small sizes
     python -m benchmarks fmcw_accuracy   # one
+    python -m benchmarks radar_traffic --seed 1   # fresh scenes and noise (held-out check)
     python -m benchmarks env_soak        # 100,000 random-action env steps, no NaN/exception
 """
 
@@ -30,6 +31,11 @@ def available() -> list[str]:
     )
 
 
+def _parameters(name: str) -> set[str]:
+    """The keyword parameters of benchmark ``name``'s ``run``."""
+    return set(inspect.signature(importlib.import_module(f"benchmarks.{name}").run).parameters)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks", description=__doc__.splitlines()[0]
@@ -39,11 +45,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
     parser.add_argument("--out", default="bench_out", help="directory for results.json and plots")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="for benchmarks that take one: 0 is the recorded seed set, any "
+                             "other draws fresh scenes and noise")
     args = parser.parse_args(argv)
     names = args.names or available()
     unknown = sorted(set(names) - set(available()))
     if unknown:
         parser.error(f"unknown benchmark(s) {', '.join(unknown)}; valid: {', '.join(available())}")
+    if args.seed != 0:
+        unseeded = [n for n in names if "seed" not in _parameters(n)]
+        if unseeded:
+            parser.error(f"--seed: {', '.join(unseeded)} take no seed; seeded: "
+                         f"{', '.join(n for n in available() if 'seed' in _parameters(n))}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, object] = {}
@@ -51,7 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n=== {name} ===", flush=True)
         start = time.perf_counter()
         module = importlib.import_module(f"benchmarks.{name}")
-        kwargs = {"out_dir": out} if "out_dir" in inspect.signature(module.run).parameters else {}
+        params = inspect.signature(module.run).parameters
+        kwargs: dict[str, object] = {"out_dir": out} if "out_dir" in params else {}
+        if "seed" in params:
+            kwargs["seed"] = args.seed
         results[name] = module.run(quick=args.quick, **kwargs)
         print(f"({name}: {time.perf_counter() - start:.1f} s)", flush=True)
     path = out / "results.json"

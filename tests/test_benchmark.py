@@ -307,3 +307,17 @@ def test_paired_onset_is_the_summary_onset_on_the_runs_both_avoid():
     rows = {r["controller"]: r for r in paired_against(records, reference="ttc")}
     assert rows["rule"]["both_avoid"] == 2
     assert rows["rule"]["onset_minus_oracle_s"] == pytest.approx(-1.0)  # not +4 from "c"
+
+
+def test_benchmarks_command_passes_seed_and_refuses_it_for_unseeded(tmp_path, monkeypatch):
+    import benchmarks.__main__ as bench_main
+    import benchmarks.radar_traffic as rt
+
+    seen = {}
+    monkeypatch.setattr(rt, "run", lambda quick=False, seed=0, out_dir=None: seen.update(
+        quick=quick, seed=seed) or {"ok": 1})
+    assert bench_main.main(["radar_traffic", "--seed", "3", "--quick", "--out",
+                            str(tmp_path)]) == 0
+    assert seen == {"quick": True, "seed": 3}
+    with pytest.raises(SystemExit):
+        bench_main.main(["tracker_cost", "--seed", "3", "--out", str(tmp_path)])
