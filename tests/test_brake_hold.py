@@ -49,20 +49,22 @@ def test_the_hold_does_not_start_on_a_far_or_aside_loss_or_a_light_brake(case):
     assert hold.apply(_obs(None), -1.0) == -1.0
 
 
-def test_the_hold_avoids_the_fmvss127_braking_lead_whose_track_ends_at_near_range():
-    """FMVSS 127 lead braking 0.3 g from 12 m at 80 km/h, seed 2: the shipped student,
-    acting alone, releases once the lead's track ends at 0.9 m and touches it; with the
-    hold it stops behind it."""
+def test_the_hold_acts_inside_the_controller_behind_a_braking_lead():
+    """FMVSS 127 lead braking 0.3 g from 12 m at 80 km/h, seed 2: the student follows the
+    braking lead about 1 m behind until the lead's track ends near the radar's minimum
+    range. With the previous radar the student then released and touched the lead at
+    2.8 km/h, which the hold avoided; with this release's radar the student stops in
+    time on its own, so here the hold must engage in the controller (the track lost at
+    near range while braking) and the run must stay without contact."""
     sc = get_scenario("FMVSS127_braking_80kph_12m_0.3g")
-    outcome = {}
-    for hold in (False, True):
-        env = RadarBrakeEnv(scenario=sc, with_reward=False)
-        ctrl = LearnedController.load(MODELS, brake_hold=hold)
-        obs, info = env.reset(seed=2)
-        ctrl.reset(sc.capability)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(ctrl.act(obs))
-            done = terminated or truncated
-        outcome[hold] = info["collision"]
-    assert outcome == {False: True, True: False}
+    env = RadarBrakeEnv(scenario=sc, with_reward=False)
+    ctrl = LearnedController.load(MODELS)
+    obs, info = env.reset(seed=2)
+    ctrl.reset(sc.capability)
+    engaged, done = False, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(ctrl.act(obs))
+        engaged |= ctrl.hold.share > 0.0
+        done = terminated or truncated
+    assert engaged and not info["collision"]
+    assert LearnedController.load(MODELS, brake_hold=False).hold is None
