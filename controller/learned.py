@@ -67,7 +67,7 @@ from env.observation import (
     TTC_CAP_S,
 )
 from env.vehicle import VehicleCapability
-from radar.validation import require_choice, require_positive
+from radar.validation import require_choice, require_int, require_positive
 
 ALGOS = ("ppo", "sac")
 
@@ -367,10 +367,8 @@ class BrakeHold:
                  window_cycles: int = 10) -> None:
         self.near_range_m = require_positive("BrakeHold", "near_range_m", near_range_m)
         self.min_share = require_positive("BrakeHold", "min_share", min_share)
-        if not isinstance(window_cycles, int) or not 1 <= window_cycles <= 1000:
-            raise ValueError(f"BrakeHold.window_cycles must be an int in [1, 1000], "
-                             f"got {window_cycles!r}")
-        self._shares: deque[float] = deque(maxlen=window_cycles)
+        window = require_int("BrakeHold", "window_cycles", window_cycles, 1, 1000)
+        self._shares: deque[float] = deque(maxlen=window)
         self.reset()
 
     def reset(self) -> None:

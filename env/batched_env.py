@@ -38,6 +38,24 @@ from radar.scene import Scene
 from radar.validation import require_int
 
 
+def observe_grouped(envs: Sequence[Any], idx: Sequence[int],
+                    scenes: Sequence[Scene]) -> list[Detections]:
+    """The detections of ``scenes[k]`` by env ``idx[k]``'s radar, each frame drawn from that
+    env's generator: one observe_batch call per radar instance (envs sharing a stateless
+    radar share the call), in a fixed order (determinism)."""
+    groups: dict[int, list[int]] = {}
+    for slot, i in enumerate(idx):
+        groups.setdefault(id(envs[i].radar), []).append(slot)
+    out: list[Detections | None] = [None] * len(idx)
+    for slots in groups.values():
+        radar = envs[idx[slots[0]]].radar
+        dets = radar.observe_batch([scenes[s] for s in slots],
+                                   [envs[idx[s]].np_random for s in slots])
+        for s, d in zip(slots, dets, strict=True):
+            out[s] = d
+    return out  # type: ignore[return-value]
+
+
 class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
     """``num_envs`` RadarBrakeEnvs with a batched radar; a gymnasium VectorEnv."""
 
@@ -63,18 +81,7 @@ class BatchedRadarBrakeEnv(gym.vector.VectorEnv):
     # ----------------------------------------------------------------- radar
 
     def _observe(self, idx: Sequence[int], scenes: Sequence[Scene]) -> list[Detections]:
-        """One observe_batch call per radar instance, in a fixed order (determinism)."""
-        groups: dict[int, list[int]] = {}
-        for slot, i in enumerate(idx):
-            groups.setdefault(id(self.envs[i].radar), []).append(slot)
-        out: list[Detections | None] = [None] * len(idx)
-        for slots in groups.values():
-            radar = self.envs[idx[slots[0]]].radar
-            dets = radar.observe_batch([scenes[s] for s in slots],
-                                       [self.envs[idx[s]].np_random for s in slots])
-            for s, d in zip(slots, dets, strict=True):
-                out[s] = d
-        return out  # type: ignore[return-value]
+        return observe_grouped(self.envs, idx, scenes)
 
     def _reset_envs(self, idx: Sequence[int], options: dict[str, Any] | None):
         scenes = [self.envs[i].begin_reset(options) for i in idx]

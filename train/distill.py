@@ -65,6 +65,7 @@ from controller.oracle import (
 )
 from env.vehicle import EgoVehicle, VehicleCapability
 from radar.validation import require_int, require_range
+from train.config_io import check_family_names, load_yaml_dataclass
 
 CONFIG_FILE = Path(__file__).parent / "configs" / "dagger.yaml"
 
@@ -158,26 +159,8 @@ class DistillConfig:
             raise ValueError(f"DistillConfig.frame_lags: {exc}") from None
 
     def _check_names(self) -> None:
-        """The family and fault-preset names: known, and none both trained on and held out."""
-        from env.scenarios import FAMILIES, SAMPLED_FAMILIES
-        from radar.faults import FAULT_PRESETS
-
-        if not self.train_families:
-            raise ValueError("DistillConfig.train_families must name at least one family")
-        for f in self.train_families:
-            if f not in SAMPLED_FAMILIES:
-                raise ValueError(f"DistillConfig.train_families: {f!r} is not one of "
-                                 f"{', '.join(SAMPLED_FAMILIES)} (the sampled families)")
-        for f in self.fault_presets:
-            if f not in FAULT_PRESETS:
-                raise ValueError(f"DistillConfig.fault_presets: unknown preset {f!r}; known: "
-                                 f"{', '.join(FAULT_PRESETS)}")
-        for f in self.held_out_families:
-            if f not in FAMILIES:
-                raise ValueError(f"DistillConfig.held_out_families: unknown family {f!r}")
-        both = sorted(set(self.train_families) & set(self.held_out_families))
-        if both:
-            raise ValueError(f"DistillConfig: {both} are both trained on and held out")
+        check_family_names("DistillConfig", self.train_families, self.held_out_families,
+                           self.fault_presets)
 
     def beta(self, iteration: int) -> float:
         """The probability that the teacher drives in ``iteration`` (0-based)."""
@@ -186,20 +169,8 @@ class DistillConfig:
 
 def load_distill_config(path: str | Path | None = None, **overrides: Any) -> DistillConfig:
     """The YAML config (default ``train/configs/dagger.yaml``) with non-None overrides."""
-    from env.scenario_io import safe_load_yaml
-
-    p = Path(path) if path is not None else CONFIG_FILE
-    if not p.is_file():
-        raise ValueError(f"distillation config {str(p)!r} does not exist")
-    data = safe_load_yaml(p.read_text(), str(p)) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"distillation config {str(p)!r} must hold a mapping")
-    known = {f.name for f in dataclasses.fields(DistillConfig)}
-    unknown = sorted(str(k) for k in set(data) - known)
-    if unknown:
-        raise ValueError(f"unknown key(s) {unknown} in {p}; valid keys: {sorted(known)}")
-    data.update({k: v for k, v in overrides.items() if v is not None})
-    return DistillConfig(**data)
+    return load_yaml_dataclass(DistillConfig, Path(path) if path is not None else CONFIG_FILE,
+                               "distillation config", overrides)
 
 
 # --------------------------------------------------------------------------- the teacher

@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from radar.validation import require_int, require_range
+from train.config_io import check_family_names, load_yaml_dataclass
 
 CONFIG_FILE = Path(__file__).parent / "configs" / "ppo_finetune.yaml"
 #: PPO constructor arguments the config may not set (the fine-tuner does).
@@ -133,26 +134,11 @@ class FinetuneConfig:
         object.__setattr__(self, "hyperparams", dict(self.hyperparams))
 
     def _check_names(self) -> None:
-        """Families, presets and scenarios known; none both trained on and held out."""
-        from env.scenarios import FAMILIES, SAMPLED_FAMILIES, get_scenario
-        from radar.faults import FAULT_PRESETS
+        """Families and presets (``check_family_names``) and scenarios known."""
+        from env.scenarios import get_scenario
 
-        if not self.train_families:
-            raise ValueError("FinetuneConfig.train_families must name at least one family")
-        for f in self.train_families:
-            if f not in SAMPLED_FAMILIES:
-                raise ValueError(f"FinetuneConfig.train_families: {f!r} is not one of "
-                                 f"{', '.join(SAMPLED_FAMILIES)} (the sampled families)")
-        for f in self.held_out_families:
-            if f not in FAMILIES:
-                raise ValueError(f"FinetuneConfig.held_out_families: unknown family {f!r}")
-        for f in self.fault_presets:
-            if f not in FAULT_PRESETS:
-                raise ValueError(f"FinetuneConfig.fault_presets: unknown preset {f!r}; known: "
-                                 f"{', '.join(FAULT_PRESETS)}")
-        both = sorted(set(self.train_families) & set(self.held_out_families))
-        if both:
-            raise ValueError(f"FinetuneConfig: {both} are both trained on and held out")
+        check_family_names("FinetuneConfig", self.train_families, self.held_out_families,
+                           self.fault_presets)
         for s in self.eval_scenarios:
             try:
                 get_scenario(s)
@@ -162,20 +148,8 @@ class FinetuneConfig:
 
 def load_finetune_config(path: str | Path | None = None, **overrides: Any) -> FinetuneConfig:
     """The YAML config (default ``train/configs/ppo_finetune.yaml``) with non-None overrides."""
-    from env.scenario_io import safe_load_yaml
-
-    p = Path(path) if path is not None else CONFIG_FILE
-    if not p.is_file():
-        raise ValueError(f"fine-tuning config {str(p)!r} does not exist")
-    data = safe_load_yaml(p.read_text(), str(p)) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"fine-tuning config {str(p)!r} must hold a mapping")
-    known = {f.name for f in dataclasses.fields(FinetuneConfig)}
-    unknown = sorted(str(k) for k in set(data) - known)
-    if unknown:
-        raise ValueError(f"unknown key(s) {unknown} in {p}; valid keys: {sorted(known)}")
-    data.update({k: v for k, v in overrides.items() if v is not None})
-    return FinetuneConfig(**data)
+    return load_yaml_dataclass(FinetuneConfig, Path(path) if path is not None else CONFIG_FILE,
+                               "fine-tuning config", overrides)
 
 
 # --------------------------------------------------------------------------- the student
@@ -294,18 +268,9 @@ class StudentVecEnv(_vec_env_base()):
                                self.fault_prob)
 
     def _detections(self, idx: Sequence[int], scenes: Sequence[Any]) -> list[Any]:
-        """One ``observe_batch`` per radar instance, in a fixed order (determinism)."""
-        groups: dict[int, list[int]] = {}
-        for slot, i in enumerate(idx):
-            groups.setdefault(id(self.envs[i].radar), []).append(slot)
-        out: list[Any] = [None] * len(idx)
-        for slots in groups.values():
-            radar = self.envs[idx[slots[0]]].radar
-            dets = radar.observe_batch([scenes[s] for s in slots],
-                                       [self.envs[idx[s]].np_random for s in slots])
-            for s, d in zip(slots, dets, strict=True):
-                out[s] = d
-        return out
+        from env.batched_env import observe_grouped
+
+        return observe_grouped(self.envs, idx, scenes)
 
     def _restart(self, idx: Sequence[int]) -> None:
         """Begin a new episode in envs ``idx`` (seeded already) and set their inputs."""

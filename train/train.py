@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from radar.validation import require_choice, require_int, require_positive
+from train.config_io import read_yaml_mapping
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 ALGOS = ("ppo", "sac")
@@ -179,17 +180,6 @@ class TrainConfig:
             raise ValueError(f"TrainConfig must be plain YAML data: {exc}") from None
 
 
-def _read_yaml_mapping(path: Path, what: str) -> dict[str, Any]:
-    from env.scenario_io import safe_load_yaml
-
-    data = safe_load_yaml(path.read_text(), str(path))
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{what} {str(path)!r} must hold a mapping, got {type(data).__name__}")
-    return data
-
-
 def load_config(
     algo: str | None = None, path: str | Path | None = None, **overrides: Any
 ) -> TrainConfig:
@@ -203,7 +193,7 @@ def load_config(
     cfg_path = Path(path) if path is not None else CONFIG_DIR / f"{algo or 'ppo'}.yaml"
     if not cfg_path.is_file():
         raise ValueError(f"training config {str(cfg_path)!r} does not exist")
-    data = _read_yaml_mapping(cfg_path, "training config")
+    data = read_yaml_mapping(cfg_path, "training config")
     known = {f.name for f in dataclasses.fields(TrainConfig)}
     unknown = sorted(str(k) for k in set(data) - known)
     if unknown:
@@ -816,7 +806,7 @@ def _is_finetune(args) -> bool:
             raise UsageError(f"--init-from fine-tunes with ppo, not --algo {args.algo}")
         return True
     if args.config is not None and Path(args.config).is_file():
-        return "init_from" in _read_yaml_mapping(Path(args.config), "training config")
+        return "init_from" in read_yaml_mapping(Path(args.config), "training config")
     return False
 
 
@@ -825,7 +815,7 @@ def run(args) -> int:
 
     file_algo = None
     if args.algo is None and args.config is not None and Path(args.config).is_file():
-        file_algo = _read_yaml_mapping(Path(args.config), "training config").get("algo")
+        file_algo = read_yaml_mapping(Path(args.config), "training config").get("algo")
     if _is_finetune(args):
         from train import finetune
 
