@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from radar.small_svd import thin_svd
 from radar.two_echo import amplitudes, fit_kernel, projected_steer, steer
 
 #: Least share of a single echo's steering-vector power the far groups' projection may
@@ -312,10 +313,27 @@ def _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr, threshold, diffu
     col = np.empty(k, np.complex128)
     best = 0.0
     best_centre = u_strong
+    # Without a projection, a face about ``centre`` is the face about 0 steered there
+    # (diag(a(centre)) times its columns, a unitary map): one decomposition serves all
+    # centres, each with the snapshots steered back by conj(a(centre)).
+    plain = _is_identity(proj)
+    if plain:
+        _face_columns(elem, proj, 0.0, face_du, raw, col, cols)
+        left, sv = thin_svd(cols)
+    yc = np.empty((n_snap, k), np.complex128)
     for i in range(FACE_CENTRES):
         centre = u_strong + face_du * (0.5 * i / (FACE_CENTRES - 1) - 0.25)
-        _face_columns(elem, proj, centre, face_du, raw, col, cols)
-        left, sv, _ = np.linalg.svd(cols, full_matrices=False)
+        if plain:
+            steer(elem, centre, raw)
+            for t in range(n_snap):
+                for r in range(k):
+                    yc[t, r] = raw[r].conjugate() * ys[t, r]
+        else:
+            _face_columns(elem, proj, centre, face_du, raw, col, cols)
+            left, sv = thin_svd(cols)
+            for t in range(n_snap):
+                for r in range(k):
+                    yc[t, r] = ys[t, r]
         energy = 0.0
         for c in range(sv.size):
             energy += sv[c] * sv[c]
@@ -328,13 +346,23 @@ def _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr, threshold, diffu
                 acc = 0j
                 tot = 0.0
                 for r in range(k):
-                    acc += left[r, c].conjugate() * ys[t, r]
-                    tot += ys[t, r].real * ys[t, r].real + ys[t, r].imag * ys[t, r].imag
+                    acc += left[r, c].conjugate() * yc[t, r]
+                    tot += yc[t, r].real * yc[t, r].real + yc[t, r].imag * yc[t, r].imag
                 p = acc.real * acc.real + acc.imag * acc.imag
                 explained += p if c == 0 else min(p, share * tot)
         if explained > best:
             best, best_centre = explained, centre
     return best, best_centre
+
+
+@njit(cache=True)
+def _is_identity(proj) -> bool:
+    """Whether the projection ``proj`` (K, K) is exactly the identity."""
+    for r in range(proj.shape[0]):
+        for m in range(proj.shape[1]):
+            if proj[r, m] != (1.0 if r == m else 0.0):
+                return False
+    return True
 
 
 @njit(cache=True)
