@@ -85,6 +85,7 @@ class DistillConfig:
     teacher_headroom_mps2: float = 0.2
     teacher_probe_fraction: float = 0.0
     teacher_probe_onset_fraction: float = 0.12
+    teacher_early_onset_fraction: float = 0.0
     capability_input: bool = False
     confirmed_tracks_only: bool = False
     radar: str = "fmcw_dbf"
@@ -122,6 +123,8 @@ class DistillConfig:
                       0.0, 1.0)
         require_range("DistillConfig", "teacher_probe_onset_fraction",
                       self.teacher_probe_onset_fraction, 0.01, 1.0)
+        require_range("DistillConfig", "teacher_early_onset_fraction",
+                      self.teacher_early_onset_fraction, 0.0, 1.0)
         for name in ("action_feedback", "capability_input", "confirmed_tracks_only",
                      "episode_seeds"):
             if not isinstance(getattr(self, name), bool):
@@ -206,6 +209,15 @@ class ComfortTeacher:
       above mu g saturates, and reaches the road's limit sooner). The demand
       follows the threat, so a stop ends ``target_gap_m`` behind a stopped
       object, not wherever an early full brake happens to end.
+    - **An earlier onset on what the radar shows** (``early_onset_fraction`` > 0):
+      it also engages once the dry-road twin, braking at that (smaller) share from
+      the next cycle, would come closer than ``target_gap_m`` to an object in the
+      path *now*, each object taken to keep its current speed. That is what a
+      radar picture (range and range rate) tells; the exact rollout above also
+      knows a lead's scripted future braking, which no radar shows before it
+      begins, and a student taught an early onset on it meets "brake" and "not
+      yet" for the same picture. With 0.3 (snow's mu g) the onset is early enough
+      for snow on stopped and slower objects; the 0.5 rule still covers the rest.
     - **Release** as the oracle's latch: nothing in the path closes and
       coasting ``coast_horizon_s`` is safe.
     - **With the car's own estimate of the road** (``act_with_truth(truth,
@@ -230,7 +242,8 @@ class ComfortTeacher:
     def __init__(self, target_gap_m: float = 1.5, onset_fraction: float = 0.6,
                  headroom_mps2: float = 0.2, bisection_steps: int = 6,
                  oracle: OracleConfig | None = None, probe_fraction: float = 0.0,
-                 probe_onset_fraction: float = 0.12) -> None:
+                 probe_onset_fraction: float = 0.12, early_onset_fraction: float = 0.0
+                 ) -> None:
         self.target_gap_m = require_range("ComfortTeacher", "target_gap_m", target_gap_m,
                                           0.0, 20.0)
         self.onset_fraction = require_range("ComfortTeacher", "onset_fraction",
@@ -244,6 +257,8 @@ class ComfortTeacher:
                                             0.0, 1.0)
         self.probe_onset_fraction = require_range("ComfortTeacher", "probe_onset_fraction",
                                                   probe_onset_fraction, 0.01, 1.0)
+        self.early_onset_fraction = require_range("ComfortTeacher", "early_onset_fraction",
+                                                  early_onset_fraction, 0.0, 1.0)
         self.engaged = False
 
     def reset(self) -> None:
@@ -280,6 +295,32 @@ class ComfortTeacher:
         limit = float(twin.params.brake_limit_mps2)
         return rollout_gap(truth, limit, 1, ego=twin, horizon_s=self.oracle.max_rollout_s) < need
 
+    def _visible_onset(self, truth: GroundTruth, share: float) -> bool:
+        """Whether the dry-road twin, braking at ``share`` of the nominal limit from the
+        next cycle, would come closer than the target gap to an object in the path now,
+        every object keeping its current speed (class docstring)."""
+        twin = nominal_twin(truth.ego, share)
+        dry = GroundTruth(twin, truth.traffic, truth.ego_length_m, truth.ego_width_m)
+        if clearly_safe(dry, 1, self.target_gap_m):
+            return False
+        tr, width, front = truth.traffic, truth.ego_width_m, twin.position_m
+        ahead = [(tr.x[i], tr.vx[i]) for i in tr.may_overlap(width)
+                 if tr.overlaps_laterally(i, width) and tr.x[i] > front]
+        if not ahead:
+            return False
+        now = truth.gap_m()
+        need = min(self.target_gap_m, now) if math.isfinite(now) else self.target_gap_m
+        limit = float(twin.params.brake_limit_mps2)
+        dt = float(twin.dt)
+        for k in range(int(math.ceil(self.oracle.max_rollout_s / dt))):
+            twin.step(limit if k >= 1 else 0.0)
+            t = (k + 1) * dt
+            if min(x + max(vx, 0.0) * t for x, vx in ahead) - twin.position_m < need:
+                return True
+            if twin.speed_mps <= 0.0:
+                break
+        return False
+
     def _probe_due(self, truth: GroundTruth) -> bool:
         """Whether stopping the closing on the in-path object ``target_gap_m`` short of it
         takes ``probe_onset_fraction`` of the nominal limit or more."""
@@ -306,8 +347,10 @@ class ComfortTeacher:
                                                                    truth.gap_m()):
             self.engaged = False
         known = None if estimate is None else estimate.limit_mps2
-        if not self.engaged and ego.speed_mps > 0.0 and self._onset(truth, self.onset_fraction,
-                                                                    known):
+        if not self.engaged and ego.speed_mps > 0.0 and (
+                self._onset(truth, self.onset_fraction, known)
+                or (self.early_onset_fraction > 0.0
+                    and self._visible_onset(truth, self.early_onset_fraction))):
             self.engaged = True
         if not self.engaged:
             if (self.probe_fraction > 0.0 and estimate is not None and not estimate.measured
@@ -481,7 +524,8 @@ def make_teacher(config: DistillConfig) -> ComfortTeacher:
     return ComfortTeacher(config.teacher_target_gap_m, config.teacher_onset_fraction,
                           config.teacher_headroom_mps2,
                           probe_fraction=config.teacher_probe_fraction,
-                          probe_onset_fraction=config.teacher_probe_onset_fraction)
+                          probe_onset_fraction=config.teacher_probe_onset_fraction,
+                          early_onset_fraction=config.teacher_early_onset_fraction)
 
 
 def _start_collector(config: DistillConfig, student: Student | None = None) -> None:

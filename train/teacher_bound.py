@@ -18,7 +18,10 @@ Variants (``TEACHER_VARIANTS``):
 - ``staged``: a partial first stage (``probe_fraction`` 0.35 of the nominal limit,
   from the cycle stopping the closing would need 0.2 of it) whose measured
   deceleration shows the road once the stage saturates the tyres (mu < 0.35),
-  then the 0.5 onset judged on that measured limit.
+  then the 0.5 onset judged on that measured limit;
+- ``visible0.3``: the 0.5 onset, and an onset at 0.3 judged against the objects in the
+  path now at their current speed (``ComfortTeacher.early_onset_fraction``: what the
+  radar shows, without a braking lead's scripted future).
 
 ``python -m train.teacher_bound --out DIR [--variants ...] [--seeds N]`` runs them on
 the default suite's snowy runs (mu 0.3) and their dry twins with the oracle and
@@ -51,6 +54,7 @@ TEACHER_VARIANTS: dict[str, dict[str, Any]] = {
     "onset0.3": {"onset_fraction": 0.3},
     "staged": {"onset_fraction": 0.5, "probe_fraction": 0.35, "probe_onset_fraction": 0.2,
                "estimate": True},
+    "visible0.3": {"onset_fraction": 0.5, "early_onset_fraction": 0.3},
 }
 #: The registry name the variants run under in the benchmark (this process only).
 CONTROLLER_NAME = "comfort_teacher"
