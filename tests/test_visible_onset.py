@@ -4,11 +4,15 @@ future, which the exact rollout knows and no radar shows before the lead brakes.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from env import scenarios as sc
-from train.distill import ComfortTeacher, collect_episode, load_distill_config
+from train.distill import ComfortTeacher, DistillConfig, collect_episode, load_distill_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "train" / "configs"
 
 
 def onset_cycle(name: str, **kwargs) -> tuple[int | None, bool]:
@@ -40,5 +44,19 @@ def test_the_early_onset_fraction_is_validated():
         ComfortTeacher(early_onset_fraction=1.5)
     with pytest.raises(ValueError, match="teacher_early_onset_fraction"):
         load_distill_config(teacher_early_onset_fraction=-0.1)
-    assert load_distill_config("train/configs/dagger_visible.yaml").teacher_early_onset_fraction \
-        == 0.3
+
+
+def test_the_candidate_configs_load_with_their_onsets():
+    visible = load_distill_config(CONFIGS / "dagger_visible.yaml")
+    early = load_distill_config(CONFIGS / "dagger_early.yaml")
+    shipped = load_distill_config(CONFIGS / "dagger.yaml")
+    assert (visible.teacher_onset_fraction, visible.teacher_early_onset_fraction) == (0.5, 0.3)
+    assert (early.teacher_onset_fraction, early.teacher_early_onset_fraction) == (0.3, 0.0)
+    assert (shipped.teacher_onset_fraction, shipped.teacher_early_onset_fraction) == (0.5, 0.0)
+    # Everything else as the shipped student's config, but the parallel collection.
+    skip = {"teacher_onset_fraction", "teacher_early_onset_fraction", "episode_seeds",
+            "collect_workers"}
+    for cfg in (visible, early):
+        for name in DistillConfig.__dataclass_fields__:
+            if name not in skip:
+                assert getattr(cfg, name) == getattr(shipped, name), name
