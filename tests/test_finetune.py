@@ -129,3 +129,40 @@ def test_train_cli_refuses_init_from_with_another_algorithm(tmp_path, capsys):
         main(["train", "--algo", "sac", "--init-from", str(MODELS), "--out", str(tmp_path)])
     assert exit_.value.code == 2
     assert "--init-from fine-tunes with ppo" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("brake_hold", [True, False])
+def test_the_fine_tuning_env_applies_the_brake_hold_as_the_controller_does(brake_hold):
+    """FMVSS 127 lead braking 0.3 g from 12 m at 80 km/h, seed 2, where the hold engages
+    in the controller (tests/test_brake_hold.py): driven by the PPO model's deterministic
+    action, the fine-tuning env runs the controller's episode, hold and all (and, both
+    without it, the policy's own)."""
+    student = read_student(MODELS)
+    sc = get_scenario("FMVSS127_braking_80kph_12m_0.3g")
+    venv = StudentVecEnv(1, student, scenarios=[sc], seed=2, brake_hold=brake_hold)
+    model = build_model(_short_config(n_envs=1), student, venv)
+    ctrl = LearnedController.load(MODELS, brake_hold=brake_hold)
+    twin = RadarBrakeEnv(scenario=sc)
+    raw, _ = twin.reset(seed=2)
+    ctrl.reset(sc.capability)
+    x = venv.reset()
+    held = []
+    for _ in range(600):
+        a_ppo, _ = model.predict(x, deterministic=True)
+        a_ctrl = ctrl.act(raw)
+        x, _, done, infos = venv.step(a_ppo)
+        raw, _, terminated, truncated, _ = twin.step(a_ctrl)
+        if not done[0]:  # the same episode, observation by observation
+            np.testing.assert_array_equal(venv._raw[0], raw)
+        held.append(infos[0]["held"])
+        assert bool(done[0]) == (terminated or truncated)
+        if done[0]:
+            break
+    assert done[0]
+    assert any(held) == brake_hold
+
+
+def test_the_brake_hold_setting_is_validated():
+    with pytest.raises(ValueError, match="brake_hold"):
+        dataclasses.replace(load_finetune_config(init_from=str(MODELS)), brake_hold="yes")
+    assert load_finetune_config().brake_hold is True

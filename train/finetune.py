@@ -100,6 +100,8 @@ class FinetuneConfig:
     #: The env's reward times this (its collision term is -100 and more; PPO's critic
     #: and advantages want values of order 1-10).
     reward_scale: float = 0.05
+    #: The envs apply LearnedController's brake hold to the policy's action (StudentVecEnv).
+    brake_hold: bool = True
     eval_scenarios: tuple[str, ...] = ()
     eval_freq: int = 20_000
     hyperparams: dict[str, Any] = field(default_factory=dict)
@@ -120,6 +122,9 @@ class FinetuneConfig:
         require_range("FinetuneConfig", "reward_scale", self.reward_scale, 0.0, 1e3,
                       lo_open=True)
         require_int("FinetuneConfig", "eval_freq", self.eval_freq, 1)
+        if not isinstance(self.brake_hold, bool):
+            raise ValueError(f"FinetuneConfig.brake_hold must be true or false, "
+                             f"got {self.brake_hold!r}")
         for name in ("train_families", "fault_presets", "held_out_families", "eval_scenarios"):
             object.__setattr__(self, name, _names("FinetuneConfig", name, getattr(self, name)))
         self._check_names()
@@ -214,16 +219,22 @@ class StudentVecEnv(_vec_env_base()):
     so each step makes one ``observe_batch`` call per radar instance. Finished envs
     are reset in the same step (SB3's convention: ``terminal_observation``,
     ``TimeLimit.truncated``). Infos are small: ``collision``, ``impact_speed_kph``,
-    ``scenario``, ``threat_expected``, ``stop`` (the stop term, unscaled) and, at an
-    episode's end, ``is_success`` (no contact).
+    ``scenario``, ``threat_expected``, ``stop`` (the stop term, unscaled), ``held``
+    (the brake hold raised the policy's action) and, at an episode's end,
+    ``is_success`` (no contact).
+
+    With ``brake_hold`` (default) each env applies ``controller.learned.BrakeHold`` to
+    the policy's action on the raw observation, as ``LearnedController`` does by
+    default, so the episodes PPO learns from are the ones the benchmark runs; the
+    policy's own action is what PPO's gradient sees.
     """
 
     def __init__(self, n_envs: int, student: StudentFiles, *, families: Sequence[str] = (),
                  fault_presets: Sequence[str] = (), fault_prob: float = 0.0,
                  scenarios: Sequence[Any] | None = None, radar: str = "fmcw_dbf",
-                 reward_scale: float = 1.0, seed: int = 0) -> None:
+                 reward_scale: float = 1.0, seed: int = 0, brake_hold: bool = True) -> None:
         from controller import policy_io
-        from controller.learned import PolicyInput
+        from controller.learned import BrakeHold, PolicyInput
         from env.brake_env import RadarBrakeEnv
         from env.scenarios import get_scenario
 
@@ -246,6 +257,11 @@ class StudentVecEnv(_vec_env_base()):
         self.inputs = [PolicyInput.from_metadata(student.metadata, student.path,
                                                  cycle_time_s=self.envs[0].dt)
                        for _ in range(n)]
+        if not isinstance(brake_hold, bool):
+            raise ValueError(f"StudentVecEnv.brake_hold must be true or false, "
+                             f"got {brake_hold!r}")
+        self.holds = [BrakeHold() if brake_hold else None for _ in range(n)]
+        self._raw: list[np.ndarray | None] = [None] * n
         self._normalise = frozen_normaliser(student.stats)
         space = policy_io.box_from_json(student.record["observation_space"], "observation_space")
         expected = self.inputs[0].space(self.envs[0].observation_space).shape
@@ -281,6 +297,10 @@ class StudentVecEnv(_vec_env_base()):
             scenes.append(self.envs[i].begin_reset({"scenario": sc}))
         for i, sc, d in zip(idx, scs, self._detections(idx, scenes), strict=True):
             obs, _ = self.envs[i].finish_reset(d)
+            self._raw[i] = obs
+            hold = self.holds[i]
+            if hold is not None:
+                hold.reset()
             self.inputs[i].reset(sc.capability)
             self._obs[i] = self._normalise(self.inputs[i].push(obs))
 
@@ -312,21 +332,28 @@ class StudentVecEnv(_vec_env_base()):
             raise RuntimeError("StudentVecEnv: step_async must come before step_wait")
         acts, self._actions = self._actions, None
         n = self.num_envs
-        scenes = []
+        scenes, held = [], []
         for i in range(n):
-            self.inputs[i].commanded(float(np.clip(acts[i, 0], -1.0, 1.0)))
-            scenes.append(self.envs[i].advance_world(acts[i]))
+            a = float(np.clip(acts[i, 0], -1.0, 1.0))
+            hold = self.holds[i]
+            applied = a if hold is None else hold.apply(self._raw[i], a)
+            held.append(applied != a)
+            self.inputs[i].commanded(applied)
+            scenes.append(self.envs[i].advance_world(
+                acts[i] if applied == a else np.array([applied], np.float32)))
         rewards = np.zeros(n, np.float32)
         dones = np.zeros(n, bool)
         infos: list[dict[str, Any]] = []
         for i, d in enumerate(self._detections(range(n), scenes)):
             obs, r, terminated, truncated, info = self.envs[i].finish_step(d)
+            self._raw[i] = obs
             rewards[i] = r * self.reward_scale
             self._obs[i] = self._normalise(self.inputs[i].push(obs))
             small = {"collision": bool(info["collision"]),
                      "impact_speed_kph": float(info["impact_speed_kph"]),
                      "scenario": info["scenario"], "threat_expected": info["threat_expected"],
-                     "stop": float(info["reward_terms"].get("stop", 0.0))}
+                     "stop": float(info["reward_terms"].get("stop", 0.0)),
+                     "held": held[i]}
             if terminated or truncated:
                 dones[i] = True
                 small.update(terminal_observation=self._obs[i].copy(),
@@ -440,13 +467,15 @@ def _outcome_callback():
     from stable_baselines3.common.callbacks import BaseCallback
 
     class OutcomeCallback(BaseCallback):
-        """Logs each finished training episode's collision and stop bonus (TensorBoard)."""
+        """Logs each finished training episode's collision and stop bonus, and the share of
+        steps where the brake hold raised the policy's action (TensorBoard)."""
 
         def _on_step(self) -> bool:
             for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
                 if done:
                     self.logger.record_mean("outcome/collision", float(info["collision"]))
                     self.logger.record_mean("outcome/stop_bonus", float(info["stop"] > 0.0))
+                self.logger.record_mean("outcome/held", float(info.get("held", False)))
             return True
 
     return OutcomeCallback()
@@ -476,13 +505,14 @@ def finetune(config: FinetuneConfig, out_dir: str | Path, *, progress_bar: bool 
     venv = VecMonitor(StudentVecEnv(
         config.n_envs, student, families=config.train_families,
         fault_presets=config.fault_presets, fault_prob=config.fault_prob, radar=config.radar,
-        reward_scale=config.reward_scale, seed=config.seed))
+        reward_scale=config.reward_scale, seed=config.seed, brake_hold=config.brake_hold))
     callbacks = [_outcome_callback()]
     eval_env = None
     if config.eval_scenarios:
         eval_env = VecMonitor(StudentVecEnv(
             len(config.eval_scenarios), student, scenarios=config.eval_scenarios,
-            radar=config.radar, reward_scale=config.reward_scale, seed=10_000 + config.seed))
+            radar=config.radar, reward_scale=config.reward_scale, seed=10_000 + config.seed,
+            brake_hold=config.brake_hold))
         callbacks.append(EvalCallback(
             eval_env, n_eval_episodes=len(config.eval_scenarios),
             eval_freq=max(config.eval_freq // config.n_envs, 1), log_path=str(out / "eval"),

@@ -37,6 +37,7 @@ held_out_families:
 log_std_init: -2.0           # std 0.14 of an action in [-1, 1]: the student's no-brake is -1
 value_warmup_rollouts: 5     # the first 5 updates (10k steps) fit the critic, the actor frozen
 reward_scale: 0.05           # a collision costs -5 and more, a good stop +0.5
+brake_hold: true             # the envs act as LearnedController does: its brake hold on the policy
 # Fixed scenarios, one evaluation episode each per EvalCallback round (none held out).
 eval_scenarios:
   - CCRs_50kph_100pct
