@@ -9,7 +9,10 @@ supplies the process noise (``white_accel_q``).
 
 The measurement model and its Jacobian exist once, here (``measure``,
 ``measurement_jacobian``); the tests and ``benchmarks/tracker_cost.py`` import
-them. A range-only track (no lateral state) carries ``lat = 0``: its lateral
+them. Near the ego a car's face is wider than the radar's field of view:
+the radar then sees only the part of the face inside it, and measures that
+part (``face_view``, ``measure_face_into``, ``jacobian_face_into``). A
+range-only track (no lateral state) carries ``lat = 0``: its lateral
 covariance rows stay zero and it gets no lateral process noise.
 
 ``EkfCache`` is what the predict step leaves for the update: the predicted
@@ -28,6 +31,11 @@ from numba import njit
 
 #: Range below which the measurement model is evaluated at this range instead (m^2).
 MIN_RANGE2_M2 = 1e-6
+#: The least share of a face's extent (its lateral spread of detections) a clipped face
+#: keeps: a face seen through a sliver of the view still returns from its scatterers
+#: (0.5 m apart) and their glint about it, and a track predicted just outside the view
+#: must still gate the detections that show it inside.
+MIN_SEEN_FRACTION = 0.25
 
 
 def white_accel_q(dt: float, sigma_mps2: float) -> np.ndarray:
@@ -68,6 +76,108 @@ def jacobian_into(state: np.ndarray, out: np.ndarray) -> np.ndarray:
     out[1, 0], out[1, 1] = (vx - rr * ux) / r, (vy - rr * uy) / r
     out[1, 2], out[1, 3] = ux, uy
     out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -y / r2, x / r2, 0.0, 0.0
+    return out
+
+
+#: The face model's reach, in units of the range inside which a face is wider than the
+#: view (face half-width / tan of the view's half angle: 5.1 m for a car and +-10 deg).
+#: Inside that range it holds; out to this many times it blends into the point model,
+#: and beyond, where most of an offset face is in view, the point model is kept.
+FACE_MODEL_REACH = 1.25
+
+
+@njit(cache=True)
+def _clipped_face(x: float, y: float, face_half_m: float, tan_fov: float) -> tuple:
+    """``face_view``'s clipping of the face [y -+ face_half_m] by the view [-+ x tan_fov]:
+    (c, dc/dx, dc/dy, visible width, clipped)."""
+    v = x * tan_fov
+    lo, hi = y - face_half_m, y + face_half_m
+    if lo >= -v and hi <= v:
+        return y, 0.0, 1.0, hi - lo, False
+    if lo >= v:  # the face beyond the view's left edge
+        return lo, 0.0, 1.0, 0.0, True
+    if hi <= -v:  # beyond its right edge
+        return hi, 0.0, 1.0, 0.0, True
+    dcdx, dcdy = 0.0, 0.0
+    if lo < -v:
+        lo = -v
+        dcdx -= 0.5 * tan_fov
+    else:
+        dcdy += 0.5
+    if hi > v:
+        hi = v
+        dcdx += 0.5 * tan_fov
+    else:
+        dcdy += 0.5
+    return 0.5 * (lo + hi), dcdx, dcdy, hi - lo, True
+
+
+@njit(cache=True)
+def face_view(x: float, y: float, face_half_m: float, tan_fov: float) -> tuple:
+    """The visible part of a face centred at (x, y): (c, dc/dx, dc/dy, visible width, clipped).
+
+    A face spans [y - face_half_m, y + face_half_m] laterally at depth x; the
+    field of view spans [-x tan_fov, x tan_fov] there. Near the ego, inside
+    x_near = face_half_m / tan_fov (5.1 m for a car and +-10 deg), the face is
+    wider than the view: the radar sees the overlap, and a detection's bearing
+    is that of the overlap's centroid c, not of the face's centre. A car
+    followed 2 m behind fills the view (+-0.35 m) whatever its offset within
+    +-0.55 m, so the bearing says nothing about the offset (dc/dy = 0), and a
+    50 % overlap car 2.5 m ahead shows only its inner 0.44 m (c = 0.22 m for a
+    centre at 0.9 m, dc/dy = 1/2). A face wholly outside the view is represented
+    by its nearest edge (c = y -+ face_half_m, continuous at the view's edge; a
+    detection of it pulls the track back into view). From x_near out to
+    ``FACE_MODEL_REACH`` x_near, c blends linearly into y; beyond, and wherever
+    the view clips nothing, ``clipped`` is False and c = y exactly (the point
+    model, whose extent term covers a face mostly in view).
+    """
+    if x <= 0.0 or face_half_m <= 0.0:
+        return y, 0.0, 1.0, 2.0 * face_half_m, False
+    x_near = face_half_m / tan_fov
+    x_far = FACE_MODEL_REACH * x_near
+    if x >= x_far:
+        return y, 0.0, 1.0, 2.0 * face_half_m, False
+    c, dcdx, dcdy, seen, clipped = _clipped_face(x, y, face_half_m, tan_fov)
+    if not clipped:
+        return y, 0.0, 1.0, 2.0 * face_half_m, False
+    if x <= x_near:
+        return c, dcdx, dcdy, seen, True
+    w = (x_far - x) / (x_far - x_near)
+    dwdx = -1.0 / (x_far - x_near)
+    return (y + w * (c - y), w * dcdx + dwdx * (c - y), 1.0 + w * (dcdy - 1.0),
+            2.0 * face_half_m + w * (seen - 2.0 * face_half_m), True)
+
+
+@njit(cache=True)
+def measure_face_into(state: np.ndarray, c: float, out: np.ndarray) -> np.ndarray:
+    """h = (range, range rate, azimuth) of the visible face's centroid (x, c) moving with
+    the target's velocity (``face_view``), into ``out``."""
+    x, vx, vy = state[0], state[2], state[3]
+    r = math.sqrt(max(x * x + c * c, MIN_RANGE2_M2))
+    out[0] = r
+    out[1] = (x * vx + c * vy) / r
+    out[2] = math.atan2(c, x)
+    return out
+
+
+@njit(cache=True)
+def jacobian_face_into(state: np.ndarray, c: float, dcdx: float, dcdy: float,
+                       out: np.ndarray) -> np.ndarray:
+    """H (3 x 4) of ``measure_face_into`` at ``state``: the point model's derivatives at
+    (x, c), chained through dc/dx and dc/dy."""
+    x, vx, vy = state[0], state[2], state[3]
+    r2 = max(x * x + c * c, MIN_RANGE2_M2)
+    r = math.sqrt(r2)
+    ux, uc = x / r, c / r
+    rr = ux * vx + uc * vy
+    # d/dx and d/dc of the point model at (x, c), then dc = dcdx dx + dcdy dy.
+    r_x, r_c = ux, uc
+    rr_x, rr_c = (vx - rr * ux) / r, (vy - rr * uc) / r
+    az_x, az_c = -c / r2, x / r2
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = r_x + r_c * dcdx, r_c * dcdy, 0.0, 0.0
+    out[1, 0], out[1, 1] = rr_x + rr_c * dcdx, rr_c * dcdy
+    out[1, 2], out[1, 3] = ux, uc
+    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = az_x + az_c * dcdx, az_c * dcdy, 0.0, 0.0
     return out
 
 
@@ -200,6 +310,7 @@ class EkfCache:
 def predict_all(
     n: int, dt: float, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
     q: np.ndarray, dq: np.ndarray, r_model: np.ndarray, extent2: float,
+    face_half_m: float, tan_fov: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> None:
     """Predict tracks 0..n-1 one step (x = F x, P = F P F^T + Q) and linearise them.
@@ -207,7 +318,11 @@ def predict_all(
     ``r_model`` (2, 3) is the measurement variance model (``measurement_variance``:
     floor and growth of range, range rate, azimuth); the azimuth variance
     also grows by ``extent2 / R^2`` (a target's extent seen from its
-    predicted range R). Fills the ``EkfCache`` arrays (h, jac, pht, s, dman).
+    predicted range R). A track with a lateral state whose face (half-width
+    ``face_half_m``) the field of view (``tan_fov``: tangent of its half
+    angle) clips is measured at the visible part's centroid (``face_view``),
+    and its extent term shrinks with the visible width. Fills the
+    ``EkfCache`` arrays (h, jac, pht, s, dman).
     """
     for i in range(n):
         xi, pi = x[i], p[i]
@@ -225,36 +340,46 @@ def predict_all(
         pi[0, 3], pi[3, 0], pi[1, 1], pi[1, 2], pi[2, 1] = p03, p03, p11, p12, p12
         pi[1, 3], pi[3, 1] = p13, p13
         _add_q(pi, q, lat[i], 1.0)
-        measure_into(xi, h[i])
-        hi = jacobian_into(xi, jac[i])
-        # P H^T, using H's zeros: H = [[ux, uy, 0, 0], [a, b, ux, uy], [c, d, 0, 0]].
+        c, dcdx, dcdy, seen, clipped = face_view(xi[0], xi[1], face_half_m, tan_fov)
+        ext2 = extent2
+        if clipped and lat[i] > 0.0:
+            measure_face_into(xi, c, h[i])
+            hi = jacobian_face_into(xi, c, dcdx, dcdy, jac[i])
+            r2 = max(xi[0] * xi[0] + c * c, MIN_RANGE2_M2)
+            ext2 = extent2 * max(seen / (2.0 * face_half_m), MIN_SEEN_FRACTION) ** 2
+        else:
+            measure_into(xi, h[i])
+            hi = jacobian_into(xi, jac[i])
+            r2 = max(xi[0] * xi[0] + xi[1] * xi[1], MIN_RANGE2_M2)
+        # P H^T, using H's zeros: H = [[ux, uy, 0, 0], [a, b, vx_, vy_], [c, d, 0, 0]]
+        # (vx_, vy_ = ux, uy but where the face is clipped, ``jacobian_face_into``).
         ux, uy, ha, hb, hc, hd = hi[0, 0], hi[0, 1], hi[1, 0], hi[1, 1], hi[2, 0], hi[2, 1]
+        wx, wy = hi[1, 2], hi[1, 3]
         k = pht[i]
         for r in range(4):
             k[r, 0] = pi[r, 0] * ux + pi[r, 1] * uy
-            k[r, 1] = pi[r, 0] * ha + pi[r, 1] * hb + pi[r, 2] * ux + pi[r, 3] * uy
+            k[r, 1] = pi[r, 0] * ha + pi[r, 1] * hb + pi[r, 2] * wx + pi[r, 3] * wy
             k[r, 2] = pi[r, 0] * hc + pi[r, 1] * hd
-        r2 = max(xi[0] * xi[0] + xi[1] * xi[1], MIN_RANGE2_M2)
         si = s[i]
         si[0, 0] = ux * k[0, 0] + uy * k[1, 0] + measurement_variance(r_model, r2, 0)
         si[0, 1] = si[1, 0] = ux * k[0, 1] + uy * k[1, 1]
         si[0, 2] = si[2, 0] = ux * k[0, 2] + uy * k[1, 2]
-        si[1, 1] = (ha * k[0, 1] + hb * k[1, 1] + ux * k[2, 1] + uy * k[3, 1]
+        si[1, 1] = (ha * k[0, 1] + hb * k[1, 1] + wx * k[2, 1] + wy * k[3, 1]
                     + measurement_variance(r_model, r2, 1))
-        si[1, 2] = si[2, 1] = ha * k[0, 2] + hb * k[1, 2] + ux * k[2, 2] + uy * k[3, 2]
+        si[1, 2] = si[2, 1] = ha * k[0, 2] + hb * k[1, 2] + wx * k[2, 2] + wy * k[3, 2]
         si[2, 2] = (hc * k[0, 2] + hd * k[1, 2] + measurement_variance(r_model, r2, 2)
-                    + extent2 / r2)
+                    + ext2 / r2)
         # D = H dQ H^T (dQ per axis: dpp, dpv, dvv; the lateral axis times lat).
         dpp, dpv, dvv, lt = dq[0], dq[1], dq[2], lat[i]
-        e0 = dpp * ha + dpv * ux
-        e1 = lt * (dpp * hb + dpv * uy)
+        e0 = dpp * ha + dpv * wx
+        e1 = lt * (dpp * hb + dpv * wy)
         di = dman[i]
         di[0, 0] = dpp * (ux * ux + lt * uy * uy)
         di[0, 1] = di[1, 0] = ux * e0 + uy * e1
         di[0, 2] = di[2, 0] = dpp * (ux * hc + lt * uy * hd)
-        di[1, 1] = (ha * e0 + hb * e1 + ux * (dpv * ha + dvv * ux)
-                    + lt * uy * (dpv * hb + dvv * uy))
-        di[1, 2] = di[2, 1] = dpp * (ha * hc + lt * hb * hd) + dpv * (ux * hc + lt * uy * hd)
+        di[1, 1] = (ha * e0 + hb * e1 + wx * (dpv * ha + dvv * wx)
+                    + lt * wy * (dpv * hb + dvv * wy))
+        di[1, 2] = di[2, 1] = dpp * (ha * hc + lt * hb * hd) + dpv * (wx * hc + lt * wy * hd)
         di[2, 2] = dpp * (hc * hc + lt * hd * hd)
 
 
@@ -278,9 +403,32 @@ def _add_manoeuvre_noise(
 
 
 @njit(cache=True)
+def _lateral_blind(hi: np.ndarray) -> bool:
+    """True when the measurement with Jacobian ``hi`` (3 x 4) does not depend on the
+    lateral state (y, vy) at all."""
+    return (hi[0, 1] == 0.0 and hi[1, 1] == 0.0 and hi[2, 1] == 0.0 and hi[1, 3] == 0.0)
+
+
+@njit(cache=True)
+def _relax_lateral_speed(xi: np.ndarray, pi: np.ndarray, var: float) -> None:
+    """The scalar update of state ``xi`` (4) and covariance ``pi`` (4 x 4) with the
+    pseudo-measurement vy = 0 of variance ``var``."""
+    g = 1.0 / (pi[3, 3] + var)
+    e = -xi[3]
+    col = np.empty(4)
+    for a in range(4):
+        col[a] = pi[a, 3]
+    for a in range(4):
+        xi[a] += col[a] * g * e
+        for b in range(4):
+            pi[a, b] -= col[a] * col[b] * g
+
+
+@njit(cache=True)
 def update_one(
     i: int, z: np.ndarray, use3: bool, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
     nis: np.ndarray, dq: np.ndarray, nis_smoothing: float, nis_threshold: float,
+    blind_speed_var: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
     scratch: tuple,
 ) -> None:
@@ -292,7 +440,13 @@ def update_one(
     (``new_update_scratch()``) holds the temporaries. A 2-dof update (no angle)
     leaves the lateral state alone: through d(range)/dy = y / R a precise range
     innovation (the ego braking) would otherwise move a laterally uncertain
-    track by metres in one cycle.
+    track by metres in one cycle. So does an update whose measurement does not
+    depend on the lateral state at all (H's y and vy columns zero: a face that
+    fills the field of view, ``face_view``), for the same reason: only the
+    cross covariances built earlier would move it. Such a blind update then
+    adds the pseudo-measurement vy = 0 of variance ``blind_speed_var``: the
+    lateral speed nothing observes relaxes to zero instead of carrying the
+    track sideways (``_relax_lateral_speed``).
     """
     e, w, si, sinv, k, k_sinv, dqm, kskt = scratch
     m = 3 if use3 else 2
@@ -318,17 +472,21 @@ def update_one(
     if not use3:
         for a in range(4):
             k[a, 2] = 0.0
+    lateral = use3 and not _lateral_blind(jac[i])
     for r in range(4):
-        if use3 or r in (0, 2):
+        if lateral or r in (0, 2):
             x[i, r] += k[r, 0] * w[0] + k[r, 1] * w[1] + k[r, 2] * w[2]
-    # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1). Without an angle the
-    # lateral states (y, vy) are considered, not estimated (Schmidt-Kalman): their gain
-    # is zero, so their block of P keeps its value and only their cross terms shrink.
+    # P -= K S^-1 K^T with K = P H^T (the gain is P H^T S^-1). Without an angle, or
+    # blind to them, the lateral states (y, vy) are considered, not estimated
+    # (Schmidt-Kalman): their gain is zero, so their block of P keeps its value and only
+    # their cross terms shrink.
     _matmul_bt(_matmul(k, sinv, k_sinv), k, kskt)
     for a in range(4):
         for b in range(4):
-            if use3 or a in (0, 2) or b in (0, 2):
+            if lateral or a in (0, 2) or b in (0, 2):
                 p[i, a, b] -= kskt[a, b]
+    if use3 and not lateral:
+        _relax_lateral_speed(x[i], p[i], blind_speed_var)
 
 
 @njit(cache=True)

@@ -119,6 +119,28 @@ class TrackerConfig:
     young track, whose lateral gate spans +-4 m, took the detections of two
     parked cars 6.3 m apart in turn and sat between them, in the ego's path).
 
+    Near the ego the radar's field of view (``fov_half_angle_deg`` each side
+    of boresight; the default is the FMCW-DBF radar's, ``radar.fmcw.FmcwDbfConfig``)
+    is narrower than a face (``face_width_m``, a car's) inside 5.1 m: a
+    centred car's face fills it, and an offset car shows only its inner part.
+    Its detections are then of the visible part, and a track is measured at
+    that part's centroid (``radar.ekf.face_view``, blending into the point
+    model out to 6.4 m): where the view is filled the bearing says nothing of
+    the lateral offset, and where it clips one side it says half.
+    Measured as the face's centre instead, a lead followed 1.7 m behind,
+    reported at 0.0 deg every cycle, slid round its range circle to -1.3 rad
+    (the azimuth's weight there, through the extent term, was nil, and the
+    range rate's lateral terms moved it); measured by its azimuth alone, a 50 %
+    overlap lead's track was pulled inwards to the visible part. Zero
+    ``face_width_m`` is the point model everywhere. Where the face fills the
+    view (inside 2.6 m for a car up to 0.5 m off centre), no measurement sees
+    the lateral state: it is considered, not estimated (Schmidt-Kalman, as
+    for a detection without angle), and its lateral speed, which nothing can
+    check there, relaxes to zero, each such update adding the pseudo-measurement
+    vy = 0 with sigma ``blind_lateral_speed_sigma_mps`` (road users move along
+    the road): a track that entered the view at a stale 0.13 m/s drifted
+    0.6 m aside in 4 s without it.
+
     ``process_accel_sigma_mps2`` is the quiet white-acceleration level per
     axis; ``maneuver_accel_sigma_mps2`` the level used while a manoeuvre is
     detected, i.e. while the track's exponentially
@@ -161,6 +183,9 @@ class TrackerConfig:
     azimuth_sigma_at_100m_deg: float = 0.0
     extent_sigma_m: float = 0.7
     max_lateral_innovation_m: float = 2.5
+    face_width_m: float = 1.8
+    fov_half_angle_deg: float = 10.0
+    blind_lateral_speed_sigma_mps: float = 0.5
     process_accel_sigma_mps2: float = 0.5
     maneuver_accel_sigma_mps2: float = 6.0
     maneuver_nis_threshold: float = 3.0
@@ -203,6 +228,11 @@ class TrackerConfig:
             _OWNER, "max_lateral_innovation_m", self.max_lateral_innovation_m, 0.0, math.inf,
             lo_open=True,
         )
+        require_range(_OWNER, "face_width_m", self.face_width_m, 0.0, 10.0)
+        require_range(_OWNER, "fov_half_angle_deg", self.fov_half_angle_deg, 0.0, 89.0,
+                      lo_open=True)
+        require_positive(_OWNER, "blind_lateral_speed_sigma_mps",
+                         self.blind_lateral_speed_sigma_mps)
         require_range(
             _OWNER,
             "process_accel_sigma_mps2",
@@ -744,6 +774,7 @@ def _correct(
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, hits: np.ndarray,
     misses: np.ndarray, has_az: np.ndarray, dq: np.ndarray, r_model: np.ndarray, extent2: float,
     lateral_speed_var: float, nis_smoothing: float, nis_threshold: float,
+    blind_speed_var: float,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
     level: np.ndarray, epar: np.ndarray, ev: np.ndarray,
 ) -> None:
@@ -771,7 +802,7 @@ def _correct(
                         lateral_speed_var)
             continue
         update_one(i, zt[i], det_has[a] and has_az[i], x, p, lat, nis, dq, nis_smoothing,
-                   nis_threshold, h, jac, pht, s, dman, scratch)
+                   nis_threshold, blind_speed_var, h, jac, pht, s, dman, scratch)
 
 
 @njit(cache=True)
@@ -981,7 +1012,8 @@ def _kinematics(n: int, x: np.ndarray, min_rate: float) -> np.ndarray:
 @njit(cache=True)
 def _predict_and_gate(
     n: int, dt: float, z: np.ndarray, det_has: np.ndarray, q: np.ndarray, dq: np.ndarray,
-    r_model: np.ndarray, extent2: float, gate2: float, gate3: float, max_lateral_m: float,
+    r_model: np.ndarray, extent2: float, face_half_m: float, tan_fov: float, gate2: float,
+    gate3: float, max_lateral_m: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, misses: np.ndarray, has_az: np.ndarray,
     h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
 ) -> tuple:
@@ -992,7 +1024,8 @@ def _predict_and_gate(
     here; otherwise ``ambiguous`` is True and the caller assigns (``_assign``).
     """
     assigned = np.full(n, -1)
-    predict_all(n, dt, x, p, lat, q, dq, r_model, extent2, h, jac, pht, s, dman)
+    predict_all(n, dt, x, p, lat, q, dq, r_model, extent2, face_half_m, tan_fov, h, jac, pht,
+                s, dman)
     d2, cost, gated = _gate(n, z, det_has, has_az, misses, h, s, dman, gate2, gate3)
     _cap(gated, z, det_has, has_az, x, max_lateral_m)
     ambiguous = not _unambiguous(gated)
@@ -1009,7 +1042,7 @@ def _correct_and_manage(
     n: int, assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
     det_has: np.ndarray, cycle: int, confirm_m: int, confirm_n: int, max_miss: int,
     dq: np.ndarray, r_model: np.ndarray, extent2: float, lateral_speed_var: float,
-    nis_smoothing: float, nis_threshold: float,
+    nis_smoothing: float, nis_threshold: float, blind_speed_var: float,
     x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
     born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
     has_az: np.ndarray,
@@ -1019,8 +1052,8 @@ def _correct_and_manage(
     """Join, correct, manage: (births: the detections outside every gate, the new n)."""
     zt, births, level = _join(assigned, gated, d2, z, det_has, has_az, snr)
     _correct(n, assigned, zt, det_has, x, p, lat, nis, hits, misses, has_az, dq, r_model,
-             extent2, lateral_speed_var, nis_smoothing, nis_threshold, h, jac, pht, s, dman,
-             level, epar, ev)
+             extent2, lateral_speed_var, nis_smoothing, nis_threshold, blind_speed_var, h,
+             jac, pht, s, dman, level, epar, ev)
     n_hyp = (epar.size - elev.N_PAR) // 2
     n = _manage(n, assigned, cycle, confirm_m, confirm_n, max_miss, max_miss_overhead, n_hyp,
                 x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev)
@@ -1066,7 +1099,7 @@ def _merge_and_snapshot(
 # scalars (each argument of a compiled call costs its dispatch).
 _P_DT, _P_EXT2, _P_GATE2, _P_GATE3, _P_MAX_LAT, _P_LAT_VAR = 0, 1, 2, 3, 4, 5
 _P_NIS_SMOOTHING, _P_NIS_THRESHOLD, _P_MERGE_LAT, _P_MERGE_RANGE = 6, 7, 8, 9
-_P_MERGE_RATE, _P_MIN_RATE = 10, 11
+_P_MERGE_RATE, _P_MIN_RATE, _P_FACE_HALF, _P_TAN_FOV, _P_BLIND_VAR = 10, 11, 12, 13, 14
 _I_CONFIRM_M, _I_CONFIRM_N, _I_MAX_MISS, _I_MAX_TRACKS, _I_MAX_MISS_OVERHEAD = 0, 1, 2, 3, 4
 #: ``_update``'s status: done, bad range or rate, bad azimuth, assignment needed, bad SNR.
 _DONE, _BAD_RANGE, _BAD_AZIMUTH, _AMBIGUOUS, _BAD_SNR = 0, 1, 2, 3, 4
@@ -1103,6 +1136,7 @@ def _finish(
             n, assigned, gated, d2, z, det_has, cycle, ipar[_I_CONFIRM_M],
             ipar[_I_CONFIRM_N], ipar[_I_MAX_MISS], dq, r_model, par[_P_EXT2],
             par[_P_LAT_VAR], par[_P_NIS_SMOOTHING], par[_P_NIS_THRESHOLD],
+            par[_P_BLIND_VAR],
             x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, h, jac, pht, s, dman,
             snr, ipar[_I_MAX_MISS_OVERHEAD], epar, ev)
     else:
@@ -1154,8 +1188,9 @@ def _update(
                 det_has)
     if n:
         d2, cost, gated, assigned, ambiguous = _predict_and_gate(
-            n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_GATE2],
-            par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses, has_az, h, jac, pht, s, dman)
+            n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_FACE_HALF],
+            par[_P_TAN_FOV], par[_P_GATE2], par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses,
+            has_az, h, jac, pht, s, dman)
         if ambiguous and not _assign_stars(gated, cost, assigned):
             return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, height, d2, cost, gated,
                     assigned, z, det_has)
@@ -1208,7 +1243,9 @@ class KalmanTracker:
             self.dt, self._ext2, self._gate2, self._gate3, cfg.max_lateral_innovation_m,
             self._lat_var, cfg.maneuver_nis_smoothing, cfg.maneuver_nis_threshold,
             cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
-            cfg.dtheta_dr_min_range_rate_mps], np.float64)
+            cfg.dtheta_dr_min_range_rate_mps, 0.5 * cfg.face_width_m,
+            math.tan(math.radians(cfg.fov_half_angle_deg)),
+            cfg.blind_lateral_speed_sigma_mps**2], np.float64)
         self._ipar = np.array(
             [cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses, cfg.max_tracks,
              cfg.overhead_max_coast_misses], np.int64)

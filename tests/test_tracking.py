@@ -215,8 +215,10 @@ def test_manoeuvre_adaptation_follows_a_braking_lead():
 
 
 def test_dtheta_dr_matches_the_geometry_and_is_guarded_at_zero_range_rate():
+    # A point target, seen from anywhere (it ends 0.5 m ahead, 1 m aside, outside any
+    # +-10 deg view): the point model (no face clipped by the field of view).
     rng = np.random.default_rng(3)
-    tracker = KalmanTracker(DT)
+    tracker = KalmanTracker(DT, TrackerConfig(face_width_m=0.0))
     for k in range(80):
         truth = constant_velocity(40.0, 3.0, -10.0, -0.5, k)
         tracks = tracker.update(detections(truth, rng)[0])
@@ -277,15 +279,19 @@ def face_detections(cars, rng, spread=1.2) -> Detections:
     """A wide car's detections as the fmcw_dbf radar returns them: per cycle one or
     two (70 %) from anywhere across its 1.8 m rear face (lateral offsets from the
     centre line up to ``spread``, glint included: the radar's reach 1.9 m), all at
-    the car's range and range rate (a split group shares its beat). ``cars``:
+    the car's range and range rate (a split group shares its beat), and only those
+    inside its +-10 deg field of view (``CFG.fov_half_angle_deg``). ``cars``:
     (x, y, vx, vy) tuples."""
     r_l, rr_l, az_l = [], [], []
+    tan_fov = math.tan(math.radians(CFG.fov_half_angle_deg))
     for x, y, vx, vy in cars:
         r, rr, _ = polar(x, y, vx, vy)
         two = rng.random() < 0.7
         offsets = [-rng.uniform(0.2, spread), rng.uniform(0.2, spread)] if two else [
             rng.uniform(-spread, spread)]
         for off in offsets:
+            if abs(y + off) > x * tan_fov:
+                continue
             r_l.append(r[0] + SIG_R * rng.standard_normal())
             rr_l.append(rr[0] + SIG_RR * rng.standard_normal())
             az_l.append(math.atan2(y + off, x) + SIG_AZ * rng.standard_normal())
@@ -300,10 +306,12 @@ def test_a_wide_car_is_one_track_on_its_centre_line_with_a_steady_lateral_speed(
     # filter saw the face's spread as lateral motion (+-2-6 m/s), detections from
     # the car's other half fell outside the gate and started extra tracks, and
     # those coasted into the ego's path (fmcw_dbf, FA_adjacent_stopped_80kph).
+    # From 25 m in the field of view shows only the face's inner part (to 15.6 m,
+    # cycle 66, where it leaves the view): the track keeps its centre line there too.
     rng = np.random.default_rng(seed)
     tracker = KalmanTracker(DT)
     ids, y_err, vy_err = set(), [], []
-    for k in range(100):
+    for k in range(66):
         car = constant_velocity(89.0, 3.5, -22.2, 0.0, k)
         tracks = tracker.update(face_detections([car], rng))
         conf = tracks.select(tracks.confirmed)
