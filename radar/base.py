@@ -7,6 +7,7 @@ one, never a second implementation.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -38,7 +39,9 @@ class MeasurementNoise:
     tracks are range-only. ``extent_sigma_m``: lateral spread of a car's
     detections about its centre line (the face resolved, or glint);
     ``max_lateral_innovation_m``: the farthest a detection of one car lies from
-    its centre laterally (the tracker's bound on a lateral innovation).
+    its centre laterally (the tracker's bound on a lateral innovation);
+    ``half_field_of_view_deg``: the view's half angle, which clips the face of a
+    car close ahead (the tracker's near-range face model, ``radar.ekf.face_view``).
     """
 
     range_sigma_m: float = bounded(0.1, 0.0, 50.0, lo_open=True)
@@ -48,6 +51,7 @@ class MeasurementNoise:
     azimuth_sigma_at_100m_deg: float = bounded(0.0, 0.0, 30.0)
     extent_sigma_m: float = bounded(0.7, 0.0, 10.0)
     max_lateral_innovation_m: float = positive(2.5)
+    half_field_of_view_deg: float = bounded(10.0, 0.0, 89.0, lo_open=True, hi_open=True)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -133,9 +137,10 @@ class RadarFrontEnd(ABC):
         """The errors of one detection, for the tracker (``TrackerConfig.for_radar``).
 
         The default is the FMCW-DBF radar's (a good 77 GHz FMCW radar); a radar
-        whose accuracy differs overrides it with its own measured figures.
+        whose accuracy differs overrides it with its own measured figures. The
+        field of view is always this radar's own.
         """
-        return MeasurementNoise()
+        return MeasurementNoise(half_field_of_view_deg=math.degrees(self.half_field_of_view_rad))
 
     def synthesize(self, scene: Scene | Sequence[Scene], rng: np.random.Generator) -> np.ndarray:
         """Raw signal for one scene, or a batch (leading axis) for a sequence of scenes.

@@ -318,7 +318,8 @@ class DualAntennaRadar(RadarFrontEnd):
         return MeasurementNoise(range_sigma_m=0.03, range_sigma_at_100m_m=1.2,
                                 range_rate_sigma_mps=0.05, azimuth_sigma_deg=0.02,
                                 azimuth_sigma_at_100m_deg=0.45, extent_sigma_m=1.5,
-                                max_lateral_innovation_m=2.5)
+                                max_lateral_innovation_m=2.5,
+                                half_field_of_view_deg=self.config.fov_deg)
 
     def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
         """Per-channel coherent SNR (dB) the radar equation predicts for a point target."""

@@ -249,7 +249,7 @@ class MfcwRadar(RadarFrontEnd):
         """
         return MeasurementNoise(range_sigma_m=0.05, range_sigma_at_100m_m=1.7,
                                 range_rate_sigma_mps=0.05, azimuth_sigma_deg=None,
-                                extent_sigma_m=0.0)
+                                extent_sigma_m=0.0, half_field_of_view_deg=self.config.fov_deg)
 
     def expected_snr_db(self, range_m, rcs_dbsm) -> np.ndarray:
         """Per-carrier coherent SNR (dB) the radar equation predicts for a point target."""

@@ -320,6 +320,7 @@ class TrackerConfig:
             "azimuth_sigma_at_100m_deg": noise.azimuth_sigma_at_100m_deg,
             "extent_sigma_m": noise.extent_sigma_m,
             "max_lateral_innovation_m": noise.max_lateral_innovation_m,
+            "fov_half_angle_deg": noise.half_field_of_view_deg,
         }
         if noise.azimuth_sigma_deg is not None:
             fields_["azimuth_sigma_deg"] = noise.azimuth_sigma_deg

@@ -509,7 +509,7 @@ def test_range_only_track_becomes_a_full_track_on_an_azimuth_detection():
 
 def test_per_radar_measurement_noise():
     """Each radar declares its errors; TrackerConfig.for_radar takes them over."""
-    from radar import DualAntennaRadar, FmcwDbfRadar, MfcwRadar
+    from radar import DualAntennaRadar, FmcwDbfConfig, FmcwDbfRadar, MfcwRadar
     from radar.base import MeasurementNoise
 
     fmcw = TrackerConfig.for_radar(FmcwDbfRadar().measurement_noise())
@@ -521,6 +521,10 @@ def test_per_radar_measurement_noise():
     assert mfcw.range_variance(100.0) == pytest.approx(0.05**2 + 1.7**2)
     dual = TrackerConfig.for_radar(DualAntennaRadar().measurement_noise())
     assert dual.extent_sigma_m == 1.5 and dual.max_lateral_innovation_m == 2.5
+    # the near-range face model clips with each radar's own view (+-15 deg here, not 10)
+    assert dual.fov_half_angle_deg == DualAntennaRadar().config.fov_deg == 15.0
+    wide = FmcwDbfRadar(FmcwDbfConfig(fov_half_angle_deg=8.0)).measurement_noise()
+    assert TrackerConfig.for_radar(wide).fov_half_angle_deg == pytest.approx(8.0)
     # the SNR part grows as R^2: four times the sigma at twice the range
     grow = np.sqrt(dual.range_variance(np.array([50.0, 100.0])) - dual.range_sigma_m**2)
     assert grow[1] == pytest.approx(4.0 * grow[0])
@@ -528,6 +532,8 @@ def test_per_radar_measurement_noise():
         TrackerConfig.for_radar({"range_sigma_m": 0.1})
     with pytest.raises(ValueError, match="range_sigma_at_100m_m"):
         MeasurementNoise(range_sigma_at_100m_m=-1.0)
+    with pytest.raises(ValueError, match="half_field_of_view_deg"):
+        MeasurementNoise(half_field_of_view_deg=90.0)
 
 
 def test_gate_threshold_is_the_chi_square_quantile():
