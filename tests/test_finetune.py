@@ -38,18 +38,25 @@ def _short_config(**changes) -> FinetuneConfig:
     return dataclasses.replace(base, **fields)
 
 
+def _twin_episode(scenario: str, seed: int, brake_hold: bool = True):
+    """The student in PPO on a one-env StudentVecEnv, and LearnedController on a twin
+    RadarBrakeEnv, both reset on ``scenario`` and ``seed``:
+    (venv, model, ctrl, twin, x, raw), x and raw their first observations."""
+    student = read_student(MODELS)
+    sc = get_scenario(scenario)
+    venv = StudentVecEnv(1, student, scenarios=[sc], seed=seed, brake_hold=brake_hold)
+    model = build_model(_short_config(n_envs=1), student, venv)
+    ctrl = LearnedController.load(MODELS, brake_hold=brake_hold)
+    twin = RadarBrakeEnv(scenario=sc)
+    raw, _ = twin.reset(seed=seed)
+    ctrl.reset(sc.capability)
+    return venv, model, ctrl, twin, venv.reset(), raw
+
+
 def test_the_student_in_ppo_acts_as_the_learned_controller_on_the_same_episode():
     """Episode by episode, the PPO model's deterministic action on the env's input equals
     LearnedController's on the raw observation of a twin env (same scenario and seed)."""
-    student = read_student(MODELS)
-    sc = get_scenario("CCRs_50kph_100pct")
-    venv = StudentVecEnv(1, student, scenarios=[sc], seed=7)
-    model = build_model(_short_config(n_envs=1), student, venv)
-    ctrl = LearnedController.load(MODELS)
-    twin = RadarBrakeEnv(scenario=sc)
-    raw, _ = twin.reset(seed=7)
-    ctrl.reset(sc.capability)
-    x = venv.reset()
+    venv, model, ctrl, twin, x, raw = _twin_episode("CCRs_50kph_100pct", 7)
     actions = []
     for _ in range(400):
         a_ppo, _ = model.predict(x, deterministic=True)
@@ -137,15 +144,8 @@ def test_the_fine_tuning_env_applies_the_brake_hold_as_the_controller_does(brake
     in the controller (tests/test_brake_hold.py): driven by the PPO model's deterministic
     action, the fine-tuning env runs the controller's episode, hold and all (and, both
     without it, the policy's own)."""
-    student = read_student(MODELS)
-    sc = get_scenario("FMVSS127_braking_80kph_12m_0.3g")
-    venv = StudentVecEnv(1, student, scenarios=[sc], seed=2, brake_hold=brake_hold)
-    model = build_model(_short_config(n_envs=1), student, venv)
-    ctrl = LearnedController.load(MODELS, brake_hold=brake_hold)
-    twin = RadarBrakeEnv(scenario=sc)
-    raw, _ = twin.reset(seed=2)
-    ctrl.reset(sc.capability)
-    x = venv.reset()
+    venv, model, ctrl, twin, x, raw = _twin_episode("FMVSS127_braking_80kph_12m_0.3g", 2,
+                                                    brake_hold)
     held = []
     for _ in range(600):
         a_ppo, _ = model.predict(x, deterministic=True)

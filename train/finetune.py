@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from radar.validation import require_int, require_range
+from radar.validation import require_bool, require_int, require_range
 from train.config_io import check_family_names, load_yaml_dataclass
 
 CONFIG_FILE = Path(__file__).parent / "configs" / "ppo_finetune.yaml"
@@ -122,9 +122,7 @@ class FinetuneConfig:
         require_range("FinetuneConfig", "reward_scale", self.reward_scale, 0.0, 1e3,
                       lo_open=True)
         require_int("FinetuneConfig", "eval_freq", self.eval_freq, 1)
-        if not isinstance(self.brake_hold, bool):
-            raise ValueError(f"FinetuneConfig.brake_hold must be true or false, "
-                             f"got {self.brake_hold!r}")
+        require_bool("FinetuneConfig", "brake_hold", self.brake_hold)
         for name in ("train_families", "fault_presets", "held_out_families", "eval_scenarios"):
             object.__setattr__(self, name, _names("FinetuneConfig", name, getattr(self, name)))
         self._check_names()
@@ -239,6 +237,7 @@ class StudentVecEnv(_vec_env_base()):
         from env.scenarios import get_scenario
 
         n = require_int("StudentVecEnv", "n_envs", n_envs, 1, 4096)
+        require_bool("StudentVecEnv", "brake_hold", brake_hold)
         self._fixed = None if scenarios is None else [
             get_scenario(s) if isinstance(s, str) else s for s in scenarios]
         if self._fixed is not None and len(self._fixed) != n:
@@ -257,9 +256,6 @@ class StudentVecEnv(_vec_env_base()):
         self.inputs = [PolicyInput.from_metadata(student.metadata, student.path,
                                                  cycle_time_s=self.envs[0].dt)
                        for _ in range(n)]
-        if not isinstance(brake_hold, bool):
-            raise ValueError(f"StudentVecEnv.brake_hold must be true or false, "
-                             f"got {brake_hold!r}")
         self.holds = [BrakeHold() if brake_hold else None for _ in range(n)]
         self._raw: list[np.ndarray | None] = [None] * n
         self._normalise = frozen_normaliser(student.stats)
