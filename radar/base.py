@@ -328,7 +328,7 @@ class RadarFrontEnd(ABC):
         its own generator, as in ``observe(scene, generator)`` (one processing
         call for all).
         """
-        scenes = [_check_scene(s, f"scenes[{i}]") for i, s in enumerate(scenes)]
+        scenes = _check_scenes(scenes)
         gens = None
         if not isinstance(rng, np.random.Generator):
             if not isinstance(rng, Sequence):
@@ -339,6 +339,12 @@ class RadarFrontEnd(ABC):
                                  f"got {len(gens)}")
         if not scenes:
             return []
+        return self._observe_checked(scenes, rng, gens)
+
+    def _observe_checked(self, scenes: list[Scene], rng: np.random.Generator,
+                         gens: list[np.random.Generator] | None) -> list[Detections]:
+        """``observe_batch`` of validated scenes (``gens``: one generator per scene, or None
+        for ``rng`` alone)."""
         if gens is None:
             signals, dropped = self._synthesize_with_faults(scenes, rng)
         else:
@@ -351,7 +357,19 @@ class RadarFrontEnd(ABC):
 
     def observe(self, scene: Scene, rng: np.random.Generator) -> Detections:
         """One scene: the batch path with a batch of one."""
-        return self.observe_batch([_check_scene(scene, "scene")], rng)[0]
+        scenes = [_check_scene(scene, "scene")]
+        if isinstance(rng, np.random.Generator):
+            return self._observe_checked(scenes, rng, None)[0]
+        return self.observe_batch(scenes, rng)[0]
+
+
+def _check_scenes(scenes: Sequence[Scene]) -> list[Scene]:
+    """``scenes`` as a list, each checked to be a Scene (named by its index if not)."""
+    out = list(scenes)
+    for i, s in enumerate(out):
+        if not isinstance(s, Scene):
+            _check_scene(s, f"scenes[{i}]")
+    return out
 
 
 def _check_scene(scene: object, name: str) -> Scene:

@@ -35,6 +35,22 @@ class Detections:
             raise ValueError(f"Detections arrays must have equal lengths, got {lengths}")
 
     @classmethod
+    def of_arrays(cls, range_m: np.ndarray, range_rate_mps: np.ndarray,
+                  azimuth_rad: np.ndarray, snr_db: np.ndarray,
+                  extras: dict[str, np.ndarray] | None = None) -> Detections:
+        """Detections from arrays a radar made itself: 1-D float64 of one length each,
+        taken as they are (``__post_init__``'s conversion and check would return the
+        same arrays, at a cost the radar pays every cycle). Anything else goes through
+        the constructor."""
+        out = object.__new__(cls)
+        object.__setattr__(out, "range_m", range_m)
+        object.__setattr__(out, "range_rate_mps", range_rate_mps)
+        object.__setattr__(out, "azimuth_rad", azimuth_rad)
+        object.__setattr__(out, "snr_db", snr_db)
+        object.__setattr__(out, "extras", {} if extras is None else extras)
+        return out
+
+    @classmethod
     def empty(cls) -> Detections:
         z = np.zeros(0)
         return cls(z, z, z, z)

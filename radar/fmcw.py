@@ -98,7 +98,12 @@ from radar.base import RadarFrontEnd
 from radar.constants import BOLTZMANN_T0_W_PER_HZ, C_MPS
 from radar.detections import Detections
 from radar.faults import RadarFaults
-from radar.fmcw_synthesis import elevation_gain, synthesize_frames
+from radar.fmcw_synthesis import (
+    echo_constants,
+    elevation_gain,
+    synthesize_frames,
+    visible_limits,
+)
 from radar.fmcw_tables import EchoTable, GroupFit, GroupTable, PeakTable
 from radar.interference import (
     MITIGATIONS,
@@ -516,6 +521,10 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._window_energy = float(np.sum(self._window**2))
         # fr -> R = c fr / (4 df fm) (FmcwDbfConfig.beat_to_range_m).
         self._range_denom = 4.0 * cfg.sweep_width_hz * cfg.modulation_hz
+        # fd -> rate = -c fd / (2 f0), and the farthest pair reported (a bin beyond the
+        # maximum range): the pairing's constants.
+        self._speed_denom = 2.0 * cfg.f0_hz
+        self._pair_max_range_m = cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz)
         self.processing_gain = (
             np.sum(self._window) ** 2 / np.sum(self._window**2)
             * np.sum(self._taper) ** 2 / np.sum(self._taper**2)
@@ -537,6 +546,9 @@ class FmcwDbfRadar(RadarFrontEnd):
             10.0 ** (db / 10.0) * lam**2 / (4.0 * math.pi) ** 3
             / (BOLTZMANN_T0_W_PER_HZ * cfg.sample_rate_hz)
         )
+        # The synthesis' constants (radar.fmcw_synthesis), once.
+        self._visible_limits = visible_limits(self)
+        self._echo_constants = echo_constants(self)
         # Standard distribution: the tapered beam's power response to one echo
         # against (u_beam - u_echo), normalised to 1, stored on a fine grid.
         span = 2.0 * (abs(self._beam_u).max() + math.sin(math.radians(cfg.fov_half_angle_deg)))
@@ -582,6 +594,12 @@ class FmcwDbfRadar(RadarFrontEnd):
         # free signatures' 2 (K - 1) more complex unknowns, at split_pfa.
         self._tone_model_threshold = self.noise_power * float(
             gammainccinv(2 * (k - 1), cfg.split_pfa))
+        # Per-call constants of the level peaks and the grouping: the sidelobe margin as a
+        # power ratio, the drops of a group's edges and of its split window (dB), and the
+        # bins within which a stronger group's sidelobes count.
+        self._sidelobe_margin = 10.0 ** (cfg.sidelobe_margin_db / 10.0)
+        self._edge_drops_db = np.array([cfg.edge_drop_db, _SPLIT_WINDOW_DROP_DB])
+        self._guard_tol_bins = max(cfg.group_tolerance_bins, 1)
         self._init_faults(faults)  # last: it reads the noise power
 
     # ------------------------------------------------------------------ info
@@ -729,9 +747,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         ``sidelobe_margin_db`` of that one's times the window's envelope at
         ``d`` - 1/2 bin (the true beat may lie half a bin off its peak bin).
         """
-        margin = 10.0 ** (self.config.sidelobe_margin_db / 10.0)
         c, f, i, j, m, v = fmcw_grouping.level_peaks(power, self.threshold, self._range_env,
-                                                     margin)
+                                                     self._sidelobe_margin)
         return PeakTable(flat=c, frame=f, interval=i, beam=j, bin=m, level=v)
 
     def _group(self, power: np.ndarray, pk: PeakTable) -> tuple[np.ndarray, GroupTable]:
@@ -765,9 +782,8 @@ class FmcwDbfRadar(RadarFrontEnd):
         # whose dip is shallower).
         profile, lp_bins, left, right, angle0, sidelobe = fmcw_grouping.group_stats(
             power, gf, gi, gj, gm, jmin, jmax, self.beam_angles_deg, self._beam_u,
-            np.array([cfg.edge_drop_db, _SPLIT_WINDOW_DROP_DB]), cfg.beam_step_deg,
-            self._env_du, self._env_resp, max(cfg.group_tolerance_bins, 1),
-            10.0 ** (cfg.sidelobe_margin_db / 10.0))
+            self._edge_drops_db, cfg.beam_step_deg, self._env_du, self._env_resp,
+            self._guard_tol_bins, self._sidelobe_margin)
         left, wide_left = left
         right, wide_right = right
         gl = level[top]
@@ -939,9 +955,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         # intervals).
         ci, cj, a, b, cost, speed = fmcw_pairing.pair_candidates(
             up, dn, e.frame, nb, beat, ang, e.snr, level_db, e.width_deg, C_MPS,
-            self._range_denom, cfg.min_range_m, cfg.max_range_m + cfg.beat_to_range_m(cfg.bin_hz),
+            self._range_denom, cfg.min_range_m, self._pair_max_range_m,
             by_angle, cfg.pair_angle_tolerance_deg, _PAIR_ANGLE_SIGMAS, _ANGLE_NOISE_DEG**2,
-            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG, 2.0 * cfg.f0_hz)
+            _PAIR_MAX_LEVEL_DB, _PAIR_LEVEL_SCALE_DB, _PAIR_WIDTH_SCALE_DEG, self._speed_denom)
         if by_angle:
             stat, s_frame = self._stationary_consistent(e.frame[a], speed, nb,
                                                         e.snr[a], e.snr[b])
@@ -973,12 +989,16 @@ class FmcwDbfRadar(RadarFrontEnd):
             pick = np.nonzero(ru[ci] == rd[cj])[0]
         pa, pb, rng_m, rate, az, snr_db, beat_up, beat_down, cuts = fmcw_pairing.measure_pairs(
             a[pick], b[pick], e.frame, nb, beat, e.u, e.snr, C_MPS, self._range_denom,
-            2.0 * cfg.f0_hz)
+            self._speed_denom)
         split = e.split[pa] | e.split[pb]
         cuts = cuts.tolist()
-        dets = [Detections(rng_m[s], rate[s], az[s], snr_db[s],
-                           {"beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s],
-                            "split": split[s]})
+        # The kernel's own float64 columns, sliced per frame (no re-validation).
+        if nb == 1:
+            dets = [Detections.of_arrays(rng_m, rate, az, snr_db, {
+                "beat_up_hz": beat_up, "beat_down_hz": beat_down, "split": split})]
+        else:
+            dets = [Detections.of_arrays(rng_m[s], rate[s], az[s], snr_db[s], {
+                "beat_up_hz": beat_up[s], "beat_down_hz": beat_down[s], "split": split[s]})
                 for s in (slice(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True))]
         if not want_pairs:
             return dets, None

@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from radar.constants import C_MPS
-from radar.noise import complex_noise, draw_seed, fill_frames
+from radar.noise import draw_seed, fill_frames, noise_unchecked
 from radar.scene import Scene, batch_scatterers
 
 if TYPE_CHECKING:
@@ -53,10 +53,10 @@ def synthesize_frames(radar: FmcwDbfRadar, scenes: Sequence[Scene],
     b, k, n = len(scenes), cfg.n_channels, cfg.n_samples
     sc = batch_scatterers(scenes, cfg.mount_height_m)
     frame, rng_m, rate, az, rcs, elev, fluct, n_fluct = _visible(
-        *sc, math.radians(cfg.fov_half_angle_deg), float(cfg.max_range_m), b)
+        *sc, *radar._visible_limits, b)
     phase = np.zeros(frame.size)
     if isinstance(rng, np.random.Generator):
-        signal = complex_noise(rng, (b, 2, k, n), radar.noise_power)
+        signal = noise_unchecked(rng, (b, 2, k, n), radar.noise_power)
         phase[fluct] = rng.random(int(np.count_nonzero(fluct)))
     else:
         if len(rng) != b:
@@ -75,14 +75,27 @@ def synthesize_frames(radar: FmcwDbfRadar, scenes: Sequence[Scene],
             phase[fluct] = np.concatenate(draws)
     if frame.size == 0:
         return signal
-    half_elev = math.radians(cfg.elevation_beamwidth_deg) / 2.0
-    fine = FINE_SAMPLES if n % FINE_SAMPLES == 0 else 1
     _add_echoes(signal, frame, rng_m, rate, az, rcs, elev, phase, radar._elem,
-                float(radar._budget), half_elev, 10.0 ** (-cfg.elevation_sidelobe_db / 10.0),
-                float(cfg.range_to_beat_hz(1.0)), float(cfg.speed_to_doppler_hz(1.0)),
-                float(cfg.anti_alias_cutoff_hz), float(cfg.sample_rate_hz),
-                float(cfg.interval_s), float(cfg.f0_hz), float(cfg.sweep_width_hz), fine)
+                *radar._echo_constants)
     return signal
+
+
+def visible_limits(radar: FmcwDbfRadar) -> tuple[float, float]:
+    """``_visible``'s field-of-view half angle (rad) and maximum range (m) of ``radar``."""
+    cfg = radar.config
+    return math.radians(cfg.fov_half_angle_deg), float(cfg.max_range_m)
+
+
+def echo_constants(radar: FmcwDbfRadar) -> tuple:
+    """The scalar arguments of ``_add_echoes`` after the element positions (budget ..
+    fine), computed once per radar (``FmcwDbfRadar.__init__``)."""
+    cfg = radar.config
+    return (float(radar._budget), math.radians(cfg.elevation_beamwidth_deg) / 2.0,
+            10.0 ** (-cfg.elevation_sidelobe_db / 10.0), float(cfg.range_to_beat_hz(1.0)),
+            float(cfg.speed_to_doppler_hz(1.0)), float(cfg.anti_alias_cutoff_hz),
+            float(cfg.sample_rate_hz), float(cfg.interval_s), float(cfg.f0_hz),
+            float(cfg.sweep_width_hz),
+            FINE_SAMPLES if cfg.n_samples % FINE_SAMPLES == 0 else 1)
 
 
 @njit(cache=True)

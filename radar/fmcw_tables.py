@@ -19,8 +19,15 @@ that every stage is a function of whole tables and the compiled kernels
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cache
 
 import numpy as np
+
+
+@cache
+def _column_names(cls: type) -> tuple[str, ...]:
+    """A table class's column names, in field order (``dataclasses.fields`` once)."""
+    return tuple(f.name for f in fields(cls))
 
 
 class _Table:
@@ -28,10 +35,10 @@ class _Table:
 
     def take(self, index: np.ndarray):
         """A table of the rows ``index`` (an integer or boolean array)."""
-        return type(self)(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+        return type(self)(*[getattr(self, name)[index] for name in _column_names(type(self))])
 
     def __len__(self) -> int:
-        return len(getattr(self, fields(self)[0].name))
+        return len(getattr(self, _column_names(type(self))[0]))
 
 
 @dataclass(frozen=True)

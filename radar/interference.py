@@ -405,17 +405,27 @@ def corrupted_samples(signal: np.ndarray, config: MitigationConfig) -> np.ndarra
     for complex64 and complex128 signals (``_burst_flags``, the flags of the
     numpy form exactly), in numpy otherwise.
     """
+    return with_guard(_unguarded_flags(signal, config), config.guard_samples)
+
+
+@lru_cache(maxsize=64)
+def _detector_scalars(dtype: np.dtype, n_channels: int, threshold: float,
+                      method: str) -> tuple:
+    """``_burst_flags``' scalar arguments in the power's precision, once per detector."""
+    real = np.dtype(dtype).type(0).real.dtype.type
+    return (real(threshold), real(summed_threshold(n_channels)),
+            real(np.finfo(np.float32).tiny), real(0.5), method == "interpolate")
+
+
+def _unguarded_flags(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
+    """``corrupted_samples`` before the guard."""
     if signal.dtype in (np.complex64, np.complex128) and signal.shape[-1] > 0:
-        real = signal.real.dtype.type
         k, n = signal.shape[-2:]
         rows = np.ascontiguousarray(signal).reshape(-1, k, n)
-        hit = _burst_flags(rows, real(config.threshold), real(summed_threshold(k)),
-                           real(np.finfo(np.float32).tiny), real(0.5),
-                           config.method == "interpolate")
-        hit = hit.reshape(signal.shape[:-2] + (n,))
-    else:
-        hit = burst_flags_numpy(signal, config)
-    return with_guard(hit, config.guard_samples)
+        hit = _burst_flags(rows, *_detector_scalars(signal.dtype, k, config.threshold,
+                                                     config.method))
+        return hit.reshape(signal.shape[:-2] + (n,))
+    return burst_flags_numpy(signal, config)
 
 
 def burst_flags_numpy(signal: np.ndarray, config: MitigationConfig) -> np.ndarray:
@@ -447,9 +457,11 @@ def mitigate(signal: np.ndarray, config: MitigationConfig) -> tuple[np.ndarray, 
     """
     if config.method == "off":
         return signal, np.zeros(signal.shape[:-2])
-    hit = corrupted_samples(signal, config)
+    # The guard only widens flags, so a row without any is clean with it too.
+    hit = _unguarded_flags(signal, config)
     if not hit.any():
         return signal, np.zeros(signal.shape[:-2])
+    hit = with_guard(hit, config.guard_samples)  # corrupted_samples(signal, config)
     if config.method == "interpolate":
         if config.pulse_bandwidth is None:
             return reconstruct(signal, hit, config), hit.mean(axis=-1)

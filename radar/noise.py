@@ -134,7 +134,14 @@ def complex_noise(
     dims = (int(shape),) if isinstance(shape, int | np.integer) else tuple(int(s) for s in shape)
     if any(d < 0 for d in dims):
         raise ValueError(f"complex_noise.shape must be non-negative, got {shape!r}")
-    out = np.empty(dims, np.complex64)
+    return noise_unchecked(rng, dims, power)
+
+
+def noise_unchecked(rng: np.random.Generator, shape: tuple[int, ...], power: float) -> np.ndarray:
+    """``complex_noise`` without its argument checks (the same draws, bit for bit), for a
+    caller that made ``shape`` (a tuple of ints) and ``power`` itself: a radar's own
+    frame buffer, every cycle."""
+    out = np.empty(shape, np.complex64)
     _fill_normal(draw_seed(rng), out.reshape(-1).view(np.float32), math.sqrt(0.5 * power),
                  _KN, _WN, _FN)
     return out
