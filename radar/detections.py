@@ -53,7 +53,7 @@ class Detections:
     @classmethod
     def empty(cls) -> Detections:
         z = np.zeros(0)
-        return cls(z, z, z, z)
+        return cls.of_arrays(z, z, z, z)
 
     def __len__(self) -> int:
         return int(self.range_m.size)

@@ -916,22 +916,21 @@ class FmcwDbfRadar(RadarFrontEnd):
                 _SPLIT_TONE_MAX_CANCELLATION, _SPLIT_TONE_MAX_SHIFT_BINS,
                 _SPLIT_TONE_MIN_COHERENCE, *self._row_beats(nb, g, g_nu, status)))
         grp, e_nu, e_u, e_snr, e_width, e_split = (
-            np.concatenate(c) for c in zip(*parts, strict=True))
+            parts[0] if len(parts) == 1 else (np.concatenate(c) for c in zip(*parts, strict=True)))
         echoes = EchoTable(group=grp, frame=g.frame[grp], interval=g.interval[grp], nu=e_nu,
                            u=e_u, snr=e_snr, width_deg=e_width, split=e_split)
-        echoes = echoes.take(~self._echo_sidelobes(echoes, g))
+        drop = self._echo_sidelobes(echoes, g)
+        if drop.any():  # most cycles drop none: the table as it is
+            echoes = echoes.take(~drop)
         return echoes, GroupFit(nu=g_nu, u=g_u, snr=g_snr, split=g_split, sub_deg=g_sub)
 
     @staticmethod
     def _row_beats(nb: int, g: GroupTable, g_nu: np.ndarray,
                    status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The refined beats of the groups with an echo, by (frame, interval) row:
-        row r's are beats[start[r]:start[r + 1]] (groups are in row order)."""
-        keep = ((status == fmcw_kernels.GROUP_SINGLE) | (status == fmcw_kernels.GROUP_SUSPECT)
-                ) & np.isfinite(g_nu)
-        rows = (g.frame * 2 + g.interval)[keep]
-        start = np.searchsorted(rows, np.arange(2 * nb + 1)).astype(np.int64)
-        return start, np.ascontiguousarray(g_nu[keep], np.float64)
+        row r's are beats[start[r]:start[r + 1]] (groups are in row order;
+        radar.fmcw_kernels.row_beats)."""
+        return fmcw_kernels.row_beats(g.frame, g.interval, status, g_nu, nb)
 
     # ------------------------------------------------------------- pairing
     def _pair_and_measure(self, e, nb: int, power: np.ndarray, want_pairs: bool = False):
@@ -947,7 +946,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         beat, ang, level_db, up, dn, cu, cd, su, sd = fmcw_pairing.pairing_echoes(
             e.frame, e.interval, e.nu, e.u, e.snr, cfg.sample_rate_hz, nb,
             self._unique_tol_hz, self._unique_tol_deg)
-        fu, fdn = e.frame[up], e.frame[dn]
+        fu = e.frame[up]
         by_angle = cfg.pairing == "angle"
         # The up x down candidates within each frame that pass the gates. The angle
         # tolerance widens for weak echoes (their angle noise), and the two halves of
@@ -984,6 +983,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             ou = np.lexsort((beat[up], fu))
             ru[ou] = np.arange(up.size) - su[fu[ou]]
             rd = np.empty(dn.size, int)
+            fdn = e.frame[dn]
             od = np.lexsort((beat[dn], fdn))
             rd[od] = np.arange(dn.size) - sd[fdn[od]]
             pick = np.nonzero(ru[ci] == rd[cj])[0]

@@ -940,3 +940,26 @@ def two_tone_fit(xs: np.ndarray, time: np.ndarray, nu0: float, grid_bins: np.nda
         s1[c] = (n * zc[0, c] - g * zc[1, c]) / den
         s2[c] = (n * zc[1, c] - g * zc[0, c]) / den
     return n1, n2, best, single, s1, s2
+
+
+@njit(cache=True)
+def row_beats(frame: np.ndarray, interval: np.ndarray, status: np.ndarray, nu: np.ndarray,
+              nb: int):
+    """The refined beats ``nu`` of the groups with an echo (GROUP_SINGLE or GROUP_SUSPECT,
+    finite), by (frame, interval) row of a batch of ``nb`` frames: row r's are
+    beats[start[r]:start[r + 1]] (groups are in row order). Returns (start, beats)."""
+    start = np.zeros(2 * nb + 1, np.int64)
+    n = 0
+    for q in range(frame.size):
+        if (status[q] == GROUP_SINGLE or status[q] == GROUP_SUSPECT) and np.isfinite(nu[q]):
+            start[frame[q] * 2 + interval[q] + 1] += 1
+            n += 1
+    for r in range(2 * nb):
+        start[r + 1] += start[r]
+    beats = np.empty(n)
+    m = 0
+    for q in range(frame.size):
+        if (status[q] == GROUP_SINGLE or status[q] == GROUP_SUSPECT) and np.isfinite(nu[q]):
+            beats[m] = nu[q]
+            m += 1
+    return start, beats
