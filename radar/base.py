@@ -333,7 +333,10 @@ class RadarFrontEnd(ABC):
         if not isinstance(rng, np.random.Generator):
             if not isinstance(rng, Sequence):
                 require_generator(rng)  # raises, naming what a generator is
-            gens = [require_generator(g, f"rng[{i}]") for i, g in enumerate(rng)]
+            gens = list(rng)
+            for i, g in enumerate(gens):
+                if not isinstance(g, np.random.Generator):
+                    require_generator(g, f"rng[{i}]")  # raises, naming the entry
             if len(gens) != len(scenes):
                 raise ValueError(f"observe_batch needs one generator per scene ({len(scenes)}), "
                                  f"got {len(gens)}")

@@ -518,6 +518,9 @@ class FmcwDbfRadar(RadarFrontEnd):
         self._dbf_scaled = (np.conj(steer * self._taper).T
                             / math.sqrt(self.noise_cell_power)).astype(np.complex64)
         self._window32 = self._window.astype(np.float32)
+        # The maps' raised-floor test level and ln 2, in the maps' float32 (_maps).
+        self._floor_levels = (np.float32(FLOOR_RISE_LIMIT * math.log(2.0)),
+                              np.float32(math.log(2.0)))
         self._window_energy = float(np.sum(self._window**2))
         # fr -> R = c fr / (4 df fm) (FmcwDbfConfig.beat_to_range_m).
         self._range_denom = 4.0 * cfg.sweep_width_hz * cfg.modulation_hz
@@ -709,8 +712,7 @@ class FmcwDbfRadar(RadarFrontEnd):
         # One product per frame (the same shape whatever the batch, so a frame's map
         # does not depend on the other frames).
         beams = np.matmul(band.reshape(nb, -1, k), self._dbf_scaled)
-        return fmcw_maps.beam_power(beams, 2, np.float32(FLOOR_RISE_LIMIT * math.log(2.0)),
-                                    np.float32(math.log(2.0)))
+        return fmcw_maps.beam_power(beams, 2, *self._floor_levels)
 
     def _process_batch(self, signals: np.ndarray, return_intermediate: bool):
         cfg = self.config
