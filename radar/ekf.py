@@ -15,15 +15,14 @@ part (``face_view``, ``measure_face_into``, ``jacobian_face_into``). A
 range-only track (no lateral state) carries ``lat = 0``: its lateral
 covariance rows stay zero and it gets no lateral process noise.
 
-``EkfCache`` is what the predict step leaves for the update: the predicted
-measurement, H, P H^T, the innovation covariance S, and D = H dQ H^T (what one
-step of the manoeuvre process noise adds to S).
+The EKF cache is what the predict step leaves for the update, one row per
+track: the predicted measurement h, H, P H^T, the innovation covariance S, and
+D = H dQ H^T (what one step of the manoeuvre process noise adds to S).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
@@ -285,27 +284,6 @@ def _matvec(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
-@dataclass
-class EkfCache:
-    """What ``predict_all`` leaves per track (row i) for gating and the update.
-
-    ``h`` (n, 3) predicted measurement; ``jac`` (n, 3, 4) H; ``pht`` (n, 4, 3)
-    P H^T; ``s`` (n, 3, 3) innovation covariance H P H^T + R; ``dman`` (n, 3, 3)
-    H dQ H^T, the manoeuvre noise's addition to S.
-    """
-
-    h: np.ndarray
-    jac: np.ndarray
-    pht: np.ndarray
-    s: np.ndarray
-    dman: np.ndarray
-
-    @classmethod
-    def with_capacity(cls, n: int) -> EkfCache:
-        return cls(np.zeros((n, 3)), np.zeros((n, 3, 4)), np.zeros((n, 4, 3)),
-                   np.zeros((n, 3, 3)), np.zeros((n, 3, 3)))
-
-
 @njit(cache=True)
 def predict_all(
     n: int, dt: float, x: np.ndarray, p: np.ndarray, lat: np.ndarray,
@@ -322,7 +300,8 @@ def predict_all(
     ``face_half_m``) the field of view (``tan_fov``: tangent of its half
     angle) clips is measured at the visible part's centroid (``face_view``),
     and its extent term shrinks with the visible width. Fills the
-    ``EkfCache`` arrays (h, jac, pht, s, dman).
+    EKF cache: ``h`` (n, 3), ``jac`` (n, 3, 4) H, ``pht`` (n, 4, 3) P H^T, ``s`` (n, 3, 3)
+    H P H^T + R, ``dman`` (n, 3, 3) H dQ H^T.
     """
     for i in range(n):
         xi, pi = x[i], p[i]

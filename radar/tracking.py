@@ -78,7 +78,6 @@ from radar import elevation_evidence as elev
 from radar.base import MeasurementNoise
 from radar.detections import Detections
 from radar.ekf import (
-    EkfCache,
     inverse_sym,
     measurement_variance,
     new_update_scratch,
@@ -460,36 +459,46 @@ def _empty_tracks() -> Tracks:
 _EMPTY_TRACKS = _empty_tracks()
 
 
-@dataclass
-class _TrackTable:
-    """The live tracks' state, rows 0..n-1 of fixed-capacity arrays (numba works on them).
+#: The packed store's int header: live tracks, cycle, next id, then the sizes the views
+#: are cut to (capacity, evidence columns, evidence parameters).
+_H_N, _H_CYCLE, _H_NEXT_ID, _H_CAP, _H_EV, _H_EPAR = range(6)
+_N_HEAD = 6
+_N_PAR, _N_IPAR = 15, 5
 
-    ``x`` (x, y, vx, vy), ``p`` the 4 x 4 covariance, ``lat`` 1 with a lateral
-    state and 0 for a range-only track, ``nis`` the averaged NIS per
-    measurement dimension; ``born`` the cycle of birth, ``hits`` / ``misses``
-    counts, ``confirmed`` and ``has_az`` flags; ``ev`` the overhead evidence
-    (``radar.elevation_evidence``, one row per track).
+
+class _TrackStore:
+    """The tracker's state in three flat buffers (float, int, bool) and its views.
+
+    A compiled call costs a dispatch per argument and a boxing per returned array:
+    the whole state (tracks, EKF cache, parameters) goes in as three arrays, and
+    ``_views`` cuts them into the named arrays, in compiled code and, once, here.
+    Rows 0..n-1 of the track arrays are the live tracks: ``x`` (x, y, vx, vy), ``p``
+    the 4 x 4 covariance, ``lat`` 1 with a lateral state and 0 for a range-only
+    track, ``nis`` the averaged NIS per measurement dimension; ``ids``, ``born`` (the
+    cycle of birth), ``hits`` / ``misses`` counts, ``confirmed`` and ``has_az``
+    flags; ``ev`` the overhead evidence (``radar.elevation_evidence``, one row per
+    track); ``h``, ``jac``, ``pht``, ``s``, ``dman`` the EKF cache (``radar.ekf.predict_all``).
     """
 
-    x: np.ndarray
-    p: np.ndarray
-    lat: np.ndarray
-    nis: np.ndarray
-    ids: np.ndarray
-    born: np.ndarray
-    hits: np.ndarray
-    misses: np.ndarray
-    confirmed: np.ndarray
-    has_az: np.ndarray
-    ev: np.ndarray
-    n: int = 0
+    def __init__(self, par: np.ndarray, ipar: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                 r_model: np.ndarray, epar: np.ndarray, cap: int, n_ev: int) -> None:
+        n_float = (_N_PAR + 3 + 3 + 6 + epar.size
+                   + cap * (4 + 16 + 1 + 1 + n_ev + 3 + 12 + 12 + 9 + 9))
+        self.fbuf = np.zeros(n_float)
+        self.ibuf = np.zeros(_N_HEAD + _N_IPAR + 4 * cap, np.int64)
+        self.bbuf = np.zeros(2 * cap, np.bool_)
+        self.ibuf[_H_CAP], self.ibuf[_H_EV], self.ibuf[_H_EPAR] = cap, n_ev, epar.size
+        (self.par, self.q, self.dq, self.r_model, self.epar, self.x, self.p, self.lat,
+         self.nis, self.ev, self.h, self.jac, self.pht, self.s, self.dman, self.ipar,
+         self.ids, self.born, self.hits, self.misses, self.confirmed,
+         self.has_az) = _views(self.fbuf, self.ibuf, self.bbuf)
+        self.par[:], self.ipar[:], self.q[:], self.dq[:] = par, ipar, q, dq
+        self.r_model[:], self.epar[:] = r_model, epar
 
-    @classmethod
-    def with_capacity(cls, cap: int, n_hypotheses: int) -> _TrackTable:
-        f, i, b = np.zeros(cap), np.zeros(cap, np.int64), np.zeros(cap, bool)
-        return cls(np.zeros((cap, 4)), np.zeros((cap, 4, 4)), f.copy(), f.copy(), i.copy(),
-                   i.copy(), i.copy(), i.copy(), b.copy(), b.copy(),
-                   np.zeros((cap, elev.n_columns(n_hypotheses))))
+    @property
+    def n(self) -> int:
+        """Live tracks (rows 0..n-1)."""
+        return int(self.ibuf[_H_N])
 
 
 # ------------------------------------------------------------------ compiled kernels
@@ -1203,6 +1212,131 @@ def _update(
             det_has)
 
 
+@njit(cache=True)
+def _views(fbuf: np.ndarray, ibuf: np.ndarray, bbuf: np.ndarray) -> tuple:
+    """The named arrays of the packed store (``_TrackStore``), as views of its buffers:
+    (par, q, dq, r_model, epar, x, p, lat, nis, ev, h, jac, pht, s, dman, ipar, ids,
+    born, hits, misses, confirmed, has_az)."""
+    cap, n_ev, n_epar = ibuf[_H_CAP], ibuf[_H_EV], ibuf[_H_EPAR]
+    o = 0
+    par = fbuf[o:o + _N_PAR]
+    o += _N_PAR
+    q = fbuf[o:o + 3]
+    dq = fbuf[o + 3:o + 6]
+    r_model = fbuf[o + 6:o + 12].reshape((2, 3))
+    o += 12
+    epar = fbuf[o:o + n_epar]
+    o += n_epar
+    x = fbuf[o:o + 4 * cap].reshape((cap, 4))
+    o += 4 * cap
+    p = fbuf[o:o + 16 * cap].reshape((cap, 4, 4))
+    o += 16 * cap
+    lat = fbuf[o:o + cap]
+    nis = fbuf[o + cap:o + 2 * cap]
+    o += 2 * cap
+    ev = fbuf[o:o + n_ev * cap].reshape((cap, n_ev))
+    o += n_ev * cap
+    h = fbuf[o:o + 3 * cap].reshape((cap, 3))
+    o += 3 * cap
+    jac = fbuf[o:o + 12 * cap].reshape((cap, 3, 4))
+    o += 12 * cap
+    pht = fbuf[o:o + 12 * cap].reshape((cap, 4, 3))
+    o += 12 * cap
+    s = fbuf[o:o + 9 * cap].reshape((cap, 3, 3))
+    o += 9 * cap
+    dman = fbuf[o:o + 9 * cap].reshape((cap, 3, 3))
+    k = _N_HEAD
+    ipar = ibuf[k:k + _N_IPAR]
+    k += _N_IPAR
+    ids = ibuf[k:k + cap]
+    born = ibuf[k + cap:k + 2 * cap]
+    hits = ibuf[k + 2 * cap:k + 3 * cap]
+    misses = ibuf[k + 3 * cap:k + 4 * cap]
+    return (par, q, dq, r_model, epar, x, p, lat, nis, ev, h, jac, pht, s, dman, ipar, ids,
+            born, hits, misses, bbuf[:cap], bbuf[cap:2 * cap])
+
+
+@njit(cache=True)
+def _snapshot_out(n: int, next_id: int, cycle: int, ibuf: np.ndarray, kin: np.ndarray,
+                  height: np.ndarray) -> np.ndarray:
+    """Store (n, cycle, next id) in the header; the float columns (10, n): kinematics
+    then height and overhead evidence."""
+    ibuf[_H_N], ibuf[_H_CYCLE], ibuf[_H_NEXT_ID] = n, cycle, next_id
+    cols = np.empty((10, n))
+    cols[:8] = kin
+    cols[8:] = height
+    return cols
+
+
+@njit(cache=True)
+def _step(rng: np.ndarray, rate: np.ndarray, az: np.ndarray, snr: np.ndarray,
+          fbuf: np.ndarray, ibuf: np.ndarray, bbuf: np.ndarray) -> tuple:
+    """``_update`` on the packed store: one cycle, the header advanced.
+
+    Returns (status, float columns (10, n), counts, flags, covariance, spill): on
+    ``_AMBIGUOUS`` the tracks are predicted, the header's n and cycle set, and
+    ``spill`` packs what the caller's assignment and ``_finish_step`` need (d2,
+    cost, gated, assigned, z, det_has); on an error nothing is changed.
+    """
+    (par, q, dq, r_model, epar, x, p, lat, nis, ev, h, jac, pht, s, dman, ipar, ids, born,
+     hits, misses, confirmed, has_az) = _views(fbuf, ibuf, bbuf)
+    cycle = ibuf[_H_CYCLE] + 1
+    out = _update(rng, rate, az, snr, ibuf[_H_N], cycle, ibuf[_H_NEXT_ID], par, ipar, q, dq,
+                  r_model, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev,
+                  epar, h, jac, pht, s, dman)
+    status, n, next_id, kin, counts, flags, cov, height = out[:8]
+    spill = np.empty(0)
+    if status == _DONE:
+        return status, _snapshot_out(n, next_id, cycle, ibuf, kin, height), counts, flags, \
+            cov, spill
+    if status == _AMBIGUOUS:
+        ibuf[_H_CYCLE] = cycle
+        d2, cost, gated, assigned, z, det_has = out[8:]
+        m = z.shape[0]
+        spill = np.empty(3 * n * m + n + 4 * m)
+        k = 0
+        for i in range(n):
+            for j in range(m):
+                spill[k], spill[k + n * m], spill[k + 2 * n * m] = d2[i, j], cost[i, j], \
+                    gated[i, j]
+                k += 1
+        k = 3 * n * m
+        for i in range(n):
+            spill[k + i] = assigned[i]
+        k += n
+        for j in range(m):
+            spill[k + 4 * j:k + 4 * j + 3] = z[j]
+            spill[k + 4 * j + 3] = det_has[j]
+    return status, np.empty((10, 0)), counts, flags, cov, spill
+
+
+def _unspill(spill: np.ndarray, n: int, m: int) -> tuple:
+    """``_step``'s spill as (d2, cost, gated, assigned, z, det_has)."""
+    nm = n * m
+    d2 = spill[:nm].reshape(n, m)
+    cost = spill[nm:2 * nm].reshape(n, m)
+    gated = spill[2 * nm:3 * nm].reshape(n, m) != 0.0
+    assigned = spill[3 * nm:3 * nm + n].astype(np.int64)
+    tail = spill[3 * nm + n:].reshape(m, 4)
+    return d2, cost, gated, assigned, np.ascontiguousarray(tail[:, :3]), tail[:, 3] != 0.0
+
+
+@njit(cache=True)
+def _finish_step(assigned: np.ndarray, gated: np.ndarray, d2: np.ndarray, z: np.ndarray,
+                 det_has: np.ndarray, snr: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
+                 bbuf: np.ndarray) -> tuple:
+    """``_finish`` on the packed store after the caller's assignment: (float columns,
+    counts, flags, covariance), the header advanced."""
+    (par, q, dq, r_model, epar, x, p, lat, nis, ev, h, jac, pht, s, dman, ipar, ids, born,
+     hits, misses, confirmed, has_az) = _views(fbuf, ibuf, bbuf)
+    cycle = ibuf[_H_CYCLE]
+    n, next_id, kin, counts, flags, cov, height = _finish(
+        ibuf[_H_N], assigned, gated, d2, z, det_has, snr, cycle, ibuf[_H_NEXT_ID], par, ipar,
+        dq, r_model, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev, epar,
+        h, jac, pht, s, dman)
+    return _snapshot_out(n, next_id, cycle, ibuf, kin, height), counts, flags, cov
+
+
 # ------------------------------------------------------------------ the tracker
 
 
@@ -1240,23 +1374,23 @@ class KalmanTracker:
         self._lat_var = cfg.init_lateral_speed_sigma_mps**2
         self._gate2 = cfg.gate_threshold(2)
         self._gate3 = cfg.gate_threshold(3)
-        self._par = np.array([
+        par = np.array([
             self.dt, self._ext2, self._gate2, self._gate3, cfg.max_lateral_innovation_m,
             self._lat_var, cfg.maneuver_nis_smoothing, cfg.maneuver_nis_threshold,
             cfg.merge_lateral_m, cfg.merge_range_m, cfg.merge_range_rate_mps,
             cfg.dtheta_dr_min_range_rate_mps, 0.5 * cfg.face_width_m,
             math.tan(math.radians(cfg.fov_half_angle_deg)),
             cfg.blind_lateral_speed_sigma_mps**2], np.float64)
-        self._ipar = np.array(
+        ipar = np.array(
             [cfg.confirm_m, cfg.confirm_n, cfg.max_coast_misses, cfg.max_tracks,
              cfg.overhead_max_coast_misses], np.int64)
         heights = cfg.height_grid()
         classes = elev.hypothesis_classes(heights, cfg.road_max_height_m,
                                           cfg.overhead_min_height_m)
-        self._epar = np.concatenate([cfg.evidence_parameters(), heights,
-                                     classes.astype(np.float64)])
-        self._tab = _TrackTable.with_capacity(cfg.max_tracks, heights.size)
-        self._cache = EkfCache.with_capacity(cfg.max_tracks)
+        epar = np.concatenate([cfg.evidence_parameters(), heights, classes.astype(np.float64)])
+        self._store = _TrackStore(par, ipar, self._q, self._dq, self._r, epar, cfg.max_tracks,
+                                  elev.n_columns(heights.size))
+        self._bufs = (self._store.fbuf, self._store.ibuf, self._store.bbuf)
         self._ambiguous_cycles = 0  # updates that needed scipy's assignment
         self.reset()
 
@@ -1264,9 +1398,8 @@ class KalmanTracker:
 
     def reset(self) -> None:
         """Forget every track; ids start again from 1."""
-        self._tab.n = 0
-        self._next_id = 1
-        self._cycle = 0
+        head = self._store.ibuf
+        head[_H_N], head[_H_CYCLE], head[_H_NEXT_ID] = 0, 0, 1
         self._tracks = Tracks.empty()
 
     def load_kernels(self) -> bool:
@@ -1293,7 +1426,7 @@ class KalmanTracker:
         return self._tracks
 
     def __len__(self) -> int:
-        return self._tab.n
+        return self._store.n
 
     def update(self, dets: Detections) -> Tracks:
         """Predict every track one cycle, associate ``dets``, update, manage, return tracks.
@@ -1313,50 +1446,48 @@ class KalmanTracker:
             raise ValueError(
                 f"KalmanTracker.update needs a radar.Detections, got {type(dets).__name__}"
             )
-        tab = self._tab
-        if tab.n == 0 and dets.range_m.shape[0] == 0:  # nothing to track: only the clock
-            self._cycle += 1
+        fbuf, ibuf, bbuf = self._bufs
+        if ibuf[_H_N] == 0 and dets.range_m.shape[0] == 0:  # nothing to track: only the clock
+            ibuf[_H_CYCLE] += 1
             self._tracks = _EMPTY_TRACKS
             return _EMPTY_TRACKS
-        cycle = self._cycle + 1
-        cols, cache = self._columns(), self._cache
-        out = _update(dets.range_m, dets.range_rate_mps, dets.azimuth_rad, dets.snr_db, tab.n,
-                      cycle, self._next_id, self._par, self._ipar, self._q, self._dq, self._r,
-                      *cols, self._epar, cache.h, cache.jac, cache.pht, cache.s, cache.dman)
-        status, n, next_id, kin, counts, flags, cov, height = out[:8]
-        if status == _BAD_RANGE:
-            raise ValueError(
-                "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
-                f"range_m={dets.range_m!r}, range_rate_mps={dets.range_rate_mps!r}"
-            )
-        if status == _BAD_AZIMUTH:
-            raise ValueError(
-                f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
-            )
-        if status == _BAD_SNR:
-            raise ValueError(f"Detections.snr_db must be finite, got {dets.snr_db!r}")
-        self._cycle = cycle
+        snr = dets.snr_db
+        status, cols, counts, flags, cov, spill = _step(
+            dets.range_m, dets.range_rate_mps, dets.azimuth_rad, snr, fbuf, ibuf, bbuf)
         if status == _AMBIGUOUS:
             self._ambiguous_cycles += 1
-            d2, cost, gated, assigned, z, det_has = out[8:]
+            d2, cost, gated, assigned, z, det_has = _unspill(spill, int(ibuf[_H_N]),
+                                                             snr.shape[0])
             _assign(gated, cost, assigned)
-            n, next_id, kin, counts, flags, cov, height = _finish(
-                n, assigned, gated, d2, z, det_has, dets.snr_db, cycle, next_id, self._par,
-                self._ipar, self._dq, self._r, *cols, self._epar, cache.h, cache.jac,
-                cache.pht, cache.s, cache.dman)
-        tab.n, self._next_id = n, next_id
-        self._tracks = Tracks._trusted(
-            counts[0], *kin, counts[1], counts[2], counts[3], flags[0], flags[1], cov,
-            height[0], height[1], flags[2]
-        ) if n else _EMPTY_TRACKS
+            cols, counts, flags, cov = _finish_step(assigned, gated, d2, z, det_has, snr,
+                                                    fbuf, ibuf, bbuf)
+        elif status != _DONE:
+            _raise_bad_detections(status, dets)
+        if cols.shape[1] == 0:
+            self._tracks = _EMPTY_TRACKS
+            return _EMPTY_TRACKS
+        x, y, vx, vy, rng, rate, az, dtheta, height, evidence = cols
+        tid, age, hits, misses = counts
+        confirmed, has_az, overhead = flags
+        self._tracks = Tracks._trusted(tid, x, y, vx, vy, rng, rate, az, dtheta, age, hits,
+                                       misses, confirmed, has_az, cov, height, evidence,
+                                       overhead)
         return self._tracks
 
     # ------------------------------------------------------------ internals
 
-    def _columns(self) -> tuple[np.ndarray, ...]:
-        t = self._tab
-        return (t.x, t.p, t.lat, t.nis, t.ids, t.born, t.hits, t.misses, t.confirmed, t.has_az,
-                t.ev)
+def _raise_bad_detections(status: int, dets: Detections) -> None:
+    """The error ``_step`` found in ``dets`` (status ``_BAD_*``), named."""
+    if status == _BAD_RANGE:
+        raise ValueError(
+            "Detections.range_m must be finite and > 0 and range_rate_mps finite, got "
+            f"range_m={dets.range_m!r}, range_rate_mps={dets.range_rate_mps!r}"
+        )
+    if status == _BAD_AZIMUTH:
+        raise ValueError(
+            f"Detections.azimuth_rad must be NaN or in [-pi, pi], got {dets.azimuth_rad!r}"
+        )
+    raise ValueError(f"Detections.snr_db must be finite, got {dets.snr_db!r}")
 
 
 def _assign(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> None:
