@@ -367,83 +367,121 @@ class DopplerProcessor:
         power = (spec.real**2 + spec.imag**2).sum(axis=1)
         return power / np.float32(self.bin_noise)
 
-    def detect(self, stat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(frame, initial Doppler Hz, statistic) of the local maxima above the threshold."""
-        left = np.roll(stat, 1, axis=-1)
-        right = np.roll(stat, -1, axis=-1)
-        mask = (stat > self.threshold) & (stat > left) & (stat >= right)
-        strongest = stat.max(axis=-1, keepdims=True)
-        mask &= stat >= strongest * 10.0 ** (-SIDELOBE_GUARD_DB / 10.0)
-        frame, k = np.nonzero(mask)
-        p0 = np.log(np.maximum(stat[frame, k], 1e-30))
-        pl = np.log(np.maximum(left[frame, k], 1e-30))
-        pr = np.log(np.maximum(right[frame, k], 1e-30))
+    def _initial_doppler(self, k: np.ndarray, s0: np.ndarray, sl: np.ndarray,
+                         sr: np.ndarray) -> np.ndarray:
+        """Initial Doppler (Hz) of the local maxima at bins ``k``: Gaussian interpolation
+        of the statistic at the bin (``s0``) and its left and right neighbours."""
+        p0 = np.log(np.maximum(s0, 1e-30))
+        pl = np.log(np.maximum(sl, 1e-30))
+        pr = np.log(np.maximum(sr, 1e-30))
         denom = pl - 2.0 * p0 + pr
         delta = np.where(denom < 0, 0.5 * (pl - pr) / np.where(denom < 0, denom, -1.0), 0.0)
         delta = np.clip(delta, -0.5, 0.5)
         kk = (k + delta + self.n_fft / 2) % self.n_fft - self.n_fft / 2
-        f0 = kk / (self.n_fft * self.plan.sample_period_s)
-        return frame, f0, stat[frame, k].astype(float)
-
-    def refine(self, x: np.ndarray, frame: np.ndarray, f0: np.ndarray) -> np.ndarray:
-        """Newton steps to the maximum of the windowed periodogram summed over channels."""
-        if frame.size == 0:
-            return f0
-        xp = x[frame][:, self.detect_channels]
-        max_step = 0.5 / (self.n_fft * self.plan.sample_period_s)
-        return self._newton(xp, f0, self.window, max_step)
-
-    def refine_ml(
-        self, x: np.ndarray, frame: np.ndarray, f: np.ndarray, values: np.ndarray
-    ) -> np.ndarray:
-        """Maximum-likelihood frequencies: Newton steps on each peak's rectangular periodogram
-        after subtracting the frame's other fitted peaks (the windowed estimate costs
-        about 2x the Cramer-Rao bound in speed; this reaches it).
-        """
-        if frame.size == 0:
-            return f
-        det = self.detect_channels
-        tau = self.tau[det]
-        scale = self.scale[det]
-        coeff = values[:, det] * np.exp(2j * np.pi * f[:, None] * scale * tau)  # undo compensation
-        w = 2.0 * np.pi * f[:, None] * scale[None, :]  # (P, n_det) rad/s
-        resid = _other_peaks_removed(x, frame, det, coeff, w, float(self.t[0]),
-                                     self.plan.sample_period_s)
-        max_step = 0.25 / (self.plan.n_samples * self.plan.sample_period_s)
-        return self._newton(resid, f, None, max_step)
-
-    def _newton(self, xp: np.ndarray, f0: np.ndarray, window, max_step: float) -> np.ndarray:
-        """Maximise sum_ch |sum_n w x exp(-j 2 pi f t)|^2 for each peak's signals (P, ch, N)."""
-        w = np.ones(self.plan.n_samples, np.float32) if window is None else window
-        return _newton_peaks(np.ascontiguousarray(xp), w, f0.astype(np.float64),
-                             float(self.t[0]), self.plan.sample_period_s, max_step, NEWTON_STEPS)
-
-    # -- amplitudes ------------------------------------------------------
-    def amplitudes(
-        self, x: np.ndarray, frame: np.ndarray, doppler_hz: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Joint least-squares amplitudes of all peaks of each frame, compensated.
-
-        Returns (values (P, n_ch) complex128 at t = 0, noise variance (P,)).
-        """
-        n_ch = self.plan.n_channels
-        if frame.size == 0:
-            return np.zeros((0, n_ch), complex), np.zeros(0)
-        return _joint_amplitudes(x, frame, doppler_hz.astype(np.float64), self.scale, self.tau,
-                                 self._group_of_channel, self._group_scale,
-                                 float(self.t[0]), self.plan.sample_period_s)
+        return kk / (self.n_fft * self.plan.sample_period_s)
 
     def process(self, x: np.ndarray) -> tuple[DopplerPeaks, np.ndarray]:
-        """All peaks of a batch of frames (B, n_ch, N) and the detection statistic."""
+        """All peaks of a batch of frames (B, n_ch, N) and the detection statistic.
+
+        Detection: the local maxima above the threshold and within
+        ``SIDELOBE_GUARD_DB`` of the frame's strongest (``_local_maxima``), their
+        Doppler interpolated. Then one compiled call (``_refine_peaks``): Newton
+        steps to the maximum of the windowed periodogram summed over the
+        detection channels, the merge of peaks that converged together, the
+        joint amplitudes, the maximum-likelihood Newton steps on each peak with
+        the frame's other peaks subtracted, and the final joint amplitudes.
+        """
         stat = self.spectrum(x)
-        frame, f0, det = self.detect(stat)
-        f = self.refine(x, frame, f0)
-        keep = _dedupe(frame, f, det, self.plan.doppler_bin_hz * 0.5)
-        frame, f, det = frame[keep], f[keep], det[keep]
-        values, _ = self.amplitudes(x, frame, f)
-        f = self.refine_ml(x, frame, f, values)
-        values, var = self.amplitudes(x, frame, f)
+        frame, k, s0, sl, sr = _local_maxima(stat, np.float32(self.threshold), _GUARD32)
+        f0 = self._initial_doppler(k, s0, sl, sr)
+        ts = self.plan.sample_period_s
+        frame, f, values, var, det = _refine_peaks(
+            x, frame, f0, s0.astype(np.float64), self.detect_channels, self.window,
+            float(self.t[0]), ts, 0.5 / (self.n_fft * ts), 0.25 / (self.plan.n_samples * ts),
+            self.scale, self.tau, self._group_of_channel, self._group_scale,
+            self.plan.doppler_bin_hz * 0.5, NEWTON_STEPS)
         return DopplerPeaks(frame, f, values, var, det), stat
+
+
+#: The sidelobe guard as a power ratio, in the statistic's precision.
+_GUARD32 = np.float32(10.0 ** (-SIDELOBE_GUARD_DB / 10.0))
+
+
+@njit(cache=True)
+def _local_maxima(stat: np.ndarray, threshold: np.float32, guard: np.float32) -> tuple:
+    """(frame, bin, statistic there, at the left and at the right neighbour) of each
+    local maximum (circular, ties to the right count) above ``threshold`` and at least
+    ``guard`` times the frame's strongest bin, in frame then bin order."""
+    n_b, n_f = stat.shape
+    count = 0
+    for stage in range(2):
+        if stage == 1:
+            frame = np.empty(count, np.int64)
+            k_out = np.empty(count, np.int64)
+            s0 = np.empty(count, np.float32)
+            sl = np.empty(count, np.float32)
+            sr = np.empty(count, np.float32)
+            count = 0
+        for b in range(n_b):
+            strongest = stat[b, 0]
+            for k in range(1, n_f):
+                strongest = max(strongest, stat[b, k])
+            floor = strongest * guard
+            for k in range(n_f):
+                v, left, right = stat[b, k], stat[b, k - 1], stat[b, (k + 1) % n_f]
+                if v > threshold and v > left and v >= right and v >= floor:
+                    if stage == 1:
+                        frame[count], k_out[count] = b, k
+                        s0[count], sl[count], sr[count] = v, left, right
+                    count += 1
+    return frame, k_out, s0, sl, sr
+
+
+@njit(cache=True)
+def _refine_peaks(
+    x: np.ndarray, frame: np.ndarray, f0: np.ndarray, power: np.ndarray, det: np.ndarray,
+    window: np.ndarray, t0: float, ts: float, step_windowed: float, step_ml: float,
+    scale: np.ndarray, tau: np.ndarray, group_of_channel: np.ndarray,
+    group_scale: np.ndarray, tol_hz: float, steps: int,
+) -> tuple:
+    """From the detected maxima to the peaks (``DopplerProcessor.process``): (frame,
+    Doppler Hz, values (P, n_ch), noise variance (P,), detection statistic (P,)).
+
+    The windowed Newton steps (``_newton_peaks``, at most ``step_windowed`` each);
+    peaks within ``tol_hz`` of a stronger one of their frame dropped (``_dedupe``);
+    joint amplitudes (``_joint_amplitudes``); maximum-likelihood Newton steps on
+    the rectangular periodogram of each peak with its frame's other fitted tones
+    removed (``_other_peaks_removed``; the windowed estimate costs about 2x the
+    Cramer-Rao bound in speed, this reaches it); the final joint amplitudes.
+    """
+    n_p, n_det, n = frame.size, det.size, x.shape[2]
+    f = f0
+    if n_p:
+        xp = np.empty((n_p, n_det, n), np.complex64)
+        for p in range(n_p):
+            for c in range(n_det):
+                xp[p, c, :] = x[frame[p], det[c], :]
+        f = _newton_peaks(xp, window, f0, t0, ts, step_windowed, steps)
+    keep = _dedupe(frame, f, power, tol_hz)
+    frame, f, power = frame[keep], f[keep], power[keep]
+    values, var = _joint_amplitudes(x, frame, f, scale, tau, group_of_channel, group_scale,
+                                    t0, ts)
+    if frame.size == 0:
+        return frame, f, values, var, power
+    n_p = frame.size
+    coeff = np.empty((n_p, n_det), np.complex128)
+    w = np.empty((n_p, n_det))
+    for p in range(n_p):
+        for c in range(n_det):
+            j = det[c]
+            ph = 2.0 * math.pi * f[p] * scale[j] * tau[j]
+            coeff[p, c] = values[p, j] * complex(math.cos(ph), math.sin(ph))  # undo compensation
+            w[p, c] = 2.0 * math.pi * f[p] * scale[j]  # rad/s
+    resid = _other_peaks_removed(x, frame, det, coeff, w, t0, ts)
+    f = _newton_peaks(resid, np.ones(n, np.float32), f, t0, ts, step_ml, steps)
+    values, var = _joint_amplitudes(x, frame, f, scale, tau, group_of_channel, group_scale,
+                                    t0, ts)
+    return frame, f, values, var, power
 
 
 @njit(cache=True)
@@ -616,17 +654,18 @@ def _joint_amplitudes(
     return values, var
 
 
+@njit(cache=True)
 def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) -> np.ndarray:
     """Keep-mask dropping a peak that converged to within ``tol_hz`` of a stronger one."""
-    keep = np.ones(frame.size, dtype=bool)
+    keep = np.ones(frame.size, dtype=np.bool_)
     if frame.size < 2:
         return keep
-    order = np.lexsort((f, frame))
-    fr, ff, pw = frame[order], f[order], power[order]
-    close = (fr[1:] == fr[:-1]) & (np.abs(ff[1:] - ff[:-1]) < tol_hz)
-    for i in np.nonzero(close)[0]:  # rare: only near-coincident maxima
-        weaker = i if pw[i] < pw[i + 1] else i + 1
-        keep[order[weaker]] = False
+    by_f = np.argsort(f, kind="mergesort")
+    order = by_f[np.argsort(frame[by_f], kind="mergesort")]  # by frame, then Doppler
+    for i in range(order.size - 1):  # rare: only near-coincident maxima
+        a, b = order[i], order[i + 1]
+        if frame[a] == frame[b] and abs(f[b] - f[a]) < tol_hz:
+            keep[a if power[a] < power[b] else b] = False
     return keep
 
 
