@@ -497,9 +497,13 @@ def _newton_peaks(xp: np.ndarray, window: np.ndarray, f0: np.ndarray, t0: float,
     """
     n_p, n_ch, n = xp.shape
     f = f0.copy()
-    sums = np.zeros((n_ch, 6))  # re, im of Y0, Y1, Y2 per channel
     xr = np.empty((n_ch, n))
     xi = np.empty((n_ch, n))
+    er = np.empty(n)
+    ei = np.empty(n)
+    a = np.empty(n)
+    for i in range(n):
+        a[i] = 2.0 * math.pi * (t0 + i * ts)
     for p in range(n_p):
         for c in range(n_ch):
             for i in range(n):
@@ -508,25 +512,24 @@ def _newton_peaks(xp: np.ndarray, window: np.ndarray, f0: np.ndarray, t0: float,
         for _ in range(steps):
             w = -2.0 * math.pi * f[p]
             cr, ci = math.cos(w * ts), math.sin(w * ts)
-            sums[:] = 0.0
             for lo in range(0, n, 64):
-                er, ei = math.cos(w * (t0 + lo * ts)), math.sin(w * (t0 + lo * ts))
+                zr, zi = math.cos(w * (t0 + lo * ts)), math.sin(w * (t0 + lo * ts))
                 for i in range(lo, min(lo + 64, n)):
-                    a = 2.0 * math.pi * (t0 + i * ts)
-                    for c in range(n_ch):
-                        ur = xr[c, i] * er - xi[c, i] * ei
-                        ui = xr[c, i] * ei + xi[c, i] * er
-                        sums[c, 0] += ur
-                        sums[c, 1] += ui
-                        sums[c, 2] += ui * a  # u * (-j a)
-                        sums[c, 3] -= ur * a
-                        sums[c, 4] -= ur * a * a
-                        sums[c, 5] -= ui * a * a
-                    er, ei = er * cr - ei * ci, er * ci + ei * cr
+                    er[i], ei[i] = zr, zi
+                    zr, zi = zr * cr - zi * ci, zr * ci + zi * cr
             d1 = 0.0
             d2 = 0.0
             for c in range(n_ch):
-                s0r, s0i, s1r, s1i, s2r, s2i = sums[c]
+                s0r = s0i = s1r = s1i = s2r = s2i = 0.0
+                for i in range(n):
+                    ur = xr[c, i] * er[i] - xi[c, i] * ei[i]
+                    ui = xr[c, i] * ei[i] + xi[c, i] * er[i]
+                    s0r += ur
+                    s0i += ui
+                    s1r += ui * a[i]  # u * (-j a)
+                    s1i -= ur * a[i]
+                    s2r -= ur * a[i] * a[i]
+                    s2i -= ui * a[i] * a[i]
                 d1 += 2.0 * (s0r * s1r + s0i * s1i)
                 d2 += 2.0 * (s1r * s1r + s1i * s1i + s0r * s2r + s0i * s2i)
             if d2 < 0.0:
@@ -543,6 +546,7 @@ def _other_peaks_removed(x: np.ndarray, frame: np.ndarray, det: np.ndarray, coef
     n_det = det.size
     n = x.shape[2]
     out = np.empty((n_p, n_det, n), np.complex64)
+    acc = np.empty(n, np.complex128)
     lo = 0
     while lo < n_p:
         hi = lo
@@ -550,7 +554,6 @@ def _other_peaks_removed(x: np.ndarray, frame: np.ndarray, det: np.ndarray, coef
             hi += 1
         for p in range(lo, hi):
             for c in range(n_det):
-                acc = np.zeros(n, np.complex128)
                 for i in range(n):
                     acc[i] = x[frame[p], det[c], i]
                 for q in range(lo, hi):

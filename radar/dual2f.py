@@ -433,12 +433,12 @@ class DualAntennaRadar(RadarFrontEnd):
         cols = (rng_m[p_idx, k_idx], rate[p_idx], azimuth[p_idx, k_idx], snr[p_idx, k_idx])
         dets = []
         inter = []
+        noise = self.measurement_noise() if cfg.angle_spread_check else None
         for b in range(n_batch):
             sel = det_frame == b
             r_b, v_b, az_b, snr_b = (c[sel] for c in cols)
             ext_b = {k: v[sel] for k, v in extras.items()}
-            if cfg.angle_spread_check:
-                noise = self.measurement_noise()
+            if noise is not None:
                 sigma_r = np.hypot(noise.range_sigma_m,
                                    noise.range_sigma_at_100m_m * (r_b / 100.0) ** 2)
                 resolved, spread = self._spread.update(
