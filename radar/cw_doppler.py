@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.fft
@@ -132,12 +133,12 @@ class ChannelPlan:
         """Duration of the cycle: slots x samples x dwell."""
         return self.n_samples * self.sample_period_s
 
-    @property
+    @cached_property
     def sample_times_s(self) -> np.ndarray:
         n = self.n_samples
         return (np.arange(n) - (n - 1) / 2.0) * self.sample_period_s
 
-    @property
+    @cached_property
     def slot_offsets_s(self) -> np.ndarray:
         j = np.arange(self.n_channels) if self.slot_index is None else self.slot_index
         return (j - (self.period_slots - 1) / 2.0) * self.dwell_s
@@ -333,6 +334,9 @@ class DopplerProcessor:
     ):
         self.plan = plan
         self.detect_channels = np.asarray(detect_channels, dtype=int)
+        # The detection channels are the first rows: a slice, not a gather.
+        self._leading_detect = bool(np.array_equal(self.detect_channels,
+                                                   np.arange(self.detect_channels.size)))
         self.reference_hz = float(np.mean(plan.carrier_hz[self.detect_channels]))
         self.scale = plan.carrier_hz / self.reference_hz  # fd_j = scale_j * fd
         # Channels whose Doppler scales agree to BASIS_SCALE_TOL share one
@@ -362,7 +366,8 @@ class DopplerProcessor:
     # -- detection -------------------------------------------------------
     def spectrum(self, x: np.ndarray) -> np.ndarray:
         """Summed windowed power over the detection channels / noise floor: (B, n_fft)."""
-        xd = x[:, self.detect_channels] * self.window
+        det = self.detect_channels
+        xd = (x[:, :det.size] if self._leading_detect else x[:, det]) * self.window
         spec = scipy.fft.fft(xd, n=self.n_fft, axis=-1)
         power = (spec.real**2 + spec.imag**2).sum(axis=1)
         return power / np.float32(self.bin_noise)

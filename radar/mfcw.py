@@ -277,11 +277,14 @@ class MfcwRadar(RadarFrontEnd):
         scat = ScattererBatch.from_scenes(scenes, math.radians(cfg.fov_deg))
         scat = scat.scintillate(rng, cfg.rcs_fluctuation_db, cfg.scatterer_jitter_m)
         modes = self.slot_n_frequencies(len(scenes))
+        if np.all(modes == modes[0]):  # one carrier count (always in fixed mode)
+            return synthesize_frames(scat, self._processor(int(modes[0])).plan, cfg.link, rng,
+                                     n_rows=cfg.n_frequencies)
         out = np.zeros((len(scenes), cfg.n_frequencies, cfg.n_samples), dtype=np.complex64)
         for m in np.unique(modes):
             idx = np.nonzero(modes == m)[0]
             sub = scat.select(idx)
-            out[idx] = synthesize_frames(sub, self.plan(int(m)), cfg.link, rng,
+            out[idx] = synthesize_frames(sub, self._processor(int(m)).plan, cfg.link, rng,
                                          n_rows=cfg.n_frequencies)
         return out
 
@@ -323,9 +326,15 @@ class MfcwRadar(RadarFrontEnd):
         signals = suppress_interference(signals, self._mitigation)
         per_frame: list[dict[str, Any]] = [dict() for _ in range(n_batch)]
         dets: list[Detections] = [Detections.empty()] * n_batch
-        for m in np.unique(n_active):
-            idx = np.nonzero(n_active == m)[0]
-            self._process_group(signals[idx, :m], int(m), idx, dets, per_frame)
+        keep_info = self.adaptive or return_intermediate
+        groups = np.unique(n_active)
+        for m in groups:
+            if groups.size == 1 and m == signals.shape[1]:  # every frame, every row
+                idx, x = range(n_batch), signals
+            else:
+                idx = np.nonzero(n_active == m)[0]
+                x = signals[idx, :m]
+            self._process_group(x, int(m), idx, dets, per_frame if keep_info else None)
         if self.adaptive:
             self._update_slots(n_batch, n_active, per_frame)
         if return_intermediate:
@@ -366,6 +375,8 @@ class MfcwRadar(RadarFrontEnd):
                 cols["snr_db"][sel],
                 {k: cols[k][sel] for k in ("doppler_hz", "n_in_peak", "low_confidence")},
             )
+            if per_frame is None:
+                continue
             psel = peaks.frame == local
             per_frame[b] = dict(
                 n_frequencies=m,
