@@ -33,6 +33,7 @@ low-confidence.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -74,10 +75,40 @@ def vandermonde(psi: np.ndarray, m: int) -> np.ndarray:
 
 def amplitudes_given_poles(s: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares amplitudes (..., k) and residual (...,) for known ranges."""
-    z = vandermonde(psi, s.shape[-1])
-    amp = (np.linalg.pinv(z) @ s[..., None])[..., 0]
-    res = s - (z @ amp[..., None])[..., 0]
-    return amp, np.sum(np.abs(res) ** 2, axis=-1)
+    lead, m, k = s.shape[:-1], s.shape[-1], psi.shape[-1]
+    amp, res = _amplitudes_kernel(
+        np.ascontiguousarray(s.reshape(-1, m), dtype=np.complex128),
+        np.ascontiguousarray(psi.reshape(-1, k), dtype=np.float64))
+    return amp.reshape(*lead, k), res.reshape(lead)
+
+
+@njit(cache=True)
+def _amplitudes_kernel(s: np.ndarray, psi: np.ndarray) -> tuple:
+    """Per row: amp = pinv(Z) s with Z[i, k] = exp(-j psi_k i) (``vandermonde``), and
+    the residual sum |s - Z amp|^2."""
+    n_p, m = s.shape
+    k = psi.shape[1]
+    amp = np.empty((n_p, k), np.complex128)
+    res = np.empty(n_p)
+    z = np.empty((m, k), np.complex128)
+    for p in range(n_p):
+        for i in range(m):
+            for q in range(k):
+                z[i, q] = cmath.exp(complex(0.0, -psi[p, q] * i))
+        zi = np.linalg.pinv(z)
+        for q in range(k):
+            acc = 0j
+            for i in range(m):
+                acc += zi[q, i] * s[p, i]
+            amp[p, q] = acc
+        r = 0.0
+        for i in range(m):
+            d = s[p, i]
+            for q in range(k):
+                d -= z[i, q] * amp[p, q]
+            r += d.real * d.real + d.imag * d.imag
+        res[p] = r
+    return amp, res
 
 
 def fit_single(s: np.ndarray, steps: int = 3) -> ToneFit:
