@@ -557,20 +557,26 @@ def _other_peaks_removed(x: np.ndarray, frame: np.ndarray, det: np.ndarray, coef
         hi = lo
         while hi < n_p and frame[hi] == frame[lo]:
             hi += 1
+        # Each fitted tone once (a rotation re-anchored every 64 samples), then each
+        # peak's signal less the others' tones, subtracted in peak order.
+        tone = np.empty((hi - lo, n_det, n), np.complex128)
+        for q in range(lo, hi):
+            for c in range(n_det):
+                rot = complex(math.cos(w[q, c] * ts), math.sin(w[q, c] * ts))
+                for blk in range(0, n, 64):
+                    ph = w[q, c] * (t0 + blk * ts)
+                    z = coeff[q, c] * complex(math.cos(ph), math.sin(ph))
+                    for i in range(blk, min(blk + 64, n)):
+                        tone[q - lo, c, i] = z
+                        z *= rot
         for p in range(lo, hi):
             for c in range(n_det):
                 for i in range(n):
                     acc[i] = x[frame[p], det[c], i]
                 for q in range(lo, hi):
-                    if q == p:
-                        continue
-                    rot = complex(math.cos(w[q, c] * ts), math.sin(w[q, c] * ts))
-                    for blk in range(0, n, 64):
-                        ph = w[q, c] * (t0 + blk * ts)
-                        z = coeff[q, c] * complex(math.cos(ph), math.sin(ph))
-                        for i in range(blk, min(blk + 64, n)):
-                            acc[i] -= z
-                            z *= rot
+                    if q != p:
+                        for i in range(n):
+                            acc[i] -= tone[q - lo, c, i]
                 for i in range(n):
                     out[p, c, i] = acc[i]
         lo = hi
@@ -588,21 +594,22 @@ def _tone_projections(xs: np.ndarray, chans: np.ndarray, w: np.ndarray, t0: floa
     n = xs.shape[2]
     n_c = chans.size
     rhs = np.zeros((n_f, n_k, n_c), np.complex128)
-    acc = np.zeros(n_c, np.complex128)
+    zs = np.empty(n, np.complex128)
     for fr in range(n_f):
         for k in range(n_k):
             rot = complex(math.cos(w[fr, k] * ts), -math.sin(w[fr, k] * ts))
-            acc[:] = 0j
             z = 1.0 + 0j
             for i in range(n):
                 if i % 64 == 0:
                     ph = w[fr, k] * (t0 + i * ts)
                     z = complex(math.cos(ph), -math.sin(ph))
-                for c in range(n_c):
-                    acc[c] += z * complex(xs[fr, chans[c], i])
+                zs[i] = z
                 z *= rot
             for c in range(n_c):
-                rhs[fr, k, c] = acc[c]
+                acc = 0j
+                for i in range(n):
+                    acc += zs[i] * complex(xs[fr, chans[c], i])
+                rhs[fr, k, c] = acc
     return rhs
 
 

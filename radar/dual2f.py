@@ -268,6 +268,7 @@ class DualAntennaRadar(RadarFrontEnd):
             tuple(cfg.angle_deviation_llr), cfg.angle_llr_start, cfg.angle_llr_floor,
             cfg.angle_llr_report, cfg.angle_llr_max, 3, cfg.cycle_interval_s,
             cfg.angle_range_gate_m, cfg.angle_rate_gate_mps, max_missed_cycles=2))
+        self._noise = self.measurement_noise()  # the angle-spread test's range sigmas
 
     def _azimuth_sigma(self, snr_db: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
         """Noise sigma (rad) of the FFT detector's azimuth at a per-channel SNR: the group
@@ -433,7 +434,7 @@ class DualAntennaRadar(RadarFrontEnd):
         cols = (rng_m[p_idx, k_idx], rate[p_idx], azimuth[p_idx, k_idx], snr[p_idx, k_idx])
         dets = []
         inter = []
-        noise = self.measurement_noise() if cfg.angle_spread_check else None
+        noise = self._noise if cfg.angle_spread_check else None
         for b in range(n_batch):
             sel = det_frame == b
             r_b, v_b, az_b, snr_b = (c[sel] for c in cols)
