@@ -675,8 +675,15 @@ def _dedupe(frame: np.ndarray, f: np.ndarray, power: np.ndarray, tol_hz: float) 
     keep = np.ones(frame.size, dtype=np.bool_)
     if frame.size < 2:
         return keep
-    by_f = np.argsort(f, kind="mergesort")
-    order = by_f[np.argsort(frame[by_f], kind="mergesort")]  # by frame, then Doppler
+    # By frame, then Doppler, ties in index order (insertion sort: a few peaks a frame).
+    order = np.arange(frame.size)
+    for i in range(1, frame.size):
+        j, v = i, order[i]
+        while j > 0 and (frame[order[j - 1]] > frame[v] or (
+                frame[order[j - 1]] == frame[v] and f[order[j - 1]] > f[v])):
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = v
     for i in range(order.size - 1):  # rare: only near-coincident maxima
         a, b = order[i], order[i + 1]
         if frame[a] == frame[b] and abs(f[b] - f[a]) < tol_hz:

@@ -55,10 +55,14 @@ Compiled. The tracks live in fixed-capacity arrays, and each stage - the
 EKF's predict and linearisation over all tracks (radar/ekf.py), the gates,
 the extent cap, the join of extra detections, the correction, management,
 births and merging - is a numba function over all of them. One compiled call
-(``_update``) runs a whole cycle, the assignment included where the gates'
-conflicts are stars (``_assign_stars``: a car's two detections in one track's
-gate); only where they are not does it stop after gating, for scipy's
-``linear_sum_assignment``, and a second call (``_finish``) completes the cycle.
+(``_step``) runs a whole cycle, the assignment included
+where the gates' conflicts are stars (``_assign_stars``: a car's two
+detections in one track's gate); only where they are not does it stop after
+gating, for scipy's ``linear_sum_assignment``, and a second call
+(``_finish_step``, around ``_finish``) completes the cycle. A compiled call
+costs a dispatch per argument and a boxing per returned array, so the state
+(tracks, EKF cache, parameters) lives in three flat buffers (``_TrackStore``)
+that the call cuts into its named arrays (``_views``).
 filterpy supplies the process-noise model and is the reference the tests
 check the filter against.
 """
@@ -1111,7 +1115,7 @@ _P_DT, _P_EXT2, _P_GATE2, _P_GATE3, _P_MAX_LAT, _P_LAT_VAR = 0, 1, 2, 3, 4, 5
 _P_NIS_SMOOTHING, _P_NIS_THRESHOLD, _P_MERGE_LAT, _P_MERGE_RANGE = 6, 7, 8, 9
 _P_MERGE_RATE, _P_MIN_RATE, _P_FACE_HALF, _P_TAN_FOV, _P_BLIND_VAR = 10, 11, 12, 13, 14
 _I_CONFIRM_M, _I_CONFIRM_N, _I_MAX_MISS, _I_MAX_TRACKS, _I_MAX_MISS_OVERHEAD = 0, 1, 2, 3, 4
-#: ``_update``'s status: done, bad range or rate, bad azimuth, assignment needed, bad SNR.
+#: ``_step``'s status: done, bad range or rate, bad azimuth, assignment needed, bad SNR.
 _DONE, _BAD_RANGE, _BAD_AZIMUTH, _AMBIGUOUS, _BAD_SNR = 0, 1, 2, 3, 4
 
 
@@ -1162,54 +1166,6 @@ def _finish(
         cycle, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev,
         (epar.size - elev.N_PAR) // 2)
     return n, next_id, kin, counts, flags, cov, height
-
-
-@njit(cache=True)
-def _update(
-    rng: np.ndarray, rate: np.ndarray, az: np.ndarray, snr: np.ndarray, n: int, cycle: int,
-    next_id: int, par: np.ndarray, ipar: np.ndarray, q: np.ndarray, dq: np.ndarray,
-    r_model: np.ndarray,
-    x: np.ndarray, p: np.ndarray, lat: np.ndarray, nis: np.ndarray, ids: np.ndarray,
-    born: np.ndarray, hits: np.ndarray, misses: np.ndarray, confirmed: np.ndarray,
-    has_az: np.ndarray, ev: np.ndarray, epar: np.ndarray,
-    h: np.ndarray, jac: np.ndarray, pht: np.ndarray, s: np.ndarray, dman: np.ndarray,
-) -> tuple:
-    """One tracker cycle in one compiled call: check the detections, predict and gate
-    every track and, unless the gates are ambiguous, the rest (``_finish``).
-
-    Returns (status, n, next_id, kinematics, counts, flags, covariance, height, d2,
-    cost, gated, assigned, z, det_has): status ``_DONE`` with the snapshot;
-    ``_BAD_RANGE`` / ``_BAD_AZIMUTH`` with nothing changed; ``_AMBIGUOUS`` with
-    the tracks predicted and the gates, for the caller to assign and ``_finish``.
-    """
-    z, det_has, err = _check_measurements(rng, rate, az, snr)
-    m = z.shape[0]
-    d2 = np.empty((n, m))
-    cost = d2
-    gated = np.zeros((n, m), np.bool_)
-    assigned = np.full(n, -1)
-    kin = np.empty((8, 0))
-    counts = np.empty((4, 0), np.int64)
-    flags = np.empty((3, 0), np.bool_)
-    cov = np.empty((0, 4, 4))
-    height = np.empty((2, 0))
-    if err:
-        return (err, n, next_id, kin, counts, flags, cov, height, d2, cost, gated, assigned, z,
-                det_has)
-    if n:
-        d2, cost, gated, assigned, ambiguous = _predict_and_gate(
-            n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_FACE_HALF],
-            par[_P_TAN_FOV], par[_P_GATE2], par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses,
-            has_az, h, jac, pht, s, dman)
-        if ambiguous and not _assign_stars(gated, cost, assigned):
-            return (_AMBIGUOUS, n, next_id, kin, counts, flags, cov, height, d2, cost, gated,
-                    assigned, z, det_has)
-    n, next_id, kin, counts, flags, cov, height = _finish(
-        n, assigned, gated, d2, z, det_has, snr, cycle, next_id, par, ipar, dq, r_model,
-        x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev, epar,
-        h, jac, pht, s, dman)
-    return (_DONE, n, next_id, kin, counts, flags, cov, height, d2, cost, gated, assigned, z,
-            det_has)
 
 
 @njit(cache=True)
@@ -1271,43 +1227,58 @@ def _snapshot_out(n: int, next_id: int, cycle: int, ibuf: np.ndarray, kin: np.nd
 @njit(cache=True)
 def _step(rng: np.ndarray, rate: np.ndarray, az: np.ndarray, snr: np.ndarray,
           fbuf: np.ndarray, ibuf: np.ndarray, bbuf: np.ndarray) -> tuple:
-    """``_update`` on the packed store: one cycle, the header advanced.
+    """One tracker cycle in one compiled call on the packed store (``_TrackStore``):
+    check the detections, predict and gate every track and, unless the gates are
+    ambiguous, the rest (``_finish``); the header advanced.
 
-    Returns (status, float columns (10, n), counts, flags, covariance, spill): on
-    ``_AMBIGUOUS`` the tracks are predicted, the header's n and cycle set, and
-    ``spill`` packs what the caller's assignment and ``_finish_step`` need (d2,
-    cost, gated, assigned, z, det_has); on an error nothing is changed.
+    Returns (status, float columns (10, n), counts, flags, covariance, spill):
+    status ``_DONE`` with the snapshot (``_snapshot_out``); ``_BAD_RANGE`` /
+    ``_BAD_AZIMUTH`` / ``_BAD_SNR`` with nothing changed; ``_AMBIGUOUS`` with the
+    tracks predicted, the header's cycle set, and ``spill`` packing what the
+    caller's assignment and ``_finish_step`` need (d2, cost, gated, assigned, z,
+    det_has; ``_unspill``).
     """
     (par, q, dq, r_model, epar, x, p, lat, nis, ev, h, jac, pht, s, dman, ipar, ids, born,
      hits, misses, confirmed, has_az) = _views(fbuf, ibuf, bbuf)
-    cycle = ibuf[_H_CYCLE] + 1
-    out = _update(rng, rate, az, snr, ibuf[_H_N], cycle, ibuf[_H_NEXT_ID], par, ipar, q, dq,
-                  r_model, x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev,
-                  epar, h, jac, pht, s, dman)
-    status, n, next_id, kin, counts, flags, cov, height = out[:8]
+    n, cycle, next_id = ibuf[_H_N], ibuf[_H_CYCLE] + 1, ibuf[_H_NEXT_ID]
+    z, det_has, err = _check_measurements(rng, rate, az, snr)
+    m = z.shape[0]
+    counts = np.empty((4, 0), np.int64)
+    flags = np.empty((3, 0), np.bool_)
+    cov = np.empty((0, 4, 4))
     spill = np.empty(0)
-    if status == _DONE:
-        return status, _snapshot_out(n, next_id, cycle, ibuf, kin, height), counts, flags, \
-            cov, spill
-    if status == _AMBIGUOUS:
-        ibuf[_H_CYCLE] = cycle
-        d2, cost, gated, assigned, z, det_has = out[8:]
-        m = z.shape[0]
-        spill = np.empty(3 * n * m + n + 4 * m)
-        k = 0
-        for i in range(n):
+    if err:
+        return err, np.empty((10, 0)), counts, flags, cov, spill
+    d2 = np.empty((n, m))
+    gated = np.zeros((n, m), np.bool_)
+    assigned = np.full(n, -1)
+    if n:
+        d2, cost, gated, assigned, ambiguous = _predict_and_gate(
+            n, par[_P_DT], z, det_has, q, dq, r_model, par[_P_EXT2], par[_P_FACE_HALF],
+            par[_P_TAN_FOV], par[_P_GATE2], par[_P_GATE3], par[_P_MAX_LAT], x, p, lat, misses,
+            has_az, h, jac, pht, s, dman)
+        if ambiguous and not _assign_stars(gated, cost, assigned):
+            ibuf[_H_CYCLE] = cycle
+            spill = np.empty(3 * n * m + n + 4 * m)
+            k = 0
+            for i in range(n):
+                for j in range(m):
+                    spill[k], spill[k + n * m] = d2[i, j], cost[i, j]
+                    spill[k + 2 * n * m] = gated[i, j]
+                    k += 1
+            k = 3 * n * m
+            for i in range(n):
+                spill[k + i] = assigned[i]
+            k += n
             for j in range(m):
-                spill[k], spill[k + n * m], spill[k + 2 * n * m] = d2[i, j], cost[i, j], \
-                    gated[i, j]
-                k += 1
-        k = 3 * n * m
-        for i in range(n):
-            spill[k + i] = assigned[i]
-        k += n
-        for j in range(m):
-            spill[k + 4 * j:k + 4 * j + 3] = z[j]
-            spill[k + 4 * j + 3] = det_has[j]
-    return status, np.empty((10, 0)), counts, flags, cov, spill
+                spill[k + 4 * j:k + 4 * j + 3] = z[j]
+                spill[k + 4 * j + 3] = det_has[j]
+            return _AMBIGUOUS, np.empty((10, 0)), counts, flags, cov, spill
+    n, next_id, kin, counts, flags, cov, height = _finish(
+        n, assigned, gated, d2, z, det_has, snr, cycle, next_id, par, ipar, dq, r_model,
+        x, p, lat, nis, ids, born, hits, misses, confirmed, has_az, ev, epar,
+        h, jac, pht, s, dman)
+    return _DONE, _snapshot_out(n, next_id, cycle, ibuf, kin, height), counts, flags, cov, spill
 
 
 def _unspill(spill: np.ndarray, n: int, m: int) -> tuple:
