@@ -1379,7 +1379,7 @@ class KalmanTracker:
 
         An update whose gates conflict beyond stars (two tracks, each with both of two
         detections in its gate) needs scipy's assignment and a second compiled call
-        (``_finish``), which numba then loads from its cache, tens of ms, on the
+        (``_finish_step``), which numba then loads from its cache, tens of ms, on the
         first such cycle (about 1 in 70 env cycles). A benchmark calls this before
         its timed window. Returns whether the scratch cycles reached that path
         (they do with the default gates).
