@@ -186,7 +186,7 @@ def test_tone_model_fills_a_noisy_echo_undamped_where_the_ar_fill_damps_it():
 
 # ------------------------------------------------- mask replicas in the tone fill
 # An interferer crossing every 10 samples gaps 6 of every 10 (the FMVSS 127 abreast scene
-# at 60 km/h, seed 2, README "Radar faults"): the clean samples' periodogram holds every
+# at 60 km/h, seed 2, docs/radar_faults.md): the clean samples' periodogram holds every
 # echo's replicas +-12.8 bins (fs / 10) away, 2.3 dB below it. A car in the next lane
 # whose replica lands on a stronger echo's bin (a car 40 m ahead): the greedy fit takes the
 # strong echo first, its amplitude soaks up the weak car's replica, and the residual's
