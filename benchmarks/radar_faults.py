@@ -30,8 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from radar import FmcwDbfConfig, FmcwDbfRadar, Interferer, RadarFaults, Scene, Target
-from radar.fmcw import MITIGATION_TONES
-from radar.interference import MitigationConfig, mitigate
+from radar.interference import mitigate
 
 EGO_MPS = 20.0
 RANGE_TOL_M = 1.5
@@ -66,11 +65,7 @@ def measure(faults: RadarFaults, mitigation: str, range_m: float, frames: int,
         if faults.interferers:
             sig = radar.synthesize(Scene([]), rng)  # the floor without the car's own power
             if mitigation != "off":
-                cfg = radar.config
-                sig = mitigate(sig[None], MitigationConfig(
-                    method=mitigation,
-                    pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz,
-                    max_tones=MITIGATION_TONES))[0][0]
+                sig = mitigate(sig[None], radar.mitigation_config)[0][0]
             power.append(float(np.mean(np.abs(sig) ** 2)) / radar.sample_noise_power)
     floor = 10.0 * np.log10(np.mean(power)) if power else 0.0
     return {"pd": hits / frames, "ghosts_per_frame": ghosts / frames,
@@ -99,9 +94,7 @@ def repair_cost(frames: int = 8, repeats: int = 7) -> dict[str, float]:
                          faults=RadarFaults(interferers=(Interferer(),)))
     sig = np.stack([synth.synthesize(Scene([COST_TARGET]), np.random.default_rng(s))
                     for s in range(frames)])
-    cfg = synth.config
-    base = MitigationConfig(method="interpolate", max_tones=MITIGATION_TONES,
-                            pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz)
+    base = replace(synth.mitigation_config, method="interpolate")
     out = {}
     for name, change in COST_SETTINGS.items():
         mc = replace(base, **change)

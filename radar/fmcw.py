@@ -217,6 +217,18 @@ FLOOR_RISE_LIMIT = 1.5
 #: Strong echoes the interference repair models on a row's clean samples before its AR
 #: fill (``radar.interference.tone_model``): a car is one to three tones in a row.
 MITIGATION_TONES = 4
+#: The burst detector's threshold on a sample's power over its row's median power
+#: (``radar.interference.MitigationConfig.threshold``). Against the true noise median a
+#: noise sample passes 20 with probability 2^-20 = 1e-6, but the median of a 128-sample
+#: row is itself about 13 % noisy, which lifts that tail several times, and a frame holds
+#: about 4,000 such tests (2 intervals x 8 channels x 128 samples, and their third
+#: differences): 2.2 % of the clean frames of env episodes get a false flag and a repair
+#: (a few samples cancelled and filled, about 4 ms of CPU). A higher threshold misses the
+#: weak bursts of distant interferers instead: at 24 (0.3 % of clean frames flagged) the
+#: floor behind an interferer 150 m ahead rises by 3 dB and three interferers leave 0.9
+#: ghosts a frame against 0.63; at 28 (none of 4,038 clean frames) by 4 dB
+#: (``python -m benchmarks radar_faults --quick``). The sensitivity is kept.
+MITIGATION_THRESHOLD = 20.0
 
 
 @dataclass(frozen=True)
@@ -486,7 +498,7 @@ class FmcwDbfRadar(RadarFrontEnd):
             raise ValueError(f"config must be an FmcwDbfConfig, got {type(cfg).__name__}")
         self.config = cfg
         self._mitigation = MitigationConfig(
-            method=cfg.interference_mitigation,
+            method=cfg.interference_mitigation, threshold=MITIGATION_THRESHOLD,
             pulse_bandwidth=2.0 * cfg.anti_alias_cutoff_hz / cfg.sample_rate_hz,
             max_tones=MITIGATION_TONES)
         n, k = cfg.n_samples, cfg.n_channels
@@ -617,6 +629,11 @@ class FmcwDbfRadar(RadarFrontEnd):
         """Noise plus echoes, compiled (``radar.fmcw_synthesis``); ``rng`` one Generator
         or one per scene."""
         return synthesize_frames(self, scenes, rng)
+
+    @property
+    def mitigation_config(self) -> MitigationConfig:
+        """The receiver's interference suppression settings (``radar.interference``)."""
+        return self._mitigation
 
     @property
     def sample_noise_power(self) -> float:
