@@ -1465,8 +1465,12 @@ def _assign(gated: np.ndarray, cost: np.ndarray, assigned: np.ndarray) -> None:
     """Global nearest neighbour over ambiguous gates: ``assigned[i]`` = detection of track i.
 
     ``linear_sum_assignment`` on the cost d^2 + ln|S|, pairs outside the gates
-    excluded (``_predict_and_gate`` assigns unambiguous gates itself).
+    excluded. It decides every track's detection, the unambiguous gates' too (which
+    every optimum keeps), so whatever ``assigned`` held (``_assign_stars`` may have
+    written some leaves before it gave up) is cleared first: no detection can be left
+    assigned to a second track.
     """
     rows, cols = linear_sum_assignment(np.where(gated, cost, _BIG_COST))
     ok = gated[rows, cols]
+    assigned[:] = -1
     assigned[rows[ok]] = cols[ok]

@@ -647,6 +647,34 @@ def test_star_assignment_equals_scipy_or_defers_to_it():
     assert out[0] == 0
 
 
+def test_scipy_assignment_overwrites_what_the_star_pass_left():
+    """Where ``_assign_stars`` gives up, ``_assign`` decides every track afresh: whatever
+    the star pass (or anything else) left in ``assigned`` never survives, so no
+    detection is assigned to two tracks."""
+    from radar.tracking import _BIG_COST, _assign, _assign_stars
+
+    rng = np.random.default_rng(12)
+    deferred = 0
+    for trial in range(300):
+        n, m = rng.integers(2, 7), rng.integers(1, 7)
+        gated = rng.uniform(size=(n, m)) < 0.45
+        cost = rng.normal(0.0, 3.0, (n, m))
+        rows, cols = linear_sum_assignment(np.where(gated, cost, _BIG_COST))
+        want = np.full(n, -1)
+        ok = gated[rows, cols]
+        want[rows[ok]] = cols[ok]
+        star = np.full(n, -1, np.int64)
+        if not _assign_stars(gated, cost, star):
+            deferred += 1
+            for left in (star, rng.integers(0, m, n)):  # the star pass's leftovers, or junk
+                assigned = left.copy()
+                _assign(gated, cost, assigned)
+                np.testing.assert_array_equal(assigned, want, err_msg=f"trial {trial}")
+                used = assigned[assigned >= 0]
+                assert used.size == np.unique(used).size
+    assert deferred > 50
+
+
 def test_load_kernels_reaches_the_assignment_path_and_leaves_the_tracker_alone():
     tracker = KalmanTracker(dt=0.05)
     before = tracker.update(Detections([40.0], [-5.0], [0.01], [20.0]))
