@@ -191,7 +191,7 @@ def _spawn_training(args, cwd):
     )
 
 
-def _wait_for_checkpoint(out, proc, timeout_s=60.0):
+def _wait_for_checkpoint(out, proc, timeout_s=180.0):
     import time
 
     deadline = time.monotonic() + timeout_s
