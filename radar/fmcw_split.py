@@ -38,6 +38,14 @@ FACE_SPREAD_TAIL = 4.6
 #: that holds its steady half, so a balanced pair is two targets (points 1 m apart at
 #: 15 m, inside one face's width there, stay two).
 FACE_MIN_RATIO = 2.0
+#: A point beside a glinting face (``_face_and_point``: the best point outside the face)
+#: lies at least this many face widths from the face's centre (the face model's misfit,
+#: a real face's scatterers at several depths against five points, peaks just beyond
+#: its edges, and a glinting face's centroid wanders: an in-lane car beside a next-lane
+#: car is 1.75 widths from it), and explains at least this share of the power the face
+#: explains (the misfit's is under 0.5 %; an in-lane car faded 15 dB, 3 %).
+FACE_POINT_MIN_OFFSET = 1.4
+FACE_POINT_MIN_FRACTION = 0.005
 
 
 # The one kernel over the 15-branch gate: its stages share a dozen per-group arrays,
@@ -102,6 +110,8 @@ def split_groups(  # noqa: C901
     sub_deg = np.empty(nq)
     proj = np.zeros((nq, k, k), np.complex128)
     plain = np.ones(nq, np.bool_)
+    # No other live group at about the group's beat within max_level_ratio of its level.
+    alone = np.ones(nq, np.bool_)
     yp = np.empty((nq, k), np.complex128)
     ys = np.zeros((nq, max_snap, k), np.complex128)
     n_snap = np.ones(nq, np.int64)
@@ -121,6 +131,8 @@ def split_groups(  # noqa: C901
                 continue
             if not np.isfinite(u_all[o]) or abs(bins[o] - bins[g]) > bin_tol:
                 continue
+            if level[o] * max_level_ratio > level[g]:
+                alone[q] = False
             ang_o = np.degrees(np.arcsin(min(max(u_all[o], -1.0), 1.0)))
             touch = abs(bins[o] - bins[g]) <= 1 and (jmin[o] == jmax[g] + 1
                                                      or jmax[o] + 1 == jmin[g])
@@ -264,6 +276,28 @@ def split_groups(  # noqa: C901
                                             face_du, total / s2, glrt_thresholds[0],
                                             face_diffuse)
             two = (pair_power[q] - face) / s2 > glrt_thresholds[0]
+        if not two and alone[q] and partner[q] >= 0 and n_grid[q] >= 2:
+            # The point pair failed as two points (it fitted the glint of one face, or a
+            # face explained it): a glinting face and a point beside it may still be two.
+            # Only for a group alone at its beat (no other within max_level_ratio of its
+            # level): another group's face leaves the glint that the projection of its
+            # single echo cannot remove (a parked car's, 14 dB down at the lane centre),
+            # which would pose as the point.
+            rng_m = abs(0.5 * (beat_hz[bins[g]] + beat_hz[bins[partner[q]]])) * range_per_hz
+            face_du = face_width_m / max(rng_m, 1.0)
+            # The point among the group's own peaks, off its edge beams where a valley
+            # cut it from another group: the window beyond holds the lobes of other
+            # groups, whose faces' glint the projection of their single echoes leaves.
+            j_lo = jmin[g] + 1 if jmin[g] > 0 else 0
+            j_hi = jmax[g] - 1 if jmax[g] < nbeam - 1 else nbeam - 1
+            two, u_a, u_b, snr_a, snr_b = _face_and_point(
+                elem, proj[q], ys[q], n_snap[q], yp[q], single_u[q], face_du, total / s2,
+                glrt_thresholds, grid_u[q, :n_grid[q]], np.sin(np.radians(beam_angles[j_lo])),
+                np.sin(np.radians(beam_angles[j_hi])), face_diffuse, s2, gain, threshold,
+                max_level_ratio, std_du, std_resp, env_du, env_resp, sidelobe_margin)
+            if two:
+                pair_u[q, 0], pair_u[q, 1] = u_a, u_b
+                face_u = 2
         c0, _ = amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
         snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
         # A single echo must keep a fair share of its steering vector after the far
@@ -457,6 +491,112 @@ def _beside_face(elem, proj, ys, n_snap, centre, face_du, snr, threshold, grid, 
             if p > best:
                 best, best_u = p, u
     return best_u, best
+
+
+@njit(cache=True)
+def _best_point(elem, comp, ys, n_snap, grid, u_lo, u_hi, ex_lo, ex_hi):
+    """The single point echo (sin(angle) in [``u_lo``, ``u_hi``], outside
+    (``ex_lo``, ``ex_hi``)) that explains the most power of the first ``n_snap``
+    snapshots ``ys`` after the projection ``comp``: the window's ``grid``, then steps
+    of a tenth of it about the best; angles whose steering vector ``comp`` mostly
+    removes (MIN_KEPT_STEERING) are skipped. Returns (u, power); power 0: none."""
+    k = elem.size
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    yc = np.empty((n_snap, k), np.complex128)
+    for t in range(n_snap):
+        for r in range(k):
+            acc = 0j
+            for m in range(k):
+                acc += comp[r, m] * ys[t, m]
+            yc[t, r] = acc
+    best = 0.0
+    best_u = np.nan
+    step = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
+    for stage in range(2):
+        if stage == 1 and not np.isfinite(best_u):
+            break
+        lo = 0 if stage == 0 else -10
+        hi = grid.size if stage == 0 else 11
+        base = best_u
+        for i in range(lo, hi):
+            u = grid[i] if stage == 0 else base + 0.1 * step * i
+            if u < u_lo or u > u_hi or ex_lo < u < ex_hi:
+                continue
+            projected_steer(elem, u, comp, raw, col)
+            norm = 0.0
+            for r in range(k):
+                norm += col[r].real * col[r].real + col[r].imag * col[r].imag
+            if norm < MIN_KEPT_STEERING * k:
+                continue
+            p = 0.0
+            for t in range(n_snap):
+                acc = 0j
+                for r in range(k):
+                    acc += col[r].conjugate() * yc[t, r]
+                p += (acc.real * acc.real + acc.imag * acc.imag) / norm
+            if p > best:
+                best, best_u = p, u
+    return best_u, best
+
+
+@njit(cache=True)
+def _face_and_point(elem, proj, ys, n_snap, yp, u_strong, face_du, snr, glrt_thresholds,
+                    grid, u_lo, u_hi, diffuse, s2, gain, threshold, max_level_ratio, std_du,
+                    std_resp, env_du, env_resp, sidelobe_margin):
+    """A glinting face and a point echo beside it, where a point pair failed.
+
+    A car's face at high SNR glints over two or three directions of its span, so the
+    best point pair of its group may be two points inside that face (nearly
+    coincident, in antiphase) or a pair that the face alone explains better, while a
+    weaker second target beside the face (an in-lane car faded beside a next-lane
+    car, a motorcycle) is missed. Here the face is the stronger part (``_face_power``
+    about ``u_strong``, the single echo) and the point the best single echo outside
+    the face's width ``face_du`` (sin) on the window's ``grid`` within [``u_lo``,
+    ``u_hi``] (the group's own beams), in the snapshots less the face's span
+    (``_face_complement``). It is a second target when it lies at least
+    FACE_POINT_MIN_OFFSET face widths from the face's centre, when its power there,
+    summed over the ``n_snap`` snapshots, is significant (a free angle and
+    ``n_snap`` amplitudes: ``glrt_thresholds[n_snap]``, in units of ``s2``) and at
+    least FACE_POINT_MIN_FRACTION of the face's, when both echoes' SNRs (the
+    two-point amplitudes in the group's own snapshot ``yp``) exceed the detection
+    ``threshold``, and when their ratio is within what ``_level_limit`` allows. The
+    face's echo is then the best point inside the face with the point's
+    direction projected out. Returns (two, u_face, u_point, snr_face, snr_point)."""
+    k = elem.size
+    face, centre = _face_power(elem, proj, ys, n_snap, u_strong, face_du, snr,
+                               glrt_thresholds[0], diffuse)
+    comp = _face_complement(elem, proj, centre, face_du, snr, glrt_thresholds[0])
+    half = 0.5 * face_du
+    clear = FACE_POINT_MIN_OFFSET * face_du
+    u_pt, p_pt = _best_point(elem, comp, ys, n_snap, grid, u_lo, u_hi, centre - half,
+                             centre + half)
+    if not (np.isfinite(u_pt) and abs(u_pt - centre) >= clear
+            and p_pt / s2 > glrt_thresholds[n_snap] and p_pt > FACE_POINT_MIN_FRACTION * face):
+        return False, u_strong, u_strong, 0.0, 0.0
+    # The face's own echo: the best point across the face, the point's direction nulled.
+    raw = np.empty(k, np.complex128)
+    col = np.empty(k, np.complex128)
+    projected_steer(elem, u_pt, proj, raw, col)
+    norm = 0.0
+    for r in range(k):
+        norm += col[r].real * col[r].real + col[r].imag * col[r].imag
+    less = proj.copy()
+    for r in range(k):
+        for m in range(k):
+            less[r, m] -= col[r] * col[m].conjugate() / max(norm, 1e-300)
+    u_face, _ = _best_point(elem, less, ys, n_snap, grid, centre - half, centre + half,
+                            np.inf, -np.inf)
+    if not np.isfinite(u_face):
+        return False, u_strong, u_strong, 0.0, 0.0
+    c1, c2 = amplitudes(elem, proj, yp, u_face, u_pt, True)
+    snr_face = (c1.real * c1.real + c1.imag * c1.imag) * gain
+    snr_pt = (c2.real * c2.real + c2.imag * c2.imag) * gain
+    limit = _level_limit(u_pt - u_face, max_level_ratio, std_du, std_resp, env_du, env_resp,
+                         sidelobe_margin)
+    ok = (snr_face > threshold and snr_pt > threshold
+          and min(snr_face, snr_pt) * limit >= max(snr_face, snr_pt))
+    return ok, u_face, u_pt, snr_face, snr_pt
 
 
 @njit(cache=True)

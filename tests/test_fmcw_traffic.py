@@ -430,3 +430,51 @@ def test_motorcycle_beside_a_car_is_fitted_against_the_cars_whole_face():
             frames += 1
     assert ghosts / frames <= 0.035  # main: 0.055 on these frames
     assert found / frames >= 0.82  # main: 0.79
+
+
+def _in_lane_beside_a_car(kind: str, seed: int) -> tuple[Scene, np.random.Generator]:
+    # Frame ``seed`` of a family: a motorcycle (0.5 m, 5 dBsm) in lane beside a car in the
+    # next lane at 25-40 m, same speed, or a stopped in-lane car beside a stopped
+    # next-lane car at 30-50 m; its own generator for the range and the frame.
+    rng = np.random.default_rng([13, seed])
+    if kind == "motorcycle":
+        x = rng.uniform(25.0, 40.0)
+        return Scene([Target(x, 0.0, -5.0, 0.0, 5.0, width_m=0.5),
+                      Target(x, 3.5, -5.0, 0.0, 10.0, width_m=1.8)]), rng
+    x = rng.uniform(30.0, 50.0)
+    return Scene([Target(x, 0.0, -EGO, 0.0, 10.0, width_m=1.8),
+                  Target(x, 3.5, -EGO, 0.0, 10.0, width_m=1.8)]), rng
+
+
+@pytest.mark.parametrize("kind, seeds", [("motorcycle", (81, 119, 164, 173, 249, 278)),
+                                         ("car", (135, 149, 213))])
+def test_faded_in_lane_target_beside_a_glinting_face_is_split_off(kind, seeds):
+    # The in-lane target's echo, 10-15 dB under the next-lane car's in one group: the
+    # group's best point pair was two points inside the car's glinting face (in
+    # antiphase, rejected), or a pair that the face alone explained, so the split gave
+    # one echo at the car. A glinting face and a point beside it are tried then
+    # (fmcw_split._face_and_point). Main missed the in-lane target in each of these
+    # frames (of 300 per family, main found the motorcycle in 251 and the car in 276).
+    frames = [_in_lane_beside_a_car(kind, s) for s in seeds]
+    dets = RADAR.observe_batch([f[0] for f in frames], [f[1] for f in frames])
+    for (scene, _), d in zip(frames, dets, strict=True):
+        assert _found(d, scene.targets[0], range_tol=1.5, rate_tol=0.5)
+
+
+def test_a_lone_glinting_face_is_not_split_into_a_face_and_a_point():
+    # A car dead ahead at 15-55 m: its face glints, and a point beside the face model
+    # (its misfit at the face's edges) must not become a second echo. Without the face
+    # point's offset and share tests: 0.05 ghosts per frame here (benchmark: 0.055-0.09
+    # at 20-50 m).
+    rng = np.random.default_rng(17)
+    scenes = [Scene([Target(x, 0.0, -EGO, 0.0, 10.0, width_m=1.8)])
+              for x in rng.uniform(15.0, 55.0, 96)]
+    ghosts = 0
+    for scene, d in zip(scenes, RADAR.observe_batch(scenes, rng), strict=True):
+        t = scene.targets[0]
+        y = d.range_m * np.sin(d.azimuth_rad)
+        ours = ((np.abs(d.range_m - t.range_m) <= 1.5)
+                & (np.abs(d.range_rate_mps - t.range_rate_mps) <= 0.5)
+                & (np.abs(y - t.y) <= t.width_m / 2.0 + 0.75))
+        ghosts += int(np.sum(~ours))
+    assert ghosts / len(scenes) <= 0.04  # main: 0.03
