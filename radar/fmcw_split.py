@@ -276,33 +276,27 @@ def split_groups(  # noqa: C901
                                             face_du, total / s2, glrt_thresholds[0],
                                             face_diffuse)
             two = (pair_power[q] - face) / s2 > glrt_thresholds[0]
-        # Where the point pair failed as two points (it fitted the glint of one face, or
-        # a face explained it), or found two points within one face width (the glint of
-        # one face, in both intervals alike), a glinting face and a point beside it may
-        # be the two targets. Only for a group alone at its beat (no other within
-        # max_level_ratio of its level): another group's face leaves the glint that the
-        # projection of its single echo cannot remove (a parked car's, 14 dB down at the
-        # lane centre), which would pose as the point.
-        within = False
-        if partner[q] >= 0:
+        if not two and alone[q] and partner[q] >= 0 and n_grid[q] >= 2:
+            # The point pair failed as two points (it fitted the glint of one face, or a
+            # face explained it): a glinting face and a point beside it may still be two.
+            # Only for a group alone at its beat (no other within max_level_ratio of its
+            # level): another group's face leaves the glint that the projection of its
+            # single echo cannot remove (a parked car's, 14 dB down at the lane centre),
+            # which would pose as the point.
             rng_m = abs(0.5 * (beat_hz[bins[g]] + beat_hz[bins[partner[q]]])) * range_per_hz
             face_du = face_width_m / max(rng_m, 1.0)
-            within = two and abs(pair_u[q, 1] - pair_u[q, 0]) < face_du
-        if (not two or within) and alone[q] and partner[q] >= 0 and n_grid[q] >= 2:
             # The point among the group's own peaks, off its edge beams where a valley
             # cut it from another group: the window beyond holds the lobes of other
             # groups, whose faces' glint the projection of their single echoes leaves.
             j_lo = jmin[g] + 1 if jmin[g] > 0 else 0
             j_hi = jmax[g] - 1 if jmax[g] < nbeam - 1 else nbeam - 1
-            fp, u_a, u_b, fp_a, fp_b = _face_and_point(
+            two, u_a, u_b, snr_a, snr_b = _face_and_point(
                 elem, proj[q], ys[q], n_snap[q], yp[q], single_u[q], face_du, total / s2,
                 glrt_thresholds, grid_u[q, :n_grid[q]], np.sin(np.radians(beam_angles[j_lo])),
                 np.sin(np.radians(beam_angles[j_hi])), face_diffuse, s2, gain, threshold,
                 max_level_ratio, std_du, std_resp, env_du, env_resp, sidelobe_margin)
-            if fp:
-                two = True
+            if two:
                 pair_u[q, 0], pair_u[q, 1] = u_a, u_b
-                snr_a, snr_b = fp_a, fp_b
                 face_u = 2
         c0, _ = amplitudes(elem, proj[q], yp[q], single_u[q], 0.0, False)
         snr1 = (c0.real * c0.real + c0.imag * c0.imag) * gain
@@ -550,8 +544,7 @@ def _best_point(elem, comp, ys, n_snap, grid, u_lo, u_hi, ex_lo, ex_hi):
 def _face_and_point(elem, proj, ys, n_snap, yp, u_strong, face_du, snr, glrt_thresholds,
                     grid, u_lo, u_hi, diffuse, s2, gain, threshold, max_level_ratio, std_du,
                     std_resp, env_du, env_resp, sidelobe_margin):
-    """A glinting face and a point echo beside it, where a point pair failed or lay
-    within one face width.
+    """A glinting face and a point echo beside it, where a point pair failed.
 
     A car's face at high SNR glints over two or three directions of its span, so the
     best point pair of its group may be two points inside that face (nearly

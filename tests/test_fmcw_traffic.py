@@ -478,16 +478,3 @@ def test_a_lone_glinting_face_is_not_split_into_a_face_and_a_point():
                 & (np.abs(y - t.y) <= t.width_m / 2.0 + 0.75))
         ghosts += int(np.sum(~ours))
     assert ghosts / len(scenes) <= 0.04  # main: 0.03
-
-
-@pytest.mark.parametrize("kind, seeds", [("motorcycle", (37, 127, 172)), ("car", (224,))])
-def test_point_pair_inside_one_glinting_face_gives_way_to_the_face_and_a_point(kind, seeds):
-    # The split's point pair was accepted, but both points lay within one face width of
-    # the next-lane car (its glint, alike in both intervals, within 3 dB: no face test),
-    # so the in-lane target beside it had no echo. Such a pair now gives way to a
-    # glinting face and a point beside it where that test finds one. Main and the face
-    # and point tried only where the pair failed both missed the target in these frames.
-    frames = [_in_lane_beside_a_car(kind, s) for s in seeds]
-    dets = RADAR.observe_batch([f[0] for f in frames], [f[1] for f in frames])
-    for (scene, _), d in zip(frames, dets, strict=True):
-        assert _found(d, scene.targets[0], range_tol=1.5, rate_tol=0.5)
