@@ -434,6 +434,41 @@ def _face_complement(elem, proj, centre, face_du, snr, threshold):
 
 
 @njit(cache=True)
+def _projected_snapshots(comp, ys, n_snap):
+    """The first ``n_snap`` snapshots ``ys`` (M, K) through the projection ``comp``."""
+    k = comp.shape[0]
+    yc = np.empty((n_snap, k), np.complex128)
+    for t in range(n_snap):
+        for r in range(k):
+            acc = 0j
+            for m in range(k):
+                acc += comp[r, m] * ys[t, m]
+            yc[t, r] = acc
+    return yc
+
+
+@njit(cache=True)
+def _point_power(elem, comp, yc, n_snap, u, raw, col):
+    """The power a point echo at sin(angle) ``u`` explains in the projected snapshots
+    ``yc`` (``_projected_snapshots``), summed over them; -1 where ``comp`` removes most
+    of its steering vector (MIN_KEPT_STEERING). ``raw``, ``col``: scratch (K,)."""
+    k = elem.size
+    projected_steer(elem, u, comp, raw, col)
+    norm = 0.0
+    for r in range(k):
+        norm += col[r].real * col[r].real + col[r].imag * col[r].imag
+    if norm < MIN_KEPT_STEERING * k:
+        return -1.0
+    p = 0.0
+    for t in range(n_snap):
+        acc = 0j
+        for r in range(k):
+            acc += col[r].conjugate() * yc[t, r]
+        p += (acc.real * acc.real + acc.imag * acc.imag) / norm
+    return p
+
+
+@njit(cache=True)
 def _beside_face(elem, proj, ys, n_snap, centre, face_du, snr, threshold, grid, u_weak,
                  reach):
     """The angle (sin) of a point echo beside a face: the best single echo within
@@ -458,13 +493,7 @@ def _beside_face(elem, proj, ys, n_snap, centre, face_du, snr, threshold, grid, 
     raw = np.empty(k, np.complex128)
     col = np.empty(k, np.complex128)
     comp = _face_complement(elem, proj, centre, face_du, snr, threshold)
-    yc = np.empty((n_snap, k), np.complex128)
-    for t in range(n_snap):
-        for r in range(k):
-            acc = 0j
-            for m in range(k):
-                acc += comp[r, m] * ys[t, m]
-            yc[t, r] = acc
+    yc = _projected_snapshots(comp, ys, n_snap)
     best = 0.0
     best_u = u_weak
     step = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
@@ -476,18 +505,7 @@ def _beside_face(elem, proj, ys, n_snap, centre, face_du, snr, threshold, grid, 
             u = grid[i] if stage == 0 else base + 0.1 * step * i
             if abs(u - u_weak) > reach:
                 continue
-            projected_steer(elem, u, comp, raw, col)
-            norm = 0.0
-            for r in range(k):
-                norm += col[r].real * col[r].real + col[r].imag * col[r].imag
-            if norm < MIN_KEPT_STEERING * k:
-                continue
-            p = 0.0
-            for t in range(n_snap):
-                acc = 0j
-                for r in range(k):
-                    acc += col[r].conjugate() * yc[t, r]
-                p += (acc.real * acc.real + acc.imag * acc.imag) / norm
+            p = _point_power(elem, comp, yc, n_snap, u, raw, col)
             if p > best:
                 best, best_u = p, u
     return best_u, best
@@ -503,13 +521,7 @@ def _best_point(elem, comp, ys, n_snap, grid, u_lo, u_hi, ex_lo, ex_hi):
     k = elem.size
     raw = np.empty(k, np.complex128)
     col = np.empty(k, np.complex128)
-    yc = np.empty((n_snap, k), np.complex128)
-    for t in range(n_snap):
-        for r in range(k):
-            acc = 0j
-            for m in range(k):
-                acc += comp[r, m] * ys[t, m]
-            yc[t, r] = acc
+    yc = _projected_snapshots(comp, ys, n_snap)
     best = 0.0
     best_u = np.nan
     step = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
@@ -523,18 +535,7 @@ def _best_point(elem, comp, ys, n_snap, grid, u_lo, u_hi, ex_lo, ex_hi):
             u = grid[i] if stage == 0 else base + 0.1 * step * i
             if u < u_lo or u > u_hi or ex_lo < u < ex_hi:
                 continue
-            projected_steer(elem, u, comp, raw, col)
-            norm = 0.0
-            for r in range(k):
-                norm += col[r].real * col[r].real + col[r].imag * col[r].imag
-            if norm < MIN_KEPT_STEERING * k:
-                continue
-            p = 0.0
-            for t in range(n_snap):
-                acc = 0j
-                for r in range(k):
-                    acc += col[r].conjugate() * yc[t, r]
-                p += (acc.real * acc.real + acc.imag * acc.imag) / norm
+            p = _point_power(elem, comp, yc, n_snap, u, raw, col)
             if p > best:
                 best, best_u = p, u
     return best_u, best
